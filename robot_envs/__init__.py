@@ -1,0 +1,1 @@
+"""robosuite-derived human-to-robot cup handover environments (paper Sec. III-A and IV)."""

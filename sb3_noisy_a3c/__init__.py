@@ -1,0 +1,30 @@
+"""sb3-noisy-a3c: asynchronous advantage actor-critic with NoisyNet exploration for Stable-Baselines3."""
+
+from sb3_noisy_a3c.a3c import NoisyA3C, NonFiniteLossError
+from sb3_noisy_a3c.noisy import NoiseConfig, NoisyLinear
+from sb3_noisy_a3c.policies import (
+    NoisyActorCriticCnnPolicy,
+    NoisyActorCriticPolicy,
+    NoisyCnnPolicy,
+    NoisyMlpPolicy,
+    NoisyMultiInputActorCriticPolicy,
+    NoisyMultiInputPolicy,
+)
+from sb3_noisy_a3c.ppo import NoisyPPO
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "NoiseConfig",
+    "NoisyA3C",
+    "NoisyActorCriticCnnPolicy",
+    "NoisyActorCriticPolicy",
+    "NoisyCnnPolicy",
+    "NoisyLinear",
+    "NoisyMlpPolicy",
+    "NoisyMultiInputActorCriticPolicy",
+    "NoisyMultiInputPolicy",
+    "NoisyPPO",
+    "NonFiniteLossError",
+    "__version__",
+]

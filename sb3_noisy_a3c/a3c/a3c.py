@@ -1,0 +1,249 @@
+"""NoisyA3C: advantage actor-critic with NoisyNet exploration and generalised advantage estimation."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, TypeVar
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import A2C
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.policies import (
+    ActorCriticCnnPolicy,
+    ActorCriticPolicy,
+    BasePolicy,
+    MultiInputActorCriticPolicy,
+)
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutBufferSamples, Schedule
+from stable_baselines3.common.utils import explained_variance
+from torch.nn import functional as F
+
+from sb3_noisy_a3c.common.noisy_mixin import NoisyAlgorithmMixin, check_positive, check_probability
+from sb3_noisy_a3c.noisy.layers import NoiseConfig
+from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
+
+SelfNoisyA3C = TypeVar("SelfNoisyA3C", bound="NoisyA3C")
+
+ADVANTAGES: tuple[str, ...] = ("gae", "nstep")
+_NOISE_KEYS = tuple(NoiseConfig.__dataclass_fields__)
+
+
+class NonFiniteLossError(FloatingPointError):
+    """A loss or gradient became NaN or infinite; the weights are those before the failed update."""
+
+
+class NoisyA3C(NoisyAlgorithmMixin, A2C):
+    """
+    Advantage actor-critic with NoisyNet exploration and the paper's "new advantage function".
+
+    Paper: Sec. III-B. Losses of Eq. (10) (value), (11) (policy), (14) (entropy), summed as in
+    Eq. (15); advantages by generalised advantage estimation, Eq. (12)-(13), standardised per
+    update. With ``advantage="nstep"`` and a plain policy this is the standard A3C update of
+    Mnih et al. (2016) (n-step returns, no noise). One process here; the update is split into
+    loss, gradient reduction and optimizer step so that parallel learners can reduce gradients.
+
+    :param policy: Policy name (``NoisyMlpPolicy``, ``NoisyCnnPolicy``, ``NoisyMultiInputPolicy``,
+        or SB3's ``MlpPolicy``/``CnnPolicy``/``MultiInputPolicy`` for no noise) or class
+    :param env: The environment to learn from (if registered in Gymnasium, can be str)
+    :param learning_rate: Learning rate, a float or a schedule of the remaining progress (1 to 0)
+    :param n_steps: Steps per environment per update (the "n" of n-step returns);
+        the batch is ``n_steps * n_envs``
+    :param gamma: Discount factor
+    :param gae_lambda: lambda of GAE(gamma, lambda), Eq. (12); ``None`` means 0.95 with
+        ``advantage="gae"`` and 1.0 (n-step returns) with ``advantage="nstep"``
+    :param ent_coef: Coefficient of the entropy loss, Eq. (14)
+    :param vf_coef: Coefficient of the value loss, Eq. (10)
+    :param max_grad_norm: Gradient clipping norm
+    :param rms_prop_eps: RMSprop epsilon
+    :param use_rms_prop: RMSprop (A3C's optimizer) if True, else Adam
+    :param advantage: ``"gae"`` (the paper's new advantage: GAE, standardised) or ``"nstep"``
+        (the standard A3C advantage R_t - V(s_t) with n-step returns)
+    :param normalize_advantage: Standardise the advantages per update; ``None`` means True for
+        ``"gae"`` and False for ``"nstep"``
+    :param noise_resample: ``"rollout"`` (one noise sample per rollout, held for its update) or
+        ``"step"`` (a new sample before every environment step)
+    :param rollout_buffer_class: Rollout buffer class (default: SB3's RolloutBuffer)
+    :param rollout_buffer_kwargs: Keyword arguments of the rollout buffer
+    :param stats_window_size: Episodes averaged in the rollout logs
+    :param tensorboard_log: TensorBoard log folder (None: no TensorBoard)
+    :param policy_kwargs: Policy arguments, e.g. ``noise_type``, ``noise_init``, ``sigma_init``,
+        ``noisy_extractor``, ``net_arch`` (see :class:`~sb3_noisy_a3c.policies.NoisyActorCriticPolicy`)
+    :param verbose: 0 silent, 1 info, 2 debug
+    :param seed: Seed of the random generators (environments, torch, numpy, noise)
+    :param device: Torch device (``cpu``, ``cuda``, ``auto``)
+    :param _init_setup_model: Build the networks now
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "NoisyMlpPolicy": NoisyActorCriticPolicy,
+        "NoisyCnnPolicy": NoisyActorCriticCnnPolicy,
+        "NoisyMultiInputPolicy": NoisyMultiInputActorCriticPolicy,
+        "MlpPolicy": ActorCriticPolicy,
+        "CnnPolicy": ActorCriticCnnPolicy,
+        "MultiInputPolicy": MultiInputActorCriticPolicy,
+    }
+
+    def __init__(
+        self,
+        policy: str | type[ActorCriticPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 7e-4,
+        n_steps: int = 5,
+        gamma: float = 0.99,
+        gae_lambda: float | None = None,
+        ent_coef: float = 0.01,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        rms_prop_eps: float = 1e-5,
+        use_rms_prop: bool = True,
+        advantage: str = "gae",
+        normalize_advantage: bool | None = None,
+        noise_resample: str = "rollout",
+        rollout_buffer_class: type[RolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        # Validate before SB3 builds environments and networks
+        if advantage not in ADVANTAGES:
+            raise ValueError(f"Unknown advantage {advantage!r}; accepted values: {', '.join(ADVANTAGES)}")
+        if gae_lambda is None:
+            gae_lambda = 0.95 if advantage == "gae" else 1.0
+        check_probability("gae_lambda", gae_lambda)
+        if advantage == "nstep" and gae_lambda != 1.0:
+            raise ValueError(f"advantage='nstep' uses n-step returns (gae_lambda=1.0), got gae_lambda={gae_lambda}")
+        if normalize_advantage is None:
+            normalize_advantage = advantage == "gae"
+        if not isinstance(n_steps, int) or isinstance(n_steps, bool) or n_steps < 1:
+            raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+        check_probability("gamma", gamma)
+        if not callable(learning_rate):
+            check_positive("learning_rate", learning_rate)
+        check_positive("vf_coef", vf_coef, allow_zero=True)
+        check_positive("ent_coef", ent_coef, allow_zero=True)
+        check_positive("max_grad_norm", max_grad_norm)
+        noise_kwargs = {k: v for k, v in (policy_kwargs or {}).items() if k in _NOISE_KEYS}
+        NoiseConfig(**noise_kwargs)  # raises a ValueError naming the accepted values
+        self._init_noise_options(noise_resample)
+        self._check_action_space(env)
+        self.advantage = advantage
+
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            rms_prop_eps=rms_prop_eps,
+            use_rms_prop=use_rms_prop,
+            rollout_buffer_class=rollout_buffer_class,
+            rollout_buffer_kwargs=rollout_buffer_kwargs,
+            normalize_advantage=normalize_advantage,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        self._check_policy_for_space(policy)
+        if _init_setup_model:
+            self._setup_model()
+
+    # --- one update, as the paper writes it --------------------------------------------
+    def _compute_loss(self, data: RolloutBufferSamples) -> tuple[th.Tensor, dict[str, th.Tensor]]:
+        """
+        The total loss of Eq. (15) on one rollout, with its terms.
+
+        :param data: The whole rollout (one batch)
+        :return: The loss and a dict of its terms for logging
+        """
+        actions = data.actions
+        if isinstance(self.action_space, spaces.Discrete):
+            actions = actions.long().flatten()
+        # The noise drawn for this rollout is still in place: same policy as when acting
+        values, log_prob, entropy = self.policy.evaluate_actions(data.observations, actions)
+        values = values.flatten()
+
+        # Eq. (12)-(13): GAE(gamma, lambda) from SB3's RolloutBuffer (lambda = 1: n-step returns)
+        advantages = data.advantages
+        if self.normalize_advantage and advantages.numel() > 1:
+            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+        policy_loss = -(advantages * log_prob).mean()  # Eq. (11)
+        value_loss = F.mse_loss(data.returns, values)  # Eq. (10), q estimated by the lambda-return
+        # Eq. (14): minus the entropy; estimated from the log-probabilities without a closed form
+        entropy_loss = -th.mean(entropy) if entropy is not None else th.mean(log_prob)
+        loss = policy_loss + self.vf_coef * value_loss + self.ent_coef * entropy_loss  # Eq. (15)
+        terms = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy_loss": entropy_loss, "loss": loss}
+        return loss, terms
+
+    def _reduce_gradients(self) -> None:
+        """Combine gradients across learners before the step; a single learner keeps its own."""
+
+    def _raise_non_finite(self, what: str, terms: dict[str, th.Tensor]) -> None:
+        detail = ", ".join(f"{k}={v.item():.4g}" for k, v in terms.items())
+        raise NonFiniteLossError(
+            f"{type(self).__name__}: {what} is not finite at update {self._n_updates + 1} "
+            f"(timestep {self.num_timesteps}; {detail}). The weights are those before this update, "
+            "so the model can still be saved. Check the environment's observations and rewards for "
+            "NaN/inf, or lower learning_rate / raise max_grad_norm clipping."
+        )
+
+    def train(self) -> None:
+        """One gradient step on the collected rollout (Eq. 15)."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+
+        data = next(iter(self.rollout_buffer.get(batch_size=None)))
+        loss, terms = self._compute_loss(data)
+        if not th.isfinite(loss):
+            self._raise_non_finite("the loss", terms)
+
+        self.policy.optimizer.zero_grad()
+        loss.backward()
+        self._reduce_gradients()
+        grad_norm = th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+        if not th.isfinite(grad_norm):
+            self.policy.optimizer.zero_grad()
+            self._raise_non_finite("the gradient norm", {**terms, "grad_norm": grad_norm})
+        self.policy.optimizer.step()
+        self._n_updates += 1
+
+        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/explained_variance", explained_var)
+        for key in ("entropy_loss", "policy_loss", "value_loss", "loss"):
+            self.logger.record(f"train/{key}", terms[key].item())
+        self.logger.record("train/grad_norm", grad_norm.item())
+        if hasattr(self.policy, "log_std"):
+            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
+        self._record_noise()
+
+    def learn(
+        self: SelfNoisyA3C,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 100,
+        tb_log_name: str = "NoisyA3C",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfNoisyA3C:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

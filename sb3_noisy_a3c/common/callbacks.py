@@ -1,0 +1,62 @@
+"""Callbacks used by the CLI and the benchmarks."""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+
+class EpisodeRecorder(BaseCallback):
+    """
+    Record every finished training episode (from Monitor's ``info["episode"]``) and, optionally,
+    stop when the mean of the last ``window`` episodes reaches ``threshold``.
+
+    The "reward boundary" of the paper's Fig. 7(c): CartPole-v0 counts as solved when the mean
+    of the last 100 episodes is at least 195.
+
+    :param threshold: Stop training once the windowed mean reaches it (``None``: never stop)
+    :param window: Number of episodes in the mean
+    :param verbose: Verbosity level
+    """
+
+    def __init__(self, threshold: float | None = None, window: int = 100, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if window < 1:
+            raise ValueError(f"window must be >= 1, got {window}")
+        self.threshold = threshold
+        self.window = window
+        self.recent: deque[float] = deque(maxlen=window)
+        #: (env steps, wall-clock seconds, episode return, episode length) for every episode
+        self.episodes: list[tuple[int, float, float, int]] = []
+        #: Env steps at which the windowed mean first reached the threshold (None if never)
+        self.solved_at: int | None = None
+        self.solved_time: float | None = None
+        self._start = time.perf_counter()
+
+    def _on_training_start(self) -> None:
+        self._start = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        for info in self.locals.get("infos", []):
+            episode = info.get("episode")
+            if episode is None:
+                continue
+            self.recent.append(float(episode["r"]))
+            self.episodes.append(
+                (self.num_timesteps, time.perf_counter() - self._start, float(episode["r"]), int(episode["l"]))
+            )
+            if (
+                self.threshold is not None
+                and self.solved_at is None
+                and len(self.recent) == self.window
+                and float(np.mean(self.recent)) >= self.threshold
+            ):
+                self.solved_at = self.num_timesteps
+                self.solved_time = time.perf_counter() - self._start
+                if self.verbose:
+                    print(f"Mean of the last {self.window} episodes >= {self.threshold} at {self.num_timesteps} steps")
+                return False
+        return True

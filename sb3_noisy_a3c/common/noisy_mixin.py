@@ -1,0 +1,125 @@
+"""Noise handling shared by the noisy on-policy algorithms (NoisyA3C, NoisyPPO)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+from gymnasium import spaces
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_noisy_a3c.policies import NoisyActorCriticPolicy
+
+NOISE_RESAMPLE: tuple[str, ...] = ("rollout", "step")
+SUPPORTED_ACTION_SPACES: tuple[type[spaces.Space], ...] = (spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary, spaces.Box)
+
+
+class NoisyAlgorithmMixin:
+    """
+    Mixin for SB3 on-policy algorithms with noisy policies.
+
+    - Noise is drawn once at the start of each rollout (``noise_resample="rollout"``, as in
+      NoisyNet-A3C) and held fixed while acting and during that rollout's gradient step(s);
+      ``"step"`` draws a new sample before every environment step.
+    - SB3's eval mode during rollouts does not touch the noise (it is an explicit switch).
+    - Mean |sigma| of every noisy layer is recorded under ``noise/``.
+    - Unknown policy names and Dict observations with a non-Dict policy raise a ValueError.
+
+    Put it first in the bases: ``class NoisyPPO(NoisyAlgorithmMixin, PPO)``.
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]]
+    policy: BasePolicy
+    logger: Any
+    observation_space: spaces.Space
+    noise_resample: str
+
+    def _init_noise_options(self, noise_resample: str) -> None:
+        if noise_resample not in NOISE_RESAMPLE:
+            raise ValueError(f"Unknown noise_resample {noise_resample!r}; accepted values: {', '.join(NOISE_RESAMPLE)}")
+        self.noise_resample = noise_resample
+
+    def _get_policy_from_name(self, policy_name: str) -> type[BasePolicy]:
+        if policy_name in self.policy_aliases:
+            return self.policy_aliases[policy_name]
+        raise ValueError(
+            f"Unknown policy {policy_name!r} for {type(self).__name__}; "
+            f"registered names: {', '.join(self.policy_aliases)} (or pass a policy class)"
+        )
+
+    def _check_policy_for_space(self, policy: str | type[BasePolicy]) -> None:
+        """Dict observations need a MultiInput policy: say so before SB3 fails deep inside."""
+        space = getattr(self, "observation_space", None)  # absent while SB3's load() rebuilds the model
+        if isinstance(space, spaces.Dict) and isinstance(policy, str) and "MultiInput" not in policy:
+            multi = [name for name in self.policy_aliases if "MultiInput" in name]
+            raise ValueError(
+                f"{policy} cannot take a Dict observation space; use {' or '.join(multi)} "
+                f"(observation keys: {', '.join(space.spaces)})"
+            )
+
+    def _check_action_space(self, env: Any) -> None:
+        """A ValueError naming the accepted action spaces (SB3 only asserts)."""
+        space = getattr(env, "action_space", None)
+        if space is not None and not isinstance(space, SUPPORTED_ACTION_SPACES):
+            accepted = ", ".join(cls.__name__ for cls in SUPPORTED_ACTION_SPACES)
+            raise ValueError(f"{type(self).__name__} supports {accepted} action spaces, got {space}")
+
+    @property
+    def noisy_policy(self) -> NoisyActorCriticPolicy | None:
+        """The policy if it has noisy layers, else ``None`` (plain SB3 policies are accepted)."""
+        return self.policy if isinstance(self.policy, NoisyActorCriticPolicy) else None
+
+    def collect_rollouts(
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        rollout_buffer: RolloutBuffer,
+        n_rollout_steps: int,
+    ) -> bool:
+        policy = self.noisy_policy
+        if policy is None:
+            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)  # type: ignore[misc]
+        if self.noise_resample == "rollout":
+            # One noise sample per rollout, kept for the gradient step that follows
+            policy.sample_noise()
+        else:
+            policy.set_noise(True)
+        policy.resample_noise_each_forward = self.noise_resample == "step"
+        try:
+            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)  # type: ignore[misc]
+        finally:
+            policy.resample_noise_each_forward = False
+
+    def _record_noise(self) -> None:
+        policy = self.noisy_policy
+        if policy is None:
+            return
+        for name, value in policy.noise_sigma_means().items():
+            self.logger.record(f"noise/sigma_mean_{name.replace('.', '_')}", value)
+
+
+def check_probability(name: str, value: float) -> None:
+    """
+    Raise a ValueError unless ``0 <= value <= 1``.
+
+    :param name: Parameter name for the message
+    :param value: The value to check
+    """
+    if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
+        raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+
+
+def check_positive(name: str, value: float, allow_zero: bool = False) -> None:
+    """
+    Raise a ValueError unless ``value`` is a finite number > 0 (>= 0 with ``allow_zero``).
+
+    :param name: Parameter name for the message
+    :param value: The value to check
+    :param allow_zero: Accept 0
+    """
+    ok = isinstance(value, (int, float)) and math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        raise ValueError(f"{name} must be a finite number {'>=' if allow_zero else '>'} 0, got {value!r}")

@@ -1,0 +1,210 @@
+"""Noisy actor-critic policies: SB3's ActorCriticPolicy with NoisyNet heads.
+
+The networks are SB3's own (``MlpExtractor``, ``NatureCNN``, ``CombinedExtractor``); after SB3
+has built and orthogonally initialised them, the chosen ``nn.Linear`` layers are swapped for
+:class:`~sb3_noisy_a3c.noisy.NoisyLinear`, which initialise themselves. ``ortho_init`` therefore
+never touches a noisy layer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
+from stable_baselines3.common.type_aliases import PyTorchObs
+from torch import nn
+
+from sb3_noisy_a3c.noisy.layers import NoiseConfig, NoisyLinear
+from sb3_noisy_a3c.noisy.utils import noisy_modules, replace_linear_layers
+
+
+class NoisyActorCriticPolicy(ActorCriticPolicy):
+    """
+    Actor-critic policy whose action and value heads (and optionally the hidden layers) are
+    NoisyNet layers. All of :class:`~stable_baselines3.common.policies.ActorCriticPolicy`'s
+    arguments are accepted and passed on unchanged.
+
+    Paper: Sec. III-B and Fig. 4 (noise in the fully connected layers).
+
+    :param observation_space: Observation space
+    :param action_space: Action space (Discrete, MultiDiscrete, MultiBinary or Box)
+    :param lr_schedule: Learning rate schedule
+    :param noise_type: ``"independent"`` or ``"factorized"`` Gaussian noise
+    :param noise_init: ``"deepmind"`` (Fortunato et al. 2018) or ``"kaiming"`` (the paper, Eq. 9)
+    :param sigma_init: Noise scale, ``None`` for the default of (noise_type, noise_init);
+        see :class:`~sb3_noisy_a3c.noisy.NoiseConfig`
+    :param negative_slope: ``c`` in Eq. (9)
+    :param noisy_action_net: Make the action head noisy
+    :param noisy_value_net: Make the value head noisy
+    :param noisy_extractor: Also make every linear layer of the MLP extractor and of the
+        features extractor (e.g. NatureCNN's fully connected layer) noisy
+    :param kwargs: Passed to :class:`~stable_baselines3.common.policies.ActorCriticPolicy`
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Any,
+        *args: Any,
+        noise_type: str = "independent",
+        noise_init: str = "kaiming",
+        sigma_init: float | None = None,
+        negative_slope: float = 0.0,
+        noisy_action_net: bool = True,
+        noisy_value_net: bool = True,
+        noisy_extractor: bool = False,
+        **kwargs: Any,
+    ) -> None:
+        if kwargs.get("use_sde", False):
+            raise ValueError(
+                "use_sde=True is not supported by noisy policies: NoisyNet layers are the exploration "
+                "mechanism. Use use_sde=False, or SB3's MlpPolicy for gSDE."
+            )
+        # Set before super().__init__, which calls _build()
+        self.noise_config = NoiseConfig(noise_type, noise_init, sigma_init, negative_slope)
+        self.noisy_action_net = noisy_action_net
+        self.noisy_value_net = noisy_value_net
+        self.noisy_extractor = noisy_extractor
+        self.resample_noise_each_forward = False
+        super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
+
+    def _build(self, lr_schedule: Any) -> None:
+        super()._build(lr_schedule)
+        cfg = self.noise_config
+        if self.noisy_extractor:
+            replace_linear_layers(self.mlp_extractor, cfg)
+            for extractor in {self.features_extractor, self.pi_features_extractor, self.vf_features_extractor}:
+                replace_linear_layers(extractor, cfg)
+        if self.noisy_action_net:
+            if isinstance(self.action_net, nn.Linear):
+                self.action_net = NoisyLinear.from_linear(self.action_net, cfg)
+            else:  # pragma: no cover - every SB3 distribution used here has a linear head
+                replace_linear_layers(self.action_net, cfg)
+        if self.noisy_value_net:
+            self.value_net = NoisyLinear.from_linear(self.value_net, cfg)
+        # The optimizer built by SB3 holds the replaced layers' parameters: build it again
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            noise_type=self.noise_config.noise_type,
+            noise_init=self.noise_config.noise_init,
+            sigma_init=self.noise_config.sigma_init,
+            negative_slope=self.noise_config.negative_slope,
+            noisy_action_net=self.noisy_action_net,
+            noisy_value_net=self.noisy_value_net,
+            noisy_extractor=self.noisy_extractor,
+        )
+        return data
+
+    # --- noise control -------------------------------------------------------------------
+    def noisy_layers(self) -> list[tuple[str, NoisyLinear]]:
+        """The noisy layers of the policy, by module name."""
+        return noisy_modules(self)
+
+    def sample_noise(self) -> None:
+        """Draw a new epsilon in every noisy layer and switch the noise on."""
+        for _, layer in self.noisy_layers():
+            layer.sample_noise()
+
+    def set_noise(self, enabled: bool) -> None:
+        """
+        Switch the noise of every noisy layer on or off (epsilon is kept).
+
+        :param enabled: ``False`` makes the policy act on the mean weights
+        """
+        for _, layer in self.noisy_layers():
+            layer.set_noise(enabled)
+
+    def remove_noise(self) -> None:
+        """Act on the mean weights until :meth:`set_noise` or :meth:`sample_noise` is called."""
+        self.set_noise(False)
+
+    @contextmanager
+    def mean_weights(self) -> Iterator[None]:
+        """Context in which the policy acts on the mean weights; the noise state is restored after."""
+        layers = [layer for _, layer in self.noisy_layers()]
+        before = [layer.noise_enabled for layer in layers]
+        for layer in layers:
+            layer.set_noise(False)
+        try:
+            yield
+        finally:
+            for layer, enabled in zip(layers, before, strict=True):
+                layer.set_noise(enabled)
+
+    def noise_sigma_means(self) -> dict[str, float]:
+        """Mean |sigma| of every noisy layer, by module name."""
+        return {name: layer.sigma_mean() for name, layer in self.noisy_layers()}
+
+    # --- acting --------------------------------------------------------------------------
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        if self.resample_noise_each_forward:
+            self.sample_noise()
+        if deterministic:
+            with self.mean_weights():
+                return super().forward(obs, deterministic=True)
+        return super().forward(obs, deterministic=False)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        # deterministic=True acts greedily on the mean weights; False keeps the current noise
+        if deterministic:
+            with self.mean_weights():
+                return super()._predict(observation, deterministic=True)
+        return super()._predict(observation, deterministic=False)
+
+
+class NoisyActorCriticCnnPolicy(NoisyActorCriticPolicy):
+    """
+    :class:`NoisyActorCriticPolicy` with SB3's ``NatureCNN`` features extractor (for images).
+
+    :param observation_space: Observation space (images)
+    :param action_space: Action space
+    :param lr_schedule: Learning rate schedule
+    :param kwargs: See :class:`NoisyActorCriticPolicy`
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Any,
+        *args: Any,
+        **kwargs: Any,
+    ) -> None:
+        kwargs.setdefault("features_extractor_class", NatureCNN)
+        super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
+
+
+class NoisyMultiInputActorCriticPolicy(NoisyActorCriticPolicy):
+    """
+    :class:`NoisyActorCriticPolicy` with SB3's ``CombinedExtractor`` (for Dict observations).
+
+    :param observation_space: Observation space (a ``spaces.Dict``)
+    :param action_space: Action space
+    :param lr_schedule: Learning rate schedule
+    :param kwargs: See :class:`NoisyActorCriticPolicy`
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Any,
+        *args: Any,
+        **kwargs: Any,
+    ) -> None:
+        kwargs.setdefault("features_extractor_class", CombinedExtractor)
+        super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
+
+
+NoisyMlpPolicy = NoisyActorCriticPolicy
+NoisyCnnPolicy = NoisyActorCriticCnnPolicy
+NoisyMultiInputPolicy = NoisyMultiInputActorCriticPolicy

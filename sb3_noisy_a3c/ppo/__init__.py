@@ -1,0 +1,3 @@
+from sb3_noisy_a3c.ppo.ppo import NoisyPPO
+
+__all__ = ["NoisyPPO"]

@@ -1,0 +1,169 @@
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.envs import (
+    FakeImageEnv,
+    IdentityEnv,
+    IdentityEnvBox,
+    IdentityEnvMultiBinary,
+    IdentityEnvMultiDiscrete,
+    SimpleMultiObsEnv,
+)
+
+from sb3_noisy_a3c import NoisyA3C, NoisyLinear, NoisyPPO
+from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
+
+ACTION_ENVS = {
+    "discrete": lambda: IdentityEnv(4),
+    "multidiscrete": lambda: IdentityEnvMultiDiscrete(2),
+    "multibinary": lambda: IdentityEnvMultiBinary(3),
+    "box": lambda: IdentityEnvBox(),
+}
+
+
+def test_registered_names():
+    for algo in (NoisyA3C, NoisyPPO):
+        assert algo.policy_aliases["NoisyMlpPolicy"] is NoisyActorCriticPolicy
+        assert algo.policy_aliases["NoisyCnnPolicy"] is NoisyActorCriticCnnPolicy
+        assert algo.policy_aliases["NoisyMultiInputPolicy"] is NoisyMultiInputActorCriticPolicy
+
+
+@pytest.mark.parametrize("space", list(ACTION_ENVS))
+def test_heads_are_noisy_for_every_action_space(space):
+    model = NoisyA3C("NoisyMlpPolicy", ACTION_ENVS[space](), n_steps=8, policy_kwargs=dict(net_arch=[16]), seed=0)
+    assert isinstance(model.policy.action_net, NoisyLinear)
+    assert isinstance(model.policy.value_net, NoisyLinear)
+    names = {name for name, _ in model.policy.noisy_layers()}
+    assert names == {"action_net", "value_net"}
+    model.learn(64)
+
+
+def test_noisy_extractor_option():
+    model = NoisyA3C("NoisyMlpPolicy", IdentityEnv(3), policy_kwargs=dict(net_arch=[16, 16], noisy_extractor=True))
+    names = {name for name, _ in model.policy.noisy_layers()}
+    assert {"mlp_extractor.policy_net.0", "mlp_extractor.policy_net.2", "mlp_extractor.value_net.0"} <= names
+    assert not any(isinstance(m, th.nn.Linear) for m in model.policy.modules())
+
+
+def test_heads_can_be_plain():
+    kwargs = dict(net_arch=[8], noisy_value_net=False)
+    model = NoisyA3C("NoisyMlpPolicy", IdentityEnv(3), policy_kwargs=kwargs)
+    assert isinstance(model.policy.action_net, NoisyLinear)
+    assert isinstance(model.policy.value_net, th.nn.Linear)
+
+
+def test_cnn_policy_noisy_fc_layer():
+    env = FakeImageEnv(screen_height=40, screen_width=40, n_channels=1)
+    model = NoisyA3C("NoisyCnnPolicy", env, n_steps=4, policy_kwargs=dict(noisy_extractor=True, features_extractor_kwargs=dict(features_dim=32)))
+    assert isinstance(model.policy.features_extractor.linear[0], NoisyLinear)
+    model.learn(16)
+
+
+def test_multi_input_policy():
+    model = NoisyA3C("NoisyMultiInputPolicy", SimpleMultiObsEnv(), n_steps=4, policy_kwargs=dict(net_arch=[16]))
+    assert isinstance(model.policy.action_net, NoisyLinear)
+    model.learn(16)
+
+
+@pytest.mark.parametrize("noise_init", ["deepmind", "kaiming"])
+@pytest.mark.parametrize("noise_type", ["independent", "factorized"])
+def test_ortho_init_does_not_overwrite_noisy_init(noise_type, noise_init):
+    th.manual_seed(0)
+    model = NoisyA3C(
+        "NoisyMlpPolicy",
+        IdentityEnv(4),
+        policy_kwargs=dict(net_arch=[64], noise_type=noise_type, noise_init=noise_init, ortho_init=True),
+    )
+    head = model.policy.action_net
+    p = head.in_features
+    bound = np.sqrt(3 / p) if noise_type == "independent" else 1 / np.sqrt(p)
+    # SB3 would give the action net orthogonal weights of gain 0.01: tiny and orthonormal rows
+    assert head.weight_mu.abs().max() <= bound + 1e-6
+    assert head.weight_mu.abs().max() > 0.5 * bound
+    if noise_init == "deepmind":
+        expected_sigma = 0.017 if noise_type == "independent" else 0.5 / np.sqrt(p)
+        assert th.allclose(head.weight_sigma, th.full_like(head.weight_sigma, float(expected_sigma)))
+    # the plain hidden layers did get SB3's orthogonal init (gain sqrt(2))
+    w = model.policy.mlp_extractor.policy_net[0].weight
+    gram = w.T @ w if w.shape[0] >= w.shape[1] else w @ w.T
+    assert th.allclose(gram, 2 * th.eye(gram.shape[0]), atol=1e-4)
+
+
+def test_noise_is_on_during_rollouts_despite_eval_mode():
+    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", n_steps=5, policy_kwargs=dict(net_arch=[16]), seed=0)
+    seen = []
+
+    def spy(module, args, output):
+        seen.append((module.training, module.noise_enabled, module.weight_epsilon.clone()))
+
+    model.policy.action_net.register_forward_hook(spy)
+    model.learn(20)  # 4 rollouts of 5 steps, each followed by one update
+    acting = [s for s in seen if not s[0]]
+    assert acting, "no forward pass in eval mode was seen"
+    assert all(enabled for _, enabled, _ in acting)
+    # one noise sample per rollout: 5 acting passes share it, the next rollout draws another
+    eps = [e for _, _, e in seen]
+    assert th.equal(eps[0], eps[4])
+    assert not th.equal(eps[0], eps[-1])
+
+
+def test_noise_held_for_the_update_of_its_rollout():
+    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", n_steps=5, policy_kwargs=dict(net_arch=[16]), seed=0)
+    seen = []
+    model.policy.action_net.register_forward_hook(lambda m, a, o: seen.append((m.training, m.weight_epsilon.clone())))
+    model.learn(5)  # one rollout (5 eval-mode passes) then one update (train mode)
+    train_eps = [e for training, e in seen if training]
+    eval_eps = [e for training, e in seen if not training]
+    assert len(train_eps) == 1
+    assert all(th.equal(train_eps[0], e) for e in eval_eps)
+
+
+def test_per_step_resampling():
+    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", n_steps=5, noise_resample="step", policy_kwargs=dict(net_arch=[16]))
+    seen = []
+    model.policy.action_net.register_forward_hook(lambda m, a, o: seen.append(m.weight_epsilon.clone()))
+    model.learn(5)
+    assert not th.equal(seen[0], seen[1])
+
+
+def test_predict_deterministic_uses_mean_weights():
+    model = NoisyA3C("NoisyMlpPolicy", IdentityEnvBox(), policy_kwargs=dict(net_arch=[8], sigma_init=5.0), seed=0)
+    obs = np.array([0.3], dtype=np.float32)
+    policy = model.policy
+    with policy.mean_weights():
+        mean_action = policy.get_distribution(policy.obs_to_tensor(obs)[0]).distribution.mean
+    action, _ = model.predict(obs, deterministic=True)
+    assert np.allclose(action, np.clip(mean_action.detach().numpy()[0], -1, 1), atol=1e-6)
+    # the noise state is restored after predict, and the noisy mean differs from the mean-weight one
+    assert all(layer.noise_enabled for _, layer in policy.noisy_layers())
+    noisy_mean = policy.get_distribution(policy.obs_to_tensor(obs)[0]).distribution.mean
+    assert not th.allclose(noisy_mean, mean_action)
+
+
+def test_predict_stochastic_keeps_noise():
+    model = NoisyA3C("NoisyMlpPolicy", IdentityEnv(6), policy_kwargs=dict(net_arch=[8], sigma_init=3.0), seed=0)
+    obs = np.array(2)
+    policy = model.policy
+    t = policy.obs_to_tensor(obs)[0]
+    noisy_logits = policy.get_distribution(t).distribution.logits
+    with policy.mean_weights():
+        mean_logits = policy.get_distribution(t).distribution.logits
+    assert not th.allclose(noisy_logits, mean_logits)
+    model.predict(obs, deterministic=False)
+    assert all(layer.noise_enabled for _, layer in policy.noisy_layers())
+
+
+def test_sigma_logged(tmp_path):
+    from stable_baselines3.common.logger import configure
+
+    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", n_steps=5, policy_kwargs=dict(net_arch=[8]))
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(500, log_interval=1)
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    assert "noise/sigma_mean_action_net" in header
+    assert "noise/sigma_mean_value_net" in header
+
+
+def test_use_sde_rejected():
+    with pytest.raises(ValueError, match="use_sde"):
+        NoisyPPO("NoisyMlpPolicy", IdentityEnvBox(), use_sde=True)
