@@ -17,16 +17,18 @@ class EpisodeRecorder(BaseCallback):
     The "reward boundary" of the paper's Fig. 7(c): CartPole-v0 counts as solved when the mean
     of the last 100 episodes is at least 195.
 
-    :param threshold: Stop training once the windowed mean reaches it (``None``: never stop)
+    :param threshold: Reward boundary whose first crossing by the windowed mean is recorded
     :param window: Number of episodes in the mean
+    :param stop: Stop training at the crossing (otherwise only record it)
     :param verbose: Verbosity level
     """
 
-    def __init__(self, threshold: float | None = None, window: int = 100, verbose: int = 0) -> None:
+    def __init__(self, threshold: float | None = None, window: int = 100, stop: bool = True, verbose: int = 0) -> None:
         super().__init__(verbose)
         if window < 1:
             raise ValueError(f"window must be >= 1, got {window}")
         self.threshold = threshold
+        self.stop = stop
         self.window = window
         self.recent: deque[float] = deque(maxlen=window)
         #: (env steps, wall-clock seconds, episode return, episode length) for every episode
@@ -58,5 +60,6 @@ class EpisodeRecorder(BaseCallback):
                 self.solved_time = time.perf_counter() - self._start
                 if self.verbose:
                     print(f"Mean of the last {self.window} episodes >= {self.threshold} at {self.num_timesteps} steps")
-                return False
+                if self.stop:
+                    return False
         return True

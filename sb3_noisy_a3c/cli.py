@@ -1,0 +1,240 @@
+"""Command line: ``noisy-a3c`` (or ``python -m sb3_noisy_a3c``).
+
+``noisy-a3c`` alone runs the main job: the improved variant against standard A3C on CartPole-v0,
+printing a Table III-style comparison and writing a plot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import yaml
+
+from sb3_noisy_a3c import __version__
+from sb3_noisy_a3c.presets import PRESETS
+
+ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")
+
+
+class CliError(Exception):
+    """An error reported to the user as one line."""
+
+
+def _algo_class(name: str) -> Any:
+    from sb3_noisy_a3c import NoisyA3C, NoisyPPO
+
+    classes = {"noisy_a3c": NoisyA3C, "noisy_ppo": NoisyPPO}
+    if name not in classes:
+        raise CliError(f"unknown algorithm {name!r}; accepted: {', '.join(ALGOS)}")
+    return classes[name]
+
+
+def is_atari(env_id: str) -> bool:
+    """
+    Whether ``env_id`` is an ALE game (registered by ale-py).
+
+    :param env_id: Gymnasium environment id
+    """
+    spec = gym.spec(env_id)
+    return "ale_py" in str(spec.entry_point)
+
+
+def check_env_id(env_id: str) -> None:
+    """
+    Raise a one-line CliError unless ``env_id`` is registered.
+
+    :param env_id: Gymnasium environment id
+    """
+    try:
+        import ale_py
+
+        gym.register_envs(ale_py)
+    except ImportError:
+        pass
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as exc:
+        raise CliError(f"unknown environment id {env_id!r}: {exc}") from None
+
+
+def make_env(env_id: str, n_envs: int, seed: int) -> Any:
+    """
+    Vectorised training environments: SB3's Atari pipeline for ALE ids, Monitor-wrapped copies otherwise.
+
+    :param env_id: Gymnasium environment id
+    :param n_envs: Number of copies
+    :param seed: Seed of the first copy (copy i gets seed + i)
+    """
+    from stable_baselines3.common.env_util import make_atari_env, make_vec_env
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    if is_atari(env_id):
+        return VecFrameStack(make_atari_env(env_id, n_envs=n_envs, seed=seed), n_stack=4)
+    return make_vec_env(env_id, n_envs=n_envs, seed=seed)
+
+
+def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    from sb3_noisy_a3c.common.hyperparams import parse_value
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise CliError(f"--hyperparams takes key=value pairs, got {item!r}")
+        out[key] = parse_value(key, yaml.safe_load(raw))
+    return out
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
+    from sb3_noisy_a3c.presets import get_preset
+
+    check_env_id(args.env)
+    algo_cls = _algo_class(args.algo)
+    hyperparams = load_hyperparams(args.env, args.conf_file, args.algo, atari=is_atari(args.env))
+    run, kwargs = split_hyperparams(hyperparams)
+    kwargs.update(_parse_overrides(args.hyperparams))
+    policy = str(run.get("policy", "NoisyMlpPolicy"))
+    if args.preset is not None:
+        if args.algo != "noisy_a3c":
+            raise CliError("--preset applies to noisy_a3c only")
+        policy, kwargs = get_preset(args.preset).apply(policy, kwargs)
+    n_envs = args.n_envs or int(run.get("n_envs", 1))
+    timesteps = args.timesteps if args.timesteps is not None else int(run.get("n_timesteps", 100_000))
+    env = make_env(args.env, n_envs, args.seed)
+    try:
+        model = algo_cls(policy, env, seed=args.seed, tensorboard_log=args.tensorboard_log, verbose=args.verbose, **kwargs)
+    except TypeError as exc:
+        raise CliError(f"bad hyperparameter for {args.algo}: {exc}") from None
+    model.learn(timesteps, progress_bar=not args.no_progress_bar)
+    output = Path(args.output or Path("logs") / args.algo / f"{args.env}_{args.seed}")
+    output.parent.mkdir(parents=True, exist_ok=True)
+    model.save(output)
+    print(f"saved {output.with_suffix('.zip')}")
+    _print_evaluation(model, args.env, args.eval_episodes, args.seed + 10_000)
+    return 0
+
+
+def _print_evaluation(model: Any, env_id: str, episodes: int, seed: int) -> None:
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    env = make_env(env_id, 1, seed)
+    mean, std = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True)
+    env.close()
+    print(f"evaluation on {env_id}: {mean:.2f} ± {std:.2f} over {episodes} episodes (mean weights, greedy)")
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    check_env_id(args.env)
+    path = Path(args.path)
+    if not path.exists() and not path.with_suffix(".zip").exists():
+        raise CliError(f"no saved model at {path}")
+    algo = args.algo
+    if algo == "auto":
+        data, _, _ = load_from_zip_file(path)
+        algo = "noisy_ppo" if data is not None and "clip_range" in data else "noisy_a3c"
+    model = _algo_class(algo).load(path, device="cpu")
+    _print_evaluation(model, args.env, args.episodes, args.seed)
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from sb3_noisy_a3c.experiments import compare
+
+    check_env_id(args.env)
+    print(
+        f"Training {args.candidate} and {args.baseline} on {args.env}, seeds {' '.join(map(str, args.seeds))} "
+        f"(one process each; about a minute per seed and preset on 2 cores)",
+        flush=True,
+    )
+    _, _, table, paths = compare(
+        env_id=args.env,
+        baseline=args.baseline,
+        candidate=args.candidate,
+        seeds=args.seeds,
+        timesteps=args.timesteps,
+        out_dir=args.out,
+        n_eval_episodes=args.eval_episodes,
+        hyperparams_file=args.conf_file,
+        log=lambda line: print(line, flush=True),
+    )
+    print()
+    print(table)
+    for kind, path in paths.items():
+        print(f"{kind:>8}: {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="noisy-a3c",
+        description="NoisyA3C for Stable-Baselines3. Without a command: compare the improved variant with "
+        "standard A3C on CartPole-v0 (Table III).",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command")
+
+    compare = sub.add_parser("compare", help="train two presets over seeds, print Table III and write a plot")
+    compare.add_argument("--env", default="CartPole-v0")
+    compare.add_argument("--baseline", default="a3c", choices=list(PRESETS))
+    compare.add_argument("--candidate", default="improved-indep", choices=list(PRESETS))
+    compare.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    compare.add_argument("--timesteps", type=int, default=None, help="env steps per run (default: the YAML's)")
+    compare.add_argument("--eval-episodes", type=int, default=20)
+    compare.add_argument("--out", default="noisy_a3c_results", help="output folder")
+    compare.add_argument("--conf-file", default=None, help="rl-zoo YAML hyperparameter file")
+    compare.set_defaults(func=cmd_compare)
+
+    train = sub.add_parser("train", help="train one model and save it")
+    train.add_argument("--env", required=True, help="Gymnasium id, e.g. CartPole-v0")
+    train.add_argument("--algo", default="noisy_a3c", choices=list(ALGOS))
+    train.add_argument("--preset", default=None, choices=list(PRESETS), help="variant of the paper (noisy_a3c)")
+    train.add_argument("--timesteps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--n-envs", type=int, default=None)
+    train.add_argument("--tensorboard-log", default=None)
+    train.add_argument("--conf-file", default=None, help="rl-zoo YAML hyperparameter file")
+    train.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY=VALUE", help="override hyperparameters")
+    train.add_argument("--output", default=None, help="model path (default logs/ALGO/ENV_SEED.zip)")
+    train.add_argument("--eval-episodes", type=int, default=10)
+    train.add_argument("--no-progress-bar", action="store_true")
+    train.add_argument("--verbose", type=int, default=0)
+    train.set_defaults(func=cmd_train)
+
+    ev = sub.add_parser("eval", help="evaluate a saved model")
+    ev.add_argument("path")
+    ev.add_argument("--env", required=True)
+    ev.add_argument("--algo", default="auto", choices=["auto", *ALGOS])
+    ev.add_argument("--episodes", type=int, default=10)
+    ev.add_argument("--seed", type=int, default=0)
+    ev.set_defaults(func=cmd_eval)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``noisy-a3c``; returns the exit status."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        args = parser.parse_args(["compare", *(argv or [])])
+    try:
+        return int(args.func(args))
+    except (CliError, ValueError) as exc:
+        print(f"noisy-a3c: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("noisy-a3c: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

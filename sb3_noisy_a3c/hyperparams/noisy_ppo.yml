@@ -1,0 +1,35 @@
+# NoisyPPO hyperparameters in rl-baselines3-zoo's format (rl-zoo's PPO settings, noisy heads).
+default:
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'NoisyMlpPolicy'
+
+atari:
+  env_wrapper:
+    - stable_baselines3.common.atari_wrappers.AtariWrapper
+  frame_stack: 4
+  policy: 'NoisyCnnPolicy'
+  n_envs: 8
+  n_steps: 128
+  n_epochs: 4
+  batch_size: 256
+  n_timesteps: !!float 1e7
+  learning_rate: lin_2.5e-4
+  clip_range: lin_0.1
+  vf_coef: 0.5
+  ent_coef: 0.01
+
+CartPole-v0: &cartpole
+  n_envs: 8
+  n_timesteps: !!float 1e5
+  policy: 'NoisyMlpPolicy'
+  n_steps: 32
+  batch_size: 256
+  gae_lambda: 0.8
+  gamma: 0.98
+  n_epochs: 20
+  ent_coef: 0.0
+  learning_rate: lin_0.001
+  clip_range: lin_0.2
+
+CartPole-v1: *cartpole

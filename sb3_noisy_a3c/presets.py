@@ -1,0 +1,116 @@
+"""Named variants of the paper's experiments (Sec. IV, Fig. 7-8, Table III)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+
+#: Policy keyword arguments that only noisy policies accept
+NOISY_POLICY_KEYS: frozenset[str] = frozenset(
+    {"noise_type", "noise_init", "sigma_init", "negative_slope", "noisy_action_net", "noisy_value_net", "noisy_extractor"}
+)
+
+
+@dataclass(frozen=True)
+class Preset:
+    """
+    One variant of the algorithm: which noise, which advantage.
+
+    :param name: The preset's name (``--preset`` on the command line)
+    :param description: What the paper calls it
+    :param noisy: Whether the policy has NoisyNet heads
+    :param advantage: ``"gae"`` (the new advantage function) or ``"nstep"`` (standard A3C)
+    :param policy_kwargs: Noise settings passed to the noisy policy
+    """
+
+    name: str
+    description: str
+    noisy: bool
+    advantage: str
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def policy_name(self, kind: str = "Mlp") -> str:
+        """
+        The registered policy name for a network kind.
+
+        :param kind: ``"Mlp"``, ``"Cnn"`` or ``"MultiInput"``
+        """
+        if kind not in ("Mlp", "Cnn", "MultiInput"):
+            raise ValueError(f"Unknown policy kind {kind!r}; accepted values: Mlp, Cnn, MultiInput")
+        return f"{'Noisy' if self.noisy else ''}{kind}Policy"
+
+    def algorithm_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :class:`~sb3_noisy_a3c.NoisyA3C` that this preset fixes."""
+        if self.advantage == "nstep":
+            return {"advantage": "nstep", "gae_lambda": 1.0, "normalize_advantage": False}
+        return {"advantage": "gae"}
+
+    def apply(self, policy: str, kwargs: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+        """
+        Apply the preset to a policy name and hyperparameters (e.g. a block of the YAML file).
+
+        The network (``net_arch``, activation ...) is kept; noise settings are replaced by the
+        preset's, or removed for a preset without noise.
+
+        :param policy: Policy name from the hyperparameters (its kind, Mlp/Cnn/MultiInput, is kept)
+        :param kwargs: Constructor keyword arguments
+        :return: The preset's policy name and the new keyword arguments
+        """
+        kind = next((k for k in ("MultiInput", "Cnn") if k in policy), "Mlp")
+        kwargs = dict(kwargs)
+        policy_kwargs = {k: v for k, v in dict(kwargs.pop("policy_kwargs", None) or {}).items() if k not in NOISY_POLICY_KEYS}
+        if self.noisy:
+            policy_kwargs.update(self.policy_kwargs)
+        kwargs["policy_kwargs"] = policy_kwargs
+        kwargs.update(self.algorithm_kwargs())
+        return self.policy_name(kind), kwargs
+
+
+PRESETS: dict[str, Preset] = {
+    p.name: p
+    for p in (
+        Preset("a3c", "standard A3C: no noise, n-step returns (the original A3C of Table III)", False, "nstep"),
+        Preset("a3c-gae", "A3C after new dominance function processing: GAE only, no noise", False, "gae"),
+        Preset(
+            "noisynet-indep",
+            "Deepmind's in-depended Gaussian noise processing A3C",
+            True,
+            "nstep",
+            {"noise_type": "independent", "noise_init": "deepmind"},
+        ),
+        Preset(
+            "noisynet-fact",
+            "A3C after decomposed Gaussian noise processing (DeepMind's factorized noise)",
+            True,
+            "nstep",
+            {"noise_type": "factorized", "noise_init": "deepmind"},
+        ),
+        Preset(
+            "improved-indep",
+            "improved A3C combining novel in-depended Gaussian noise and a new dominance function",
+            True,
+            "gae",
+            {"noise_type": "independent", "noise_init": "kaiming"},
+        ),
+        Preset(
+            "improved-fact",
+            "A3C after newly decomposed Gaussian noise processing, with the new advantage function",
+            True,
+            "gae",
+            {"noise_type": "factorized", "noise_init": "kaiming"},
+        ),
+    )
+}
+
+
+def get_preset(name: str) -> Preset:
+    """
+    Look a preset up by name.
+
+    :param name: One of :data:`PRESETS`
+    """
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"Unknown preset {name!r}; accepted names: {', '.join(PRESETS)}") from None
