@@ -14,6 +14,7 @@ import math
 import platform
 import statistics
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -33,12 +34,28 @@ from sb3_noisy_a3c.presets import Preset, get_preset
 
 #: What the paper reports (Table III and the abstract), shown beside our own figures
 PAPER_TABLE3: dict[str, dict[str, Any]] = {
-    "CartPole-v0": {"task": "Balancing a pole on a moving cart", "standard": 195.4, "improved": 223.1, "gain": 14.2,
-                    "steps_gain": -14.4, "max_score": 200.0},
-    "PongNoFrameskip-v4": {"task": "Paddle game where score determines the winner", "standard": 18.5, "improved": 21.7,
-                           "gain": 17.8, "max_score": 21.0},
-    "BreakoutNoFrameskip-v4": {"task": "Brick-breaking game, score by bricks broken", "standard": 430.0,
-                               "improved": 488.0, "gain": 13.5, "max_score": None},
+    "CartPole-v0": {
+        "task": "Balancing a pole on a moving cart",
+        "standard": 195.4,
+        "improved": 223.1,
+        "gain": 14.2,
+        "steps_gain": -14.4,
+        "max_score": 200.0,
+    },
+    "PongNoFrameskip-v4": {
+        "task": "Paddle game where score determines the winner",
+        "standard": 18.5,
+        "improved": 21.7,
+        "gain": 17.8,
+        "max_score": 21.0,
+    },
+    "BreakoutNoFrameskip-v4": {
+        "task": "Brick-breaking game, score by bricks broken",
+        "standard": 430.0,
+        "improved": 488.0,
+        "gain": 13.5,
+        "max_score": None,
+    },
 }
 
 
@@ -116,7 +133,7 @@ def evaluate(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int) -> t
     eval_env = make_vec_env(env_id, n_envs=1, seed=seed)
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_episodes, deterministic=True)
     eval_env.close()
-    return float(mean), float(std)
+    return float(mean), float(std)  # type: ignore[arg-type]  # floats unless return_episode_rewards
 
 
 def run_one(
@@ -150,7 +167,9 @@ def run_one(
     model.learn(budget, callback=recorder, progress_bar=progress_bar)
     wall = time.perf_counter() - start
     eval_mean, eval_std = evaluate(model, env_id, n_eval_episodes, seed + 10_000)
-    model.get_env().close()
+    train_env = model.get_env()
+    if train_env is not None:
+        train_env.close()
     return RunResult(
         preset=preset,
         env_id=env_id,
@@ -214,7 +233,11 @@ def format_table(env_id: str, summary: dict[str, Any], baseline: str, candidate:
     paper = PAPER_TABLE3.get(env_id, {})
 
     def steps(s: dict[str, Any]) -> str:
-        return f"{s['steps_median']:,.0f} ({s['reached']}/{s['runs']})" if s["steps_median"] is not None else f"not reached (0/{s['runs']})"
+        return (
+            f"{s['steps_median']:,.0f} ({s['reached']}/{s['runs']})"
+            if s["steps_median"] is not None
+            else f"not reached (0/{s['runs']})"
+        )
 
     change = summary["steps_change_pct"]
     lines = [
@@ -287,7 +310,8 @@ def plot_curves(results: Sequence[RunResult], path: str | Path, title: str | Non
     grid = np.linspace(0, horizon, 300)
     for preset in dict.fromkeys(r.preset for r in results):
         curves = np.array([smoothed_curve(r.episodes, grid) for r in results if r.preset == preset])
-        with np.errstate(all="ignore"), _quiet():
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # grid points before a seed's first episode
             mean, low, high = np.nanmean(curves, 0), np.nanmin(curves, 0), np.nanmax(curves, 0)
         (line,) = ax.plot(grid, mean, label=f"{preset} ({len(curves)} seeds)")
         ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
@@ -303,20 +327,6 @@ def plot_curves(results: Sequence[RunResult], path: str | Path, title: str | Non
     fig.savefig(path)
     plt.close(fig)
     return path
-
-
-class _quiet:
-    """Silence numpy's 'mean of empty slice' warnings where a grid point has no episode yet."""
-
-    def __enter__(self) -> None:
-        import warnings
-
-        self._ctx = warnings.catch_warnings()
-        self._ctx.__enter__()
-        warnings.simplefilter("ignore", RuntimeWarning)
-
-    def __exit__(self, *args: object) -> None:
-        self._ctx.__exit__(*args)
 
 
 def write_results(results: Sequence[RunResult], summary: dict[str, Any], table: str, out_dir: str | Path) -> dict[str, Path]:
@@ -392,6 +402,7 @@ def compare(
     summary = summarise(results, baseline, candidate)
     table = format_table(env_id, summary, baseline, candidate)
     paths = write_results(results, summary, table, out_dir)
-    paths["plot"] = plot_curves(results, Path(out_dir) / f"{env_id}_reward_vs_steps.png",
-                                f"{env_id}: {candidate} vs {baseline}")
+    paths["plot"] = plot_curves(
+        results, Path(out_dir) / f"{env_id}_reward_vs_steps.png", f"{env_id}: {candidate} vs {baseline}"
+    )
     return results, summary, table, paths

@@ -87,7 +87,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
             else:  # pragma: no cover - every SB3 distribution used here has a linear head
                 replace_linear_layers(self.action_net, cfg)
         if self.noisy_value_net:
-            self.value_net = NoisyLinear.from_linear(self.value_net, cfg)
+            self.value_net = NoisyLinear.from_linear(self.value_net, cfg)  # type: ignore[assignment]
         # The optimizer built by SB3 holds the replaced layers' parameters: build it again
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-
 #: Policy keyword arguments that only noisy policies accept
 NOISY_POLICY_KEYS: frozenset[str] = frozenset(
     {"noise_type", "noise_init", "sigma_init", "negative_slope", "noisy_action_net", "noisy_value_net", "noisy_extractor"}

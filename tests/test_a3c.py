@@ -15,7 +15,9 @@ def _params(model):
 
 
 @pytest.mark.parametrize("algo", [NoisyA3C, NoisyPPO])
-@pytest.mark.parametrize("policy_kwargs", [dict(TINY, noise_type="factorized", noise_init="deepmind"), dict(TINY, noisy_extractor=True)])
+@pytest.mark.parametrize(
+    "policy_kwargs", [dict(TINY, noise_type="factorized", noise_init="deepmind"), dict(TINY, noisy_extractor=True)]
+)
 def test_save_load_round_trip(tmp_path, algo, policy_kwargs):
     kwargs = dict(n_steps=8) if algo is NoisyA3C else dict(n_steps=16, batch_size=16, n_epochs=1)
     model = algo("NoisyMlpPolicy", "CartPole-v1", policy_kwargs=policy_kwargs, seed=1, **kwargs)
@@ -174,3 +176,23 @@ def test_tensorboard_and_progress_bar(tmp_path):
     model.learn(200, progress_bar=True, log_interval=1)
     runs = list(tmp_path.glob("NoisyA3C_*"))
     assert runs and any(p.name.startswith("events.out.tfevents") for p in runs[0].iterdir())
+
+
+@pytest.mark.parametrize("advantage", ["gae", "nstep"])
+def test_plain_policy_matches_sb3_a2c(advantage):
+    """Without noise, NoisyA3C's update is SB3's A2C update: same seed, same weights, bit for bit."""
+    from stable_baselines3 import A2C
+
+    kwargs = dict(n_steps=5, gamma=0.97, ent_coef=0.01, vf_coef=0.5, seed=3, policy_kwargs=TINY)
+    ours = NoisyA3C("MlpPolicy", "CartPole-v1", advantage=advantage, **kwargs)
+    ours.learn(100)  # before building the other model: both draw from torch's global generator
+    theirs = A2C(
+        "MlpPolicy",
+        "CartPole-v1",
+        gae_lambda=ours.gae_lambda,
+        normalize_advantage=ours.normalize_advantage,
+        **kwargs,
+    )
+    theirs.learn(100)
+    for (name, a), (_, b) in zip(ours.policy.state_dict().items(), theirs.policy.state_dict().items(), strict=True):
+        assert th.equal(a, b), name

@@ -54,7 +54,12 @@ def test_heads_can_be_plain():
 
 def test_cnn_policy_noisy_fc_layer():
     env = FakeImageEnv(screen_height=40, screen_width=40, n_channels=1)
-    model = NoisyA3C("NoisyCnnPolicy", env, n_steps=4, policy_kwargs=dict(noisy_extractor=True, features_extractor_kwargs=dict(features_dim=32)))
+    model = NoisyA3C(
+        "NoisyCnnPolicy",
+        env,
+        n_steps=4,
+        policy_kwargs=dict(noisy_extractor=True, features_extractor_kwargs=dict(features_dim=32)),
+    )
     assert isinstance(model.policy.features_extractor.linear[0], NoisyLinear)
     model.learn(16)
 

@@ -184,7 +184,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         value_loss = F.mse_loss(data.returns, values)  # Eq. (10), q estimated by the lambda-return
         # Eq. (14): minus the entropy; estimated from the log-probabilities without a closed form
         entropy_loss = -th.mean(entropy) if entropy is not None else th.mean(log_prob)
-        loss = policy_loss + self.vf_coef * value_loss + self.ent_coef * entropy_loss  # Eq. (15)
+        loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss  # Eq. (15)
         terms = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy_loss": entropy_loss, "loss": loss}
         return loss, terms
 

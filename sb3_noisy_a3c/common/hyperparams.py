@@ -55,11 +55,32 @@ def parse_value(key: str, value: Any) -> Any:
             tree = ast.parse(value, mode="eval")
         except SyntaxError as exc:
             raise ValueError(f"policy_kwargs: cannot parse {value!r}: {exc.msg}") from None
-        allowed = (ast.Expression, ast.Call, ast.Name, ast.Load, ast.keyword, ast.Constant, ast.List, ast.Tuple, ast.Dict)
+        names = {"dict": dict, "nn": nn, "th": th}
+        allowed = (
+            ast.Expression,
+            ast.Call,
+            ast.keyword,
+            ast.Constant,
+            ast.List,
+            ast.Tuple,
+            ast.Dict,
+            ast.Load,
+            ast.UnaryOp,
+            ast.USub,
+            ast.Attribute,
+            ast.Name,
+        )
         for node in ast.walk(tree):
-            if not isinstance(node, (*allowed, ast.Attribute, ast.UnaryOp, ast.USub)):
+            if not isinstance(node, allowed):
                 raise ValueError(f"policy_kwargs: {type(node).__name__} is not allowed in {value!r}")
-        return eval(compile(tree, "<policy_kwargs>", "eval"), {"__builtins__": {}}, {"dict": dict, "nn": nn, "th": th})
+            if isinstance(node, ast.Name) and node.id not in names:
+                raise ValueError(f"policy_kwargs: name {node.id!r} is not allowed in {value!r}; use dict, nn or th")
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_"):
+                raise ValueError(f"policy_kwargs: attribute {node.attr!r} is not allowed in {value!r}")
+        try:
+            return eval(compile(tree, "<policy_kwargs>", "eval"), {"__builtins__": {}}, names)
+        except Exception as exc:  # an attribute that does not exist, a call with bad arguments
+            raise ValueError(f"policy_kwargs: cannot evaluate {value!r}: {exc}") from None
     return value
 
 
@@ -107,8 +128,7 @@ def split_hyperparams(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict
     unsupported = [key for key in hyperparams if key in ZOO_ONLY_KEYS]
     if unsupported:
         raise ValueError(
-            f"{', '.join(unsupported)}: rl-zoo wrapper settings are not handled by noisy-a3c train; "
-            "run them through rl_zoo3"
+            f"{', '.join(unsupported)}: rl-zoo wrapper settings are not handled by noisy-a3c train; run them through rl_zoo3"
         )
     run = {key: hyperparams[key] for key in RUN_KEYS if key in hyperparams}
     kwargs = {key: value for key, value in hyperparams.items() if key not in RUN_KEYS}

@@ -14,7 +14,12 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_noisy_a3c.policies import NoisyActorCriticPolicy
 
 NOISE_RESAMPLE: tuple[str, ...] = ("rollout", "step")
-SUPPORTED_ACTION_SPACES: tuple[type[spaces.Space], ...] = (spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary, spaces.Box)
+SUPPORTED_ACTION_SPACES: tuple[type[spaces.Space], ...] = (
+    spaces.Discrete,
+    spaces.MultiDiscrete,
+    spaces.MultiBinary,
+    spaces.Box,
+)
 
 
 class NoisyAlgorithmMixin:
@@ -32,7 +37,6 @@ class NoisyAlgorithmMixin:
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]]
-    policy: BasePolicy
     logger: Any
     observation_space: spaces.Space
     noise_resample: str
@@ -70,7 +74,8 @@ class NoisyAlgorithmMixin:
     @property
     def noisy_policy(self) -> NoisyActorCriticPolicy | None:
         """The policy if it has noisy layers, else ``None`` (plain SB3 policies are accepted)."""
-        return self.policy if isinstance(self.policy, NoisyActorCriticPolicy) else None
+        policy = getattr(self, "policy", None)  # set by the algorithm's _setup_model
+        return policy if isinstance(policy, NoisyActorCriticPolicy) else None
 
     def collect_rollouts(
         self,

@@ -201,10 +201,7 @@ class NoisyLinear(nn.Module):
     def reset_parameters(self) -> None:
         """Initialise mu and sigma as the configured initialisation prescribes."""
         p = self.in_features
-        if self.noise_type == "independent":
-            bound = math.sqrt(3.0 / p)
-        else:
-            bound = 1.0 / math.sqrt(p)
+        bound = math.sqrt(3.0 / p) if self.noise_type == "independent" else 1.0 / math.sqrt(p)
         self.weight_mu.uniform_(-bound, bound)
         if self.bias_mu is not None:
             self.bias_mu.uniform_(-bound, bound)

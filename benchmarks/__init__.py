@@ -1,0 +1,1 @@
+"""Benchmark scripts that regenerate the paper's tables and figures (results under benchmarks/results/)."""

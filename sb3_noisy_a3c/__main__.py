@@ -1,0 +1,5 @@
+import sys
+
+from sb3_noisy_a3c.cli import main
+
+sys.exit(main())

@@ -1,0 +1,85 @@
+import pytest
+from torch import nn
+
+from sb3_noisy_a3c import NoisyA3C
+from sb3_noisy_a3c.common.hyperparams import default_hyperparams_file, load_hyperparams, split_hyperparams
+from sb3_noisy_a3c.experiments import build_model
+from sb3_noisy_a3c.noisy import NoisyLinear
+from sb3_noisy_a3c.presets import PRESETS, get_preset
+
+
+@pytest.mark.parametrize("algo", ["noisy_a3c", "noisy_ppo"])
+def test_packaged_files_have_the_zoo_blocks(algo):
+    for env_id in ("default", "atari", "CartPole-v0"):
+        block = load_hyperparams(env_id, algo=algo)
+        assert "policy" in block and "n_envs" in block
+    assert default_hyperparams_file(algo).exists()
+
+
+def test_fallbacks():
+    assert load_hyperparams("Pendulum-v1") == load_hyperparams("default")
+    assert load_hyperparams("BreakoutNoFrameskip-v4", atari=True)["policy"] == "NoisyCnnPolicy"
+
+
+def test_policy_kwargs_string_is_parsed(tmp_path):
+    f = tmp_path / "h.yml"
+    f.write_text(
+        "E-v0:\n  policy: NoisyMlpPolicy\n  learning_rate: lin_0.001\n"
+        '  policy_kwargs: "dict(net_arch=[32], activation_fn=nn.ReLU, sigma_init=0.5)"\n'
+    )
+    block = load_hyperparams("E-v0", f)
+    assert block["policy_kwargs"] == {"net_arch": [32], "activation_fn": nn.ReLU, "sigma_init": 0.5}
+    assert block["learning_rate"](0.5) == pytest.approx(0.0005)
+    run, kwargs = split_hyperparams(block)
+    assert run == {"policy": "NoisyMlpPolicy"} and "learning_rate" in kwargs
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("E-v0: [1, 2\n", "not valid YAML"),
+        ("- 1\n- 2\n", "must map env ids"),
+        ("Other-v0: {n_envs: 2}\n", "no block for 'E-v0'"),
+        ("E-v0: 3\n", "must be a mapping"),
+        ("E-v0: {policy_kwargs: \"__import__('os').system('true')\"}\n", "not allowed"),
+        ('E-v0: {policy_kwargs: "dict(net_arch=[32]"}\n', "cannot parse"),
+        ("E-v0: {learning_rate: lin_fast}\n", "linear schedule"),
+    ],
+)
+def test_malformed_files(tmp_path, content, message):
+    f = tmp_path / "h.yml"
+    f.write_text(content)
+    with pytest.raises(ValueError, match=message):
+        load_hyperparams("E-v0", f)
+
+
+def test_zoo_only_keys_are_reported():
+    with pytest.raises(ValueError, match="normalize"):
+        split_hyperparams({"normalize": True, "n_steps": 5})
+
+
+def test_missing_file():
+    with pytest.raises(ValueError, match="does not exist"):
+        load_hyperparams("E-v0", "/nonexistent/file.yml")
+
+
+def test_preset_names():
+    assert list(PRESETS) == ["a3c", "a3c-gae", "noisynet-indep", "noisynet-fact", "improved-indep", "improved-fact"]
+    with pytest.raises(ValueError, match="accepted names: a3c, a3c-gae, noisynet-indep"):
+        get_preset("improved")
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_presets_build_the_variant(name):
+    preset = get_preset(name)
+    model, run = build_model("CartPole-v0", name, seed=0)
+    assert isinstance(model, NoisyA3C)
+    assert model.advantage == preset.advantage
+    noisy = [m for m in model.policy.modules() if isinstance(m, NoisyLinear)]
+    assert bool(noisy) == preset.noisy
+    if preset.noisy:
+        assert model.policy.noise_config.noise_type == preset.policy_kwargs["noise_type"]
+        assert model.policy.noise_config.noise_init == preset.policy_kwargs["noise_init"]
+    if preset.advantage == "nstep":
+        assert model.gae_lambda == 1.0 and not model.normalize_advantage
+    assert run["n_envs"] == model.n_envs
