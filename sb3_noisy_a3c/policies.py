@@ -15,12 +15,12 @@ from typing import Any
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor, NatureCNN
 from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
 from sb3_noisy_a3c.noisy.layers import NoiseConfig, NoisyLinear
-from sb3_noisy_a3c.noisy.utils import noisy_modules, replace_linear_layers
+from sb3_noisy_a3c.noisy.utils import noisy_modules, replace_linear_layers, sample_noise, set_noise
 
 
 class NoisyActorCriticPolicy(ActorCriticPolicy):
@@ -46,6 +46,9 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
     :param kwargs: Passed to :class:`~stable_baselines3.common.policies.ActorCriticPolicy`
     """
 
+    #: Features extractor used when ``features_extractor_class`` is not given
+    default_features_extractor: type[BaseFeaturesExtractor] = FlattenExtractor
+
     def __init__(
         self,
         observation_space: spaces.Space,
@@ -66,6 +69,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
                 "use_sde=True is not supported by noisy policies: NoisyNet layers are the exploration "
                 "mechanism. Use use_sde=False, or SB3's MlpPolicy for gSDE."
             )
+        kwargs.setdefault("features_extractor_class", self.default_features_extractor)
         # Set before super().__init__, which calls _build()
         self.noise_config = NoiseConfig(noise_type, noise_init, sigma_init, negative_slope)
         self.noisy_action_net = noisy_action_net
@@ -111,8 +115,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
 
     def sample_noise(self) -> None:
         """Draw a new epsilon in every noisy layer and switch the noise on."""
-        for _, layer in self.noisy_layers():
-            layer.sample_noise()
+        sample_noise(self)
 
     def set_noise(self, enabled: bool) -> None:
         """
@@ -120,8 +123,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
 
         :param enabled: ``False`` makes the policy act on the mean weights
         """
-        for _, layer in self.noisy_layers():
-            layer.set_noise(enabled)
+        set_noise(self, enabled)
 
     def remove_noise(self) -> None:
         """Act on the mean weights until :meth:`set_noise` or :meth:`sample_noise` is called."""
@@ -164,45 +166,19 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
 class NoisyActorCriticCnnPolicy(NoisyActorCriticPolicy):
     """
     :class:`NoisyActorCriticPolicy` with SB3's ``NatureCNN`` features extractor (for images).
-
-    :param observation_space: Observation space (images)
-    :param action_space: Action space
-    :param lr_schedule: Learning rate schedule
-    :param kwargs: See :class:`NoisyActorCriticPolicy`
+    Arguments as for :class:`NoisyActorCriticPolicy`.
     """
 
-    def __init__(
-        self,
-        observation_space: spaces.Space,
-        action_space: spaces.Space,
-        lr_schedule: Any,
-        *args: Any,
-        **kwargs: Any,
-    ) -> None:
-        kwargs.setdefault("features_extractor_class", NatureCNN)
-        super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
+    default_features_extractor = NatureCNN
 
 
 class NoisyMultiInputActorCriticPolicy(NoisyActorCriticPolicy):
     """
     :class:`NoisyActorCriticPolicy` with SB3's ``CombinedExtractor`` (for Dict observations).
-
-    :param observation_space: Observation space (a ``spaces.Dict``)
-    :param action_space: Action space
-    :param lr_schedule: Learning rate schedule
-    :param kwargs: See :class:`NoisyActorCriticPolicy`
+    Arguments as for :class:`NoisyActorCriticPolicy`.
     """
 
-    def __init__(
-        self,
-        observation_space: spaces.Space,
-        action_space: spaces.Space,
-        lr_schedule: Any,
-        *args: Any,
-        **kwargs: Any,
-    ) -> None:
-        kwargs.setdefault("features_extractor_class", CombinedExtractor)
-        super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
+    default_features_extractor = CombinedExtractor
 
 
 NoisyMlpPolicy = NoisyActorCriticPolicy

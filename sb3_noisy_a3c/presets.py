@@ -49,8 +49,9 @@ class Preset:
         """
         Apply the preset to a policy name and hyperparameters (e.g. a block of the YAML file).
 
-        The network (``net_arch``, activation ...) is kept; noise settings are replaced by the
-        preset's, or removed for a preset without noise.
+        The network (``net_arch``, activation ...) and the choice of noisy layers are kept; the
+        noise type and initialisation become the preset's; a preset without noise drops every
+        noise setting.
 
         :param policy: Policy name from the hyperparameters (its kind, Mlp/Cnn/MultiInput, is kept)
         :param kwargs: Constructor keyword arguments
@@ -58,9 +59,11 @@ class Preset:
         """
         kind = next((k for k in ("MultiInput", "Cnn") if k in policy), "Mlp")
         kwargs = dict(kwargs)
-        policy_kwargs = {k: v for k, v in dict(kwargs.pop("policy_kwargs", None) or {}).items() if k not in NOISY_POLICY_KEYS}
+        policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
         if self.noisy:
             policy_kwargs.update(self.policy_kwargs)
+        else:
+            policy_kwargs = {k: v for k, v in policy_kwargs.items() if k not in NOISY_POLICY_KEYS}
         kwargs["policy_kwargs"] = policy_kwargs
         kwargs.update(self.algorithm_kwargs())
         return self.policy_name(kind), kwargs

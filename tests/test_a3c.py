@@ -78,13 +78,28 @@ def test_different_seeds_differ():
 
 def test_defaults_follow_the_paper():
     model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1")
-    assert model.advantage == "gae" and model.gae_lambda == 0.95 and model.normalize_advantage
+    assert model.advantage == "gae" and model.gae_lambda == 0.95 and model.normalize_advantage == "running"
     assert model.policy.noise_config.noise_type == "independent"
     assert model.policy.noise_config.noise_init == "kaiming"
     standard = NoisyA3C("MlpPolicy", "CartPole-v1", advantage="nstep")
-    assert standard.gae_lambda == 1.0 and not standard.normalize_advantage
+    assert standard.gae_lambda == 1.0 and standard.normalize_advantage is False
     assert not any(isinstance(m, NoisyLinear) for m in standard.policy.modules())
     standard.learn(20)
+
+
+def test_running_standardisation():
+    """'running' divides by the bias-corrected running RMS of the advantages; 'batch' is SB3's."""
+    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", n_steps=4, policy_kwargs=TINY, advantage_ema=0.9)
+    a1, a2 = th.tensor([1.0, -3.0, 2.0]), th.tensor([0.5, 0.5, -0.5])
+    rms1 = a1.pow(2).mean().sqrt()
+    assert th.allclose(model._standardise(a1), a1 / rms1)
+    avg = 0.9 * 0.1 * a1.pow(2).mean() + 0.1 * a2.pow(2).mean()
+    assert th.allclose(model._standardise(a2), a2 / (avg / (1 - 0.9**2)).sqrt())
+    model.normalize_advantage = "batch"
+    out = model._standardise(a1)
+    assert th.allclose(out.mean(), th.tensor(0.0), atol=1e-6) and th.allclose(out.std(), th.tensor(1.0), atol=1e-4)
+    model.normalize_advantage = False
+    assert th.equal(model._standardise(a1), a1)
 
 
 def test_nstep_advantage_is_return_minus_value():
@@ -116,6 +131,8 @@ def test_nstep_advantage_is_return_minus_value():
         (dict(advantage="td"), "accepted values: gae, nstep"),
         (dict(advantage="nstep", gae_lambda=0.9), "n-step returns"),
         (dict(noise_resample="episode"), "accepted values: rollout, step"),
+        (dict(normalize_advantage="global"), "accepted values: 'running', 'batch', False"),
+        (dict(advantage_ema=1.0), r"advantage_ema must be a float in \[0, 1\)"),
         (dict(policy_kwargs=dict(noise_type="gaussian")), "accepted values: independent, factorized"),
         (dict(policy_kwargs=dict(noise_init="xavier")), "accepted values: deepmind, kaiming"),
         (dict(policy_kwargs=dict(sigma_init=-0.5)), "sigma_init must be a finite number >= 0"),
@@ -184,13 +201,14 @@ def test_plain_policy_matches_sb3_a2c(advantage):
     from stable_baselines3 import A2C
 
     kwargs = dict(n_steps=5, gamma=0.97, ent_coef=0.01, vf_coef=0.5, seed=3, policy_kwargs=TINY)
-    ours = NoisyA3C("MlpPolicy", "CartPole-v1", advantage=advantage, **kwargs)
+    norm = "batch" if advantage == "gae" else False
+    ours = NoisyA3C("MlpPolicy", "CartPole-v1", advantage=advantage, normalize_advantage=norm, **kwargs)
     ours.learn(100)  # before building the other model: both draw from torch's global generator
     theirs = A2C(
         "MlpPolicy",
         "CartPole-v1",
         gae_lambda=ours.gae_lambda,
-        normalize_advantage=ours.normalize_advantage,
+        normalize_advantage=bool(norm),
         **kwargs,
     )
     theirs.learn(100)

@@ -81,5 +81,5 @@ def test_presets_build_the_variant(name):
         assert model.policy.noise_config.noise_type == preset.policy_kwargs["noise_type"]
         assert model.policy.noise_config.noise_init == preset.policy_kwargs["noise_init"]
     if preset.advantage == "nstep":
-        assert model.gae_lambda == 1.0 and not model.normalize_advantage
+        assert model.gae_lambda == 1.0 and model.normalize_advantage is False
     assert run["n_envs"] == model.n_envs

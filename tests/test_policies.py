@@ -172,3 +172,15 @@ def test_sigma_logged(tmp_path):
 def test_use_sde_rejected():
     with pytest.raises(ValueError, match="use_sde"):
         NoisyPPO("NoisyMlpPolicy", IdentityEnvBox(), use_sde=True)
+
+
+def test_noisy_ppo_holds_noise_through_its_epochs():
+    model = NoisyPPO("NoisyMlpPolicy", "CartPole-v1", n_steps=16, batch_size=8, n_epochs=3, policy_kwargs=dict(net_arch=[8]))
+    seen = []
+    model.policy.action_net.register_forward_hook(lambda m, a, o: seen.append((m.training, m.weight_epsilon.clone())))
+    model.learn(16)  # one rollout, then 3 epochs x 2 minibatches
+    train_eps = [e for training, e in seen if training]
+    assert len(train_eps) == 6
+    assert all(th.equal(train_eps[0], e) for _, e in seen)
+    model.learn(16, reset_num_timesteps=False)
+    assert not th.equal(seen[-1][1], train_eps[0])

@@ -25,6 +25,7 @@ from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPo
 SelfNoisyA3C = TypeVar("SelfNoisyA3C", bound="NoisyA3C")
 
 ADVANTAGES: tuple[str, ...] = ("gae", "nstep")
+ADVANTAGE_NORMS: tuple[str | bool, ...] = ("running", "batch", False)
 _NOISE_KEYS = tuple(NoiseConfig.__dataclass_fields__)
 
 
@@ -58,8 +59,12 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
     :param use_rms_prop: RMSprop (A3C's optimizer) if True, else Adam
     :param advantage: ``"gae"`` (the paper's new advantage: GAE, standardised) or ``"nstep"``
         (the standard A3C advantage R_t - V(s_t) with n-step returns)
-    :param normalize_advantage: Standardise the advantages per update; ``None`` means True for
-        ``"gae"`` and False for ``"nstep"``
+    :param normalize_advantage: How the advantages are standardised before Eq. (11):
+        ``"running"`` divides them by their running root-mean-square (an exponential average over
+        updates, ``advantage_ema``), which keeps each batch's scale relative to the recent ones;
+        ``"batch"`` (or ``True``) is SB3's per-batch (A - mean) / std; ``False`` leaves them as they
+        are. ``None`` means ``"running"`` for ``"gae"`` and ``False`` for ``"nstep"``
+    :param advantage_ema: Decay of the running root-mean-square of ``normalize_advantage="running"``
     :param noise_resample: ``"rollout"`` (one noise sample per rollout, held for its update) or
         ``"step"`` (a new sample before every environment step)
     :param rollout_buffer_class: Rollout buffer class (default: SB3's RolloutBuffer)
@@ -97,7 +102,8 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         rms_prop_eps: float = 1e-5,
         use_rms_prop: bool = True,
         advantage: str = "gae",
-        normalize_advantage: bool | None = None,
+        normalize_advantage: bool | str | None = None,
+        advantage_ema: float = 0.99,
         noise_resample: str = "rollout",
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
@@ -118,7 +124,19 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         if advantage == "nstep" and gae_lambda != 1.0:
             raise ValueError(f"advantage='nstep' uses n-step returns (gae_lambda=1.0), got gae_lambda={gae_lambda}")
         if normalize_advantage is None:
-            normalize_advantage = advantage == "gae"
+            normalize_advantage = "running" if advantage == "gae" else False
+        if normalize_advantage is True:
+            normalize_advantage = "batch"
+        if normalize_advantage not in ADVANTAGE_NORMS:
+            raise ValueError(
+                f"Unknown normalize_advantage {normalize_advantage!r}; accepted values: "
+                f"{', '.join(map(repr, ADVANTAGE_NORMS))} (True means 'batch')"
+            )
+        if not (isinstance(advantage_ema, float) and 0.0 <= advantage_ema < 1.0):
+            raise ValueError(f"advantage_ema must be a float in [0, 1), got {advantage_ema!r}")
+        self.advantage_ema = advantage_ema
+        self._advantage_sq_avg = 0.0  # running mean of A^2, bias-corrected by the update count
+        self._advantage_avg_updates = 0
         if not isinstance(n_steps, int) or isinstance(n_steps, bool) or n_steps < 1:
             raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
         check_probability("gamma", gamma)
@@ -147,7 +165,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
             use_rms_prop=use_rms_prop,
             rollout_buffer_class=rollout_buffer_class,
             rollout_buffer_kwargs=rollout_buffer_kwargs,
-            normalize_advantage=normalize_advantage,
+            normalize_advantage=bool(normalize_advantage),
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
@@ -156,6 +174,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
             device=device,
             _init_setup_model=False,
         )
+        self.normalize_advantage = normalize_advantage  # type: ignore[assignment]  # a mode, not a flag
         self._check_policy_for_space(policy)
         if _init_setup_model:
             self._setup_model()
@@ -177,8 +196,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
 
         # Eq. (12)-(13): GAE(gamma, lambda) from SB3's RolloutBuffer (lambda = 1: n-step returns)
         advantages = data.advantages
-        if self.normalize_advantage and advantages.numel() > 1:
-            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        advantages = self._standardise(advantages)
 
         policy_loss = -(advantages * log_prob).mean()  # Eq. (11)
         value_loss = F.mse_loss(data.returns, values)  # Eq. (10), q estimated by the lambda-return
@@ -187,6 +205,26 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss  # Eq. (15)
         terms = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy_loss": entropy_loss, "loss": loss}
         return loss, terms
+
+    def _standardise(self, advantages: th.Tensor) -> th.Tensor:
+        """
+        Standardise the advantages ("reduce variance ... by standardizing", Sec. III-B).
+
+        :param advantages: GAE advantages of the rollout
+        :return: The advantages used in the policy loss, Eq. (11)
+        """
+        mode = self.normalize_advantage
+        if mode == "batch" and advantages.numel() > 1:
+            return (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        if mode == "running":
+            # A per-batch std rescales a well-fitted critic's small residuals to unit size and makes
+            # large, noisy policy steps; a running scale keeps small advantages small.
+            decay = self.advantage_ema
+            self._advantage_avg_updates += 1
+            self._advantage_sq_avg = decay * self._advantage_sq_avg + (1 - decay) * advantages.pow(2).mean().item()
+            rms = (self._advantage_sq_avg / (1 - decay**self._advantage_avg_updates)) ** 0.5
+            return advantages / (rms + 1e-8)
+        return advantages
 
     def _reduce_gradients(self) -> None:
         """Combine gradients across learners before the step; a single learner keeps its own."""
