@@ -3,7 +3,10 @@
 NoisyA3C (improved preset, packaged hyperparameters) against SB3 A2C with its defaults (8 envs)
 and SB3 PPO with rl-zoo's CartPole hyperparameters, the same seeds, in one run.
 
-    python -m benchmarks.cartpole_steps --seeds 0 1 2 3 4
+    python -m benchmarks.cartpole_steps --seeds 100 101 102 103 104
+
+The seeds default to 100-104, held out from the seeds 0-15 on which the packaged CartPole-v0
+hyperparameters were tuned.
 
 Writes benchmarks/results/cartpole_steps.{json,md,png}.
 """
@@ -147,7 +150,7 @@ def run(seeds: list[int], max_steps: int, out_dir: Path) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102, 103, 104])
     parser.add_argument("--max-steps", type=int, default=200_000)
     parser.add_argument("--threads", type=int, default=1, help="torch threads (1: the tiny MLPs run fastest)")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)

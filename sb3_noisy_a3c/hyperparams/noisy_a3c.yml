@@ -17,15 +17,19 @@ atari:
   ent_coef: 0.01
   vf_coef: 0.25
 
+# Tuned on seeds 0-15 (benchmarks use held-out seeds 100-104). A joint gradient clip couples the
+# separate actor and critic networks (the critic's large gradients shrink the actor's step): at 0.5
+# and 5 it learned slower, so it is effectively off here. Value-head noise also measured slower.
 CartPole-v0:
-  n_envs: 8
-  n_timesteps: !!float 6e4
+  n_envs: 16
+  n_timesteps: !!float 1e5
   policy: 'NoisyMlpPolicy'
   n_steps: 8
-  learning_rate: !!float 9e-3
+  learning_rate: !!float 5e-3
   use_rms_prop: False
   gamma: 0.98
   gae_lambda: 0.95
-  ent_coef: 0.001
+  ent_coef: 0.01
   vf_coef: 1.0
-  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.ReLU, sigma_init=2.0)"
+  max_grad_norm: 1000
+  policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False)"
