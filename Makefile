@@ -31,4 +31,4 @@ docs:
 check: lint typecheck test
 
 bench-cartpole:
-	$(PY) -m benchmarks.cartpole_steps --seeds 0 1 2 3 4
+	$(PY) -m benchmarks.cartpole_steps

@@ -26,6 +26,14 @@ def git_commit() -> str:
     return commit.strip() + ("-dirty" if dirty.strip() else "")
 
 
+def _command() -> str:
+    """The command line as typed: ``python -m benchmarks.NAME ...`` for a module run."""
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    program = f"-m {spec.name}" if spec is not None else sys.argv[0]
+    return " ".join(["python", program, *sys.argv[1:]])
+
+
 def provenance() -> dict[str, Any]:
     """A record of the commit, command line, machine and library versions."""
     import gymnasium
@@ -34,7 +42,7 @@ def provenance() -> dict[str, Any]:
 
     return {
         "commit": git_commit(),
-        "command": " ".join([Path(sys.executable).name, *sys.argv]),
+        "command": _command(),
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.system()} {platform.release()}",
         "python": platform.python_version(),

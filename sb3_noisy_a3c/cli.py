@@ -147,12 +147,15 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    import torch as th
+
     from sb3_noisy_a3c.experiments import compare
 
     check_env_id(args.env)
+    th.set_num_threads(args.threads)
     print(
         f"Training {args.candidate} and {args.baseline} on {args.env}, seeds {' '.join(map(str, args.seeds))} "
-        f"(one process each; about a minute per seed and preset on 2 cores)",
+        f"({args.threads} torch thread(s); on 2 cores a CartPole-v0 run takes about 10 s)",
         flush=True,
     )
     _, _, table, paths = compare(
@@ -186,7 +189,14 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--env", default="CartPole-v0")
     compare.add_argument("--baseline", default="a3c", choices=list(PRESETS))
     compare.add_argument("--candidate", default="improved-indep", choices=list(PRESETS))
-    compare.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    compare.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=[100, 101, 102, 103, 104],
+        help="seeds (default: 100-104, held out from the hyperparameter tuning)",
+    )
+    compare.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for small MLPs)")
     compare.add_argument("--timesteps", type=int, default=None, help="env steps per run (default: the YAML's)")
     compare.add_argument("--eval-episodes", type=int, default=20)
     compare.add_argument("--out", default="noisy_a3c_results", help="output folder")

@@ -286,13 +286,15 @@ def smoothed_curve(
     smooth = np.convolve(r, kernel, mode="full")[: len(r)]
     smooth[: len(kernel)] = np.cumsum(r[: len(kernel)]) / np.arange(1, len(kernel) + 1)
     out = np.interp(grid, x, smooth)
-    out[grid < x[0]] = np.nan
+    out[(grid < x[0]) | (grid > x[-1])] = np.nan  # no value outside the run
     return out
 
 
 def plot_curves(results: Sequence[RunResult], path: str | Path, title: str | None = None) -> Path:
     """
-    Fig. 7-style plot: smoothed training reward against env steps, mean over seeds with a min-max band.
+    Fig. 7-style plot: smoothed training reward against env steps, mean over seeds with a min-max band
+    and each seed as a thin line. Where runs have ended (e.g. stopped at the boundary), the mean is over
+    the runs still going.
 
     :param results: Runs (one or more presets)
     :param path: PNG file to write
@@ -314,7 +316,9 @@ def plot_curves(results: Sequence[RunResult], path: str | Path, title: str | Non
             warnings.simplefilter("ignore", RuntimeWarning)  # grid points before a seed's first episode
             mean, low, high = np.nanmean(curves, 0), np.nanmin(curves, 0), np.nanmax(curves, 0)
         (line,) = ax.plot(grid, mean, label=f"{preset} ({len(curves)} seeds)")
-        ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
+        ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.15)
+        for curve in curves:
+            ax.plot(grid, curve, color=line.get_color(), linewidth=0.5, alpha=0.5)
     threshold = results[0].threshold
     if threshold is not None:
         ax.axhline(threshold, color="grey", linestyle="--", linewidth=1, label=f"reward boundary {threshold:g}")
@@ -366,7 +370,7 @@ def compare(
     env_id: str = "CartPole-v0",
     baseline: str = "a3c",
     candidate: str = "improved-indep",
-    seeds: Sequence[int] = (0, 1, 2),
+    seeds: Sequence[int] = (100, 101, 102, 103, 104),
     timesteps: int | None = None,
     out_dir: str | Path = "noisy_a3c_results",
     n_eval_episodes: int = 20,
