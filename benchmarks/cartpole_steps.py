@@ -27,10 +27,11 @@ from stable_baselines3 import A2C, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 
-from benchmarks.provenance import RESULTS_DIR, provenance, provenance_markdown
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
+from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import RunResult, build_model, plot_curves
 
+RESULTS_DIR = Path(__file__).resolve().parent / "results"
 ENV_ID = "CartPole-v0"
 THRESHOLD = 195.0
 

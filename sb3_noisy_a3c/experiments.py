@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import platform
 import statistics
 import time
 import warnings
@@ -22,7 +21,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -30,6 +28,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from sb3_noisy_a3c.a3c import NoisyA3C
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
+from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.presets import Preset, get_preset
 
 #: What the paper reports (Table III and the abstract), shown beside our own figures
@@ -352,17 +351,15 @@ def write_results(results: Sequence[RunResult], summary: dict[str, Any], table: 
         writer.writeheader()
         for r in results:
             writer.writerow({k: v for k, v in asdict(r).items() if k != "episodes"})
-    meta = {
-        "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, torch threads {th.get_num_threads()}",
-        "python": platform.python_version(),
-        "torch": th.__version__,
+    meta: dict[str, Any] = {
+        "provenance": provenance(),
         "summary": summary,
         "runs": [asdict(r) for r in results],
     }
     summary_json = out / "summary.json"
     summary_json.write_text(json.dumps(meta, indent=1, default=str))
     table_md = out / "table3.md"
-    table_md.write_text(table)
+    table_md.write_text(table + "\n## How it was run\n\n" + provenance_markdown(meta["provenance"]))
     return {"runs": runs_csv, "summary": summary_json, "table": table_md}
 
 

@@ -139,7 +139,9 @@ def test_compare_writes_table_and_plot(tmp_path, capsys):
     assert (tmp_path / "CartPole-v1_reward_vs_steps.png").stat().st_size > 10_000
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert {r["preset"] for r in summary["runs"]} == {"a3c", "improved-indep"}
-    assert (tmp_path / "table3.md").read_text() in printed
+    table = (tmp_path / "table3.md").read_text()
+    assert table.split("\n## How it was run")[0].strip() in printed
+    assert "- commit: `" in table and "- command: `" in table
 
 
 def test_module_entry_point():

@@ -1,4 +1,4 @@
-"""How a benchmark result was made: commit, command, machine, versions."""
+"""How a result was made: commit, command, machine, versions (recorded beside every result file)."""
 
 from __future__ import annotations
 
@@ -10,12 +10,10 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
-
 
 def git_commit() -> str:
-    """The checked-out commit, with ``-dirty`` when the tree has uncommitted changes."""
-    root = Path(__file__).resolve().parent.parent
+    """The commit of the checkout the package runs from, ``-dirty`` with uncommitted changes, else ``unknown``."""
+    root = Path(__file__).resolve().parent.parent.parent
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True).stdout
         dirty = subprocess.run(
@@ -40,7 +38,10 @@ def provenance() -> dict[str, Any]:
     import stable_baselines3
     import torch
 
+    from sb3_noisy_a3c import __version__
+
     return {
+        "sb3_noisy_a3c": __version__,
         "commit": git_commit(),
         "command": _command(),
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
