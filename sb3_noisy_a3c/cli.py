@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -232,6 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``noisy-a3c``; returns the exit status."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # The paper's benchmark is CartPole-v0; gymnasium warns on every make() that v1 exists
+    warnings.filterwarnings("ignore", message=r".*The environment CartPole-v0 is out of date.*")
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

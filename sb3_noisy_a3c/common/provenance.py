@@ -28,7 +28,7 @@ def _command() -> str:
     """The command line as typed: ``python -m benchmarks.NAME ...`` for a module run."""
     main = sys.modules.get("__main__")
     spec = getattr(main, "__spec__", None)
-    program = f"-m {spec.name}" if spec is not None else sys.argv[0]
+    program = f"-m {spec.name.removesuffix('.__main__')}" if spec is not None else sys.argv[0]
     return " ".join(["python", program, *sys.argv[1:]])
 
 
