@@ -96,8 +96,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
     from sb3_noisy_a3c.presets import get_preset
 
-    check_env_id(args.env)
     algo_cls = _algo_class(args.algo)
+    check_env_id(args.env)
     hyperparams = load_hyperparams(args.env, args.conf_file, args.algo, atari=is_atari(args.env))
     run, kwargs = split_hyperparams(hyperparams)
     kwargs.update(_parse_overrides(args.hyperparams))
@@ -134,15 +134,20 @@ def _print_evaluation(model: Any, env_id: str, episodes: int, seed: int) -> None
 def cmd_eval(args: argparse.Namespace) -> int:
     from stable_baselines3.common.save_util import load_from_zip_file
 
+    if args.algo != "auto":
+        _algo_class(args.algo)
     check_env_id(args.env)
     path = Path(args.path)
     if not path.exists() and not path.with_suffix(".zip").exists():
         raise CliError(f"no saved model at {path}")
     algo = args.algo
-    if algo == "auto":
-        data, _, _ = load_from_zip_file(path)
-        algo = "noisy_ppo" if data is not None and "clip_range" in data else "noisy_a3c"
-    model = _algo_class(algo).load(path, device="cpu")
+    try:
+        if algo == "auto":
+            data, _, _ = load_from_zip_file(path)
+            algo = "noisy_ppo" if data is not None and "clip_range" in data else "noisy_a3c"
+        model = _algo_class(algo).load(path, device="cpu")
+    except Exception as exc:  # not a zip, not an SB3 save, another algorithm's save
+        raise CliError(f"cannot load a {algo} model from {path}: {type(exc).__name__}: {exc}") from None
     _print_evaluation(model, args.env, args.episodes, args.seed)
     return 0
 
@@ -151,7 +156,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     import torch as th
 
     from sb3_noisy_a3c.experiments import compare
+    from sb3_noisy_a3c.presets import get_preset
 
+    for name in (args.baseline, args.candidate):
+        get_preset(name)
     check_env_id(args.env)
     th.set_num_threads(args.threads)
     print(
@@ -188,8 +196,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     compare = sub.add_parser("compare", help="train two presets over seeds, print Table III and write a plot")
     compare.add_argument("--env", default="CartPole-v0")
-    compare.add_argument("--baseline", default="a3c", choices=list(PRESETS))
-    compare.add_argument("--candidate", default="improved-indep", choices=list(PRESETS))
+    compare.add_argument("--baseline", default="a3c", help=f"preset: {', '.join(PRESETS)}")
+    compare.add_argument("--candidate", default="improved-indep", help=f"preset: {', '.join(PRESETS)}")
     compare.add_argument(
         "--seeds",
         type=int,
@@ -206,8 +214,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = sub.add_parser("train", help="train one model and save it")
     train.add_argument("--env", required=True, help="Gymnasium id, e.g. CartPole-v0")
-    train.add_argument("--algo", default="noisy_a3c", choices=list(ALGOS))
-    train.add_argument("--preset", default=None, choices=list(PRESETS), help="variant of the paper (noisy_a3c)")
+    train.add_argument("--algo", default="noisy_a3c", help=f"one of {', '.join(ALGOS)}")
+    train.add_argument("--preset", default=None, help=f"variant of the paper (noisy_a3c): {', '.join(PRESETS)}")
     train.add_argument("--timesteps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--n-envs", type=int, default=None)
@@ -223,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("eval", help="evaluate a saved model")
     ev.add_argument("path")
     ev.add_argument("--env", required=True)
-    ev.add_argument("--algo", default="auto", choices=["auto", *ALGOS])
+    ev.add_argument("--algo", default="auto", help=f"auto (detect) or one of {', '.join(ALGOS)}")
     ev.add_argument("--episodes", type=int, default=10)
     ev.add_argument("--seed", type=int, default=0)
     ev.set_defaults(func=cmd_eval)

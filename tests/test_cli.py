@@ -103,11 +103,27 @@ def test_errors_are_one_line(argv, message, capsys):
     assert "\n" not in err and "Traceback" not in err
 
 
-def test_unknown_algo_is_rejected(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["train", "--env", "CartPole-v1", "--algo", "dqn"])
-    assert exc.value.code == 2
-    assert "invalid choice: 'dqn'" in capsys.readouterr().err
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["train", "--env", "CartPole-v1", "--algo", "dqn"], "unknown algorithm 'dqn'; accepted: noisy_a3c, noisy_ppo"),
+        (["eval", "x.zip", "--env", "CartPole-v1", "--algo", "dqn"], "unknown algorithm 'dqn'"),
+        (["train", "--env", "CartPole-v1", "--preset", "best"], "Unknown preset 'best'; accepted names: a3c, a3c-gae"),
+        (["compare", "--candidate", "best"], "Unknown preset 'best'; accepted names: a3c"),
+    ],
+)
+def test_unknown_names_are_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"noisy-a3c: error: {message}" or (err.startswith("noisy-a3c: error: ") and message in err)
+    assert "\n" not in err
+
+
+def test_eval_of_a_file_that_is_not_a_model(tmp_path, capsys):
+    bogus = tmp_path / "model.zip"
+    bogus.write_text("not a zip")
+    assert main(["eval", str(bogus), "--env", "CartPole-v1"]) == 2
+    assert "cannot load a" in capsys.readouterr().err
 
 
 def test_malformed_conf_file(tmp_path, capsys):
