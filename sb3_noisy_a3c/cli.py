@@ -99,21 +99,30 @@ def cmd_train(args: argparse.Namespace) -> int:
     algo_cls = _algo_class(args.algo)
     check_env_id(args.env)
     hyperparams = load_hyperparams(args.env, args.conf_file, args.algo, atari=is_atari(args.env))
+    hyperparams.update(_parse_overrides(args.hyperparams))  # run settings (n_envs, ...) too
     run, kwargs = split_hyperparams(hyperparams)
-    kwargs.update(_parse_overrides(args.hyperparams))
     policy = str(run.get("policy", "NoisyMlpPolicy"))
     if args.preset is not None:
         if args.algo != "noisy_a3c":
             raise CliError("--preset applies to noisy_a3c only")
         policy, kwargs = get_preset(args.preset).apply(policy, kwargs)
+    rank, world = int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1"))
+    if args.n_workers is not None or args.update is not None or world > 1:
+        if args.algo != "noisy_a3c":
+            raise CliError("--n-workers and --update apply to noisy_a3c only")
+        kwargs["n_workers"] = world if world > 1 else (args.n_workers or 1)
+        if args.update is not None:
+            kwargs["update"] = args.update
     n_envs = args.n_envs or int(run.get("n_envs", 1))
     timesteps = args.timesteps if args.timesteps is not None else int(run.get("n_timesteps", 100_000))
-    env = make_env(args.env, n_envs, args.seed)
+    env = make_env(args.env, n_envs, args.seed + rank * 10_007)
     try:
         model = algo_cls(policy, env, seed=args.seed, tensorboard_log=args.tensorboard_log, verbose=args.verbose, **kwargs)
     except TypeError as exc:
         raise CliError(f"bad hyperparameter for {args.algo}: {exc}") from None
-    model.learn(timesteps, progress_bar=not args.no_progress_bar)
+    model.learn(timesteps, progress_bar=not args.no_progress_bar and rank == 0)
+    if rank > 0:  # under torchrun, rank 0 saves and reports
+        return 0
     output = Path(args.output or Path("logs") / args.algo / f"{args.env}_{args.seed}")
     output.parent.mkdir(parents=True, exist_ok=True)
     model.save(output)
@@ -219,6 +228,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--timesteps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--n-envs", type=int, default=None)
+    train.add_argument(
+        "--n-workers", type=int, default=None, help="learner processes (noisy_a3c; under torchrun: the number of processes)"
+    )
+    train.add_argument("--update", default=None, help="averaged (default) or async, with --n-workers > 1")
     train.add_argument("--tensorboard-log", default=None)
     train.add_argument("--conf-file", default=None, help="rl-zoo YAML hyperparameter file")
     train.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY=VALUE", help="override hyperparameters")

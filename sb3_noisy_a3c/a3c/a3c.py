@@ -20,6 +20,9 @@ from torch.nn import functional as F
 
 from sb3_noisy_a3c.common.noisy_mixin import NoisyAlgorithmMixin, check_positive, check_probability
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
+from sb3_noisy_a3c.parallel.averaged import learn_averaged, torchrun_world
+from sb3_noisy_a3c.parallel.common import UPDATE_MODES, deferred_sigint, pickle_env
+from sb3_noisy_a3c.parallel.hogwild import learn_async
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
 
 SelfNoisyA3C = TypeVar("SelfNoisyA3C", bound="NoisyA3C")
@@ -27,6 +30,22 @@ SelfNoisyA3C = TypeVar("SelfNoisyA3C", bound="NoisyA3C")
 ADVANTAGES: tuple[str, ...] = ("gae", "nstep")
 ADVANTAGE_NORMS: tuple[str | bool, ...] = ("running", "batch", False)
 _NOISE_KEYS = tuple(NoiseConfig.__dataclass_fields__)
+
+
+def check_parallel_options(n_workers: int, update: str, worker_threads: int | None) -> None:
+    """
+    Raise a ValueError for impossible parallel settings, before any process starts.
+
+    :param n_workers: Number of learners
+    :param update: ``"averaged"`` or ``"async"``
+    :param worker_threads: Torch threads per learner, or None
+    """
+    if not isinstance(n_workers, int) or isinstance(n_workers, bool) or n_workers < 1:
+        raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
+    if update not in UPDATE_MODES:
+        raise ValueError(f"Unknown update {update!r}; accepted values: {', '.join(UPDATE_MODES)}")
+    if worker_threads is not None and (not isinstance(worker_threads, int) or worker_threads < 1):
+        raise ValueError(f"worker_threads must be an integer >= 1 or None, got {worker_threads!r}")
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -67,6 +86,13 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
     :param advantage_ema: Decay of the running root-mean-square of ``normalize_advantage="running"``
     :param noise_resample: ``"rollout"`` (one noise sample per rollout, held for its update) or
         ``"step"`` (a new sample before every environment step)
+    :param n_workers: Number of learner processes K; 1 is the single-process learner.
+        Paper: Sec. III-B, Fig. 3 and 5
+    :param update: How K > 1 learners combine their gradients: ``"averaged"`` (the paper's
+        average-gradient parallelisation over ``torch.distributed``: every learner steps with the
+        mean gradient, the weights stay identical) or ``"async"`` (the original A3C: Hogwild updates
+        of a model in shared memory, CPU only)
+    :param worker_threads: Torch threads per learner process (default: the cores divided by K)
     :param rollout_buffer_class: Rollout buffer class (default: SB3's RolloutBuffer)
     :param rollout_buffer_kwargs: Keyword arguments of the rollout buffer
     :param stats_window_size: Episodes averaged in the rollout logs
@@ -105,6 +131,9 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         normalize_advantage: bool | str | None = None,
         advantage_ema: float = 0.99,
         noise_resample: str = "rollout",
+        n_workers: int = 1,
+        update: str = "averaged",
+        worker_threads: int | None = None,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -148,6 +177,13 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         noise_kwargs = {k: v for k, v in (policy_kwargs or {}).items() if k in _NOISE_KEYS}
         NoiseConfig(**noise_kwargs)  # raises a ValueError naming the accepted values
         self._init_noise_options(noise_resample)
+        check_parallel_options(n_workers, update, worker_threads)
+        self.n_workers = n_workers
+        self.update = update
+        self.worker_threads = worker_threads
+        self._parallel: Any = None  # the running parallel mechanism, if any (never saved)
+        #: After averaged training: the weights checksum of every replica, by rank (all equal)
+        self.replica_checksums: list[str] = []
         self._check_action_space(env)
         self.advantage = advantage
 
@@ -176,6 +212,13 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         )
         self.normalize_advantage = normalize_advantage  # type: ignore[assignment]  # a mode, not a flag
         self._check_policy_for_space(policy)
+        if n_workers > 1 and update == "async" and self.device.type != "cpu":
+            raise ValueError(
+                f"update='async' (Hogwild) needs the model in CPU shared memory, but device is {self.device}; "
+                "use device='cpu', or update='averaged' for GPUs"
+            )
+        if n_workers > 1 and self.env is not None:
+            pickle_env(self.env)  # an env that cannot reach the workers fails here, not in a worker
         if _init_setup_model:
             self._setup_model()
 
@@ -226,8 +269,23 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
             return advantages / (rms + 1e-8)
         return advantages
 
-    def _reduce_gradients(self) -> None:
-        """Combine gradients across learners before the step; a single learner keeps its own."""
+    def _reduce_gradients(self) -> bool:
+        """
+        Combine gradients across learners before the step (the all-reduce of ``update="averaged"``).
+
+        :return: True if the learners agreed to stop (no step is taken)
+        """
+        if self._parallel is None:
+            return False
+        return bool(self._parallel.reduce_gradients(list(self.policy.parameters())))
+
+    def _optimizer_step(self) -> None:
+        """The optimizer step: the replica's own, or the shared model's in ``update="async"``."""
+        if self._parallel is not None and hasattr(self._parallel, "optimizer_step"):
+            self._parallel.optimizer_step(self.policy)
+            return
+        with deferred_sigint():  # a Ctrl-C never leaves half-updated weights
+            self.policy.optimizer.step()
 
     def _raise_non_finite(self, what: str, terms: dict[str, th.Tensor]) -> None:
         detail = ", ".join(f"{k}={v.item():.4g}" for k, v in terms.items())
@@ -250,12 +308,13 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
 
         self.policy.optimizer.zero_grad()
         loss.backward()
-        self._reduce_gradients()
+        if self._reduce_gradients():
+            return  # another learner announced the end of training
         grad_norm = th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
         if not th.isfinite(grad_norm):
             self.policy.optimizer.zero_grad()
             self._raise_non_finite("the gradient norm", {**terms, "grad_norm": grad_norm})
-        self.policy.optimizer.step()
+        self._optimizer_step()
         self._n_updates += 1
 
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
@@ -277,11 +336,48 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfNoisyA3C:
+        """
+        Train for ``total_timesteps`` env steps (of all learners together when ``n_workers > 1``).
+
+        :param total_timesteps: Env steps to train for
+        :param callback: SB3 callback(s), run by the main learner
+        :param log_interval: Updates between two log dumps
+        :param tb_log_name: TensorBoard run name
+        :param reset_num_timesteps: Start the step count from zero
+        :param progress_bar: Show SB3's progress bar
+        """
+        parallel = self._parallel is None and (self.n_workers > 1 or torchrun_world() is not None)
+        if not parallel:
+            return self._learn_in_process(
+                total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
+            )
+        check_parallel_options(self.n_workers, self.update, self.worker_threads)
+        if self.update == "async":
+            if torchrun_world() is not None:
+                raise ValueError("update='async' runs its workers itself; launch it with python, not torchrun")
+            learn_async(self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+        else:
+            learn_averaged(self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+        return self
+
+    def _learn_in_process(
+        self: SelfNoisyA3C,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int | None = 100,
+        tb_log_name: str = "NoisyA3C",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfNoisyA3C:
+        """SB3's learning loop in this process (one learner, or one of K with ``_parallel`` set)."""
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
-            log_interval=log_interval,
+            log_interval=log_interval,  # type: ignore[arg-type]
             tb_log_name=tb_log_name,
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_parallel"]

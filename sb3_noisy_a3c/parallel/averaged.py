@@ -1,0 +1,388 @@
+"""The paper's average-gradient parallelisation (Sec. III-B, Fig. 5) over ``torch.distributed``.
+
+K learners, each with its own environments (distinct seeds), its own noise sample and a replica of
+the policy, collect a rollout and compute gradients; the gradients are averaged by an all-reduce and
+every replica takes the same optimizer step, so the weights stay identical: the same result as "the
+main process averages the gradients, updates and broadcasts the weights", with one collective per
+update instead of two.
+
+On one machine the main process is rank 0 and spawns ranks 1..K-1 over loopback. Under ``torchrun``
+(``env://`` rendezvous) every process is launched by torchrun and joins the same way.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import queue
+import time
+from datetime import timedelta
+from typing import TYPE_CHECKING, Any
+
+import cloudpickle
+import torch as th
+import torch.distributed as dist
+import torch.multiprocessing as mp
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
+from stable_baselines3.common.type_aliases import MaybeCallback
+
+from sb3_noisy_a3c.parallel.common import (
+    SEED_STRIDE,
+    GlobalProgressBar,
+    GlobalSteps,
+    WorkerError,
+    WorkerReport,
+    describe_exit,
+    drain_reports,
+    free_port,
+    model_bytes,
+    null_logger,
+    pickle_env,
+    report_failure,
+    set_worker_threads,
+    stop_processes,
+    threads_per_worker,
+    weights_checksum,
+    worker_guard,
+)
+
+if TYPE_CHECKING:
+    from sb3_noisy_a3c.a3c.a3c import NoisyA3C
+
+#: Seconds a collective may wait for a peer (a peer that dies closes its socket sooner)
+COLLECTIVE_TIMEOUT_S = 120.0
+#: Seconds the spawned workers may take to start (import torch, build envs and the replica)
+STARTUP_TIMEOUT_S = 120.0
+
+
+def torchrun_world() -> tuple[int, int] | None:
+    """``(rank, world_size)`` when this process was launched by torchrun with several processes, else None."""
+    if "TORCHELASTIC_RUN_ID" not in os.environ and "MASTER_ADDR" not in os.environ:
+        return None
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world < 2:
+        return None
+    return int(os.environ["RANK"]), world
+
+
+def _backend(device: th.device, world: int) -> str:
+    # NCCL needs one GPU per rank; otherwise gloo (CPU tensors, also fine next to a GPU model)
+    if device.type == "cuda" and th.cuda.device_count() >= world:
+        return "nccl"
+    return "gloo"
+
+
+class AveragedContext:
+    """
+    One learner's part in the all-reduce: NoisyA3C's ``train`` calls :meth:`reduce_gradients`.
+
+    :param rank: This learner's rank (0 logs, runs callbacks and saves)
+    :param world: Number of learners
+    """
+
+    def __init__(self, rank: int, world: int) -> None:
+        self.rank = rank
+        self.world = world
+        #: Set when some learner has announced the end of training (rank 0's callbacks stopped it)
+        self.peers_stopped = False
+
+    def _flat(self, params: list[th.Tensor], flag: float) -> th.Tensor:
+        grads = [p.grad if p.grad is not None else th.zeros_like(p) for p in params]
+        device = params[0].device
+        return th.cat([g.detach().reshape(-1) for g in grads] + [th.tensor([flag], device=device, dtype=params[0].dtype)])
+
+    def reduce_gradients(self, params: list[th.Tensor]) -> bool:
+        """
+        Replace every gradient by its mean over the learners (Fig. 5).
+
+        :param params: The policy's parameters, in the same order on every learner
+        :return: True if a learner announced the end of training (no step is taken then)
+        """
+        flat = self._flat(params, 0.0)
+        dist.all_reduce(flat, op=dist.ReduceOp.SUM)
+        if flat[-1].item() > 0:
+            self.peers_stopped = True
+            return True
+        flat = flat[:-1] / self.world
+        offset = 0
+        for p in params:
+            n = p.numel()
+            if p.grad is None:
+                p.grad = th.zeros_like(p)
+            p.grad.copy_(flat[offset : offset + n].view_as(p))
+            offset += n
+        return False
+
+    def announce_stop(self, params: list[th.Tensor]) -> None:
+        """
+        Tell the other learners, which wait in :meth:`reduce_gradients`, that training has ended.
+
+        :param params: The policy's parameters (for the size of the message)
+        """
+        flat = self._flat(params, 1.0)
+        dist.all_reduce(flat, op=dist.ReduceOp.SUM)
+        self.peers_stopped = True
+
+
+def _callbacks(model: NoisyA3C, ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool) -> CallbackList:
+    items: list[BaseCallback] = [GlobalSteps(ctx.world, lambda: ctx.peers_stopped)]
+    if ctx.rank == 0:
+        if isinstance(callback, list):
+            items.extend(callback)
+        elif isinstance(callback, BaseCallback):
+            items.append(callback)
+        elif callback is not None:
+            items.append(ConvertCallback(callback))
+        if progress_bar:
+            items.append(GlobalProgressBar(ctx.world))
+    return CallbackList(items)
+
+
+def _run_rank(
+    model: NoisyA3C,
+    ctx: AveragedContext,
+    total_timesteps: int,
+    callback: MaybeCallback,
+    log_interval: int,
+    tb_log_name: str,
+    reset_num_timesteps: bool,
+    progress_bar: bool,
+) -> None:
+    model._parallel = ctx
+    try:
+        model._learn_in_process(
+            total_timesteps,
+            callback=_callbacks(model, ctx, callback, progress_bar),
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+        )
+        stopped_early = model.num_timesteps < model._total_timesteps
+        if stopped_early and not ctx.peers_stopped:
+            ctx.announce_stop(list(model.policy.parameters()))
+        # every replica must hold the same weights after the same averaged steps
+        checksums: list[Any] = [None] * ctx.world
+        dist.all_gather_object(checksums, weights_checksum(model.policy))
+        model.replica_checksums = checksums
+        if len(set(checksums)) != 1:
+            raise WorkerError(f"the replicas' weights differ after training (checksums {checksums})")
+    finally:
+        model._parallel = None
+
+
+def _worker_main(
+    rank: int,
+    world: int,
+    port: int,
+    payload: bytes,
+    status_queue: Any,
+    error_queue: Any,
+) -> None:
+    """Entry point of a spawned learner (rank >= 1)."""
+    worker_guard(rank, error_queue)
+    try:
+        job = cloudpickle.loads(payload)
+        set_worker_threads(job["threads"])
+        from sb3_noisy_a3c.a3c.a3c import NoisyA3C
+
+        env = cloudpickle.loads(job["env"])
+        model = NoisyA3C.load(io.BytesIO(job["model"]), env=env, device=job["device"])
+        model._last_obs = None  # this learner's own environments start fresh
+        model.set_random_seed(job["seed"] + rank * SEED_STRIDE)
+        model.set_logger(null_logger())
+        status_queue.put(("ready", rank))
+        backend = _backend(model.device, world)
+        dist.init_process_group(
+            backend,
+            init_method=f"tcp://127.0.0.1:{port}",
+            rank=rank,
+            world_size=world,
+            timeout=timedelta(seconds=COLLECTIVE_TIMEOUT_S),
+        )
+        try:
+            _run_rank(
+                model,
+                AveragedContext(rank, world),
+                job["total_timesteps"],
+                None,
+                job["log_interval"],
+                "worker",
+                job["reset_num_timesteps"],
+                False,
+            )
+        finally:
+            dist.destroy_process_group()
+    except BaseException as exc:
+        report_failure(rank, error_queue, exc)
+        raise SystemExit(1) from None
+
+
+def _wait_ready(processes: list[Any], status_queue: Any, error_queue: Any, reports: dict[int, WorkerReport]) -> None:
+    ready: set[int] = set()
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    while len(ready) < len(processes):
+        try:
+            _, rank = status_queue.get(timeout=0.2)
+            ready.add(rank)
+        except queue.Empty:
+            pass
+        drain_reports(error_queue, reports)
+        for rank, proc in enumerate(processes, start=1):
+            reason = describe_exit(rank, proc, reports)
+            if reason is not None or (not proc.is_alive() and rank not in ready):
+                raise WorkerError(reason or f"worker {rank} (pid {proc.pid}) stopped before it was ready")
+        if time.monotonic() > deadline:
+            raise WorkerError(
+                f"workers {sorted(set(range(1, len(processes) + 1)) - ready)} did not start within {STARTUP_TIMEOUT_S:.0f} s"
+            )
+
+
+def _diagnose(processes: list[Any], error_queue: Any, reports: dict[int, WorkerReport]) -> str | None:
+    # give a dying worker a moment to report and exit, then name it
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:
+        drain_reports(error_queue, reports)
+        reasons = [r for rank, p in enumerate(processes, start=1) if (r := describe_exit(rank, p, reports))]
+        if reasons:
+            return "; ".join(reasons)
+        time.sleep(0.1)
+    return None
+
+
+def learn_averaged(
+    model: NoisyA3C,
+    total_timesteps: int,
+    callback: MaybeCallback,
+    log_interval: int,
+    tb_log_name: str,
+    reset_num_timesteps: bool,
+    progress_bar: bool,
+) -> None:
+    """
+    Train ``model`` with ``model.n_workers`` learners averaging their gradients.
+
+    Under torchrun this process is one of the learners; otherwise it is rank 0 and spawns the others.
+
+    :param model: The model; its weights are rank 0's, identical to every replica's
+    :param total_timesteps: Env steps of all learners together
+    :param callback: Callbacks, run by rank 0
+    :param log_interval: Updates between log dumps (rank 0)
+    :param tb_log_name: TensorBoard run name
+    :param reset_num_timesteps: As in SB3
+    :param progress_bar: SB3's progress bar, counting all learners' steps
+    """
+    launched = torchrun_world()
+    if launched is not None:
+        _learn_under_torchrun(
+            model, *launched, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
+        )
+        return
+    world = model.n_workers
+    seed = model.seed if model.seed is not None else int.from_bytes(os.urandom(4), "little")
+    payload = cloudpickle.dumps(
+        {
+            "env": pickle_env(model.env),
+            "model": model_bytes(model),
+            "device": str(model.device),
+            "seed": seed,
+            "threads": threads_per_worker(world, model.worker_threads),
+            "total_timesteps": total_timesteps,
+            "log_interval": log_interval,
+            "reset_num_timesteps": reset_num_timesteps,
+        }
+    )
+    context = mp.get_context("spawn")
+    status_queue, error_queue = context.Queue(), context.Queue()
+    port = free_port()
+    processes = [
+        context.Process(
+            target=_worker_main,
+            args=(rank, world, port, payload, status_queue, error_queue),
+            daemon=True,
+            name=f"noisy-a3c-learner-{rank}",
+        )
+        for rank in range(1, world)
+    ]
+    reports: dict[int, WorkerReport] = {}
+    previous_threads = th.get_num_threads()
+    initialised = False
+    try:
+        for proc in processes:
+            proc.start()
+        _wait_ready(processes, status_queue, error_queue, reports)
+        th.set_num_threads(threads_per_worker(world, model.worker_threads))
+        dist.init_process_group(
+            _backend(model.device, world),
+            init_method=f"tcp://127.0.0.1:{port}",
+            rank=0,
+            world_size=world,
+            timeout=timedelta(seconds=COLLECTIVE_TIMEOUT_S),
+        )
+        initialised = True
+        _run_rank(
+            model,
+            AveragedContext(0, world),
+            total_timesteps,
+            callback,
+            log_interval,
+            tb_log_name,
+            reset_num_timesteps,
+            progress_bar,
+        )
+    except (RuntimeError, ConnectionError) as exc:
+        if isinstance(exc, WorkerError):
+            raise
+        reason = _diagnose(processes, error_queue, reports)
+        if reason is None:
+            raise
+        raise WorkerError(f"averaged-gradient training failed: {reason}") from exc
+    finally:
+        if initialised:
+            dist.destroy_process_group()
+        stop_processes(processes, grace_s=0.0 if any(p.is_alive() for p in processes) and not initialised else 5.0)
+        th.set_num_threads(previous_threads)
+        for q in (status_queue, error_queue):
+            q.close()
+            q.cancel_join_thread()
+
+
+def _learn_under_torchrun(
+    model: NoisyA3C,
+    rank: int,
+    world: int,
+    total_timesteps: int,
+    callback: MaybeCallback,
+    log_interval: int,
+    tb_log_name: str,
+    reset_num_timesteps: bool,
+    progress_bar: bool,
+) -> None:
+    created = not dist.is_initialized()
+    if created:
+        dist.init_process_group(
+            _backend(model.device, world), init_method="env://", timeout=timedelta(seconds=COLLECTIVE_TIMEOUT_S)
+        )
+    try:
+        # every process built its own model: start all replicas from rank 0's weights (noise stays own)
+        with th.no_grad():
+            for name, tensor in model.policy.state_dict().items():
+                if not name.endswith("_epsilon"):
+                    dist.broadcast(tensor, src=0)
+        if rank > 0:
+            seed = model.seed if model.seed is not None else 0
+            model.set_random_seed(seed + rank * SEED_STRIDE)
+            model._last_obs = None
+            model.set_logger(null_logger())
+        _run_rank(
+            model,
+            AveragedContext(rank, world),
+            total_timesteps,
+            callback,
+            log_interval,
+            tb_log_name,
+            reset_num_timesteps,
+            progress_bar,
+        )
+    finally:
+        if created:
+            dist.destroy_process_group()

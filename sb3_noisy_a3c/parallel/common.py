@@ -1,0 +1,264 @@
+"""What both parallel update mechanisms share: worker processes, their faults, threads and steps."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import os
+import signal
+import socket
+import threading
+import time
+import traceback
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import cloudpickle
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
+from stable_baselines3.common.logger import Logger
+
+UPDATE_MODES: tuple[str, ...] = ("averaged", "async")
+#: Seeds of worker k: ``seed + k * SEED_STRIDE`` (environments and noise), distinct for every worker
+SEED_STRIDE = 10_007
+#: How long stopping workers may take before they are killed (SIGINT must stop all within 10 s)
+STOP_GRACE_S = 5.0
+
+
+class WorkerError(RuntimeError):
+    """A parallel learner failed: it raised, was killed, or its peers lost contact with it."""
+
+
+def threads_per_worker(n_workers: int, requested: int | None = None) -> int:
+    """
+    Torch threads for each of ``n_workers`` processes, so that together they do not oversubscribe the cores.
+
+    :param n_workers: Number of learner processes
+    :param requested: An explicit thread count (``worker_threads``), which wins
+    """
+    if requested is not None:
+        return requested
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, cores // n_workers)
+
+
+def free_port() -> int:
+    """A free TCP port on 127.0.0.1 for the process group's rendezvous."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def pickle_env(env: Any) -> bytes:
+    """
+    The training environment as bytes for the worker processes, or a ValueError before any starts.
+
+    :param env: The model's VecEnv
+    """
+    try:
+        return cloudpickle.dumps(env)
+    except Exception as exc:
+        raise ValueError(
+            f"The environment cannot be pickled to a worker process ({type(exc).__name__}: {exc}). "
+            "With n_workers > 1, pass an env id, a DummyVecEnv of picklable environments (make_vec_env), "
+            "or a VecEnv wrapper around one; SubprocVecEnv cannot be sent to workers."
+        ) from None
+
+
+def model_bytes(model: Any) -> bytes:
+    """
+    The model (weights, optimizer state, counters) as SB3 saves it, for building replicas.
+
+    :param model: The model to copy
+    """
+    buffer = io.BytesIO()
+    model.save(buffer)
+    return buffer.getvalue()
+
+
+def weights_checksum(policy: th.nn.Module) -> str:
+    """
+    SHA-256 of the policy's parameters and non-noise buffers, to check that replicas are identical.
+
+    :param policy: The policy
+    """
+    digest = hashlib.sha256()
+    for name, tensor in policy.state_dict().items():
+        if not name.endswith("_epsilon"):  # every learner draws its own noise
+            digest.update(name.encode())
+            digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()
+
+
+def null_logger() -> Logger:
+    """A logger that writes nothing: workers other than the main one do not log."""
+    return Logger(folder=None, output_formats=[])
+
+
+@dataclass
+class WorkerReport:
+    """What a failed worker said before dying."""
+
+    rank: int
+    pid: int
+    error: str
+
+
+def describe_exit(rank: int, process: Any, reports: dict[int, WorkerReport]) -> str | None:
+    """
+    Why a worker stopped, in words, or None if it is still running or ended cleanly.
+
+    :param rank: The worker's rank
+    :param process: Its multiprocessing Process
+    :param reports: Errors the workers sent before exiting, by rank
+    """
+    if rank in reports:
+        return f"worker {rank} (pid {reports[rank].pid}) raised: {reports[rank].error}"
+    code = process.exitcode
+    if code is None or code == 0:
+        return None
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"worker {rank} (pid {process.pid}) was killed by {name}"
+    return f"worker {rank} (pid {process.pid}) exited with status {code}"
+
+
+def drain_reports(queue: Any, reports: dict[int, WorkerReport]) -> None:
+    """
+    Move every error report waiting in ``queue`` into ``reports``.
+
+    :param queue: The multiprocessing queue workers report on
+    :param reports: Reports by rank, updated in place
+    """
+    while True:
+        try:
+            rank, pid, error = queue.get_nowait()
+        except Exception:  # queue.Empty, or a queue already closed
+            return
+        reports[rank] = WorkerReport(rank, pid, error)
+
+
+def stop_processes(processes: list[Any], grace_s: float = STOP_GRACE_S) -> None:
+    """
+    End worker processes: wait ``grace_s``, then SIGTERM, then SIGKILL; leaves none behind.
+
+    :param processes: multiprocessing Processes
+    :param grace_s: Seconds to wait before terminating
+    """
+    deadline = time.monotonic() + grace_s
+    for proc in processes:
+        proc.join(timeout=max(0.0, deadline - time.monotonic()))
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=2.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(timeout=2.0)
+
+
+def worker_guard(rank: int, error_queue: Any) -> None:
+    """
+    Set up a worker process: ignore SIGINT (the main process stops the workers) and exit if the
+    main process disappears, so that no worker outlives it.
+
+    :param rank: The worker's rank (for messages)
+    :param error_queue: Queue on which the worker reports a failure
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(3)
+
+    threading.Thread(target=watch, name=f"worker-{rank}-parent-watch", daemon=True).start()
+
+
+def report_failure(rank: int, error_queue: Any, exc: BaseException) -> None:
+    """
+    Send a worker's exception to the main process.
+
+    :param rank: The worker's rank
+    :param error_queue: The queue to send on
+    :param exc: The exception
+    """
+    text = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+    with contextlib.suppress(Exception):
+        error_queue.put((rank, os.getpid(), text))
+        error_queue.close()
+        error_queue.join_thread()
+
+
+@contextlib.contextmanager
+def deferred_sigint() -> Iterator[None]:
+    """
+    Hold a Ctrl-C (SIGINT) until the block ends, so that an optimizer step is never cut in half and
+    the weights stay consistent. Outside the main thread it does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[Any] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(frame))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if received:
+            raise KeyboardInterrupt
+
+
+class GlobalSteps(BaseCallback):
+    """
+    First callback of every learner in averaged mode: the K learners step in lockstep, so each step
+    of one learner's ``n_envs`` environments is ``K * n_envs`` global steps. ``num_timesteps`` (and so
+    ``learn(total_timesteps)``, the logger and every later callback) counts all learners' steps.
+
+    :param n_workers: Number of learners
+    :param should_stop: Called at every step; training stops when it returns True
+    """
+
+    def __init__(self, n_workers: int, should_stop: Any) -> None:
+        super().__init__()
+        self.n_workers = n_workers
+        self.should_stop = should_stop
+
+    def _on_step(self) -> bool:
+        assert self.model is not None
+        self.model.num_timesteps += (self.n_workers - 1) * self.training_env.num_envs
+        return not self.should_stop()
+
+
+class GlobalProgressBar(ProgressBarCallback):
+    """SB3's progress bar, advancing by the steps of all learners.
+
+    :param n_workers: Number of learners in lockstep
+    """
+
+    def __init__(self, n_workers: int) -> None:
+        super().__init__()
+        self.n_workers = n_workers
+
+    def _on_step(self) -> bool:
+        self.pbar.update(self.training_env.num_envs * self.n_workers)
+        return True
+
+
+def set_worker_threads(threads: int) -> None:
+    """
+    Set the torch thread count of a worker process.
+
+    :param threads: Threads for intra-op parallelism
+    """
+    th.set_num_threads(threads)
+    with contextlib.suppress(RuntimeError):  # only settable before the first parallel op
+        th.set_num_interop_threads(1)

@@ -1,0 +1,326 @@
+"""The original asynchronous A3C (Mnih et al. 2016): Hogwild updates of a model in shared memory.
+
+The policy's parameters and the optimizer's statistics (RMSprop's square averages, Adam's moments and
+step counts) live in shared memory, as in ikostrikov/pytorch-a3c and pfrl. Each of K worker
+processes copies the shared weights into its own replica, collects ``n_steps`` with its own
+environments and noise sample, computes the gradient of Eq. (15) and applies it to the shared
+weights with the shared optimizer, without a lock. A shared counter holds the global step count.
+The main process does not learn: it runs the callbacks, evaluates and logs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import queue
+import time
+import warnings
+from typing import TYPE_CHECKING, Any
+
+import cloudpickle
+import numpy as np
+import torch as th
+import torch.multiprocessing as mp
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.type_aliases import MaybeCallback
+
+from sb3_noisy_a3c.parallel.common import (
+    SEED_STRIDE,
+    STOP_GRACE_S,
+    GlobalProgressBar,
+    WorkerError,
+    WorkerReport,
+    describe_exit,
+    drain_reports,
+    model_bytes,
+    null_logger,
+    pickle_env,
+    report_failure,
+    set_worker_threads,
+    stop_processes,
+    threads_per_worker,
+    worker_guard,
+)
+
+if TYPE_CHECKING:
+    from sb3_noisy_a3c.a3c.a3c import NoisyA3C
+
+#: Seconds between two looks of the main process at the workers
+POLL_S = 0.05
+
+
+def share_optimizer_state(optimizer: th.optim.Optimizer) -> list[dict[str, Any]]:
+    """
+    Create the optimizer's per-parameter statistics if they do not exist yet and move them to shared memory.
+
+    A step with zero gradients creates them (RMSprop and Adam change nothing on a zero gradient; the
+    weights are restored anyway and the step counts reset).
+
+    :param optimizer: The policy's optimizer
+    :return: The state of every parameter, in parameter order
+    """
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    if any(not optimizer.state.get(p) for p in params):
+        weights = [p.detach().clone() for p in params]
+        grads = [p.grad for p in params]
+        for p in params:
+            p.grad = th.zeros_like(p)
+        optimizer.step()
+        with th.no_grad():
+            for p, w, g in zip(params, weights, grads, strict=True):
+                p.copy_(w)
+                p.grad = g
+        for p in params:
+            step = optimizer.state[p].get("step")
+            if isinstance(step, th.Tensor):
+                step.zero_()
+            elif step is not None:
+                optimizer.state[p]["step"] = th.zeros(())
+    states = []
+    for p in params:
+        state = optimizer.state[p]
+        for key, value in list(state.items()):
+            if isinstance(value, th.Tensor):
+                state[key] = value.share_memory_()
+            elif isinstance(value, (int, float)):  # an older optimizer's plain step count
+                state[key] = th.tensor(float(value)).share_memory_()
+        states.append(state)
+    return states
+
+
+class _HogwildStep:
+    """A worker's optimizer step: its gradients go to the shared weights, through the shared optimizer.
+
+    :param local_optimizer: The replica's optimizer (holds the current learning rate)
+    :param shared_params: The shared weights, in the replica's parameter order
+    :param shared_states: The shared optimizer statistics, in the same order
+    """
+
+    def __init__(self, local_optimizer: th.optim.Optimizer, shared_params: list[th.Tensor], shared_states: list[dict]) -> None:
+        self.local_optimizer = local_optimizer
+        self.shared_params = shared_params
+        self.optimizer = type(local_optimizer)(shared_params, **local_optimizer.defaults)
+        for param, state in zip(shared_params, shared_states, strict=True):
+            self.optimizer.state[param] = state
+
+    def reduce_gradients(self, params: list[th.Tensor]) -> bool:
+        return False
+
+    def optimizer_step(self, policy: th.nn.Module) -> None:
+        for shared_group, local_group in zip(self.optimizer.param_groups, self.local_optimizer.param_groups, strict=True):
+            shared_group["lr"] = local_group["lr"]
+        for shared, local in zip(self.shared_params, policy.parameters(), strict=True):
+            shared.grad = local.grad  # this process's view only; the data of `shared` is in shared memory
+        self.optimizer.step()  # Hogwild: no lock
+
+    def pull(self, policy: th.nn.Module) -> None:
+        """Copy the shared weights into the replica (the noise buffers stay the replica's own)."""
+        with th.no_grad():
+            for shared, local in zip(self.shared_params, policy.parameters(), strict=True):
+                local.copy_(shared)
+
+
+class _WorkerHooks(BaseCallback):
+    """Inside a worker: pull the shared weights before each rollout, count global steps, report to the main process."""
+
+    def __init__(self, rank: int, hogwild: _HogwildStep, counter: Any, stop: Any, reports: Any, total: int) -> None:
+        super().__init__()
+        self.rank = rank
+        self.hogwild = hogwild
+        self.counter = counter
+        self.stop = stop
+        self.reports = reports
+        self.total = total
+        self.episodes: list[dict[str, float]] = []
+
+    def _on_rollout_start(self) -> None:
+        assert self.model is not None
+        stats = {k: float(v) for k, v in self.model.logger.name_to_value.items() if k.startswith(("train/", "noise/"))}
+        if stats or self.episodes:
+            self.reports.put((self.rank, self.episodes, stats))
+        self.model.logger.name_to_value.clear()
+        self.episodes = []
+        self.hogwild.pull(self.model.policy)
+
+    def _on_step(self) -> bool:
+        assert self.model is not None
+        for info in self.locals.get("infos", []):
+            if "episode" in info:
+                self.episodes.append({k: float(info["episode"][k]) for k in ("r", "l", "t")})
+        n = self.training_env.num_envs
+        with self.counter.get_lock():
+            self.counter.value += n
+            global_steps = self.counter.value
+        self.model.num_timesteps = global_steps
+        return not self.stop.is_set() and global_steps < self.total
+
+
+def _worker_main(
+    rank: int,
+    payload: bytes,
+    shared_params: list[th.Tensor],
+    shared_states: list[dict],
+    counter: Any,
+    stop: Any,
+    reports: Any,
+    error_queue: Any,
+) -> None:
+    """Entry point of an asynchronous learner."""
+    worker_guard(rank, error_queue)
+    try:
+        job = cloudpickle.loads(payload)
+        set_worker_threads(job["threads"])
+        from sb3_noisy_a3c.a3c.a3c import NoisyA3C
+
+        env = cloudpickle.loads(job["env"])
+        model = NoisyA3C.load(io.BytesIO(job["model"]), env=env, device="cpu")
+        model._last_obs = None
+        model.set_random_seed(job["seed"] + rank * SEED_STRIDE)
+        model.set_logger(null_logger())
+        hogwild = _HogwildStep(model.policy.optimizer, shared_params, shared_states)
+        model._parallel = hogwild
+        hooks = _WorkerHooks(rank, hogwild, counter, stop, reports, job["total_timesteps"])
+        model._learn_in_process(
+            job["total_timesteps"], callback=hooks, log_interval=None, tb_log_name="worker", reset_num_timesteps=False
+        )
+        hooks._on_rollout_start()  # the last update's statistics and episodes
+    except BaseException as exc:
+        report_failure(rank, error_queue, exc)
+        raise SystemExit(1) from None
+    finally:
+        with contextlib.suppress(Exception):
+            reports.close()
+            reports.join_thread()
+
+
+def learn_async(
+    model: NoisyA3C,
+    total_timesteps: int,
+    callback: MaybeCallback,
+    log_interval: int,
+    tb_log_name: str,
+    reset_num_timesteps: bool,
+    progress_bar: bool,
+) -> None:
+    """
+    Train ``model`` with ``model.n_workers`` asynchronous Hogwild learners.
+
+    :param model: The model; its policy and optimizer statistics move to shared memory
+    :param total_timesteps: Env steps of all learners together
+    :param callback: Callbacks, run by the main process (one ``on_step`` per ``K * n_envs`` global steps)
+    :param log_interval: Updates (of any worker) between log dumps
+    :param tb_log_name: TensorBoard run name
+    :param reset_num_timesteps: As in SB3
+    :param progress_bar: SB3's progress bar
+    """
+    world = model.n_workers
+    env_payload = pickle_env(model.env)
+    # as in averaged mode: one on_step per step of every learner (K x n_envs global steps)
+    items: list[Any] = list(callback) if isinstance(callback, list) else ([] if callback is None else [callback])
+    if progress_bar:
+        items.append(GlobalProgressBar(world))
+    total_timesteps, cb = model._setup_learn(total_timesteps, items or None, reset_num_timesteps, tb_log_name, False)
+    seed = model.seed if model.seed is not None else int.from_bytes(os.urandom(4), "little")
+    policy = model.policy
+    shared_states = share_optimizer_state(policy.optimizer)
+    policy.share_memory()
+    shared_params = list(policy.parameters())
+    payload = cloudpickle.dumps(
+        {
+            "env": env_payload,
+            "model": model_bytes(model),
+            "seed": seed,
+            "threads": threads_per_worker(world, model.worker_threads),
+            "total_timesteps": total_timesteps,
+        }
+    )
+    context = mp.get_context("spawn")
+    counter = context.Value("q", model.num_timesteps)
+    stop = context.Event()
+    report_queue, error_queue = context.Queue(), context.Queue()
+    processes = [
+        context.Process(
+            target=_worker_main,
+            args=(rank, payload, shared_params, shared_states, counter, stop, report_queue, error_queue),
+            daemon=True,
+            name=f"noisy-a3c-hogwild-{rank}",
+        )
+        for rank in range(world)
+    ]
+    failures: dict[int, WorkerReport] = {}
+    per_call = model.n_envs * world
+    driven = model.num_timesteps  # global steps for which callbacks have run
+    updates = 0
+    cb.on_training_start(locals(), globals())
+    try:
+        for proc in processes:
+            proc.start()
+        running = True
+        while running:
+            time.sleep(POLL_S)
+            updates += _collect_reports(model, report_queue, cb)
+            global_steps = counter.value
+            while running and driven + per_call <= global_steps:
+                driven += per_call
+                model.num_timesteps = driven
+                cb.update_locals({"infos": [], "n_workers": world})
+                running = cb.on_step()
+            if log_interval is not None and updates >= log_interval:
+                model.dump_logs(model._n_updates)
+                updates = 0
+            drain_reports(error_queue, failures)
+            for rank, proc in enumerate(processes):
+                reason = describe_exit(rank, proc, failures)
+                if reason is not None:
+                    raise WorkerError(f"asynchronous training failed: {reason}")
+            if global_steps >= total_timesteps or all(not p.is_alive() for p in processes):
+                running = False
+        stop.set()
+        # keep reading while the workers finish: a worker blocks on exit until its reports are read
+        deadline = time.monotonic() + STOP_GRACE_S
+        while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
+            _collect_reports(model, report_queue, cb)
+            time.sleep(POLL_S)
+        _collect_reports(model, report_queue, cb)
+        drain_reports(error_queue, failures)
+        for rank, proc in enumerate(processes):
+            reason = describe_exit(rank, proc, failures)
+            if reason is not None:
+                raise WorkerError(f"asynchronous training failed: {reason}")
+        late = [f"worker {rank} (pid {p.pid})" for rank, p in enumerate(processes) if p.is_alive()]
+        if late:
+            warnings.warn(f"{', '.join(late)} did not stop within {STOP_GRACE_S:.0f} s and were terminated", stacklevel=2)
+        model.num_timesteps = max(counter.value, model.num_timesteps)
+        cb.on_training_end()
+    finally:
+        stop.set()
+        stop_processes(processes)
+        for q in (report_queue, error_queue):
+            q.close()
+            q.cancel_join_thread()
+
+
+def _collect_reports(model: NoisyA3C, report_queue: Any, callback: BaseCallback) -> int:
+    """Move the workers' finished episodes and training statistics into the main model's buffers and logger."""
+    updates = 0
+    stats: dict[str, list[float]] = {}
+    while True:
+        try:
+            _, episodes, train_stats = report_queue.get_nowait()
+        except (queue.Empty, OSError, ValueError):
+            break
+        assert model.ep_info_buffer is not None
+        model.ep_info_buffer.extend(episodes)
+        if train_stats:
+            updates += 1
+            for key, value in train_stats.items():
+                stats.setdefault(key, []).append(value)
+        callback.on_rollout_end()
+    model._n_updates += updates
+    for key, values in stats.items():
+        if key != "train/n_updates":
+            model.logger.record(key, float(np.mean(values)))
+    if updates:
+        model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
+    return updates

@@ -1,0 +1,67 @@
+"""Helpers for the parallel tests: environments that fail in workers, and a script to interrupt.
+
+Run as a script: ``python parallel_child.py UPDATE SAVE_PATH`` trains until interrupted by SIGINT,
+then saves the model and prints ``SAVED``.
+"""
+
+import multiprocessing
+import sys
+import threading
+import warnings
+
+import gymnasium as gym
+
+
+class FailInWorker(gym.Wrapper):
+    """Raises after ``after`` steps, but only inside a learner process (not in the main one)."""
+
+    def __init__(self, env, after=300):
+        super().__init__(env)
+        self.after = after
+        self.steps = 0
+
+    def step(self, action):
+        self.steps += 1
+        if self.steps > self.after and multiprocessing.current_process().name.startswith("noisy-a3c"):
+            raise RuntimeError("simulated failure inside the environment")
+        return self.env.step(action)
+
+
+def make_failing_env():
+    return FailInWorker(gym.make("CartPole-v1"))
+
+
+class Unpicklable(gym.Wrapper):
+    def __init__(self, env):
+        super().__init__(env)
+        self.lock = threading.Lock()
+
+
+if __name__ == "__main__":
+    warnings.filterwarnings("ignore")
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_noisy_a3c import NoisyA3C
+
+    class Announce(BaseCallback):
+        def _on_step(self):
+            if self.n_calls == 50:
+                print("TRAINING", flush=True)
+            return True
+
+    update, path = sys.argv[1], sys.argv[2]
+    model = NoisyA3C(
+        "NoisyMlpPolicy",
+        make_vec_env("CartPole-v1", n_envs=4, seed=0),
+        n_workers=2,
+        update=update,
+        n_steps=8,
+        seed=0,
+        policy_kwargs=dict(net_arch=[32]),
+    )
+    try:
+        model.learn(10**8, callback=Announce())
+    except KeyboardInterrupt:
+        model.save(path)
+        print("SAVED", model.num_timesteps, flush=True)

@@ -1,0 +1,339 @@
+"""The parallel learners: averaged gradients over torch.distributed and asynchronous Hogwild A3C."""
+
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+import torch.distributed as dist
+import torch.multiprocessing as mp
+from parallel_child import Unpicklable, make_failing_env
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv
+from torch import nn
+
+from sb3_noisy_a3c import NoisyA3C
+from sb3_noisy_a3c.parallel import WorkerError
+from sb3_noisy_a3c.parallel.averaged import AveragedContext
+from sb3_noisy_a3c.parallel.common import free_port, threads_per_worker, weights_checksum
+
+pytestmark = pytest.mark.timeout(180)
+HERE = Path(__file__).resolve().parent
+TINY = dict(net_arch=[16])
+
+
+def _model(update, n_workers=2, **kwargs):
+    env = make_vec_env("CartPole-v1", n_envs=4, seed=0)
+    return NoisyA3C("NoisyMlpPolicy", env, n_workers=n_workers, update=update, n_steps=8, seed=0, policy_kwargs=TINY, **kwargs)
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie is not running
+    stat = Path(f"/proc/{pid}/stat")
+    return stat.exists() and stat.read_text().split(")")[-1].split()[0] != "Z"
+
+
+def _grad_worker(rank, world, port, out_dir):
+    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world)
+    th.manual_seed(0)
+    net = nn.Sequential(nn.Linear(3, 4), nn.Tanh(), nn.Linear(4, 2))  # the same weights on every rank
+    x = th.randn(5, 3, generator=th.Generator().manual_seed(100 + rank))  # different data
+    net(x).pow(2).sum().backward()
+    own = [p.grad.clone() for p in net.parameters()]
+    stopped = AveragedContext(rank, world).reduce_gradients(list(net.parameters()))
+    th.save({"own": own, "avg": [p.grad.clone() for p in net.parameters()], "stopped": stopped}, f"{out_dir}/{rank}.pt")
+    dist.destroy_process_group()
+
+
+def test_averaged_gradient_is_the_mean_of_the_workers_gradients(tmp_path):
+    world = 3
+    mp.spawn(_grad_worker, args=(world, free_port(), str(tmp_path)), nprocs=world, join=True)
+    results = [th.load(tmp_path / f"{rank}.pt") for rank in range(world)]
+    for i in range(len(results[0]["own"])):
+        expected = th.stack([r["own"][i] for r in results]).mean(0)
+        for r in results:
+            assert not r["stopped"]
+            assert th.allclose(r["avg"][i], expected, atol=1e-6)
+            assert th.equal(r["avg"][i], results[0]["avg"][i])  # bitwise the same on every rank
+
+
+def test_averaged_replicas_stay_bitwise_identical():
+    model = _model("averaged")
+    model.learn(1024)  # 1024 / (2 learners x 4 envs x 8 steps) = 16 averaged updates
+    assert model.num_timesteps == 1024
+    assert model._n_updates == 16
+    assert len(model.replica_checksums) == 2
+    assert len(set(model.replica_checksums)) == 1
+    assert model.replica_checksums[0] == weights_checksum(model.policy)
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_total_timesteps_is_global_and_callbacks_fire(update, tmp_path):
+    class Counter(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.events = {"start": 0, "step": 0, "rollout_end": 0, "end": 0}
+
+        def _on_training_start(self):
+            self.events["start"] += 1
+
+        def _on_step(self):
+            self.events["step"] += 1
+            return True
+
+        def _on_rollout_end(self):
+            self.events["rollout_end"] += 1
+
+        def _on_training_end(self):
+            self.events["end"] += 1
+
+    counter = Counter()
+    checkpoints = CheckpointCallback(save_freq=40, save_path=str(tmp_path / "ckpt"), name_prefix="m")
+    evaluation = EvalCallback(
+        make_vec_env("CartPole-v1", n_envs=1, seed=5),
+        eval_freq=60,
+        n_eval_episodes=2,
+        log_path=str(tmp_path / "eval"),
+        verbose=0,
+    )
+    model = _model(update, tensorboard_log=str(tmp_path / "tb"))
+    model.learn(2048, callback=[counter, checkpoints, evaluation], progress_bar=True, log_interval=4)
+    assert 2048 <= model.num_timesteps < 2048 + 2 * 4 * 8 + 2 * 4
+    assert counter.events["start"] == counter.events["end"] == 1
+    assert 2048 // (2 * 4) - 2 <= counter.events["step"] <= 2048 // (2 * 4) + 10  # one per K x n_envs global steps
+    assert counter.events["rollout_end"] > 0
+    assert list((tmp_path / "ckpt").glob("m_*_steps.zip"))
+    assert len(evaluation.evaluations_timesteps) >= 2
+    assert list((tmp_path / "tb").glob("NoisyA3C_*/events.out.tfevents*"))
+    assert not multiprocessing.active_children()
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_save_with_two_workers_load_and_continue_with_any(update, tmp_path):
+    model = _model(update)
+    model.learn(512)
+    model.save(tmp_path / "k2")
+    single = NoisyA3C.load(tmp_path / "k2", env=make_vec_env("CartPole-v1", n_envs=4, seed=1), n_workers=1)
+    for key, value in model.policy.state_dict().items():
+        assert th.equal(value, single.policy.state_dict()[key]), key
+    single.learn(128)
+    other = "async" if update == "averaged" else "averaged"
+    again = NoisyA3C.load(tmp_path / "k2", env=make_vec_env("CartPole-v1", n_envs=4, seed=2), n_workers=2, update=other)
+    again.learn(256, reset_num_timesteps=False)
+    assert again.num_timesteps >= 512 + 256
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_sigkill_of_a_worker_raises_in_time_without_orphans(update):
+    class Killer(BaseCallback):
+        victim = None
+        killed_at = None
+
+        def _on_step(self):
+            if self.killed_at is None and self.num_timesteps >= 400:
+                children = multiprocessing.active_children()
+                self.victim = children[0]
+                os.kill(self.victim.pid, signal.SIGKILL)
+                self.killed_at = time.monotonic()
+            return True
+
+    killer = Killer()
+    model = _model(update)
+    with pytest.raises(WorkerError, match=r"worker \d \(pid \d+\) was killed by SIGKILL"):
+        model.learn(10**7, callback=killer)
+    assert time.monotonic() - killer.killed_at < 30
+    assert not multiprocessing.active_children()
+    assert not _alive(killer.victim.pid)
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_a_worker_that_raises_is_named_with_its_error(update):
+    env = DummyVecEnv([make_failing_env] * 2)
+    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, update=update, n_steps=8, seed=0, policy_kwargs=TINY)
+    start = time.monotonic()
+    with pytest.raises(WorkerError, match=r"worker \d \(pid \d+\) raised: RuntimeError: simulated failure"):
+        model.learn(10**7)
+    assert time.monotonic() - start < 60
+    assert not multiprocessing.active_children()
+
+
+def _session_processes(sid):
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().split(")")[-1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_ctrl_c_stops_every_worker_and_keeps_a_savable_model(update, tmp_path):
+    path = tmp_path / "interrupted"
+    child = subprocess.Popen(
+        [sys.executable, str(HERE / "parallel_child.py"), update, str(path)],
+        stdout=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        assert child.stdout.readline().strip() == "TRAINING"
+        assert len(_session_processes(child.pid)) >= 3  # main + 2 learners
+        os.killpg(child.pid, signal.SIGINT)  # what Ctrl-C sends: the whole foreground group
+        start = time.monotonic()
+        out, _ = child.communicate(timeout=30)
+        assert time.monotonic() - start < 10
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+    assert child.returncode == 0
+    assert out.startswith("SAVED")
+    deadline = time.monotonic() + 5
+    while _session_processes(child.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _session_processes(child.pid)
+    model = NoisyA3C.load(path)
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())
+
+
+def test_async_with_two_workers_learns_cartpole_v0():
+    from stable_baselines3.common.callbacks import StopTrainingOnRewardThreshold
+
+    from sb3_noisy_a3c.experiments import build_model
+
+    model, _ = build_model("CartPole-v0", "improved-indep", seed=0, overrides=dict(n_workers=2, update="async"))
+    stop = StopTrainingOnRewardThreshold(reward_threshold=195)
+    evaluation = EvalCallback(
+        make_vec_env("CartPole-v0", n_envs=1, seed=1234), callback_on_new_best=stop, eval_freq=250, n_eval_episodes=10
+    )
+    model.learn(250_000, callback=evaluation)  # solved within about 50k here; Hogwild timing varies
+    assert evaluation.best_mean_reward >= 195
+
+
+def test_torchrun_smoke(tmp_path):
+    out = tmp_path / "model"
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        "--nproc-per-node",
+        "2",
+        "-m",
+        "sb3_noisy_a3c",
+        "train",
+        "--env",
+        "CartPole-v0",
+        "--timesteps",
+        "2048",
+        "--seed",
+        "3",
+        "--output",
+        str(out),
+        "--eval-episodes",
+        "2",
+        "--no-progress-bar",
+        "--hyperparams",
+        "n_envs=2",
+    ]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=150, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.count("saved ") == 1  # rank 0 saves and reports
+    assert "evaluation on CartPole-v0" in result.stdout
+    model = NoisyA3C.load(out)
+    assert model.n_workers == 2 and model.num_timesteps >= 2048
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(n_workers=0), "n_workers must be an integer >= 1"),
+        (dict(n_workers=2, update="sync"), "accepted values: averaged, async"),
+        (dict(n_workers=2, worker_threads=0), "worker_threads must be an integer >= 1"),
+    ],
+)
+def test_bad_parallel_settings(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        NoisyA3C("NoisyMlpPolicy", "CartPole-v1", **kwargs)
+
+
+def test_unpicklable_env_is_refused_before_any_process_starts():
+    env = DummyVecEnv([lambda: Unpicklable(gym.make("CartPole-v1"))])
+    with pytest.raises(ValueError, match="cannot be pickled to a worker process"):
+        NoisyA3C("NoisyMlpPolicy", env, n_workers=2)
+    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=1)
+    model.n_workers = 2
+    with pytest.raises(ValueError, match="cannot be pickled"):
+        model.learn(100)
+    assert not multiprocessing.active_children()
+
+
+def test_thread_split():
+    cores = len(os.sched_getaffinity(0))
+    assert threads_per_worker(1) == cores
+    assert threads_per_worker(2) == max(1, cores // 2)
+    assert threads_per_worker(64) == 1
+    assert threads_per_worker(2, requested=3) == 3
+
+
+def test_hogwild_workers_update_shared_weights_without_a_lock():
+    model = _model("async")
+    before = {k: v.clone() for k, v in model.policy.named_parameters()}
+    model.learn(512)
+    assert any(not th.equal(before[k], v) for k, v in model.policy.named_parameters())
+    assert all(p.is_shared() for p in model.policy.parameters())
+    states = model.policy.optimizer.state
+    assert all(state["square_avg"].is_shared() for state in states.values())  # RMSprop statistics, shared
+    assert min(float(state["step"]) for state in states.values()) >= 512 // (4 * 8) - 2
+    assert np.isfinite(model.logger.name_to_value.get("train/value_loss", 0.0))
+
+
+def test_workers_do_not_outlive_the_main_process(tmp_path):
+    script = tmp_path / "orphan.py"
+    script.write_text(
+        "import sys, warnings\nwarnings.filterwarnings('ignore')\n"
+        "from stable_baselines3.common.callbacks import BaseCallback\n"
+        "from stable_baselines3.common.env_util import make_vec_env\n"
+        "from sb3_noisy_a3c import NoisyA3C\n"
+        "class Die(BaseCallback):\n"
+        "    def _on_step(self):\n"
+        "        if self.n_calls == 50:\n"
+        "            import os, signal; os.kill(os.getpid(), signal.SIGKILL)\n"
+        "        return True\n"
+        "if __name__ == '__main__':\n"
+        "    m = NoisyA3C('NoisyMlpPolicy', make_vec_env('CartPole-v1', n_envs=2), n_workers=2, update=sys.argv[1])\n"
+        "    m.learn(10**7, callback=Die())\n"
+    )
+    for update in ("averaged", "async"):
+        child = subprocess.Popen([sys.executable, str(script), update], start_new_session=True)
+        child.wait(timeout=120)
+        assert child.returncode == -signal.SIGKILL
+        deadline = time.monotonic() + 10
+        while _session_processes(child.pid) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not _session_processes(child.pid), f"{update}: workers outlived the main process"
+
+
+def test_learn_runs_in_threads_other_than_main():
+    """The SIGINT deferral is a no-op off the main thread; training there still works."""
+    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", n_steps=8, policy_kwargs=TINY)
+    errors = []
+    thread = threading.Thread(target=lambda: errors.append(None) if model.learn(64) else None)
+    thread.start()
+    thread.join(60)
+    assert errors == [None]
