@@ -22,7 +22,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback, StopTrainingOnRewardThreshold
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
@@ -44,11 +44,30 @@ def _model(config: dict[str, Any], seed: int) -> Any:
     return model
 
 
-def throughput(config: dict[str, Any], seed: int, steps: int) -> float:
+class _Clock(BaseCallback):
+    """Time and global step count at the first and the last callback step (steady state, no start-up)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.marks: list[tuple[float, int]] = []
+
+    def _on_step(self) -> bool:
+        mark = (time.perf_counter(), self.num_timesteps)
+        if len(self.marks) < 2:
+            self.marks.append(mark)
+        else:
+            self.marks[1] = mark
+        return True
+
+
+def throughput(config: dict[str, Any], seed: int, steps: int) -> dict[str, float]:
     model = _model(config, seed)
+    clock = _Clock()
     start = time.perf_counter()
-    model.learn(steps)
-    return model.num_timesteps / (time.perf_counter() - start)
+    model.learn(steps, callback=clock)
+    wall = time.perf_counter() - start
+    (t0, n0), (t1, n1) = clock.marks
+    return {"steady_steps_per_s": (n1 - n0) / (t1 - t0), "wall_s": wall, "steps": model.num_timesteps}
 
 
 def time_to_threshold(config: dict[str, Any], seed: int, budget: int) -> dict[str, Any]:
@@ -85,20 +104,21 @@ def main() -> None:
 
     results: dict[str, Any] = {}
     for name, config in CONFIGS.items():
-        fps = [throughput(config, seed, args.throughput_steps) for seed in args.seeds[:1]]
+        speed = throughput(config, args.seeds[0], args.throughput_steps)
         runs = [time_to_threshold(config, seed, args.budget) for seed in args.seeds]
         seconds = [r["seconds"] for r in runs if r["reached"]]
         steps = [r["steps"] for r in runs if r["reached"]]
         results[name] = {
             "config": config,
-            "steps_per_s": fps[0],
+            "steps_per_s": speed["steady_steps_per_s"],
+            "wall_s_with_startup": speed["wall_s"],
             "runs": runs,
             "reached": len(seconds),
             "median_seconds": statistics.median(seconds) if seconds else None,
             "median_steps": statistics.median(steps) if steps else None,
         }
         print(
-            f"{name:>13}: {fps[0]:,.0f} steps/s; threshold reached {len(seconds)}/{len(runs)}, "
+            f"{name:>13}: {speed['steady_steps_per_s']:,.0f} steps/s; threshold reached {len(seconds)}/{len(runs)}, "
             f"median {results[name]['median_seconds']} s, {results[name]['median_steps']} steps",
             flush=True,
         )
@@ -106,20 +126,22 @@ def main() -> None:
     lines = [
         f"# Parallel learners on {ENV_ID}",
         "",
-        f"Packaged hyperparameters (16 envs x 8 steps per learner), preset improved-indep. Throughput over "
-        f"{args.throughput_steps:,} env steps (seed {args.seeds[0]}, no evaluation); time to threshold: wall-clock until "
+        f"Packaged hyperparameters (16 envs x 8 steps per learner), preset improved-indep. Steady-state throughput over "
+        f"{args.throughput_steps:,} env steps (seed {args.seeds[0]}, no evaluation, start-up excluded); "
+        f"time to threshold: wall-clock until "
         f"the greedy policy's mean return over 10 evaluation episodes reaches {THRESHOLD:g}, evaluated every "
         f"{EVAL_EVERY:,} global steps (evaluation included), seeds {', '.join(map(str, args.seeds))}.",
         "",
-        "| learners | env steps/s | ratio to K=1 | reached | median seconds to threshold | median env steps to threshold |",
-        "|---|---|---|---|---|---|",
+        "| learners | env steps/s (steady) | ratio to K=1 | wall-clock of the budget, start-up included | reached | "
+        "median seconds to threshold | median env steps to threshold |",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         med_s = f"{r['median_seconds']:.1f}" if r["median_seconds"] is not None else "not reached"
         med_n = f"{r['median_steps']:,.0f}" if r["median_steps"] is not None else "not reached"
         lines.append(
             f"| {name} | {r['steps_per_s']:,.0f} | {r['steps_per_s'] / base['steps_per_s']:.2f} | "
-            f"{r['reached']}/{len(r['runs'])} | {med_s} | {med_n} |"
+            f"{r['wall_s_with_startup']:.1f} s | {r['reached']}/{len(r['runs'])} | {med_s} | {med_n} |"
         )
     lines += ["", "## How it was run", "", provenance_markdown(provenance())]
     record = {
