@@ -21,6 +21,7 @@ nav:
   - Modules:
       - NoisyA3C: modules/noisy_a3c.md
       - NoisyPPO: modules/noisy_ppo.md
+      - Parallel learners: modules/parallel.md
       - NoisyLinear and noise: modules/noisy_linear.md
       - Presets: modules/presets.md
   - Command line: cli.md

@@ -221,7 +221,7 @@ def test_async_with_two_workers_learns_cartpole_v0():
     evaluation = EvalCallback(
         make_vec_env("CartPole-v0", n_envs=1, seed=1234), callback_on_new_best=stop, eval_freq=250, n_eval_episodes=10
     )
-    model.learn(250_000, callback=evaluation)  # solved within about 50k here; Hogwild timing varies
+    model.learn(400_000, callback=evaluation)  # 48k to 150k in 8 runs here; Hogwild timing varies
     assert evaluation.best_mean_reward >= 195
 
 
