@@ -337,3 +337,43 @@ def test_learn_runs_in_threads_other_than_main():
     thread.start()
     thread.join(60)
     assert errors == [None]
+
+
+def test_hogwild_shares_adam_statistics_too():
+    model = _model("async", use_rms_prop=False)
+    model.learn(512)
+    states = list(model.policy.optimizer.state.values())
+    assert states and all(s["exp_avg"].is_shared() and s["exp_avg_sq"].is_shared() for s in states)
+    assert min(float(s["step"]) for s in states) >= 512 // (4 * 8) - 2  # both workers advanced the shared count
+
+
+def test_cli_trains_with_two_workers(tmp_path, capsys):
+    from sb3_noisy_a3c.cli import main
+
+    out = tmp_path / "m"
+    assert (
+        main(
+            [
+                "train",
+                "--env",
+                "CartPole-v1",
+                "--timesteps",
+                "512",
+                "--n-workers",
+                "2",
+                "--update",
+                "async",
+                "--output",
+                str(out),
+                "--eval-episodes",
+                "1",
+                "--no-progress-bar",
+                "--n-envs",
+                "2",
+            ]
+        )
+        == 0
+    )
+    assert NoisyA3C.load(out).n_workers == 2
+    assert main(["train", "--env", "CartPole-v1", "--update", "hogwild", "--n-workers", "2"]) == 2
+    assert "accepted values: averaged, async" in capsys.readouterr().err
