@@ -18,6 +18,7 @@ import gymnasium as gym
 import yaml
 
 from sb3_noisy_a3c import __version__
+from sb3_noisy_a3c.experiments import is_atari, make_env
 from sb3_noisy_a3c.presets import PRESETS
 
 ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")
@@ -36,16 +37,6 @@ def _algo_class(name: str) -> Any:
     return classes[name]
 
 
-def is_atari(env_id: str) -> bool:
-    """
-    Whether ``env_id`` is an ALE game (registered by ale-py).
-
-    :param env_id: Gymnasium environment id
-    """
-    spec = gym.spec(env_id)
-    return "ale_py" in str(spec.entry_point)
-
-
 def check_env_id(env_id: str) -> None:
     """
     Raise a one-line CliError unless ``env_id`` is registered.
@@ -62,22 +53,6 @@ def check_env_id(env_id: str) -> None:
         gym.spec(env_id)
     except gym.error.Error as exc:
         raise CliError(f"unknown environment id {env_id!r}: {exc}") from None
-
-
-def make_env(env_id: str, n_envs: int, seed: int) -> Any:
-    """
-    Vectorised training environments: SB3's Atari pipeline for ALE ids, Monitor-wrapped copies otherwise.
-
-    :param env_id: Gymnasium environment id
-    :param n_envs: Number of copies
-    :param seed: Seed of the first copy (copy i gets seed + i)
-    """
-    from stable_baselines3.common.env_util import make_atari_env, make_vec_env
-    from stable_baselines3.common.vec_env import VecFrameStack
-
-    if is_atari(env_id):
-        return VecFrameStack(make_atari_env(env_id, n_envs=n_envs, seed=seed), n_stack=4)
-    return make_vec_env(env_id, n_envs=n_envs, seed=seed)
 
 
 def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
@@ -134,7 +109,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 def _print_evaluation(model: Any, env_id: str, episodes: int, seed: int) -> None:
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    env = make_env(env_id, 1, seed)
+    env = make_env(env_id, 1, seed, evaluation=True)
     mean, std = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True)
     env.close()
     print(f"evaluation on {env_id}: {mean:.2f} ± {std:.2f} over {episodes} episodes (mean weights, greedy)")
@@ -194,6 +169,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_zoo(args: argparse.Namespace) -> int:
+    from sb3_noisy_a3c import zoo
+
+    zoo.run(args.zoo_command, args.zoo_args)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="noisy-a3c",
@@ -240,6 +222,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--no-progress-bar", action="store_true")
     train.add_argument("--verbose", type=int, default=0)
     train.set_defaults(func=cmd_train)
+
+    zoo = sub.add_parser("zoo", help="run rl_zoo3's train or enjoy with noisy_a3c and noisy_ppo registered")
+    zoo.add_argument("zoo_command", metavar="{train,enjoy}", help="rl_zoo3 script to run")
+    zoo.add_argument("zoo_args", nargs=argparse.REMAINDER, help="rl_zoo3's own flags (--env, -n, --seed, -f, ...)")
+    zoo.set_defaults(func=cmd_zoo)
 
     ev = sub.add_parser("eval", help="evaluate a saved model")
     ev.add_argument("path")

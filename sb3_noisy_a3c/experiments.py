@@ -90,6 +90,40 @@ class RunResult:
     episodes: list[tuple[int, float, float, int]] = field(default_factory=list)
 
 
+def is_atari(env_id: str) -> bool:
+    """
+    Whether ``env_id`` is an ALE game (registered by ale-py when it is installed).
+
+    :param env_id: Gymnasium environment id
+    """
+    try:
+        import ale_py
+
+        gym.register_envs(ale_py)
+    except ImportError:
+        return False
+    return "ale_py" in str(gym.spec(env_id).entry_point)
+
+
+def make_env(env_id: str, n_envs: int, seed: int, evaluation: bool = False) -> Any:
+    """
+    Vectorised environments: SB3's Atari pipeline (AtariWrapper + 4-frame stack) for ALE games,
+    Monitor-wrapped copies otherwise.
+
+    :param env_id: Gymnasium environment id
+    :param n_envs: Number of copies
+    :param seed: Seed of the first copy (copy i gets seed + i)
+    :param evaluation: For ALE games, whole games with unclipped rewards (the true score)
+    """
+    if is_atari(env_id):
+        from stable_baselines3.common.env_util import make_atari_env
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        wrapper_kwargs = {"clip_reward": False, "terminal_on_life_loss": False} if evaluation else None
+        return VecFrameStack(make_atari_env(env_id, n_envs=n_envs, seed=seed, wrapper_kwargs=wrapper_kwargs), n_stack=4)
+    return make_vec_env(env_id, n_envs=n_envs, seed=seed)
+
+
 def build_model(
     env_id: str,
     preset: str | Preset,
@@ -98,6 +132,7 @@ def build_model(
     overrides: dict[str, Any] | None = None,
     tensorboard_log: str | None = None,
     verbose: int = 0,
+    n_envs: int | None = None,
 ) -> tuple[NoisyA3C, dict[str, Any]]:
     """
     A NoisyA3C model for ``env_id`` from the packaged rl-zoo hyperparameters and a preset.
@@ -109,13 +144,14 @@ def build_model(
     :param overrides: Constructor keyword arguments that replace the YAML's
     :param tensorboard_log: TensorBoard folder
     :param verbose: Verbosity of the model
+    :param n_envs: Environments per learner (default: the YAML's ``n_envs``)
     :return: The model and the run settings (``n_envs``, ``n_timesteps``, ``policy``)
     """
     preset = get_preset(preset) if isinstance(preset, str) else preset
-    run, kwargs = split_hyperparams(load_hyperparams(env_id, hyperparams_file))
+    run, kwargs = split_hyperparams(load_hyperparams(env_id, hyperparams_file, atari=is_atari(env_id)))
     kwargs.update(overrides or {})
     policy, kwargs = preset.apply(str(run.get("policy", "NoisyMlpPolicy")), kwargs)
-    env = make_vec_env(env_id, n_envs=int(run.get("n_envs", 1)), seed=seed)
+    env = make_env(env_id, n_envs or int(run.get("n_envs", 1)), seed)
     model = NoisyA3C(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, **kwargs)
     return model, run
 
@@ -129,7 +165,7 @@ def evaluate(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int) -> t
     :param n_episodes: Number of evaluation episodes
     :param seed: Seed of the evaluation environment (distinct from training)
     """
-    eval_env = make_vec_env(env_id, n_envs=1, seed=seed)
+    eval_env = make_env(env_id, 1, seed, evaluation=True)
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_episodes, deterministic=True)
     eval_env.close()
     return float(mean), float(std)  # type: ignore[arg-type]  # floats unless return_episode_rewards
@@ -144,6 +180,8 @@ def run_one(
     hyperparams_file: str | Path | None = None,
     stop_at_threshold: bool = False,
     progress_bar: bool = False,
+    overrides: dict[str, Any] | None = None,
+    n_envs: int | None = None,
 ) -> RunResult:
     """
     Train one preset with one seed, record its learning curve and evaluate it.
@@ -156,8 +194,10 @@ def run_one(
     :param hyperparams_file: rl-zoo YAML file
     :param stop_at_threshold: Stop once the mean of the last 100 episodes reaches the threshold
     :param progress_bar: Show SB3's progress bar
+    :param overrides: Constructor arguments replacing the YAML's (e.g. ``n_workers``)
+    :param n_envs: Environments per learner (default: the YAML's)
     """
-    model, run = build_model(env_id, preset, seed, hyperparams_file)
+    model, run = build_model(env_id, preset, seed, hyperparams_file, overrides=overrides, n_envs=n_envs)
     budget = int(timesteps if timesteps is not None else run.get("n_timesteps", 100_000))
     spec = gym.spec(env_id)
     threshold = spec.reward_threshold

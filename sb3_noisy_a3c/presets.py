@@ -20,6 +20,8 @@ class Preset:
     :param description: What the paper calls it
     :param noisy: Whether the policy has NoisyNet heads
     :param advantage: ``"gae"`` (the new advantage function) or ``"nstep"`` (standard A3C)
+    :param update: How K > 1 learners combine gradients: ``"async"`` (the original A3C, Hogwild) or
+        ``"averaged"`` (the paper's average-gradient parallelisation); with one learner both are the same
     :param policy_kwargs: Noise settings passed to the noisy policy
     """
 
@@ -27,6 +29,7 @@ class Preset:
     description: str
     noisy: bool
     advantage: str
+    update: str
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def policy_name(self, kind: str = "Mlp") -> str:
@@ -42,8 +45,8 @@ class Preset:
     def algorithm_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`~sb3_noisy_a3c.NoisyA3C` that this preset fixes."""
         if self.advantage == "nstep":
-            return {"advantage": "nstep", "gae_lambda": 1.0, "normalize_advantage": False}
-        return {"advantage": "gae"}
+            return {"advantage": "nstep", "gae_lambda": 1.0, "normalize_advantage": False, "update": self.update}
+        return {"advantage": "gae", "update": self.update}
 
     def apply(self, policy: str, kwargs: dict[str, Any]) -> tuple[str, dict[str, Any]]:
         """
@@ -72,13 +75,14 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     p.name: p
     for p in (
-        Preset("a3c", "standard A3C: no noise, n-step returns (the original A3C of Table III)", False, "nstep"),
-        Preset("a3c-gae", "A3C after new dominance function processing: GAE only, no noise", False, "gae"),
+        Preset("a3c", "standard A3C: asynchronous updates, no noise, n-step returns (Table III)", False, "nstep", "async"),
+        Preset("a3c-gae", "A3C after new dominance function processing: GAE only, no noise", False, "gae", "async"),
         Preset(
             "noisynet-indep",
             "Deepmind's in-depended Gaussian noise processing A3C",
             True,
             "nstep",
+            "async",
             {"noise_type": "independent", "noise_init": "deepmind"},
         ),
         Preset(
@@ -86,6 +90,7 @@ PRESETS: dict[str, Preset] = {
             "A3C after decomposed Gaussian noise processing (DeepMind's factorized noise)",
             True,
             "nstep",
+            "async",
             {"noise_type": "factorized", "noise_init": "deepmind"},
         ),
         Preset(
@@ -93,6 +98,7 @@ PRESETS: dict[str, Preset] = {
             "improved A3C combining novel in-depended Gaussian noise and a new dominance function",
             True,
             "gae",
+            "averaged",
             {"noise_type": "independent", "noise_init": "kaiming"},
         ),
         Preset(
@@ -100,6 +106,7 @@ PRESETS: dict[str, Preset] = {
             "A3C after newly decomposed Gaussian noise processing, with the new advantage function",
             True,
             "gae",
+            "averaged",
             {"noise_type": "factorized", "noise_init": "kaiming"},
         ),
     )

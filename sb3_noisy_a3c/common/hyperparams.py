@@ -40,7 +40,7 @@ def parse_value(key: str, value: Any) -> Any:
     Turn rl-zoo's string notations into Python values.
 
     ``"lin_0.001"`` becomes a linear schedule; ``policy_kwargs: "dict(net_arch=[64], activation_fn=nn.ReLU)"``
-    is evaluated with only ``dict``, ``nn`` and ``th`` in scope.
+    is evaluated with only ``dict``, ``nn``, ``th`` and ``RMSpropTFLike`` in scope.
 
     :param key: The hyperparameter's name (for error messages)
     :param value: The value read from YAML
@@ -55,7 +55,10 @@ def parse_value(key: str, value: Any) -> Any:
             tree = ast.parse(value, mode="eval")
         except SyntaxError as exc:
             raise ValueError(f"policy_kwargs: cannot parse {value!r}: {exc.msg}") from None
-        names = {"dict": dict, "nn": nn, "th": th}
+        from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
+
+        # the names rl-zoo's own files use
+        names = {"dict": dict, "nn": nn, "th": th, "RMSpropTFLike": RMSpropTFLike}
         allowed = (
             ast.Expression,
             ast.Call,
@@ -74,7 +77,7 @@ def parse_value(key: str, value: Any) -> Any:
             if not isinstance(node, allowed):
                 raise ValueError(f"policy_kwargs: {type(node).__name__} is not allowed in {value!r}")
             if isinstance(node, ast.Name) and node.id not in names:
-                raise ValueError(f"policy_kwargs: name {node.id!r} is not allowed in {value!r}; use dict, nn or th")
+                raise ValueError(f"policy_kwargs: name {node.id!r} is not allowed in {value!r}; use {', '.join(names)}")
             if isinstance(node, ast.Attribute) and node.attr.startswith("_"):
                 raise ValueError(f"policy_kwargs: attribute {node.attr!r} is not allowed in {value!r}")
         try:

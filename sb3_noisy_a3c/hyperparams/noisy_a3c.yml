@@ -5,8 +5,9 @@ default:
   n_timesteps: !!float 1e6
   policy: 'NoisyMlpPolicy'
 
-# rl-zoo's A2C Atari settings (16 envs, n_steps 5, ent 0.01, vf 0.25) with noisy heads
-atari:
+# rl-zoo's A2C Atari settings (16 envs, n_steps 5, ent 0.01, vf 0.25, RMSpropTFLike) with noisy
+# heads; 10M steps is the paper's scale. Not yet tuned or measured at that scale here.
+atari: &atari
   env_wrapper:
     - stable_baselines3.common.atari_wrappers.AtariWrapper
   frame_stack: 4
@@ -16,11 +17,12 @@ atari:
   n_steps: 5
   ent_coef: 0.01
   vf_coef: 0.25
+  policy_kwargs: "dict(optimizer_class=RMSpropTFLike, optimizer_kwargs=dict(eps=1e-5))"
 
 # Tuned on seeds 0-15 (benchmarks use held-out seeds 100-104). A joint gradient clip couples the
 # separate actor and critic networks (the critic's large gradients shrink the actor's step): at 0.5
 # and 5 it learned slower, so it is effectively off here. Value-head noise also measured slower.
-CartPole-v0:
+CartPole-v0: &cartpole
   n_envs: 16
   n_timesteps: !!float 1e5
   policy: 'NoisyMlpPolicy'
@@ -33,3 +35,11 @@ CartPole-v0:
   vf_coef: 1.0
   max_grad_norm: 1000
   policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False)"
+
+# The CartPole-v0 settings; not tuned for v1's 500-step episodes
+CartPole-v1:
+  <<: *cartpole
+  n_timesteps: !!float 3e5
+
+PongNoFrameskip-v4: *atari
+BreakoutNoFrameskip-v4: *atari

@@ -252,6 +252,7 @@ def learn_async(
     per_call = model.n_envs * world
     driven = model.num_timesteps  # global steps for which callbacks have run
     updates = 0
+    pending: list[dict[str, float]] = []
     cb.on_training_start(locals(), globals())
     try:
         for proc in processes:
@@ -259,12 +260,16 @@ def learn_async(
         running = True
         while running:
             time.sleep(POLL_S)
-            updates += _collect_reports(model, report_queue, cb)
+            new_updates, episodes = _collect_reports(model, report_queue, cb)
+            updates += new_updates
+            pending.extend(episodes)
             global_steps = counter.value
             while running and driven + per_call <= global_steps:
                 driven += per_call
                 model.num_timesteps = driven
-                cb.update_locals({"infos": [], "n_workers": world})
+                # the workers' finished episodes reach the callbacks as Monitor's info["episode"]
+                cb.update_locals({"infos": [{"episode": ep} for ep in pending], "n_workers": world})
+                pending = []
                 running = cb.on_step()
             if log_interval is not None and updates >= log_interval:
                 model.dump_logs(model._n_updates)
@@ -301,9 +306,14 @@ def learn_async(
             q.cancel_join_thread()
 
 
-def _collect_reports(model: NoisyA3C, report_queue: Any, callback: BaseCallback) -> int:
-    """Move the workers' finished episodes and training statistics into the main model's buffers and logger."""
+def _collect_reports(model: NoisyA3C, report_queue: Any, callback: BaseCallback) -> tuple[int, list[dict[str, float]]]:
+    """
+    Move the workers' finished episodes and training statistics into the main model's buffers and logger.
+
+    :return: The number of updates reported and the finished episodes
+    """
     updates = 0
+    finished: list[dict[str, float]] = []
     stats: dict[str, list[float]] = {}
     while True:
         try:
@@ -312,6 +322,7 @@ def _collect_reports(model: NoisyA3C, report_queue: Any, callback: BaseCallback)
             break
         assert model.ep_info_buffer is not None
         model.ep_info_buffer.extend(episodes)
+        finished.extend(episodes)
         if train_stats:
             updates += 1
             for key, value in train_stats.items():
@@ -323,4 +334,4 @@ def _collect_reports(model: NoisyA3C, report_queue: Any, callback: BaseCallback)
             model.logger.record(key, float(np.mean(values)))
     if updates:
         model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
-    return updates
+    return updates, finished
