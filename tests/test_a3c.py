@@ -38,6 +38,13 @@ def test_save_load_round_trip(tmp_path, algo, policy_kwargs):
     loaded.learn(32)
 
 
+def test_the_callers_policy_kwargs_are_not_modified():
+    kwargs = dict(net_arch=[8])
+    NoisyA3C("NoisyMlpPolicy", "CartPole-v1", policy_kwargs=kwargs)  # SB3 adds RMSprop to its own copy
+    NoisyPPO("NoisyMlpPolicy", "CartPole-v1", policy_kwargs=kwargs)
+    assert kwargs == dict(net_arch=[8])
+
+
 def test_get_set_parameters_round_trip():
     a = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", policy_kwargs=TINY, seed=0)
     b = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", policy_kwargs=TINY, seed=1)

@@ -174,7 +174,9 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         check_positive("vf_coef", vf_coef, allow_zero=True)
         check_positive("ent_coef", ent_coef, allow_zero=True)
         check_positive("max_grad_norm", max_grad_norm)
-        noise_kwargs = {k: v for k, v in (policy_kwargs or {}).items() if k in _NOISE_KEYS}
+        # a copy: SB3 adds its optimizer to policy_kwargs, which would leak into the caller's dict
+        policy_kwargs = dict(policy_kwargs or {})
+        noise_kwargs = {k: v for k, v in policy_kwargs.items() if k in _NOISE_KEYS}
         NoiseConfig(**noise_kwargs)  # raises a ValueError naming the accepted values
         self._init_noise_options(noise_resample)
         check_parallel_options(n_workers, update, worker_threads)

@@ -85,6 +85,8 @@ class AveragedContext:
         self.world = world
         #: Set when some learner has announced the end of training (rank 0's callbacks stopped it)
         self.peers_stopped = False
+        #: The step counter of this learner, which also carries episodes between learners
+        self.steps: GlobalSteps | None = None
 
     def _flat(self, params: list[th.Tensor], flag: float) -> th.Tensor:
         grads = [p.grad if p.grad is not None else th.zeros_like(p) for p in params]
@@ -103,6 +105,7 @@ class AveragedContext:
         if flat[-1].item() > 0:
             self.peers_stopped = True
             return True
+        self._exchange_episodes()
         flat = flat[:-1] / self.world
         offset = 0
         for p in params:
@@ -112,6 +115,16 @@ class AveragedContext:
             p.grad.copy_(flat[offset : offset + n].view_as(p))
             offset += n
         return False
+
+    def _exchange_episodes(self) -> None:
+        """Send this learner's finished episodes to rank 0, which shows them to its callbacks."""
+        if self.steps is None:
+            return
+        gathered: list[Any] = [None] * self.world
+        dist.all_gather_object(gathered, self.steps.outbox)
+        self.steps.outbox = []
+        if self.rank == 0:
+            self.steps.inbox.extend(ep for rank, episodes in enumerate(gathered) if rank != 0 for ep in episodes)
 
     def announce_stop(self, params: list[th.Tensor]) -> None:
         """
@@ -125,7 +138,8 @@ class AveragedContext:
 
 
 def _callbacks(model: NoisyA3C, ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool) -> CallbackList:
-    items: list[BaseCallback] = [GlobalSteps(ctx.world, lambda: ctx.peers_stopped)]
+    ctx.steps = GlobalSteps(ctx.world, lambda: ctx.peers_stopped)
+    items: list[BaseCallback] = [ctx.steps]
     if ctx.rank == 0:
         if isinstance(callback, list):
             items.extend(callback)

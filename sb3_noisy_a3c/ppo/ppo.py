@@ -43,7 +43,7 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         noise_resample: str = "rollout",
         **kwargs: Any,
     ) -> None:
-        policy_kwargs = kwargs.get("policy_kwargs") or {}
+        policy_kwargs = kwargs["policy_kwargs"] = dict(kwargs.get("policy_kwargs") or {})  # not the caller's dict
         NoiseConfig(**{k: v for k, v in policy_kwargs.items() if k in NoiseConfig.__dataclass_fields__})
         self._init_noise_options(noise_resample)
         self._check_action_space(env)
