@@ -260,6 +260,26 @@ def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
     return "\n".join(lines) + "\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
 
 
+def ablation_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
+    """Every preset's score and steps to the threshold (the ablations of Fig. 7 and 8), from the CSV."""
+    lines = [
+        "| environment | preset | learners | score (mean ± std) | steps to threshold (median, reached) | missing |",
+        "|---|---|---|---|---|---|",
+    ]
+    for env_id in budget.envs:
+        for preset in PRESETS:
+            ok = [r for r in rows if r["env_id"] == env_id and r["preset"] == preset and r["status"] == "ok"]
+            if not ok and not any(r["env_id"] == env_id and r["preset"] == preset for r in rows):
+                continue
+            scores = [r["eval_mean"] for r in ok]
+            score = f"{statistics.fmean(scores):.1f} ± {statistics.pstdev(scores):.1f}" if scores else "missing"
+            steps = _steps(ok) if env_id == "CartPole-v0" else ""
+            lines.append(
+                f"| {env_id} | {preset} | {get_preset(preset).update} | {score} | {steps} | {len(budget.seeds) - len(ok)} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
 def aggregate(rows: list[dict[str, Any]], budget: Budget) -> dict[str, Any]:
     """rliable's IQM, mean and median (stratified bootstrap CIs) and probabilities of improvement."""
     from rliable import library as rly
@@ -439,6 +459,9 @@ def main(argv: list[str] | None = None) -> int:
             f"# Table III, budget `{args.budget}`",
             "",
             table,
+            "## Every preset (Fig. 7 and 8 ablations)",
+            "",
+            ablation_markdown(rows, budget),
             "## Aggregate statistics (rliable)",
             "",
             aggregate_markdown(agg),

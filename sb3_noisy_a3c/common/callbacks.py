@@ -36,9 +36,7 @@ class EpisodeRecorder(BaseCallback):
         #: Env steps at which the windowed mean first reached the threshold (None if never)
         self.solved_at: int | None = None
         self.solved_time: float | None = None
-        self._start = time.perf_counter()
-
-    def _on_training_start(self) -> None:
+        # the clock starts here, just before learn(): start-up of parallel learners counts too
         self._start = time.perf_counter()
 
     def _on_step(self) -> bool:
