@@ -12,7 +12,6 @@ On one machine the main process is rank 0 and spawns ranks 1..K-1 over loopback.
 
 from __future__ import annotations
 
-import io
 import os
 import queue
 import time
@@ -32,6 +31,7 @@ from sb3_noisy_a3c.parallel.common import (
     GlobalSteps,
     WorkerError,
     WorkerReport,
+    build_replica,
     describe_exit,
     drain_reports,
     free_port,
@@ -39,7 +39,6 @@ from sb3_noisy_a3c.parallel.common import (
     null_logger,
     pickle_env,
     report_failure,
-    set_worker_threads,
     stop_processes,
     threads_per_worker,
     weights_checksum,
@@ -184,6 +183,16 @@ def _run_rank(
         model._parallel = None
 
 
+def _join_group(device: th.device, port: int, rank: int, world: int) -> None:
+    dist.init_process_group(
+        _backend(device, world),
+        init_method=f"tcp://127.0.0.1:{port}",
+        rank=rank,
+        world_size=world,
+        timeout=timedelta(seconds=COLLECTIVE_TIMEOUT_S),
+    )
+
+
 def _worker_main(
     rank: int,
     world: int,
@@ -196,23 +205,9 @@ def _worker_main(
     worker_guard(rank, error_queue)
     try:
         job = cloudpickle.loads(payload)
-        set_worker_threads(job["threads"])
-        from sb3_noisy_a3c.a3c.a3c import NoisyA3C
-
-        env = cloudpickle.loads(job["env"])
-        model = NoisyA3C.load(io.BytesIO(job["model"]), env=env, device=job["device"])
-        model._last_obs = None  # this learner's own environments start fresh
-        model.set_random_seed(job["seed"] + rank * SEED_STRIDE)
-        model.set_logger(null_logger())
+        model = build_replica(job, rank, job["device"])
         status_queue.put(("ready", rank))
-        backend = _backend(model.device, world)
-        dist.init_process_group(
-            backend,
-            init_method=f"tcp://127.0.0.1:{port}",
-            rank=rank,
-            world_size=world,
-            timeout=timedelta(seconds=COLLECTIVE_TIMEOUT_S),
-        )
+        _join_group(model.device, port, rank, world)
         try:
             _run_rank(
                 model,
@@ -325,13 +320,7 @@ def learn_averaged(
             proc.start()
         _wait_ready(processes, status_queue, error_queue, reports)
         th.set_num_threads(threads_per_worker(world, model.worker_threads))
-        dist.init_process_group(
-            _backend(model.device, world),
-            init_method=f"tcp://127.0.0.1:{port}",
-            rank=0,
-            world_size=world,
-            timeout=timedelta(seconds=COLLECTIVE_TIMEOUT_S),
-        )
+        _join_group(model.device, port, 0, world)
         initialised = True
         _run_rank(
             model,

@@ -92,6 +92,26 @@ def weights_checksum(policy: th.nn.Module) -> str:
     return digest.hexdigest()
 
 
+def build_replica(job: dict[str, Any], rank: int, device: str) -> Any:
+    """
+    A learner's replica, in a worker process: the model from ``job["model"]`` on its own copy of the
+    environments, with its own seeds (environments and noise) and no logging.
+
+    :param job: What the main process sent: ``model``, ``env`` (bytes), ``seed``, ``threads``
+    :param rank: The learner's rank (its seeds are ``seed + rank * SEED_STRIDE``)
+    :param device: Torch device of the replica
+    """
+    set_worker_threads(job["threads"])
+    from sb3_noisy_a3c.a3c.a3c import NoisyA3C
+
+    env = cloudpickle.loads(job["env"])
+    model = NoisyA3C.load(io.BytesIO(job["model"]), env=env, device=device)
+    model._last_obs = None  # this learner's own environments start fresh
+    model.set_random_seed(job["seed"] + rank * SEED_STRIDE)
+    model.set_logger(null_logger())
+    return model
+
+
 def null_logger() -> Logger:
     """A logger that writes nothing: workers other than the main one do not log."""
     return Logger(folder=None, output_formats=[])

@@ -11,7 +11,6 @@ The main process does not learn: it runs the callbacks, evaluates and logs.
 from __future__ import annotations
 
 import contextlib
-import io
 import os
 import queue
 import time
@@ -26,18 +25,16 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_noisy_a3c.parallel.common import (
-    SEED_STRIDE,
     STOP_GRACE_S,
     GlobalProgressBar,
     WorkerError,
     WorkerReport,
+    build_replica,
     describe_exit,
     drain_reports,
     model_bytes,
-    null_logger,
     pickle_env,
     report_failure,
-    set_worker_threads,
     stop_processes,
     threads_per_worker,
     worker_guard,
@@ -170,19 +167,17 @@ def _worker_main(
     worker_guard(rank, error_queue)
     try:
         job = cloudpickle.loads(payload)
-        set_worker_threads(job["threads"])
-        from sb3_noisy_a3c.a3c.a3c import NoisyA3C
-
-        env = cloudpickle.loads(job["env"])
-        model = NoisyA3C.load(io.BytesIO(job["model"]), env=env, device="cpu")
-        model._last_obs = None
-        model.set_random_seed(job["seed"] + rank * SEED_STRIDE)
-        model.set_logger(null_logger())
+        model = build_replica(job, rank, "cpu")
         hogwild = _HogwildStep(model.policy.optimizer, shared_params, shared_states)
         model._parallel = hogwild
         hooks = _WorkerHooks(rank, hogwild, counter, stop, reports, job["total_timesteps"])
         model._learn_in_process(
-            job["total_timesteps"], callback=hooks, log_interval=None, tb_log_name="worker", reset_num_timesteps=False
+            # SB3 adds the current count when reset_num_timesteps is False; the hooks stop at the global total
+            job["total_timesteps"] - model.num_timesteps,
+            callback=hooks,
+            log_interval=None,
+            tb_log_name="worker",
+            reset_num_timesteps=False,
         )
         hooks._on_rollout_start()  # the last update's statistics and episodes
     except BaseException as exc:
