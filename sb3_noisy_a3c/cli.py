@@ -18,7 +18,7 @@ import gymnasium as gym
 import yaml
 
 from sb3_noisy_a3c import __version__
-from sb3_noisy_a3c.experiments import is_atari, make_env
+from sb3_noisy_a3c.experiments import is_atari, make_env, register_ale
 from sb3_noisy_a3c.presets import PRESETS
 
 ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")
@@ -43,12 +43,7 @@ def check_env_id(env_id: str) -> None:
 
     :param env_id: Gymnasium environment id
     """
-    try:
-        import ale_py
-
-        gym.register_envs(ale_py)
-    except ImportError:
-        pass
+    register_ale()
     try:
         gym.spec(env_id)
     except gym.error.Error as exc:

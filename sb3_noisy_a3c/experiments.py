@@ -90,19 +90,23 @@ class RunResult:
     episodes: list[tuple[int, float, float, int]] = field(default_factory=list)
 
 
+def register_ale() -> bool:
+    """Register ale-py's games with Gymnasium; False when ale-py is not installed."""
+    try:
+        import ale_py
+    except ImportError:
+        return False
+    gym.register_envs(ale_py)
+    return True
+
+
 def is_atari(env_id: str) -> bool:
     """
     Whether ``env_id`` is an ALE game (registered by ale-py when it is installed).
 
     :param env_id: Gymnasium environment id
     """
-    try:
-        import ale_py
-
-        gym.register_envs(ale_py)
-    except ImportError:
-        return False
-    return "ale_py" in str(gym.spec(env_id).entry_point)
+    return register_ale() and "ale_py" in str(gym.spec(env_id).entry_point)
 
 
 def make_env(env_id: str, n_envs: int, seed: int, evaluation: bool = False) -> Any:
@@ -245,8 +249,8 @@ def summarise(results: Sequence[RunResult], baseline: str, candidate: str) -> di
         reached = [r.steps_to_threshold for r in runs if r.steps_to_threshold is not None]
         out[name] = {
             "seeds": [r.seed for r in runs],
-            "score_mean": _mean_std(scores)[0],
-            "score_std": _mean_std(scores)[1],
+            "score_mean": (mean_std := _mean_std(scores))[0],
+            "score_std": mean_std[1],
             "steps_median": statistics.median(reached) if reached else None,
             "reached": len(reached),
             "runs": len(runs),

@@ -21,7 +21,7 @@ from torch.nn import functional as F
 from sb3_noisy_a3c.common.noisy_mixin import NoisyAlgorithmMixin, check_positive, check_probability
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.parallel.averaged import learn_averaged, torchrun_world
-from sb3_noisy_a3c.parallel.common import UPDATE_MODES, deferred_sigint, pickle_env
+from sb3_noisy_a3c.parallel.common import UPDATE_MODES, LearnArgs, deferred_sigint, pickle_env
 from sb3_noisy_a3c.parallel.hogwild import learn_async
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
 
@@ -354,12 +354,13 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
                 total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
             )
         check_parallel_options(self.n_workers, self.update, self.worker_threads)
+        args = LearnArgs(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
         if self.update == "async":
             if torchrun_world() is not None:
                 raise ValueError("update='async' runs its workers itself; launch it with python, not torchrun")
-            learn_async(self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+            learn_async(self, args)
         else:
-            learn_averaged(self, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+            learn_averaged(self, args)
         return self
 
     def _learn_in_process(

@@ -27,10 +27,13 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_noisy_a3c.parallel.common import (
     SEED_STRIDE,
+    STOP_GRACE_S,
     GlobalProgressBar,
     GlobalSteps,
+    LearnArgs,
     WorkerError,
     WorkerReport,
+    base_seed,
     build_replica,
     describe_exit,
     drain_reports,
@@ -136,7 +139,7 @@ class AveragedContext:
         self.peers_stopped = True
 
 
-def _callbacks(model: NoisyA3C, ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool) -> CallbackList:
+def _callbacks(ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool) -> CallbackList:
     ctx.steps = GlobalSteps(ctx.world, lambda: ctx.peers_stopped)
     items: list[BaseCallback] = [ctx.steps]
     if ctx.rank == 0:
@@ -151,24 +154,15 @@ def _callbacks(model: NoisyA3C, ctx: AveragedContext, callback: MaybeCallback, p
     return CallbackList(items)
 
 
-def _run_rank(
-    model: NoisyA3C,
-    ctx: AveragedContext,
-    total_timesteps: int,
-    callback: MaybeCallback,
-    log_interval: int,
-    tb_log_name: str,
-    reset_num_timesteps: bool,
-    progress_bar: bool,
-) -> None:
+def _run_rank(model: NoisyA3C, ctx: AveragedContext, args: LearnArgs) -> None:
     model._parallel = ctx
     try:
         model._learn_in_process(
-            total_timesteps,
-            callback=_callbacks(model, ctx, callback, progress_bar),
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
+            args.total_timesteps,
+            callback=_callbacks(ctx, args.callback, args.progress_bar),
+            log_interval=args.log_interval,
+            tb_log_name=args.tb_log_name,
+            reset_num_timesteps=args.reset_num_timesteps,
         )
         stopped_early = model.num_timesteps < model._total_timesteps
         if stopped_early and not ctx.peers_stopped:
@@ -209,16 +203,7 @@ def _worker_main(
         status_queue.put(("ready", rank))
         _join_group(model.device, port, rank, world)
         try:
-            _run_rank(
-                model,
-                AveragedContext(rank, world),
-                job["total_timesteps"],
-                None,
-                job["log_interval"],
-                "worker",
-                job["reset_num_timesteps"],
-                False,
-            )
+            _run_rank(model, AveragedContext(rank, world), job["args"])
         finally:
             dist.destroy_process_group()
     except BaseException as exc:
@@ -258,36 +243,21 @@ def _diagnose(processes: list[Any], error_queue: Any, reports: dict[int, WorkerR
     return None
 
 
-def learn_averaged(
-    model: NoisyA3C,
-    total_timesteps: int,
-    callback: MaybeCallback,
-    log_interval: int,
-    tb_log_name: str,
-    reset_num_timesteps: bool,
-    progress_bar: bool,
-) -> None:
+def learn_averaged(model: NoisyA3C, args: LearnArgs) -> None:
     """
     Train ``model`` with ``model.n_workers`` learners averaging their gradients.
 
     Under torchrun this process is one of the learners; otherwise it is rank 0 and spawns the others.
 
     :param model: The model; its weights are rank 0's, identical to every replica's
-    :param total_timesteps: Env steps of all learners together
-    :param callback: Callbacks, run by rank 0
-    :param log_interval: Updates between log dumps (rank 0)
-    :param tb_log_name: TensorBoard run name
-    :param reset_num_timesteps: As in SB3
-    :param progress_bar: SB3's progress bar, counting all learners' steps
+    :param args: ``learn()``'s arguments; callbacks, logging and the progress bar are rank 0's
     """
     launched = torchrun_world()
     if launched is not None:
-        _learn_under_torchrun(
-            model, *launched, total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
-        )
+        _learn_under_torchrun(model, *launched, args)
         return
     world = model.n_workers
-    seed = model.seed if model.seed is not None else int.from_bytes(os.urandom(4), "little")
+    seed = base_seed(model)
     payload = cloudpickle.dumps(
         {
             "env": pickle_env(model.env),
@@ -295,9 +265,8 @@ def learn_averaged(
             "device": str(model.device),
             "seed": seed,
             "threads": threads_per_worker(world, model.worker_threads),
-            "total_timesteps": total_timesteps,
-            "log_interval": log_interval,
-            "reset_num_timesteps": reset_num_timesteps,
+            # the other learners run no callbacks, log nothing and show no progress bar
+            "args": LearnArgs(args.total_timesteps, None, args.log_interval, "worker", args.reset_num_timesteps, False),
         }
     )
     context = mp.get_context("spawn")
@@ -322,16 +291,7 @@ def learn_averaged(
         th.set_num_threads(threads_per_worker(world, model.worker_threads))
         _join_group(model.device, port, 0, world)
         initialised = True
-        _run_rank(
-            model,
-            AveragedContext(0, world),
-            total_timesteps,
-            callback,
-            log_interval,
-            tb_log_name,
-            reset_num_timesteps,
-            progress_bar,
-        )
+        _run_rank(model, AveragedContext(0, world), args)
     except (RuntimeError, ConnectionError) as exc:
         if isinstance(exc, WorkerError):
             raise
@@ -342,24 +302,14 @@ def learn_averaged(
     finally:
         if initialised:
             dist.destroy_process_group()
-        stop_processes(processes, grace_s=0.0 if any(p.is_alive() for p in processes) and not initialised else 5.0)
+        stop_processes(processes, grace_s=STOP_GRACE_S if initialised else 0.0)
         th.set_num_threads(previous_threads)
         for q in (status_queue, error_queue):
             q.close()
             q.cancel_join_thread()
 
 
-def _learn_under_torchrun(
-    model: NoisyA3C,
-    rank: int,
-    world: int,
-    total_timesteps: int,
-    callback: MaybeCallback,
-    log_interval: int,
-    tb_log_name: str,
-    reset_num_timesteps: bool,
-    progress_bar: bool,
-) -> None:
+def _learn_under_torchrun(model: NoisyA3C, rank: int, world: int, args: LearnArgs) -> None:
     created = not dist.is_initialized()
     if created:
         dist.init_process_group(
@@ -376,16 +326,7 @@ def _learn_under_torchrun(
             model.set_random_seed(seed + rank * SEED_STRIDE)
             model._last_obs = None
             model.set_logger(null_logger())
-        _run_rank(
-            model,
-            AveragedContext(rank, world),
-            total_timesteps,
-            callback,
-            log_interval,
-            tb_log_name,
-            reset_num_timesteps,
-            progress_bar,
-        )
+        _run_rank(model, AveragedContext(rank, world), args)
     finally:
         if created:
             dist.destroy_process_group()

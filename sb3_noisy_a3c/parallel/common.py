@@ -27,6 +27,37 @@ SEED_STRIDE = 10_007
 STOP_GRACE_S = 5.0
 
 
+@dataclass(frozen=True)
+class LearnArgs:
+    """
+    The arguments of ``learn()``, as the parallel mechanisms pass them on.
+
+    :param total_timesteps: Env steps of all learners together
+    :param callback: Callbacks, run by the main process
+    :param log_interval: Updates between log dumps
+    :param tb_log_name: TensorBoard run name
+    :param reset_num_timesteps: As in SB3
+    :param progress_bar: SB3's progress bar, counting all learners' steps
+    """
+
+    total_timesteps: int
+    callback: Any = None
+    log_interval: int | None = 100
+    tb_log_name: str = "NoisyA3C"
+    reset_num_timesteps: bool = True
+    progress_bar: bool = False
+
+
+def base_seed(model: Any) -> int:
+    """
+    The seed from which every learner's seeds derive: the model's, or a random one (torch's default
+    seed is the same in every process, so unseeded workers would all draw the same noise).
+
+    :param model: The model being trained
+    """
+    return int(model.seed) if model.seed is not None else int.from_bytes(os.urandom(4), "little")
+
+
 class WorkerError(RuntimeError):
     """A parallel learner failed: it raised, was killed, or its peers lost contact with it."""
 

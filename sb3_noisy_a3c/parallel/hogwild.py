@@ -11,7 +11,6 @@ The main process does not learn: it runs the callbacks, evaluates and logs.
 from __future__ import annotations
 
 import contextlib
-import os
 import queue
 import time
 import warnings
@@ -22,13 +21,14 @@ import numpy as np
 import torch as th
 import torch.multiprocessing as mp
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_noisy_a3c.parallel.common import (
     STOP_GRACE_S,
     GlobalProgressBar,
+    LearnArgs,
     WorkerError,
     WorkerReport,
+    base_seed,
     build_replica,
     describe_exit,
     drain_reports,
@@ -189,34 +189,26 @@ def _worker_main(
             reports.join_thread()
 
 
-def learn_async(
-    model: NoisyA3C,
-    total_timesteps: int,
-    callback: MaybeCallback,
-    log_interval: int,
-    tb_log_name: str,
-    reset_num_timesteps: bool,
-    progress_bar: bool,
-) -> None:
+def learn_async(model: NoisyA3C, args: LearnArgs) -> None:
     """
     Train ``model`` with ``model.n_workers`` asynchronous Hogwild learners.
 
     :param model: The model; its policy and optimizer statistics move to shared memory
-    :param total_timesteps: Env steps of all learners together
-    :param callback: Callbacks, run by the main process (one ``on_step`` per ``K * n_envs`` global steps)
-    :param log_interval: Updates (of any worker) between log dumps
-    :param tb_log_name: TensorBoard run name
-    :param reset_num_timesteps: As in SB3
-    :param progress_bar: SB3's progress bar
+    :param args: ``learn()``'s arguments; the callbacks run in the main process, one ``on_step`` per
+        ``K * n_envs`` global steps, and ``log_interval`` counts the updates of any worker
     """
     world = model.n_workers
+    log_interval = args.log_interval
     env_payload = pickle_env(model.env)
     # as in averaged mode: one on_step per step of every learner (K x n_envs global steps)
+    callback = args.callback
     items: list[Any] = list(callback) if isinstance(callback, list) else ([] if callback is None else [callback])
-    if progress_bar:
+    if args.progress_bar:
         items.append(GlobalProgressBar(world))
-    total_timesteps, cb = model._setup_learn(total_timesteps, items or None, reset_num_timesteps, tb_log_name, False)
-    seed = model.seed if model.seed is not None else int.from_bytes(os.urandom(4), "little")
+    total_timesteps, cb = model._setup_learn(
+        args.total_timesteps, items or None, args.reset_num_timesteps, args.tb_log_name, False
+    )
+    seed = base_seed(model)
     policy = model.policy
     shared_states = share_optimizer_state(policy.optimizer)
     policy.share_memory()
