@@ -4,7 +4,10 @@ The policy's parameters and the optimizer's statistics (RMSprop's square average
 step counts) live in shared memory, as in ikostrikov/pytorch-a3c and pfrl. Each of K worker
 processes copies the shared weights into its own replica, collects ``n_steps`` with its own
 environments and noise sample, computes the gradient of Eq. (15) and applies it to the shared
-weights with the shared optimizer, without a lock. A shared counter holds the global step count.
+weights with the shared optimizer, without a lock. Shared counters hold the global step count.
+
+The counters and the stop flag are lock-free shared memory (one step counter per worker, each written
+by its worker only): a worker killed by a signal while holding a lock would block every other process.
 The main process does not learn: it runs the callbacks, evaluates and logs.
 """
 
@@ -118,6 +121,23 @@ class _HogwildStep:
                 local.copy_(shared)
 
 
+class _StepCounter:
+    """
+    Global env steps: the count at the start plus one lock-free slot per worker.
+
+    :param context: The multiprocessing context
+    :param world: Number of workers
+    :param start: Steps already taken before this call to learn()
+    """
+
+    def __init__(self, context: Any, world: int, start: int) -> None:
+        self.start = start
+        self.counts = context.RawArray("q", world)
+
+    def total(self) -> int:
+        return self.start + sum(self.counts)
+
+
 class _WorkerHooks(BaseCallback):
     """Inside a worker: pull the shared weights before each rollout, count global steps, report to the main process."""
 
@@ -146,11 +166,10 @@ class _WorkerHooks(BaseCallback):
             if "episode" in info:
                 self.episodes.append({k: float(info["episode"][k]) for k in ("r", "l", "t")})
         n = self.training_env.num_envs
-        with self.counter.get_lock():
-            self.counter.value += n
-            global_steps = self.counter.value
+        self.counter.counts[self.rank] += n  # this worker's own slot: no lock needed
+        global_steps = self.counter.total()
         self.model.num_timesteps = global_steps
-        return not self.stop.is_set() and global_steps < self.total
+        return not self.stop.value and global_steps < self.total
 
 
 def _worker_main(
@@ -223,8 +242,8 @@ def learn_async(model: NoisyA3C, args: LearnArgs) -> None:
         }
     )
     context = mp.get_context("spawn")
-    counter = context.Value("q", model.num_timesteps)
-    stop = context.Event()
+    counter = _StepCounter(context, world, model.num_timesteps)
+    stop = context.RawValue("b", 0)
     report_queue, error_queue = context.Queue(), context.Queue()
     processes = [
         context.Process(
@@ -250,7 +269,7 @@ def learn_async(model: NoisyA3C, args: LearnArgs) -> None:
             new_updates, episodes = _collect_reports(model, report_queue, cb)
             updates += new_updates
             pending.extend(episodes)
-            global_steps = counter.value
+            global_steps = counter.total()
             while running and driven + per_call <= global_steps:
                 driven += per_call
                 model.num_timesteps = driven
@@ -268,7 +287,7 @@ def learn_async(model: NoisyA3C, args: LearnArgs) -> None:
                     raise WorkerError(f"asynchronous training failed: {reason}")
             if global_steps >= total_timesteps or all(not p.is_alive() for p in processes):
                 running = False
-        stop.set()
+        stop.value = 1
         # keep reading while the workers finish: a worker blocks on exit until its reports are read
         deadline = time.monotonic() + STOP_GRACE_S
         while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
@@ -283,10 +302,10 @@ def learn_async(model: NoisyA3C, args: LearnArgs) -> None:
         late = [f"worker {rank} (pid {p.pid})" for rank, p in enumerate(processes) if p.is_alive()]
         if late:
             warnings.warn(f"{', '.join(late)} did not stop within {STOP_GRACE_S:.0f} s and were terminated", stacklevel=2)
-        model.num_timesteps = max(counter.value, model.num_timesteps)
+        model.num_timesteps = max(counter.total(), model.num_timesteps)
         cb.on_training_end()
     finally:
-        stop.set()
+        stop.value = 1
         stop_processes(processes)
         for q in (report_queue, error_queue):
             q.close()
