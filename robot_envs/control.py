@@ -19,6 +19,7 @@ ranges are configured as speeds (m/s) so that they do not change meaning with th
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -28,6 +29,8 @@ import numpy as np
 
 #: The paper's Table I area bounds on |e| (mm): Area1 < 30, Area2 30-120, Area3 120-300, Area4 300-540, Area5 > 540
 TABLE_I_BOUNDS_MM: tuple[float, float, float, float] = (30.0, 120.0, 300.0, 540.0)
+#: The same bounds in metres, the unit of the API
+TABLE_I_BOUNDS: tuple[float, float, float, float] = (0.030, 0.120, 0.300, 0.540)
 
 #: Default step-speed range (StepMin, StepMax) per area in m/s. The paper does not give them; chosen so that the
 #: gripper crosses Area5 at 10-15 cm/s and creeps through Area1 at 0.5-1 cm/s (Fig. 9: fast at first, slower close in).
@@ -55,7 +58,14 @@ def _vec3(value: object, name: str) -> np.ndarray:
     return arr
 
 
-def area_of(abs_error: float, bounds: Sequence[float] = tuple(b / 1000.0 for b in TABLE_I_BOUNDS_MM)) -> int:
+def _check_time(t: float, last: float | None) -> None:
+    if not _finite(t):
+        raise ValueError(f"t must be a finite time in seconds, got {t!r}")
+    if last is not None and t < last:
+        raise ValueError(f"t must not decrease between ticks: got {t} after {last}; call reset() to start over")
+
+
+def area_of(abs_error: float, bounds: Sequence[float] = TABLE_I_BOUNDS) -> int:
     """
     The Table I area (1 to 5) of an absolute position error.
 
@@ -103,9 +113,10 @@ def ramp_step(step: float, step_min: float, step_max: float, acc: float, dec: fl
     :param dec: Decrement when decelerating
     :return: S_next
     """
-    if step < step_min:
+    tol = 1e-9 * step_max  # rounding in repeated increments must not count as outside the range
+    if step < step_min - tol:
         return min(step + acc, step_max)
-    if step > step_max:
+    if step > step_max + tol:
         return max(step - dec, step_min)
     return step
 
@@ -135,7 +146,7 @@ class ServoConfig:
     """
 
     dt: float = 0.05
-    area_bounds: tuple[float, float, float, float] = (0.030, 0.120, 0.300, 0.540)
+    area_bounds: tuple[float, float, float, float] = TABLE_I_BOUNDS
     speed_ranges: tuple[tuple[float, float], ...] = DEFAULT_SPEED_RANGES
     acc: float = 0.1
     dec: float = 0.2
@@ -152,14 +163,16 @@ class ServoConfig:
         bounds = tuple(self.area_bounds)
         if len(bounds) != 4 or not all(_finite(b) and b > 0 for b in bounds):
             raise ValueError(f"area_bounds must be four finite distances > 0 in metres (Table I), got {self.area_bounds}")
-        if any(a >= b for a, b in zip(bounds, bounds[1:], strict=False)):
+        if any(a >= b for a, b in itertools.pairwise(bounds)):
             raise ValueError(f"area_bounds must be strictly increasing, got {self.area_bounds}")
         ranges = tuple(self.speed_ranges)
         if len(ranges) != 5:
             raise ValueError(f"speed_ranges must hold one (StepMin, StepMax) pair per area, five in all, got {len(ranges)}")
         for i, pair in enumerate(ranges, start=1):
             if len(pair) != 2 or not all(_finite(v) for v in pair) or not (0 < pair[0] <= pair[1]):
-                raise ValueError(f"speed_ranges[Area{i}] must be (StepMin, StepMax) in m/s with 0 < StepMin <= StepMax, got {pair}")
+                raise ValueError(
+                    f"speed_ranges[Area{i}] must be (StepMin, StepMax) in m/s, 0 < StepMin <= StepMax, got {pair}"
+                )
         for name in ("acc", "dec"):
             value = getattr(self, name)
             if not (_finite(value) and value > 0):
@@ -281,12 +294,13 @@ class SteppedServo:
         :return: The tick's :class:`ServoOutput`
         """
         cfg = self.config
-        self._check_time(t)
+        _check_time(t, self._last_t)
         gripper = _vec3(gripper_pos, "gripper_pos")
         agent_flags = self._check_flags(flags)
         obj = None if object_pos is None else np.asarray(object_pos, dtype=float)
         if obj is not None and obj.shape != (3,):
             raise ValueError(f"object_pos must be a 3-vector (x, y, z) in metres or None, got shape {obj.shape}")
+        self._last_t = t
         if obj is None or not np.all(np.isfinite(obj)):
             # no estimate: no made-up motion; the object may have moved meanwhile, so the stillness wait restarts
             self._speed[:] = 0.0
@@ -351,20 +365,13 @@ class SteppedServo:
             return not first
         return False
 
-    def _check_time(self, t: float) -> None:
-        if not _finite(t):
-            raise ValueError(f"t must be a finite time in seconds, got {t!r}")
-        if self._last_t is not None and t < self._last_t:
-            raise ValueError(f"t must not decrease between ticks: got {t} after {self._last_t}; call reset() to start over")
-        self._last_t = t
-
     @staticmethod
     def _check_flags(flags: Sequence[int] | np.ndarray | None) -> tuple[int, int, int] | None:
         if flags is None:
             return None
         arr = np.asarray(flags)
         if arr.shape != (3,) or not all(float(f) in (-1.0, 0.0, 1.0) for f in arr):
-            raise ValueError(f"flags must be three directions, each -1, 0 or +1 (or None for the automatic mode), got {flags!r}")
+            raise ValueError(f"flags must be three directions, each -1, 0 or +1 (None: automatic mode), got {flags!r}")
         return int(arr[0]), int(arr[1]), int(arr[2])
 
 
@@ -442,8 +449,10 @@ class HandoverConfig:
             fb = tuple(self.force_baseline)
             if len(fb) != 3 or not all(_finite(v) for v in fb):
                 raise ValueError(f"force_baseline must be a finite 3-vector in newtons or None to measure it, got {fb}")
-        positive = ("baseline_spread", "touch_force", "grip_force", "force_limit", "grasp_tolerance", "damping")
-        positive += ("impedance_max_speed", "release_band", "carry_speed", "place_tolerance")
+        positive = (
+            *("baseline_spread", "touch_force", "grip_force", "force_limit", "grasp_tolerance", "damping"),
+            *("impedance_max_speed", "release_band", "carry_speed", "place_tolerance"),
+        )
         for name in positive:
             value = getattr(self, name)
             if not (_finite(value) and value > 0):
@@ -588,13 +597,12 @@ class HandoverController:
         :param flags: Agent mode: direction per axis in {-1, 0, +1} for the servo phases; ``None`` for automatic
         :return: The tick's :class:`HandoverOutput`
         """
-        if not _finite(t):
-            raise ValueError(f"t must be a finite time in seconds, got {t!r}")
-        if self._last_t is not None and t < self._last_t:
-            raise ValueError(f"t must not decrease between ticks: got {t} after {self._last_t}; call reset() to start over")
-        self._last_t = t
+        _check_time(t, self._last_t)
         gripper = _vec3(gripper_pos, "gripper_pos")
         raw = self._force_vector(force)
+        if object_pos is not None and np.shape(object_pos) != (3,):
+            raise ValueError(f"object_pos must be a 3-vector (x, y, z) in metres or None, got shape {np.shape(object_pos)}")
+        self._last_t = t
         n_log = len(self.log)
         delta = np.zeros(3)
         note = ""
@@ -718,8 +726,15 @@ class HandoverController:
         else:
             wanted = Phase.TRACK
         if wanted is not self.phase:
+            lateral = " and ".join(AXIS_NAMES[i] for i in scfg.lateral_axes)
             reasons = {
-                Phase.TRACK: "object moved: approach paused" if out.object_moved else f"aligning ({out.status.value})",
+                Phase.TRACK: (
+                    "object moved: approach paused"
+                    if out.object_moved
+                    else f"{lateral} not within {scfg.align_tolerance * 1000:g} mm: approach paused"
+                    if out.status is ServoStatus.ALIGNING
+                    else "waiting for the object to stay still"
+                ),
                 Phase.APPROACH: f"aligned and the object still for {scfg.still_time:g} s: approaching",
                 Phase.SEEK_CONTACT: f"approach error {e_app * 1000:.1f} mm in Area1: seeking first contact",
             }
