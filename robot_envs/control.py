@@ -238,6 +238,8 @@ class SteppedServo:
     """
     The stepped servo of Sec. III-A: per axis, a step size that depends on the Table I area of the error.
 
+    Paper: Eq. (6) (error), Table I (areas), Eq. (8) (step ramp), Eq. (7) (set-point update).
+
     Each tick (Eq. 6-8):
 
     1. e = object - gripper per axis (Eq. 6); the area of |e| picks (StepMin, StepMax) (Table I).
@@ -513,6 +515,9 @@ _PRE_GRIP = (Phase.TRACK, Phase.APPROACH, Phase.SEEK_CONTACT, Phase.CONTACT)
 class HandoverController:
     """
     The human-to-robot cup handover of Sec. IV as a state machine over per-tick measurements.
+
+    Paper: Sec. IV, Fig. 9 (servo, then first contact in Area1) and Fig. 10 (3 N grip, Fz-zeroing impedance
+    control, 2 s of zero force, transfer at 2 cm/s).
 
     Phases (see :class:`Phase`)::
 
