@@ -477,3 +477,31 @@ def test_defaults_are_the_papers() -> None:
     assert s.area_bounds == (0.030, 0.120, 0.300, 0.540)  # Table I, mm -> m
     assert s.still_time == 2.0 and s.approach_axis == 1
     assert h.grip_force == 3.0 and h.release_time == 2.0 and h.carry_speed == 0.02 and h.force_limit == 30.0
+
+
+def test_agent_flags_pass_through_the_handover() -> None:
+    ctl = HandoverController([0, 0, 0], HandoverConfig(force_baseline=(0.0, 1.5, 0.0)), CFG)
+    out = ctl.step(0.0, [0.1, 0.2, 0.0], [0.0, 0.0, 0.0], BASELINE, flags=[0, 0, 0])
+    assert out.phase is Phase.TRACK and np.all(out.delta == 0)
+    out = ctl.step(DT, [0.1, 0.2, 0.0], [0.0, 0.0, 0.0], BASELINE, flags=[-1, 1, 0])
+    assert out.delta[0] < 0 and out.delta[1] == 0.0  # the agent's X direction; Y still gated
+    assert out.servo is not None and out.servo.flags == (-1, 0, 0)
+
+
+def test_impedance_stiffness_pulls_back_toward_the_grip_position() -> None:
+    k, b = 100.0, 200.0
+    sc = Scene(HandoverController((0.3, 0.1, 0.2), HandoverConfig(stiffness=k, damping=b), CFG), np.zeros(3), np.zeros(3))
+    sc.run_until(Phase.SEEK_CONTACT)
+    sc.tick(contact=3.5)
+    sc.run_until(Phase.IMPEDANCE, contact=3.5)
+    grip_y = sc.gripper[1]
+    for _ in range(400):  # a steady 1 N push settles where F = K * offset
+        sc.tick(contact=1.0)
+    assert sc.gripper[1] - grip_y == pytest.approx(1.0 / k, rel=1e-3)
+
+
+def test_reset_sets_a_new_target() -> None:
+    ctl = HandoverController([0, 0, 0], None, CFG)
+    ctl.reset(target=[0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(ctl.target, [0.1, 0.2, 0.3])
+    assert ctl.phase is Phase.CALIBRATE and ctl.baseline is None
