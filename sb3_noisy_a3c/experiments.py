@@ -111,8 +111,8 @@ def is_atari(env_id: str) -> bool:
 
 def make_env(env_id: str, n_envs: int, seed: int, evaluation: bool = False) -> Any:
     """
-    Vectorised environments: SB3's Atari pipeline (AtariWrapper + 4-frame stack) for ALE games,
-    Monitor-wrapped copies otherwise.
+    Vectorised environments: the C++ Atari vector env with SB3's Atari preprocessing
+    (:func:`~sb3_noisy_a3c.common.atari.make_atari_vec_env`) for ALE games, Monitor-wrapped copies otherwise.
 
     :param env_id: Gymnasium environment id
     :param n_envs: Number of copies
@@ -120,11 +120,9 @@ def make_env(env_id: str, n_envs: int, seed: int, evaluation: bool = False) -> A
     :param evaluation: For ALE games, whole games with unclipped rewards (the true score)
     """
     if is_atari(env_id):
-        from stable_baselines3.common.env_util import make_atari_env
-        from stable_baselines3.common.vec_env import VecFrameStack
+        from sb3_noisy_a3c.common.atari import make_atari_vec_env
 
-        wrapper_kwargs = {"clip_reward": False, "terminal_on_life_loss": False} if evaluation else None
-        return VecFrameStack(make_atari_env(env_id, n_envs=n_envs, seed=seed, wrapper_kwargs=wrapper_kwargs), n_stack=4)
+        return make_atari_vec_env(env_id, n_envs=n_envs, seed=seed, evaluation=evaluation)
     return make_vec_env(env_id, n_envs=n_envs, seed=seed)
 
 

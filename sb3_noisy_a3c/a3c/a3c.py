@@ -8,6 +8,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import A2C
 from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import (
     ActorCriticCnnPolicy,
     ActorCriticPolicy,
@@ -16,8 +17,10 @@ from stable_baselines3.common.policies import (
 )
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutBufferSamples, Schedule
 from stable_baselines3.common.utils import explained_variance
+from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
+from sb3_noisy_a3c.a3c.pipeline import collect_rollouts_pipelined, supports_pipeline
 from sb3_noisy_a3c.common.noisy_mixin import NoisyAlgorithmMixin, check_positive, check_probability
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.parallel.averaged import learn_averaged, torchrun_world
@@ -93,6 +96,9 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         mean gradient, the weights stay identical) or ``"async"`` (the original A3C: Hogwild updates
         of a model in shared memory, CPU only)
     :param worker_threads: Torch threads per learner process (default: the cores divided by K)
+    :param pipeline: Overlap env stepping with the forward passes when the env steps in two groups
+        (:func:`~sb3_noisy_a3c.make_atari_vec_env`'s default), acting for one group while the other
+        steps; the rollout then uses half the torch threads (see :mod:`sb3_noisy_a3c.a3c.pipeline`)
     :param rollout_buffer_class: Rollout buffer class (default: SB3's RolloutBuffer)
     :param rollout_buffer_kwargs: Keyword arguments of the rollout buffer
     :param stats_window_size: Episodes averaged in the rollout logs
@@ -134,6 +140,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         n_workers: int = 1,
         update: str = "averaged",
         worker_threads: int | None = None,
+        pipeline: bool = True,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -183,6 +190,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         self.n_workers = n_workers
         self.update = update
         self.worker_threads = worker_threads
+        self.pipeline = pipeline
         self._parallel: Any = None  # the running parallel mechanism, if any (never saved)
         #: After averaged training: the weights checksum of every replica, by rank (all equal)
         self.replica_checksums: list[str] = []
@@ -381,6 +389,17 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+    def _rollout_loop(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int) -> bool:
+        if not (self.pipeline and supports_pipeline(env)):
+            return super()._rollout_loop(env, callback, rollout_buffer, n_rollout_steps)
+        threads = th.get_num_threads()
+        # the two halves of the work (network, C++ emulators) run side by side: half the threads each
+        th.set_num_threads(max(1, threads // 2))
+        try:
+            return collect_rollouts_pipelined(self, env, callback, rollout_buffer, n_rollout_steps)  # type: ignore[arg-type]
+        finally:
+            th.set_num_threads(threads)
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_parallel"]

@@ -86,7 +86,7 @@ class NoisyAlgorithmMixin:
     ) -> bool:
         policy = self.noisy_policy
         if policy is None:
-            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)  # type: ignore[misc]
+            return self._rollout_loop(env, callback, rollout_buffer, n_rollout_steps)
         if self.noise_resample == "rollout":
             # One noise sample per rollout, kept for the gradient step that follows
             policy.sample_noise()
@@ -94,9 +94,13 @@ class NoisyAlgorithmMixin:
             policy.set_noise(True)
         policy.resample_noise_each_forward = self.noise_resample == "step"
         try:
-            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)  # type: ignore[misc]
+            return self._rollout_loop(env, callback, rollout_buffer, n_rollout_steps)
         finally:
             policy.resample_noise_each_forward = False
+
+    def _rollout_loop(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int) -> bool:
+        """The loop that fills the buffer: SB3's, unless the algorithm has a faster one for ``env``."""
+        return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)  # type: ignore[misc]
 
     def _record_noise(self) -> None:
         policy = self.noisy_policy
