@@ -54,7 +54,15 @@ def last_mean(episodes: list[tuple[int, float, float, int]], upto: int | None = 
 
 
 def write(
-    out: Path, env_id: str, preset: str, seed: int, budget: int, steps: int, wall: float, recorder: EpisodeRecorder
+    out: Path,
+    env_id: str,
+    preset: str,
+    seed: int,
+    budget: int,
+    steps: int,
+    wall: float,
+    recorder: EpisodeRecorder,
+    info: dict[str, Any],
 ) -> None:
     episodes = recorder.episodes
     with out.with_suffix(".csv").open("w", newline="") as f:
@@ -62,7 +70,6 @@ def write(
         writer.writerow(["env_steps", "seconds", "score", "length"])
         writer.writerows(episodes)
     checkpoints = {n: last_mean(episodes, n) for n in sorted({*REFERENCE.get(env_id, {}), steps}) if n <= steps}
-    info = provenance()
     summary: dict[str, Any] = {
         "env_id": env_id,
         "preset": preset,
@@ -135,10 +142,11 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     model, _ = build_model(args.env, args.preset, args.seed)
     recorder = EpisodeRecorder(threshold=None, stop=False)
+    info = provenance()  # of the code as it starts: later edits of the checkout do not change this run
     start = time.perf_counter()
 
     def save(steps: int) -> None:
-        write(out, args.env, args.preset, args.seed, args.timesteps, steps, time.perf_counter() - start, recorder)
+        write(out, args.env, args.preset, args.seed, args.timesteps, steps, time.perf_counter() - start, recorder, info)
 
     model.learn(args.timesteps, callback=[recorder, _Saver(args.save_every, save)])
     save(model.num_timesteps)
