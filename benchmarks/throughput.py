@@ -118,7 +118,7 @@ def measure(
 
     model = _build(candidate, env_id, n_envs, n_steps, seed)
     env: Any = model.get_env()
-    while not hasattr(env, "wait_seconds"):
+    while "wait_seconds" not in vars(env):  # not hasattr: VecEnvWrapper forwards attribute reads
         env = env.venv  # SB3 may add VecTransposeImage on top of the TimedVecEnv
     clock = {"train": 0.0, "rollout": 0.0}
 
