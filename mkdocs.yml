@@ -22,6 +22,7 @@ nav:
       - NoisyA3C: modules/noisy_a3c.md
       - NoisyPPO: modules/noisy_ppo.md
       - Parallel learners: modules/parallel.md
+      - Fast Atari: modules/atari.md
       - NoisyLinear and noise: modules/noisy_linear.md
       - Presets: modules/presets.md
       - Servo and handover control: modules/control.md

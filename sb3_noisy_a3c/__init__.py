@@ -1,6 +1,7 @@
 """sb3-noisy-a3c: asynchronous advantage actor-critic with NoisyNet exploration for Stable-Baselines3."""
 
 from sb3_noisy_a3c.a3c import NoisyA3C, NonFiniteLossError
+from sb3_noisy_a3c.common.atari import AtariVecEnv, make_atari_vec_env
 from sb3_noisy_a3c.noisy import NoiseConfig, NoisyLinear
 from sb3_noisy_a3c.policies import (
     NoisyActorCriticCnnPolicy,
@@ -15,6 +16,7 @@ from sb3_noisy_a3c.ppo import NoisyPPO
 __version__ = "0.1.0"
 
 __all__ = [
+    "AtariVecEnv",
     "NoiseConfig",
     "NoisyA3C",
     "NoisyActorCriticCnnPolicy",
@@ -27,4 +29,5 @@ __all__ = [
     "NoisyPPO",
     "NonFiniteLossError",
     "__version__",
+    "make_atari_vec_env",
 ]

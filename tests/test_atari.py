@@ -168,3 +168,15 @@ def test_noisy_a3c_trains_on_atari_and_reports_true_scores() -> None:
     mean, _ = evaluate_policy(model, evaluation, n_eval_episodes=2, warn=True)
     assert mean >= 0
     evaluation.close()
+
+
+def test_pickled_copy_is_a_fresh_working_env() -> None:
+    import pickle
+
+    env = make_atari_vec_env(BREAKOUT, n_envs=2, seed=0, n_groups=2)
+    copy = pickle.loads(pickle.dumps(env))
+    assert copy.num_envs == 2 and len(copy.groups) == 2 and copy.observation_space == env.observation_space
+    copy.seed(0)
+    np.testing.assert_array_equal(copy.reset(), env.reset())
+    env.close()
+    copy.close()

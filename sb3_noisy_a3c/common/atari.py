@@ -103,6 +103,22 @@ class AtariVecEnv(VecEnv):
         if n_groups not in (1, 2) or n_groups > n_envs:
             raise ValueError(f"n_groups must be 1 or 2 (and at most n_envs={n_envs}), got {n_groups}")
         self.game = game
+        # the C++ envs cannot be pickled: a copy (e.g. for a parallel learner) is built from these
+        self._init_kwargs: dict[str, Any] = {
+            "game": game,
+            "n_envs": n_envs,
+            "frame_stack": frame_stack,
+            "frameskip": frameskip,
+            "noop_max": noop_max,
+            "terminal_on_life_loss": terminal_on_life_loss,
+            "clip_reward": clip_reward,
+            "fire_reset": fire_reset,
+            "repeat_action_probability": repeat_action_probability,
+            "full_action_space": full_action_space,
+            "max_num_frames_per_episode": max_num_frames_per_episode,
+            "num_threads": num_threads,
+            "n_groups": n_groups,
+        }
         bounds = np.linspace(0, n_envs, n_groups + 1).round().astype(int)
         #: The games of each group, as slices of the env index
         self.groups: list[slice] = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
@@ -238,6 +254,13 @@ class AtariVecEnv(VecEnv):
                 info["lives"] = int(lives[i])
         rewards = np.sign(rewards) if self.clip_reward else rewards
         return obs, rewards.astype(np.float32), dones, infos
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"init_kwargs": self._init_kwargs}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # a fresh copy of the games (seed it, then reset), as SB3's parallel learners expect of an env
+        self.__init__(**state["init_kwargs"])  # type: ignore[misc]
 
     def close(self) -> None:
         """Stop the C++ threads."""

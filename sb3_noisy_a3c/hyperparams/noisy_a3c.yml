@@ -6,7 +6,9 @@ default:
   policy: 'NoisyMlpPolicy'
 
 # rl-zoo's A2C Atari settings (16 envs, n_steps 5, ent 0.01, vf 0.25, RMSpropTFLike) with noisy
-# heads; 10M steps is the paper's scale. Not yet tuned or measured at that scale here.
+# heads; 10M steps is the paper's scale. `noisy-a3c train` builds the C++ vector env with the same
+# preprocessing as env_wrapper + frame_stack (which rl_zoo3 reads when it builds SB3's pipeline).
+# Measured here: BreakoutNoFrameskip-v4, 2M steps, seed 0 (docs/benchmarks.md); not tuned.
 atari: &atari
   env_wrapper:
     - stable_baselines3.common.atari_wrappers.AtariWrapper
