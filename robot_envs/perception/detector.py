@@ -1,0 +1,178 @@
+"""Cup detectors: from an RGB image to the cup's rotated box (four corners).
+
+Paper: Sec. III-A, Fig. 2 (the network's rotated box). The default :class:`DarkCupDetector` is classical
+OpenCV; any object with a ``detect(rgb, offset)`` method returning a :class:`BoxDetection` or
+:class:`NotFound` (the :class:`CupDetector` protocol) can replace it, a learned detector included.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from robot_envs.perception.geometry import FloatArray, box_center_angle
+
+
+@dataclass(frozen=True)
+class NotFound:
+    """
+    The detector or the pipeline found no cup; no pose is made up.
+
+    :param reason: why, in words (out of view, occluded, no valid depth, ...)
+    """
+
+    reason: str
+
+    def __bool__(self) -> bool:
+        return False
+
+
+@dataclass(frozen=True)
+class BoxDetection:
+    """
+    A rotated box around the cup's body, in full-image continuous pixel coordinates.
+
+    :param corners: (4, 2) corners ``(u, v)`` in order around the box
+    :param area: the number of pixels of the region the box was fitted to
+    """
+
+    corners: FloatArray
+    area: int
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """``(C_x, C_y)`` of Fig. 2: the mean of the four corners."""
+        cx, cy, _ = box_center_angle(self.corners)
+        return cx, cy
+
+    @property
+    def angle_deg(self) -> float:
+        """theta of Fig. 2, degrees (see :func:`~robot_envs.perception.geometry.box_center_angle`)."""
+        return box_center_angle(self.corners)[2]
+
+    @property
+    def axis(self) -> FloatArray:
+        """Unit image direction of the box's long side, pointing up the image."""
+        t = np.radians(self.angle_deg)
+        return np.array([-np.sin(t), -np.cos(t)])
+
+    @property
+    def size(self) -> tuple[float, float]:
+        """(length of the long side, length of the short side), pixels."""
+        a = float(np.linalg.norm(self.corners[1] - self.corners[0]))
+        b = float(np.linalg.norm(self.corners[2] - self.corners[1]))
+        return max(a, b), min(a, b)
+
+
+class CupDetector(Protocol):
+    """What the pose pipeline needs of a detector."""
+
+    def detect(self, rgb: NDArray[np.uint8], offset: tuple[int, int] = (0, 0)) -> BoxDetection | NotFound:
+        """
+        The cup's rotated box in ``rgb``.
+
+        :param rgb: (h, w, 3) uint8 colour image, row 0 at the top
+        :param offset: ``(u0, v0)`` of this image in the full frame (a region of interest), added to the corners
+        """
+        ...
+
+
+@dataclass(frozen=True)
+class DarkCupDetector:
+    """
+    Segment the dark pixels, keep the regions shaped like the cup's body, fit a rotated box.
+
+    The handle (thin, at the body's side) is cut off by a morphological opening whose size follows the
+    region's own width, so the box is the body's. The box's centre is the region's centroid and its axes are
+    the region's principal axes (sub-pixel, where ``cv2.minAreaRect`` snaps to the pixel grid); its sides
+    are the region's extents along them.
+
+    :param max_value: a pixel is dark when all its channels are below this (0..255)
+    :param min_area: smallest body region kept, pixels
+    :param opening_ratio: diameter of the opening's disc as a fraction of the region's width
+    :param aspect_range: accepted (min, max) ratio of the box's long to short side (the cup's: 2 h / 2 r)
+    :param min_fill: smallest accepted fraction of the box covered by the region
+    """
+
+    max_value: int = 60
+    min_area: int = 60
+    opening_ratio: float = 0.6
+    aspect_range: tuple[float, float] = (1.15, 2.4)
+    min_fill: float = 0.8
+
+    def __post_init__(self) -> None:
+        if not (0 < self.max_value <= 255):
+            raise ValueError(f"max_value must be 1..255, got {self.max_value}")
+        if not (0.0 < self.opening_ratio < 1.0):
+            raise ValueError(f"opening_ratio must lie in (0, 1), got {self.opening_ratio}")
+        if not (1.0 <= self.aspect_range[0] < self.aspect_range[1]):
+            raise ValueError(f"aspect_range must be (min, max) with 1 <= min < max, got {self.aspect_range}")
+
+    def detect(self, rgb: NDArray[np.uint8], offset: tuple[int, int] = (0, 0)) -> BoxDetection | NotFound:
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb must be an (h, w, 3) uint8 image, got {rgb.shape} {rgb.dtype}")
+        dark = (rgb.max(axis=2) < self.max_value).astype(np.uint8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+        order = [i for i in np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1 if stats[i, cv2.CC_STAT_AREA] >= self.min_area]
+        if not order:
+            return NotFound("no dark region large enough in view")
+        reasons = []
+        for label in order[:5]:
+            result = self._fit(labels, stats[label], label, rgb.shape[:2], offset)
+            if isinstance(result, BoxDetection):
+                return result
+            reasons.append(result.reason)
+        return NotFound("no cup-shaped dark region: " + "; ".join(reasons))
+
+    def _fit(
+        self, labels: NDArray[np.int32], stat: NDArray[np.int32], label: int, shape: tuple[int, ...], offset: tuple[int, int]
+    ) -> BoxDetection | NotFound:
+        x, y, w, h = (int(v) for v in stat[:4])
+        if x <= 0 or y <= 0 or x + w >= shape[1] or y + h >= shape[0]:
+            return NotFound("a dark region touches the image border (partly out of view)")
+        pad = 2
+        x0, y0 = max(0, x - pad), max(0, y - pad)
+        x1, y1 = min(shape[1], x + w + pad), min(shape[0], y + h + pad)
+        region = (labels[y0:y1, x0:x1] == label).astype(np.uint8)
+        half_width = float(cv2.distanceTransform(region, cv2.DIST_L2, 5).max())
+        k = max(3, int(round(2.0 * half_width * self.opening_ratio)) | 1)
+        body = cv2.morphologyEx(region, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+        n, sub, sub_stats, _ = cv2.connectedComponentsWithStats(body, connectivity=8)
+        if n < 2:
+            return NotFound("region vanished under the opening (too thin for a cup)")
+        keep = int(np.argmax(sub_stats[1:, cv2.CC_STAT_AREA])) + 1
+        vs, us = np.nonzero(sub == keep)
+        area = len(us)
+        if area < self.min_area:
+            return NotFound(f"body region of {area} px is below min_area={self.min_area}")
+        # continuous coordinates: pixel i spans [i, i + 1)
+        pts = np.column_stack([us + (x0 + 0.5), vs + (y0 + 0.5)])
+        centre = pts.mean(axis=0)
+        cov = np.cov((pts - centre).T)
+        evals, evecs = np.linalg.eigh(cov)
+        major, minor = evecs[:, 1], evecs[:, 0]
+        along = (pts - centre) @ major
+        across = (pts - centre) @ minor
+        # the region's extent: pixel centres lie half a pixel inside its edges
+        half_len = 0.5 * (along.max() - along.min() + 1.0)
+        half_wid = 0.5 * (across.max() - across.min() + 1.0)
+        aspect = half_len / half_wid
+        if not (self.aspect_range[0] <= aspect <= self.aspect_range[1]):
+            return NotFound(f"region's aspect {aspect:.2f} is outside {self.aspect_range} (occluded or not the cup)")
+        fill = area / (4.0 * half_len * half_wid)
+        if fill < self.min_fill:
+            return NotFound(f"region fills {fill:.2f} of its box, below min_fill={self.min_fill} (occluded?)")
+        corners = np.array(
+            [
+                centre + half_len * major + half_wid * minor,
+                centre - half_len * major + half_wid * minor,
+                centre - half_len * major - half_wid * minor,
+                centre + half_len * major - half_wid * minor,
+            ]
+        )
+        corners = corners + np.asarray(offset, dtype=np.float64)
+        return BoxDetection(corners=corners, area=area)

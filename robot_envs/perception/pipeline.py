@@ -1,0 +1,233 @@
+"""The pose pipeline: render, detect the rotated box, read the depth at its centre, back-project, orient.
+
+Paper: Sec. III-A, Fig. 1-2, Eq. (1)-(5).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robot_envs.perception.detector import BoxDetection, CupDetector, DarkCupDetector, NotFound
+from robot_envs.perception.geometry import (
+    CameraIntrinsics,
+    FloatArray,
+    ToolOffset,
+    back_project,
+    check_extrinsic,
+    object_rotation_in_world,
+    ray_direction,
+    rpy_from_matrix,
+    surface_to_axis,
+    tracking_point,
+)
+from robot_envs.perception.noise import SensorNoise
+from robot_envs.perception.renderer import Frame, Roi
+
+if TYPE_CHECKING:
+    from robot_envs.scene import CupHandoverScene
+
+
+@dataclass(frozen=True)
+class CupPose:
+    """
+    The pipeline's estimate of the cup's pose.
+
+    :param box: the detected rotated box (Fig. 2)
+    :param depth: Z_c, the depth along the optical axis of the cup's surface at the box centre, metres
+    :param surface_point: the back-projected surface point A, world frame, metres (Eq. 2)
+    :param position: the cup's centre (surface point moved by the radius along the ray), world frame, metres
+    :param rotation: ``^w_o R``, the object orientation in the world (Eq. 1, 3)
+    :param rpy_deg: (U, V, W), the RPY inverse solution of ``rotation``, degrees
+    :param gripper_target: the tracking point D, where the gripper frame must be (Eq. 4, 5)
+    :param flange_target: where the last link's frame must be for the gripper to be at D
+    :param timings_ms: time spent per stage (render, noise, detect, geometry), milliseconds
+    """
+
+    box: BoxDetection
+    depth: float
+    surface_point: FloatArray
+    position: FloatArray
+    rotation: FloatArray
+    rpy_deg: tuple[float, float, float]
+    gripper_target: FloatArray
+    flange_target: FloatArray
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    def __bool__(self) -> bool:
+        return True
+
+    @property
+    def center(self) -> tuple[float, float]:
+        return self.box.center
+
+    @property
+    def angle_deg(self) -> float:
+        return self.box.angle_deg
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """
+    Parameters of :func:`estimate_pose`.
+
+    :param cup_radius: the cup's radius, metres (the depth ray hits the surface; the centre is this far behind)
+    :param cup_half_height: half the cup's height, metres (checks the box's size against the depth)
+    :param tool: the gripper and object offsets of Eq. (4)
+    :param depth_band: fraction of the box's half length, along the axis through the centre, whose depth
+        samples are pooled (median) for Z_c
+    :param size_tolerance: largest accepted relative difference between the box's width and the cup's width
+        projected at the measured depth (a larger one means an occluded or wrong region)
+    :param max_depth: depths beyond this (metres) are the background, not the cup
+    """
+
+    cup_radius: float = 0.035
+    cup_half_height: float = 0.055
+    tool: ToolOffset = field(default_factory=ToolOffset)
+    depth_band: float = 0.5
+    size_tolerance: float = 0.25
+    max_depth: float = 4.0
+
+    def __post_init__(self) -> None:
+        if not (self.cup_radius > 0 and self.cup_half_height > 0):
+            raise ValueError("cup_radius and cup_half_height must be > 0 metres")
+        if not (0.0 < self.depth_band <= 1.0):
+            raise ValueError(f"depth_band must lie in (0, 1], got {self.depth_band}")
+        if not self.size_tolerance > 0:
+            raise ValueError(f"size_tolerance must be > 0, got {self.size_tolerance}")
+
+
+def depth_at_center(frame: Frame, box: BoxDetection, band: float, max_depth: float) -> float | NotFound:
+    """
+    Z_c at the box centre: the median depth of the pixels on three lines along the cup's axis through the
+    centre (the depth of a cylinder seen side-on is constant along its axis and grows across it).
+
+    :param frame: the rendered frame (its window's offset is taken off the box's coordinates)
+    :param box: the detected box
+    :param band: fraction of the box's half length sampled on each side of the centre
+    :param max_depth: depths at or beyond this count as no return
+    """
+    length, _ = box.size
+    cu, cv = box.center
+    axis = box.axis
+    normal = np.array([-axis[1], axis[0]])
+    n = max(3, int(length * band))
+    s = np.linspace(-0.5 * band * length, 0.5 * band * length, n)
+    samples = []
+    for off in (-1.0, 0.0, 1.0):
+        u = cu + s * axis[0] + off * normal[0] - frame.roi.u0
+        v = cv + s * axis[1] + off * normal[1] - frame.roi.v0
+        samples.append((np.floor(u).astype(int), np.floor(v).astype(int)))
+    us = np.concatenate([a for a, _ in samples])
+    vs = np.concatenate([b for _, b in samples])
+    inside = (us >= 0) & (vs >= 0) & (us < frame.depth.shape[1]) & (vs < frame.depth.shape[0])
+    z = frame.depth[vs[inside], us[inside]]
+    z = z[np.isfinite(z) & (z > 0) & (z < max_depth)]
+    if len(z) < max(3, len(us) // 3):
+        return NotFound(f"no valid depth at the box centre ({len(z)} of {len(us)} samples valid)")
+    return float(np.median(z))
+
+
+def estimate_pose(
+    frame: Frame,
+    box: BoxDetection,
+    intrinsics: CameraIntrinsics,
+    camera_to_world: NDArray[np.float64],
+    config: PipelineConfig,
+) -> CupPose | NotFound:
+    """
+    From the box and the depth to the cup's pose: Eq. (2) back-projection, the radius correction, Eq. (1), (3)
+    orientation, the RPY inverse solution, Eq. (4), (5) tracking point.
+
+    Paper: Sec. III-A, Eq. (1)-(5).
+
+    :param frame: the rendered (possibly noisy) frame
+    :param box: the detected box, full-image pixel coordinates
+    :param intrinsics: the camera intrinsics
+    :param camera_to_world: the extrinsic matrix (Eq. 2)
+    :param config: pipeline parameters
+    """
+    t = check_extrinsic(camera_to_world)
+    z = depth_at_center(frame, box, config.depth_band, config.max_depth)
+    if isinstance(z, NotFound):
+        return z
+    # the cup's width at that depth, seen side-on, against the box's short side: an occluded or wrong region fails
+    _, width_px = box.size
+    expected = intrinsics.fx * 2.0 * config.cup_radius / (z + config.cup_radius)
+    if abs(width_px - expected) > config.size_tolerance * expected:
+        return NotFound(f"box width {width_px:.1f} px does not match the cup's {expected:.1f} px at {z:.3f} m (occluded?)")
+    cu, cv = box.center
+    surface = back_project(cu, cv, z, intrinsics, t)  # Eq. (2): point A
+    position = surface_to_axis(surface, ray_direction(cu, cv, intrinsics, t), config.cup_radius)
+    rotation = object_rotation_in_world(t, box.angle_deg)  # Eq. (1), (3)
+    gripper, flange = tracking_point(position, rotation, config.tool)  # Eq. (4), (5)
+    return CupPose(
+        box=box,
+        depth=z,
+        surface_point=surface,
+        position=position,
+        rotation=rotation,
+        rpy_deg=rpy_from_matrix(rotation),
+        gripper_target=gripper,
+        flange_target=flange,
+    )
+
+
+def perceive(
+    scene: CupHandoverScene,
+    noise: SensorNoise | None = None,
+    rng: np.random.Generator | None = None,
+    detector: CupDetector | None = None,
+    config: PipelineConfig | None = None,
+    use_roi: bool = True,
+) -> CupPose | NotFound:
+    """
+    Render the scene's camera and run the pipeline. After a detection, the next call renders only a window
+    around it (``use_roi``); a window in which the cup is not found is retried on the full frame.
+
+    :param scene: the handover scene
+    :param noise: the sensor noise model (default: ``scene.config.noise``)
+    :param rng: the noise's generator (default: ``scene.rng``)
+    :param detector: the detector (default: :class:`DarkCupDetector`)
+    :param config: pipeline parameters (default: the scene's cup and the paper's tool offsets)
+    :param use_roi: render a window around the last detection instead of the full frame
+    """
+    noise = noise if noise is not None else scene.config.noise
+    rng = rng if rng is not None else scene.rng
+    detector = detector if detector is not None else DarkCupDetector()
+    cup = scene.config.cup
+    config = config if config is not None else PipelineConfig(cup_radius=cup.radius, cup_half_height=cup.half_height)
+    renderer = scene.rgbd_renderer
+    k = scene.intrinsics
+    timings: dict[str, float] = {}
+    roi = renderer.roi if use_roi else None
+    result: CupPose | NotFound = NotFound("not run")
+    for attempt in (roi, None) if roi is not None else (None,):
+        t0 = time.perf_counter()
+        frame = renderer.render(attempt)
+        t1 = time.perf_counter()
+        rgb, depth = noise.apply(frame.rgb, frame.depth, rng)
+        frame = Frame(rgb=rgb, depth=depth, roi=frame.roi)
+        t2 = time.perf_counter()
+        box = detector.detect(frame.rgb, offset=(frame.roi.u0, frame.roi.v0))
+        t3 = time.perf_counter()
+        for key, dt in (("render", t1 - t0), ("noise", t2 - t1), ("detect", t3 - t2)):
+            timings[key] = timings.get(key, 0.0) + 1e3 * dt
+        if isinstance(box, NotFound):
+            result = box
+            continue
+        result = estimate_pose(frame, box, k, scene.camera_to_world(), config)
+        timings["geometry"] = timings.get("geometry", 0.0) + 1e3 * (time.perf_counter() - t3)
+        if isinstance(result, CupPose):
+            break
+    if isinstance(result, CupPose):
+        length, _ = result.box.size
+        renderer.roi = Roi.around(result.center, 1.1 * length + 16, k) if use_roi else None
+        return CupPose(**{**result.__dict__, "timings_ms": timings})
+    renderer.invalidate_roi()
+    return result

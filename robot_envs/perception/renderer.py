@@ -1,0 +1,164 @@
+"""On-demand RGB-D rendering of the fixed camera, full frame or a region of interest.
+
+MuJoCo renders with OpenGL (Mesa EGL on the CPU on a machine without a GPU), where the time goes into
+rasterising pixels and reading them back. Three things make it cheaper without changing what the camera sees
+of the cup: switching off shadows, reflections, the skybox and multisample anti-aliasing (a binary-edged
+silhouette is what the detector wants anyway), and rendering only a region of interest: the camera's frustum
+is narrowed to a window around the last detection, so the renderer draws and reads back only that window, at
+the full image's pixel scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from robot_envs.perception.geometry import CameraIntrinsics
+
+
+@dataclass(frozen=True)
+class RenderQuality:
+    """
+    What the renderer draws.
+
+    :param shadows: cast shadows (off: faster, and no dark shadow next to a black cup)
+    :param reflections: mirror reflections of the floor and table
+    :param skybox: draw the skybox
+    :param msaa_samples: multisample anti-aliasing samples of the offscreen buffer (0: off)
+    """
+
+    shadows: bool = False
+    reflections: bool = False
+    skybox: bool = False
+    msaa_samples: int = 0
+
+    def __post_init__(self) -> None:
+        if self.msaa_samples not in (0, 2, 4, 8, 16):
+            raise ValueError(f"msaa_samples must be one of 0, 2, 4, 8, 16, got {self.msaa_samples}")
+
+
+@dataclass(frozen=True)
+class Roi:
+    """
+    A window of the full image, in pixels: columns ``[u0, u0 + width)``, rows ``[v0, v0 + height)``.
+
+    :param u0: first column
+    :param v0: first row (counted from the image's top)
+    :param width: window width
+    :param height: window height
+    """
+
+    u0: int
+    v0: int
+    width: int
+    height: int
+
+    @classmethod
+    def around(cls, center: tuple[float, float], half_size: float, intrinsics: CameraIntrinsics) -> Roi:
+        """A square window of half side ``half_size`` around ``center``, clipped to the image."""
+        u0 = max(0, int(np.floor(center[0] - half_size)))
+        v0 = max(0, int(np.floor(center[1] - half_size)))
+        u1 = min(intrinsics.width, int(np.ceil(center[0] + half_size)))
+        v1 = min(intrinsics.height, int(np.ceil(center[1] + half_size)))
+        return cls(u0, v0, max(1, u1 - u0), max(1, v1 - v0))
+
+
+@dataclass
+class Frame:
+    """
+    A rendered RGB-D frame (or window of one).
+
+    :param rgb: (h, w, 3) uint8 colour, row 0 at the top
+    :param depth: (h, w) float32 metric depth along the optical axis, metres, row 0 at the top
+    :param roi: the window of the full image this frame covers
+    """
+
+    rgb: NDArray[np.uint8]
+    depth: NDArray[np.float32]
+    roi: Roi
+
+
+def metric_depth(buffer: NDArray[np.float32], extent: float, znear: float, zfar: float) -> NDArray[np.float32]:
+    """
+    MuJoCo's normalised depth buffer (0..1, non-linear) to metric depth along the optical axis, metres.
+
+    As robosuite's ``camera_utils.get_real_depth_map``: ``near / (1 - d (1 - near / far))`` with ``near`` and
+    ``far`` the model's ``vis.map.znear`` and ``zfar`` times its extent.
+    """
+    near = znear * extent
+    far = zfar * extent
+    return (near / (1.0 - buffer * (1.0 - near / far))).astype(np.float32, copy=False)
+
+
+class RgbdRenderer:
+    """
+    Renders one fixed camera of a robosuite ``MjSim`` through its offscreen render context.
+
+    :param sim: the robosuite simulation (its offscreen context must exist: ``has_offscreen_renderer=True``)
+    :param camera_name: the camera
+    :param intrinsics: the full image's intrinsics (its size is the render size)
+    :param quality: what to draw
+    """
+
+    def __init__(self, sim: Any, camera_name: str, intrinsics: CameraIntrinsics, quality: RenderQuality) -> None:
+        self.sim = sim
+        self.intrinsics = intrinsics
+        self.quality = quality
+        m = sim.model._model
+        self.camera_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, camera_name)
+        if self.camera_id < 0:
+            raise ValueError(f"no camera named {camera_name!r} in the model")
+        self.roi: Roi | None = None  # the window to render next; None: the full frame
+
+    def invalidate_roi(self) -> None:
+        """Render the full frame next time (after a reset, or when the cup was lost)."""
+        self.roi = None
+
+    def _context(self) -> Any:
+        ctx = self.sim._render_context_offscreen
+        if ctx is None:
+            raise RuntimeError("the simulation has no offscreen render context (has_offscreen_renderer=False)")
+        w, h = self.intrinsics.width, self.intrinsics.height
+        if ctx.con.offWidth < w or ctx.con.offHeight < h:
+            ctx.update_offscreen_size(max(w, ctx.con.offWidth), max(h, ctx.con.offHeight))
+        return ctx
+
+    def render(self, roi: Roi | None = None) -> Frame:
+        """
+        Render the full frame, or only ``roi`` (at the full image's pixel scale).
+
+        :param roi: the window to render; None: the full image
+        """
+        ctx = self._context()
+        k = self.intrinsics
+        win = roi if roi is not None else Roi(0, 0, k.width, k.height)
+        m, d = self.sim.model._model, self.sim.data._data
+        ctx.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        ctx.cam.fixedcamid = self.camera_id
+        mujoco.mjv_updateScene(m, d, ctx.vopt, ctx.pert, ctx.cam, mujoco.mjtCatBit.mjCAT_ALL, ctx.scn)
+        flags = ctx.scn.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.quality.shadows)
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.quality.reflections)
+        flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = int(self.quality.skybox)
+        if roi is not None:
+            # narrow the frustum at the near plane to the window: pixel u maps to x = (u - cx) near / fx
+            for cam in ctx.scn.camera:
+                near = cam.frustum_near
+                left = (win.u0 - k.cx) * near / k.fx
+                right = (win.u0 + win.width - k.cx) * near / k.fx
+                cam.frustum_center = 0.5 * (left + right)
+                cam.frustum_width = 0.5 * (right - left)
+                cam.frustum_top = (k.cy - win.v0) * near / k.fy
+                cam.frustum_bottom = (k.cy - win.v0 - win.height) * near / k.fy
+        viewport = mujoco.MjrRect(0, 0, win.width, win.height)
+        mujoco.mjr_render(viewport, ctx.scn, ctx.con)
+        rgb = np.empty((win.height, win.width, 3), dtype=np.uint8)
+        buf = np.empty((win.height, win.width), dtype=np.float32)
+        mujoco.mjr_readPixels(rgb, buf, viewport, ctx.con)
+        # OpenGL's rows start at the bottom
+        depth = metric_depth(buf[::-1], m.stat.extent, m.vis.map.znear, m.vis.map.zfar)
+        return Frame(rgb=rgb[::-1].copy(), depth=depth, roi=win)
