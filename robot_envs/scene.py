@@ -338,10 +338,11 @@ class CupHandoverScene(ManipulationEnv):
         self._cup_in_hand = np.array([0.0, h + palm_half, 0.0])  # cup centre in the hand frame (object axes)
         skin = "0.87 0.68 0.55 1"
         hand = ET.Element("body", name="operator_hand", mocap="true", pos="0 0 1.2")
-        # palm under the cup's bottom, forearm leaving away from the robot (+Z) and down (-Y): clear of the grip
+        # palm under the cup's bottom, forearm leaving away from the robot (+Z) and down (-Y): clear of the grip,
+        # and clear of the cup's silhouette in the camera (it starts beyond the cup's radius and below its bottom)
         palm = ET.SubElement(hand, "geom", name="hand_palm", type="box", size=f"0.048 {palm_half} 0.05")
         forearm = ET.SubElement(
-            hand, "geom", name="hand_forearm", type="capsule", fromto="0 -0.01 0.04 0 -0.16 0.26", size="0.03"
+            hand, "geom", name="hand_forearm", type="capsule", fromto="0 -0.03 0.078 0 -0.18 0.28", size="0.028"
         )
         for geom in (palm, forearm):
             geom.set("rgba", skin)
@@ -380,6 +381,8 @@ class CupHandoverScene(ManipulationEnv):
         vis.global_.offwidth = max(vis.global_.offwidth, cam.width)
         vis.global_.offheight = max(vis.global_.offheight, cam.height)
         vis.quality.offsamples = self.config.render_quality.msaa_samples
+        # cylinders are drawn as prisms of numslices sides; MuJoCo's 28 leave a silhouette that turns with the cup
+        vis.quality.numslices = max(vis.quality.numslices, self.config.render_quality.cylinder_slices)
 
     def _setup_references(self) -> None:
         super()._setup_references()

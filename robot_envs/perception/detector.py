@@ -8,6 +8,7 @@ OpenCV; any object with a ``detect(rgb, offset)`` method returning a :class:`Box
 from __future__ import annotations
 
 from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Protocol
 
 import cv2
@@ -68,15 +69,23 @@ class BoxDetection:
         return max(a, b), min(a, b)
 
 
+#: a test of a candidate box: None to accept it, or the reason for rejecting it
+Acceptor = Callable[[BoxDetection], "str | None"]
+
+
 class CupDetector(Protocol):
     """What the pose pipeline needs of a detector."""
 
-    def detect(self, rgb: NDArray[np.uint8], offset: tuple[int, int] = (0, 0)) -> BoxDetection | NotFound:
+    def detect(
+        self, rgb: NDArray[np.uint8], offset: tuple[int, int] = (0, 0), accept: Acceptor | None = None
+    ) -> BoxDetection | NotFound:
         """
         The cup's rotated box in ``rgb``.
 
         :param rgb: (h, w, 3) uint8 colour image, row 0 at the top
         :param offset: ``(u0, v0)`` of this image in the full frame (a region of interest), added to the corners
+        :param accept: a further test of a candidate box (the pipeline checks its size against the depth): returns
+            None to accept it, or the reason for rejecting it
         """
         ...
 
@@ -87,22 +96,23 @@ class DarkCupDetector:
     Segment the dark pixels, keep the regions shaped like the cup's body, fit a rotated box.
 
     The handle (thin, at the body's side) is cut off by a morphological opening whose size follows the
-    region's own width, so the box is the body's. The box's centre is the region's centroid and its axes are
-    the region's principal axes (sub-pixel, where ``cv2.minAreaRect`` snaps to the pixel grid); its sides
-    are the region's extents along them.
+    region's own width, so the box is the body's. The box's axes are the region's principal axes (sub-pixel,
+    where ``cv2.minAreaRect`` snaps to the pixel grid); its sides and centre are the region's extents along them.
 
     :param max_value: a pixel is dark when all its channels are below this (0..255)
     :param min_area: smallest body region kept, pixels
     :param opening_ratio: diameter of the opening's disc as a fraction of the region's width
     :param aspect_range: accepted (min, max) ratio of the box's long to short side (the cup's: 2 h / 2 r)
     :param min_fill: smallest accepted fraction of the box covered by the region
+    :param max_candidates: dark regions examined, largest first
     """
 
     max_value: int = 60
     min_area: int = 60
     opening_ratio: float = 0.6
-    aspect_range: tuple[float, float] = (1.15, 2.4)
+    aspect_range: tuple[float, float] = (1.3, 2.1)
     min_fill: float = 0.8
+    max_candidates: int = 20
 
     def __post_init__(self) -> None:
         if not (0 < self.max_value <= 255):
@@ -112,7 +122,9 @@ class DarkCupDetector:
         if not (1.0 <= self.aspect_range[0] < self.aspect_range[1]):
             raise ValueError(f"aspect_range must be (min, max) with 1 <= min < max, got {self.aspect_range}")
 
-    def detect(self, rgb: NDArray[np.uint8], offset: tuple[int, int] = (0, 0)) -> BoxDetection | NotFound:
+    def detect(
+        self, rgb: NDArray[np.uint8], offset: tuple[int, int] = (0, 0), accept: Acceptor | None = None
+    ) -> BoxDetection | NotFound:
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"rgb must be an (h, w, 3) uint8 image, got {rgb.shape} {rgb.dtype}")
         dark = (rgb.max(axis=2) < self.max_value).astype(np.uint8)
@@ -121,12 +133,47 @@ class DarkCupDetector:
         if not order:
             return NotFound("no dark region large enough in view")
         reasons = []
-        for label in order[:5]:
+        for label in order[: self.max_candidates]:
             result = self._fit(labels, stats[label], label, rgb.shape[:2], offset)
             if isinstance(result, BoxDetection):
-                return result
+                rejected = accept(result) if accept is not None else None
+                if rejected is None:
+                    return result
+                result = NotFound(rejected)
             reasons.append(result.reason)
-        return NotFound("no cup-shaped dark region: " + "; ".join(reasons))
+        counts: dict[str, int] = {}
+        for r in reasons:
+            counts[r.split(" (")[0]] = counts.get(r.split(" (")[0], 0) + 1
+        summary = "; ".join(f"{n} x {r}" for r, n in counts.items())
+        return NotFound(f"no cup-shaped dark region among {len(reasons)} candidates: {summary}")
+
+    @staticmethod
+    def _refine_axis(
+        mask: NDArray[np.bool_], origin: tuple[float, float], centre: FloatArray, major: FloatArray, minor: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """
+        The axis direction from the two long edges alone: the ends of a cylinder's silhouette bulge unevenly
+        (the end faces seen obliquely, a polygonal rendering of the rims), which tilts the principal axes of
+        the whole region by up to a degree or two; a least-squares line through the middle of each long edge
+        does not see the ends.
+        """
+        contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not contours:
+            return major, minor
+        edge = max(contours, key=len).reshape(-1, 2) + np.asarray(origin)
+        rel = edge - centre
+        along, across = rel @ major, rel @ minor
+        middle = np.abs(along) < 0.55 * np.abs(along).max()
+        slopes = []
+        for side in (across < 0, across > 0):
+            sel = middle & side
+            if sel.sum() >= 5 and np.ptp(along[sel]) > 0:
+                slopes.append(np.polyfit(along[sel], across[sel], 1)[0])
+        if not slopes:
+            return major, minor
+        direction = major + float(np.mean(slopes)) * minor
+        direction /= np.linalg.norm(direction)
+        return direction, np.array([-direction[1], direction[0]])
 
     def _fit(
         self, labels: NDArray[np.int32], stat: NDArray[np.int32], label: int, shape: tuple[int, ...], offset: tuple[int, int]
@@ -155,11 +202,14 @@ class DarkCupDetector:
         cov = np.cov((pts - centre).T)
         evals, evecs = np.linalg.eigh(cov)
         major, minor = evecs[:, 1], evecs[:, 0]
+        major, minor = self._refine_axis(sub == keep, (x0 + 0.5, y0 + 0.5), centre, major, minor)
         along = (pts - centre) @ major
         across = (pts - centre) @ minor
         # the region's extent: pixel centres lie half a pixel inside its edges
         half_len = 0.5 * (along.max() - along.min() + 1.0)
         half_wid = 0.5 * (across.max() - across.min() + 1.0)
+        # the box's centre is the middle of the extents (the silhouette model of the pipeline predicts that one)
+        centre = centre + 0.5 * (along.max() + along.min()) * major + 0.5 * (across.max() + across.min()) * minor
         aspect = half_len / half_wid
         if not (self.aspect_range[0] <= aspect <= self.aspect_range[1]):
             return NotFound(f"region's aspect {aspect:.2f} is outside {self.aspect_range} (occluded or not the cup)")

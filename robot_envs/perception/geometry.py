@@ -166,20 +166,66 @@ def ray_direction(u: float, v: float, intrinsics: CameraIntrinsics, camera_to_wo
     return d / np.linalg.norm(d)
 
 
-def surface_to_axis(surface_point: ArrayLike, ray: ArrayLike, radius: float) -> FloatArray:
+def surface_to_axis(surface_point: ArrayLike, ray: ArrayLike, radius: float, axis: ArrayLike | None = None) -> FloatArray:
     """
     Move a point seen on a cylinder's surface onto its axis.
 
-    The depth ray through the box centre hits the cup's near surface; for a ray that crosses the axis (the
-    centre of a cylinder's silhouette does, to sub-pixel accuracy) the axis lies ``radius`` further along it.
+    The depth ray through the projected centre hits the cup's near surface, not its axis. A ray that crosses
+    the axis at an angle ``beta`` to the cross-section plane (``sin beta = |ray . axis|``) travels
+    ``radius / cos beta`` from the surface to the axis; ``radius`` when the axis is unknown or perpendicular.
 
     :param surface_point: the back-projected surface point, world frame
     :param ray: unit viewing-ray direction, world frame
     :param radius: cylinder radius in metres, >= 0
+    :param axis: unit direction of the cylinder's axis, world frame (None: taken perpendicular to the ray)
     """
     if not (math.isfinite(radius) and radius >= 0):
         raise ValueError(f"radius must be finite and >= 0, got {radius}")
-    return np.asarray(surface_point, dtype=np.float64) + radius * np.asarray(ray, dtype=np.float64)
+    d = np.asarray(ray, dtype=np.float64)
+    travel = radius
+    if axis is not None:
+        s = float(d @ np.asarray(axis, dtype=np.float64))
+        travel = radius / math.sqrt(max(1e-12, 1.0 - s * s))
+    return np.asarray(surface_point, dtype=np.float64) + travel * d
+
+
+def silhouette_box_offset(
+    position: ArrayLike,
+    rotation: ArrayLike,
+    radius: float,
+    half_height: float,
+    intrinsics: CameraIntrinsics,
+    camera_to_world: ArrayLike,
+    n: int = 90,
+) -> FloatArray:
+    """
+    Where the centre of a closed cylinder's silhouette box lies relative to the projection of its centre, pixels.
+
+    Seen from above (or below) the camera sees one end face; the silhouette, the convex hull of the two end
+    circles, then bulges further at the end seen more obliquely, and its box's centre moves off the projected
+    centre by up to a pixel or two. The box is taken along the projected axis, as the detector fits it.
+
+    :param position: the cylinder's centre, world frame
+    :param rotation: its orientation; column 1 (Y) is the axis
+    :param radius: metres
+    :param half_height: metres
+    :param intrinsics: the camera intrinsics
+    :param camera_to_world: 4x4 extrinsic matrix (Eq. 2)
+    :param n: points sampled on each end circle
+    """
+    r = np.asarray(rotation, dtype=np.float64)
+    p = np.asarray(position, dtype=np.float64)
+    a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    ring = radius * (np.cos(a)[:, None] * r[:, 0] + np.sin(a)[:, None] * r[:, 2])
+    ends = np.concatenate([p + half_height * r[:, 1] + ring, p - half_height * r[:, 1] + ring])
+    uv = project(np.vstack([ends, p, p + half_height * r[:, 1], p - half_height * r[:, 1]]), intrinsics, camera_to_world)
+    pts, c, top, bottom = uv[:-3, :2], uv[-3, :2], uv[-2, :2], uv[-1, :2]
+    axis = top - bottom
+    axis /= np.linalg.norm(axis)
+    normal = np.array([-axis[1], axis[0]])
+    along = (pts - c) @ axis
+    across = (pts - c) @ normal
+    return 0.5 * (along.max() + along.min()) * axis + 0.5 * (across.max() + across.min()) * normal
 
 
 def rot_z(angle_rad: float) -> FloatArray:

@@ -23,6 +23,7 @@ from robot_envs.perception.geometry import (
     object_rotation_in_world,
     ray_direction,
     rpy_from_matrix,
+    silhouette_box_offset,
     surface_to_axis,
     tracking_point,
 )
@@ -39,6 +40,8 @@ class CupPose:
     The pipeline's estimate of the cup's pose.
 
     :param box: the detected rotated box (Fig. 2)
+    :param center: ``(C_x, C_y)``: the box centre less the predicted silhouette shift, i.e. the estimated
+        projection of the cup's centre, pixels
     :param depth: Z_c, the depth along the optical axis of the cup's surface at the box centre, metres
     :param surface_point: the back-projected surface point A, world frame, metres (Eq. 2)
     :param position: the cup's centre (surface point moved by the radius along the ray), world frame, metres
@@ -50,6 +53,7 @@ class CupPose:
     """
 
     box: BoxDetection
+    center: tuple[float, float]
     depth: float
     surface_point: FloatArray
     position: FloatArray
@@ -61,10 +65,6 @@ class CupPose:
 
     def __bool__(self) -> bool:
         return True
-
-    @property
-    def center(self) -> tuple[float, float]:
-        return self.box.center
 
     @property
     def angle_deg(self) -> float:
@@ -84,6 +84,7 @@ class PipelineConfig:
     :param size_tolerance: largest accepted relative difference between the box's width and the cup's width
         projected at the measured depth (a larger one means an occluded or wrong region)
     :param max_depth: depths beyond this (metres) are the background, not the cup
+    :param silhouette_iterations: rounds of the silhouette-shift correction of the centre (0: none)
     """
 
     cup_radius: float = 0.035
@@ -92,6 +93,7 @@ class PipelineConfig:
     depth_band: float = 0.5
     size_tolerance: float = 0.25
     max_depth: float = 4.0
+    silhouette_iterations: int = 2
 
     def __post_init__(self) -> None:
         if not (self.cup_radius > 0 and self.cup_half_height > 0):
@@ -133,6 +135,23 @@ def depth_at_center(frame: Frame, box: BoxDetection, band: float, max_depth: flo
     return float(np.median(z))
 
 
+def size_check(box: BoxDetection, depth: float, intrinsics: CameraIntrinsics, config: PipelineConfig) -> str | None:
+    """
+    None if the box's sides match the cup's width and height projected at ``depth`` (within
+    ``config.size_tolerance``); else why not (an occluded cup, or another dark object).
+    """
+    length_px, width_px = box.size
+    scale = intrinsics.fx / (depth + config.cup_radius)
+    tol = config.size_tolerance
+    expected = 2.0 * config.cup_radius * scale
+    if abs(width_px - expected) > tol * expected:
+        return f"box width {width_px:.1f} px does not match the cup's {expected:.1f} px at {depth:.3f} m (occluded?)"
+    expected = 2.0 * config.cup_half_height * scale
+    if abs(length_px - expected) > tol * expected:
+        return f"box length {length_px:.1f} px does not match the cup's {expected:.1f} px at {depth:.3f} m (occluded?)"
+    return None
+
+
 def estimate_pose(
     frame: Frame,
     box: BoxDetection,
@@ -143,6 +162,11 @@ def estimate_pose(
     """
     From the box and the depth to the cup's pose: Eq. (2) back-projection, the radius correction, Eq. (1), (3)
     orientation, the RPY inverse solution, Eq. (4), (5) tracking point.
+
+    The box's centre is the centre of the cup's silhouette, which a camera looking down on the cup sees shifted
+    towards the end face it sees (by up to a pixel or two); the pipeline predicts that shift from its own
+    estimate of the pose (:func:`~robot_envs.perception.geometry.silhouette_box_offset`) and takes it off,
+    twice, so that ``center`` estimates the projection of the cup's centre.
 
     Paper: Sec. III-A, Eq. (1)-(5).
 
@@ -156,18 +180,24 @@ def estimate_pose(
     z = depth_at_center(frame, box, config.depth_band, config.max_depth)
     if isinstance(z, NotFound):
         return z
-    # the cup's width at that depth, seen side-on, against the box's short side: an occluded or wrong region fails
-    _, width_px = box.size
-    expected = intrinsics.fx * 2.0 * config.cup_radius / (z + config.cup_radius)
-    if abs(width_px - expected) > config.size_tolerance * expected:
-        return NotFound(f"box width {width_px:.1f} px does not match the cup's {expected:.1f} px at {z:.3f} m (occluded?)")
-    cu, cv = box.center
-    surface = back_project(cu, cv, z, intrinsics, t)  # Eq. (2): point A
-    position = surface_to_axis(surface, ray_direction(cu, cv, intrinsics, t), config.cup_radius)
+    rejected = size_check(box, z, intrinsics, config)
+    if rejected is not None:
+        return NotFound(rejected)
     rotation = object_rotation_in_world(t, box.angle_deg)  # Eq. (1), (3)
+    axis = rotation[:, 1]
+    box_center = np.array(box.center)
+    center = box_center
+    for _ in range(config.silhouette_iterations + 1):
+        surface = back_project(center[0], center[1], z, intrinsics, t)  # Eq. (2): point A
+        position = surface_to_axis(surface, ray_direction(center[0], center[1], intrinsics, t), config.cup_radius, axis)
+        if _ == config.silhouette_iterations:
+            break
+        offset = silhouette_box_offset(position, rotation, config.cup_radius, config.cup_half_height, intrinsics, t)
+        center = box_center - offset
     gripper, flange = tracking_point(position, rotation, config.tool)  # Eq. (4), (5)
     return CupPose(
         box=box,
+        center=(float(center[0]), float(center[1])),
         depth=z,
         surface_point=surface,
         position=position,
@@ -214,7 +244,11 @@ def perceive(
         rgb, depth = noise.apply(frame.rgb, frame.depth, rng)
         frame = Frame(rgb=rgb, depth=depth, roi=frame.roi)
         t2 = time.perf_counter()
-        box = detector.detect(frame.rgb, offset=(frame.roi.u0, frame.roi.v0))
+        def accept(candidate: BoxDetection, frame: Frame = frame) -> str | None:
+            z = depth_at_center(frame, candidate, config.depth_band, config.max_depth)
+            return z.reason if isinstance(z, NotFound) else size_check(candidate, z, k, config)
+
+        box = detector.detect(frame.rgb, offset=(frame.roi.u0, frame.roi.v0), accept=accept)
         t3 = time.perf_counter()
         for key, dt in (("render", t1 - t0), ("noise", t2 - t1), ("detect", t3 - t2)):
             timings[key] = timings.get(key, 0.0) + 1e3 * dt

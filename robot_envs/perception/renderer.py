@@ -29,12 +29,15 @@ class RenderQuality:
     :param reflections: mirror reflections of the floor and table
     :param skybox: draw the skybox
     :param msaa_samples: multisample anti-aliasing samples of the offscreen buffer (0: off)
+    :param cylinder_slices: sides of the prisms MuJoCo draws cylinders with (its default 28 makes the cup's
+        silhouette a polygon that changes as the cup turns about its axis)
     """
 
     shadows: bool = False
     reflections: bool = False
     skybox: bool = False
     msaa_samples: int = 0
+    cylinder_slices: int = 96
 
     def __post_init__(self) -> None:
         if self.msaa_samples not in (0, 2, 4, 8, 16):
