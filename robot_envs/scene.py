@@ -542,6 +542,19 @@ class CupHandoverScene(ManipulationEnv):
         self._apply_hand()
         data.eq_active[self._weld_id] = 1
 
+    def set_hand_position(self, position: NDArray[np.float64] | tuple[float, float, float]) -> None:
+        """
+        Put the hand at ``position`` at once and hold it there (the cup goes with it while held). For tests and
+        for scripted episodes; a smooth move is ``hand.move_to(target, speed)``.
+
+        :param position: the hand frame's new origin, world frame, metres
+        """
+        self._hand_script = HandScript(np.asarray(position, dtype=np.float64))
+        self._apply_hand()
+        if self.hand_holds_cup:
+            self._place_cup_in_hand()
+        self.sim.forward()
+
     @property
     def cup_position(self) -> FloatArray:
         """Ground truth: the cup's geometric centre, world frame, metres."""

@@ -1,0 +1,219 @@
+"""The handover scene: determinism, camera coverage, the hand and its release, the pipeline on rendered frames."""
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("robosuite")
+pytest.importorskip("cv2")
+
+from robosuite.utils import camera_utils  # noqa: E402
+
+from robot_envs import CameraConfig, CupConfig, CupHandoverScene, HandConfig, SceneConfig  # noqa: E402
+from robot_envs.perception import CupPose, NotFound, Roi, SensorNoise, back_project, perceive, project  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def env():
+    scene = CupHandoverScene(SceneConfig())
+    yield scene
+    scene.close()
+
+
+def test_reset_is_deterministic_for_a_seed(env):
+    def snapshot(seed):
+        env.reset(seed=seed)
+        start = (env.cup_position, env.cup_rotation, env.cup_tilt_deg, env.cup_yaw_deg, env.hand_position)
+        for _ in range(10):
+            env.step(np.zeros(env.action_dim))
+        return start, (env.cup_position, env.hand_position, env.eef_position)
+
+    a, b, c = snapshot(7), snapshot(8), snapshot(7)
+    for x, y in zip(itertools.chain(*a), itertools.chain(*c)):
+        np.testing.assert_array_equal(x, y)
+    assert not np.allclose(a[0][0], b[0][0])
+
+
+def test_camera_matches_robosuite_camera_utils(env):
+    env.reset(seed=0)
+    cam = env.config.camera
+    np.testing.assert_allclose(env.camera_to_world(), camera_utils.get_camera_extrinsic_matrix(env.sim, cam.name), atol=1e-12)
+    np.testing.assert_allclose(
+        env.intrinsics.matrix, camera_utils.get_camera_intrinsic_matrix(env.sim, cam.name, cam.height, cam.width), atol=1e-9
+    )
+    # projection: robosuite's world-to-pixel matrix, before its rounding, gives our continuous coordinates
+    full = camera_utils.get_camera_transform_matrix(env.sim, cam.name, cam.height, cam.width)
+    points = env.cup_position + np.random.default_rng(0).uniform(-0.1, 0.1, (20, 3))
+    ours = project(points, env.intrinsics, env.camera_to_world())
+    homog = np.c_[points, np.ones(len(points))] @ full.T
+    np.testing.assert_allclose(ours[:, :2], homog[:, :2] / homog[:, 2:3], atol=1e-9)
+    # back-projection: robosuite's pixel-to-world on a constant depth map agrees with Eq. (2)
+    pixels = np.array([[100, 200], [240, 320], [400, 50]])  # (row, column)
+    depth = np.full((cam.height, cam.width, 1), 0.9)
+    for row, col in pixels:
+        w = camera_utils.transform_from_pixels_to_world(np.array([row, col]), depth, np.linalg.inv(full))
+        np.testing.assert_allclose(back_project(col, row, 0.9, env.intrinsics, env.camera_to_world()), w, atol=1e-9)
+
+
+def test_camera_sees_the_cup_everywhere_it_can_be(env):
+    # the hand keeps the cup's centre in the box region_low..region_high: every corner of that box, with the cup's
+    # extent around it, projects inside the image, in front of the camera
+    hand, cup = env.config.hand, env.config.cup
+    reach = math.hypot(cup.half_height, cup.radius + 0.03)
+    corners = np.array(list(itertools.product(*zip(hand.region_low, hand.region_high))))
+    extents = np.array(list(itertools.product((-reach, reach), repeat=3)))
+    uvz = project((corners[:, None, :] + extents[None]).reshape(-1, 3), env.intrinsics, env.camera_to_world())
+    assert np.all(uvz[:, 2] > 0.3)
+    assert np.all((uvz[:, 0] > 0) & (uvz[:, 0] < env.intrinsics.width) & (uvz[:, 1] > 0) & (uvz[:, 1] < env.intrinsics.height))
+    for seed in range(20):
+        env.reset(seed=seed)
+        cx, cy, _ = env.ground_truth_box()
+        assert 0 < cx < env.intrinsics.width and 0 < cy < env.intrinsics.height
+
+
+def test_hand_moves_pauses_and_releases_the_cup(env):
+    env.reset(seed=3)
+    zero = np.zeros(env.action_dim)
+    steps = int(env.config.hand.pause_range[1] * env.control_freq) + 40  # past the first pause, into the first move
+    start = env.cup_position
+    for _ in range(steps):
+        env.step(zero)
+    moved = env.cup_position
+    assert np.linalg.norm(moved - start) > 0.01
+    # the weld keeps the cup where the hand holds it
+    np.testing.assert_allclose(env.hand_rotation.T @ (env.cup_position - env.hand_position), [0, 0.067, 0], atol=2e-3)
+    env.hand.pause()
+    here = env.cup_position
+    for _ in range(10):
+        env.step(zero)
+    assert np.linalg.norm(env.cup_position - here) < 2e-3
+    assert env.hand_holds_cup
+    hand_before = env.hand_position
+    env.release()
+    assert not env.hand_holds_cup
+    for _ in range(10):
+        env.step(zero)
+    assert env.cup_position[2] < here[2] - 0.05  # nobody holds it: it falls
+    assert np.linalg.norm(env.hand_position - hand_before) > 0.02  # the hand withdraws
+    obs = env._get_observations()
+    assert float(np.ravel(obs["hand_holds_cup"])[0]) == 0.0
+
+
+def test_wrist_force_baseline_and_frames(env):
+    env.reset(seed=1)
+    zero = np.zeros(env.action_dim)
+    for _ in range(20):
+        env.step(zero)
+    world = env.wrist_force("world")
+    assert 1.0 < np.linalg.norm(world) < 2.5  # the gripper's own weight: about 1.5 N
+    assert np.linalg.norm(env.wrist_force("eef")) == pytest.approx(np.linalg.norm(world))
+    np.testing.assert_allclose(env.eef_rotation @ env.wrist_force("eef"), world, atol=1e-9)
+    with pytest.raises(ValueError, match="frame"):
+        env.wrist_force("base")  # type: ignore[arg-type]
+    assert env.gripper_hand_distance > 0.05
+
+
+def test_osc_moves_the_gripper(env):
+    env.reset(seed=2)
+    start = env.eef_position
+    action = np.zeros(env.action_dim)
+    action[0] = 0.5  # +x delta of the end effector
+    for _ in range(20):
+        env.step(action)
+    assert env.eef_position[0] - start[0] > 0.05
+
+
+def test_time_limit_is_a_truncation(env):
+    env.reset(seed=0)
+    old = env.horizon
+    env.horizon = 3
+    try:
+        for i in range(3):
+            _, _, done, info = env.step(np.zeros(env.action_dim))
+            assert not done
+            assert info["truncated"] == (i == 2)
+        assert env.truncated
+    finally:
+        env.horizon = old
+
+
+def test_roi_render_equals_the_full_frame_crop(env):
+    env.reset(seed=4)
+    full = env.rgbd_renderer.render()
+    roi = Roi(250, 200, 120, 100)
+    part = env.rgbd_renderer.render(roi)
+    crop = full.rgb[200:300, 250:370].astype(int)
+    assert np.mean(np.abs(part.rgb.astype(int) - crop) > 2) < 0.002
+    np.testing.assert_allclose(part.depth, full.depth[200:300, 250:370], rtol=1e-4)
+
+
+@pytest.mark.parametrize("noise", [False, True], ids=["clean", "noisy"])
+def test_pipeline_on_rendered_frames(env, noise):
+    for seed in range(100, 106):
+        env.reset(seed=seed)
+        pose = perceive(env, noise=SensorNoise(enabled=noise), rng=np.random.default_rng(seed), use_roi=False)
+        assert isinstance(pose, CupPose), pose
+        gx, gy, gtheta = env.ground_truth_box()
+        assert math.hypot(pose.center[0] - gx, pose.center[1] - gy) < 1.5
+        assert abs(pose.angle_deg - gtheta) < 1.5
+        assert np.linalg.norm(pose.position - env.cup_position) < 0.005
+        # the object's Y (cup axis) from Eq. (1), (3) against the ground truth
+        assert pose.rotation[:, 1] @ env.cup_rotation[:, 1] > math.cos(math.radians(2.0))
+
+
+def test_tracking_with_roi(env):
+    env.reset(seed=9)
+    zero = np.zeros(env.action_dim)
+    first = env.perceive()
+    assert isinstance(first, CupPose)
+    assert env.rgbd_renderer.roi is not None
+    for _ in range(5):
+        for _ in range(4):
+            env.step(zero)
+        pose = env.perceive()
+        assert isinstance(pose, CupPose), pose
+        assert np.linalg.norm(pose.position - env.cup_position) < 0.006
+
+
+@pytest.mark.parametrize(
+    ("where", "expected"),
+    [((1.3, 0.0, 1.2), "no cup-shaped"), ((0.05, 0.0, 2.6), "no cup-shaped")],
+    ids=["beside the view", "above the view"],
+)
+def test_not_found_when_the_cup_is_out_of_view(env, where, expected):
+    env.reset(seed=5)
+    env.set_hand_position(where)
+    u, v, _ = project(env.cup_position, env.intrinsics, env.camera_to_world())
+    assert not (0 <= u < env.intrinsics.width and 0 <= v < env.intrinsics.height)
+    result = env.perceive()
+    assert isinstance(result, NotFound)
+    assert not result
+    assert expected in result.reason or "no dark region" in result.reason
+
+
+def test_not_found_when_the_cup_is_partly_out_of_view(env):
+    env.reset(seed=5)
+    # the cup's centre 2 cm inside the image's right edge: half of it is cut off
+    t = env.camera_to_world()
+    depth = 0.9
+    edge = back_project(env.intrinsics.width - 5.0, 300.0, depth, env.intrinsics, t)
+    env.set_hand_position(edge - env.hand_rotation @ np.array([0.0, 0.067, 0.0]))
+    result = env.perceive(noise=SensorNoise())
+    assert isinstance(result, NotFound), result
+
+
+def test_invalid_configs_raise():
+    with pytest.raises(ValueError, match="camera size"):
+        CameraConfig(width=0)
+    with pytest.raises(ValueError, match="fovy"):
+        CameraConfig(fovy_deg=0.0)
+    with pytest.raises(ValueError, match="look_at"):
+        CameraConfig(position=(0, 0, 1), look_at=(0, 0, 1))
+    with pytest.raises(ValueError, match="radius"):
+        CupConfig(radius=0.06)
+    with pytest.raises(ValueError, match="region_low"):
+        HandConfig(region_low=(1, 0, 0), region_high=(0, 0, 0))
+    with pytest.raises(ValueError, match="arm_controller"):
+        SceneConfig(arm_controller="TELEPORT")
