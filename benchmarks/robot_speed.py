@@ -1,0 +1,189 @@
+"""Speed of the handover scene: simulation steps without rendering, and one perception pass.
+
+The goals: a simulation step without rendering at >= 100 steps/s; one perception pass (render, detect,
+back-project) <= 50 ms at 640x480. A perception pass is measured three ways: on the full frame with
+robosuite's and MuJoCo's default visual quality (shadows, reflections, skybox, 4x multisampling), with
+robosuite's own render call timed alone for reference; on the full frame with those switched off (the scene's
+default); and while tracking, where the renderer draws only a window around the last detection.
+
+    python -m benchmarks.robot_speed
+
+Writes benchmarks/results/robot_speed.{json,md}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robot_envs import CupHandoverScene, SceneConfig
+from robot_envs.perception import CupPose, RenderQuality, perceive
+from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+
+RESULTS_DIR = Path(__file__).resolve().parent / "results"
+STEP_GOAL = 100.0  # steps/s
+PERCEPTION_GOAL_MS = 50.0
+
+
+def busy_processes() -> list[str]:
+    """Other processes using the CPU while the benchmark runs (they slow it down)."""
+    try:
+        out = subprocess.run(["ps", "-eo", "pcpu,ni,comm", "--sort=-pcpu"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return []
+    rows = [line.split(None, 2) for line in out.strip().splitlines()[1:]]
+    me = {"python", "ps"}
+    return [f"{c} ({p}% CPU, nice {n})" for p, n, c in rows if float(p) >= 5.0 and c not in me][:5]
+
+
+def stats_ms(values: list[float]) -> dict[str, float]:
+    v = sorted(values)
+    return {"median": statistics.median(v), "mean": statistics.fmean(v), "p90": v[int(0.9 * (len(v) - 1))], "n": len(v)}
+
+
+def step_rate(env: CupHandoverScene, n: int, action: np.ndarray) -> float:
+    env.reset(seed=0)
+    for _ in range(20):  # warm-up: robosuite compiles its controller math on the first steps
+        env.step(action)
+    start = time.perf_counter()
+    for _ in range(n):
+        env.step(action)
+    return n / (time.perf_counter() - start)
+
+
+def perception_passes(env: CupHandoverScene, n: int, use_roi: bool) -> dict[str, Any]:
+    env.reset(seed=1)
+    zero = np.zeros(env.action_dim)
+    perceive(env, use_roi=use_roi)  # warm-up, and the first (full-frame) detection of a tracking run
+    totals, stages, found = [], {"render": [], "noise": [], "detect": [], "geometry": []}, 0
+    for _ in range(n):
+        env.step(zero)  # the hand moves between passes
+        start = time.perf_counter()
+        pose = perceive(env, use_roi=use_roi)
+        totals.append(1e3 * (time.perf_counter() - start))
+        if isinstance(pose, CupPose):
+            found += 1
+            for key in stages:
+                stages[key].append(pose.timings_ms.get(key, 0.0))
+    return {"total_ms": stats_ms(totals), "stages_ms": {k: stats_ms(v) for k, v in stages.items() if v}, "found": found, "passes": n}
+
+
+def robosuite_render(env: CupHandoverScene, n: int) -> dict[str, float]:
+    env.reset(seed=1)
+    cam = env.config.camera
+    times = []
+    env.sim.render(cam.width, cam.height, camera_name=cam.name, depth=True)
+    for _ in range(n):
+        start = time.perf_counter()
+        env.sim.render(cam.width, cam.height, camera_name=cam.name, depth=True)
+        times.append(1e3 * (time.perf_counter() - start))
+    return stats_ms(times)
+
+
+def run(steps: int, passes: int, out_dir: Path) -> dict[str, Any]:
+    busy = busy_processes()
+    env = CupHandoverScene(SceneConfig())
+    zero = np.zeros(env.action_dim)
+    moving = zero.copy()
+    moving[:3] = [0.3, 0.0, 0.1]
+    rates = {"zero action": step_rate(env, steps, zero), "moving the end effector": step_rate(env, steps, moving)}
+    # robosuite's own render path with the scene's default visual flags (shadows, reflections, skybox on)
+    full = perception_passes(env, passes, use_roi=False)
+    tracking = perception_passes(env, passes, use_roi=True)
+    env.close()
+    # the same scene with robosuite's and MuJoCo's default visual quality: shadows, reflections, skybox, 4x MSAA
+    rich = RenderQuality(shadows=True, reflections=True, skybox=True, msaa_samples=4)
+    ref_env = CupHandoverScene(SceneConfig(render_quality=rich))
+    reference = robosuite_render(ref_env, passes)
+    reference_full = perception_passes(ref_env, passes, use_roi=False)
+    ref_env.close()
+    record: dict[str, Any] = {
+        "provenance": provenance(),
+        "other_processes": busy,
+        "load_average": os.getloadavg(),
+        "camera": {"width": env.config.camera.width, "height": env.config.camera.height},
+        "control_freq": env.control_freq,
+        "steps": steps,
+        "steps_per_s": rates,
+        "robosuite_render_rgbd_ms": reference,
+        "perception_full_frame_default_quality": reference_full,
+        "perception_full_frame": full,
+        "perception_tracking_roi": tracking,
+        "goals": {"steps_per_s": STEP_GOAL, "perception_ms": PERCEPTION_GOAL_MS},
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "robot_speed.json").write_text(json.dumps(record, indent=1))
+    text = markdown(record)
+    (out_dir / "robot_speed.md").write_text(text)
+    print(text)
+    return record
+
+
+def markdown(r: dict[str, Any]) -> str:
+    cam = r["camera"]
+    lines = [
+        "# Handover scene speed",
+        "",
+        f"UR5e with OSC_POSE control at {r['control_freq']} Hz (25 physics substeps of 2 ms per step), no rendering; "
+        f"perception at {cam['width']}x{cam['height']} RGB-D (Mesa EGL on the CPU).",
+        "",
+        "| what | figure | goal |",
+        "|---|---|---|",
+    ]
+    for name, rate in r["steps_per_s"].items():
+        lines.append(f"| simulation step, {name} | {rate:.0f} steps/s | >= {r['goals']['steps_per_s']:.0f} steps/s |")
+    ref = r["robosuite_render_rgbd_ms"]
+    lines.append(
+        f"| render alone, robosuite's `sim.render(..., depth=True)`, default visual quality | {ref['median']:.1f} ms median | |"
+    )
+    for key, label in (
+        ("perception_full_frame_default_quality", "full frame, default visual quality"),
+        ("perception_full_frame", "full frame, shadows, reflections, skybox and MSAA off"),
+        ("perception_tracking_roi", "tracking: a window around the last detection, same options"),
+    ):
+        p = r[key]
+        lines.append(
+            f"| perception pass, {label} | {p['total_ms']['median']:.1f} ms median, {p['total_ms']['p90']:.1f} ms p90 "
+            f"(found {p['found']}/{p['passes']}) | <= {r['goals']['perception_ms']:.0f} ms |"
+        )
+    lines += [
+        "",
+        "Where a perception pass spends its time (median ms):",
+        "",
+        "| stage | full frame, default quality | full frame | tracking |",
+        "|---|---|---|---|",
+    ]
+    cases = [r[k]["stages_ms"] for k in ("perception_full_frame_default_quality", "perception_full_frame", "perception_tracking_roi")]
+    for stage in cases[1]:
+        lines.append("| " + stage + " | " + " | ".join(f"{c.get(stage, {}).get('median', float('nan')):.2f}" for c in cases) + " |")
+    lines += [
+        "",
+        f"Other processes on the CPU while it ran: {', '.join(r['other_processes']) or 'none above 5 %'}; "
+        f"load average {', '.join(f'{x:.2f}' for x in r['load_average'])}.",
+        "",
+        "## How it was run",
+        "",
+        provenance_markdown(r["provenance"]),
+    ]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=500, help="simulation steps timed per case")
+    parser.add_argument("--passes", type=int, default=50, help="perception passes timed per case")
+    parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder")
+    args = parser.parse_args()
+    run(args.steps, args.passes, args.out)
+
+
+if __name__ == "__main__":
+    main()
