@@ -63,7 +63,9 @@ def perception_passes(env: CupHandoverScene, n: int, use_roi: bool) -> dict[str,
     env.reset(seed=1)
     zero = np.zeros(env.action_dim)
     perceive(env, use_roi=use_roi)  # warm-up, and the first (full-frame) detection of a tracking run
-    totals, stages, found = [], {"render": [], "noise": [], "detect": [], "geometry": []}, 0
+    totals: list[float] = []
+    stages: dict[str, list[float]] = {"render": [], "noise": [], "detect": [], "geometry": []}
+    found = 0
     for _ in range(n):
         env.step(zero)  # the hand moves between passes
         start = time.perf_counter()
@@ -73,7 +75,12 @@ def perception_passes(env: CupHandoverScene, n: int, use_roi: bool) -> dict[str,
             found += 1
             for key in stages:
                 stages[key].append(pose.timings_ms.get(key, 0.0))
-    return {"total_ms": stats_ms(totals), "stages_ms": {k: stats_ms(v) for k, v in stages.items() if v}, "found": found, "passes": n}
+    return {
+        "total_ms": stats_ms(totals),
+        "stages_ms": {k: stats_ms(v) for k, v in stages.items() if v},
+        "found": found,
+        "passes": n,
+    }
 
 
 def robosuite_render(env: CupHandoverScene, n: int) -> dict[str, float]:
@@ -142,7 +149,8 @@ def markdown(r: dict[str, Any]) -> str:
         lines.append(f"| simulation step, {name} | {rate:.0f} steps/s | >= {r['goals']['steps_per_s']:.0f} steps/s |")
     ref = r["robosuite_render_rgbd_ms"]
     lines.append(
-        f"| render alone, robosuite's `sim.render(..., depth=True)`, default visual quality | {ref['median']:.1f} ms median | |"
+        "| render alone, robosuite's `sim.render(..., depth=True)`, default visual quality | "
+        f"{ref['median']:.1f} ms median | |"
     )
     for key, label in (
         ("perception_full_frame_default_quality", "full frame, default visual quality"),
@@ -161,9 +169,14 @@ def markdown(r: dict[str, Any]) -> str:
         "| stage | full frame, default quality | full frame | tracking |",
         "|---|---|---|---|",
     ]
-    cases = [r[k]["stages_ms"] for k in ("perception_full_frame_default_quality", "perception_full_frame", "perception_tracking_roi")]
+    cases = [
+        r[k]["stages_ms"]
+        for k in ("perception_full_frame_default_quality", "perception_full_frame", "perception_tracking_roi")
+    ]
     for stage in cases[1]:
-        lines.append("| " + stage + " | " + " | ".join(f"{c.get(stage, {}).get('median', float('nan')):.2f}" for c in cases) + " |")
+        lines.append(
+            "| " + stage + " | " + " | ".join(f"{c.get(stage, {}).get('median', float('nan')):.2f}" for c in cases) + " |"
+        )
     lines += [
         "",
         f"Other processes on the CPU while it ran: {', '.join(r['other_processes']) or 'none above 5 %'}; "

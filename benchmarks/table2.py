@@ -115,7 +115,8 @@ def run(n_scenes: int, out_dir: Path) -> dict[str, Any]:
         results[name] = {"noise": noise.__dict__, "summary": summary, "rows": rows}
         s = summary
         print(
-            f"{name}: found {s['found']}/{s['scenes']}, centre {s['center_err_px']['mean']:.2f}/{s['center_err_px']['max']:.2f} px, "
+            f"{name}: found {s['found']}/{s['scenes']}, "
+            f"centre {s['center_err_px']['mean']:.2f}/{s['center_err_px']['max']:.2f} px, "
             f"angle {s['angle_err_deg']['mean']:.2f}/{s['angle_err_deg']['max']:.2f} deg, "
             f"position {s['position_err_mm']['mean']:.2f}/{s['position_err_mm']['max']:.2f} mm",
             flush=True,
@@ -148,19 +149,31 @@ def markdown(record: dict[str, Any]) -> str:
     ]
     for name, res in record["results"].items():
         noise = res["noise"]
-        title = "clean rendered frames" if name == "clean" else (
-            f"with sensor noise (depth sigma {1e3 * noise['depth_sigma_1m']:g} mm at 1 m growing with z^2, "
-            f"{1e3 * noise['depth_step']:g} mm steps, colour sigma {noise['rgb_sigma']:g})"
+        title = (
+            "clean rendered frames"
+            if name == "clean"
+            else (
+                f"with sensor noise (depth sigma {1e3 * noise['depth_sigma_1m']:g} mm at 1 m growing with z^2, "
+                f"{1e3 * noise['depth_step']:g} mm steps, colour sigma {noise['rgb_sigma']:g})"
+            )
         )
-        lines += [f"## {name.capitalize()}: {title}", "", "| scene | C_x (px) | C_y (px) | theta (deg) | C'_x (px) | C'_y (px) | theta' (deg) |"]
+        lines += [
+            f"## {name.capitalize()}: {title}",
+            "",
+            "| scene | C_x (px) | C_y (px) | theta (deg) | C'_x (px) | C'_y (px) | theta' (deg) |",
+        ]
         lines.append("|---|---|---|---|---|---|---|")
         for r in res["rows"][:10]:
             if r["found"]:
                 lines.append(
-                    f"| {r['seed']} | {r['cx']:.2f} | {r['cy']:.2f} | {r['theta']:.2f} | {r['gt_cx']:.2f} | {r['gt_cy']:.2f} | {r['gt_theta']:.2f} |"
+                    f"| {r['seed']} | {r['cx']:.2f} | {r['cy']:.2f} | {r['theta']:.2f} | "
+                    f"{r['gt_cx']:.2f} | {r['gt_cy']:.2f} | {r['gt_theta']:.2f} |"
                 )
             else:
-                lines.append(f"| {r['seed']} | not found: {r['reason']} | | | {r['gt_cx']:.2f} | {r['gt_cy']:.2f} | {r['gt_theta']:.2f} |")
+                lines.append(
+                    f"| {r['seed']} | not found: {r['reason']} | | | "
+                    f"{r['gt_cx']:.2f} | {r['gt_cy']:.2f} | {r['gt_theta']:.2f} |"
+                )
         s = res["summary"]
         t = s["targets"]
         lines += [
@@ -169,10 +182,10 @@ def markdown(record: dict[str, Any]) -> str:
             "",
             "| error | mean | max | target |",
             "|---|---|---|---|",
-            f"| centre (px) | {s['center_err_px']['mean']:.3f} | {s['center_err_px']['max']:.3f} | mean <= {t['mean_center_px']:g}"
-            + (f", max <= {t['max_center_px']:g}" if name == "clean" else "")
-            + " |",
-            f"| angle theta (deg) | {s['angle_err_deg']['mean']:.3f} | {s['angle_err_deg']['max']:.3f} | mean <= {t['mean_angle_deg']:g} |",
+            f"| centre (px) | {s['center_err_px']['mean']:.3f} | {s['center_err_px']['max']:.3f} | "
+            f"mean <= {t['mean_center_px']:g}" + (f", max <= {t['max_center_px']:g}" if name == "clean" else "") + " |",
+            f"| angle theta (deg) | {s['angle_err_deg']['mean']:.3f} | {s['angle_err_deg']['max']:.3f} | "
+            f"mean <= {t['mean_angle_deg']:g} |",
             f"| world position of the centre (mm) | {s['position_err_mm']['mean']:.2f} | {s['position_err_mm']['max']:.2f} | "
             f"mean <= {t['mean_position_mm']:g} |",
             f"| cup axis direction, Eq. (1), (3) (deg) | {s['axis_err_deg']['mean']:.2f} | {s['axis_err_deg']['max']:.2f} | |",

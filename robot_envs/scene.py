@@ -353,7 +353,9 @@ class CupHandoverScene(ManipulationEnv):
         solref = array_to_string(cfg.hand.weld_solref)
         relpose = array_to_string([*self._cup_in_hand, 1.0, 0.0, 0.0, 0.0])
         self.model.equality.append(
-            ET.Element("weld", name="hand_grip", body1="operator_hand", body2=self.cup.root_body, relpose=relpose, solref=solref)
+            ET.Element(
+                "weld", name="hand_grip", body1="operator_hand", body2=self.cup.root_body, relpose=relpose, solref=solref
+            )
         )
         # the weld holds the cup; palm and cup must not also push each other apart
         self.model.contact.append(ET.Element("exclude", body1="operator_hand", body2=self.cup.root_body))

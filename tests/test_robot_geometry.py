@@ -8,8 +8,8 @@ import pytest
 pytest.importorskip("cv2")
 pytest.importorskip("mujoco")
 
-from robot_envs.hand import HandScript  # noqa: E402
-from robot_envs.perception import (  # noqa: E402
+from robot_envs.hand import HandScript
+from robot_envs.perception import (
     CameraIntrinsics,
     SensorNoise,
     ToolOffset,
@@ -26,7 +26,7 @@ from robot_envs.perception import (  # noqa: E402
     surface_to_axis,
     tracking_point,
 )
-from robot_envs.perception.geometry import UPRIGHT_OBJECT_IN_CAMERA, check_extrinsic, rot_x, rot_z  # noqa: E402
+from robot_envs.perception.geometry import UPRIGHT_OBJECT_IN_CAMERA, check_extrinsic, rot_x, rot_z
 
 K = CameraIntrinsics.from_fovy(60.0, 640, 480)
 IDENTITY = np.eye(4)

@@ -9,10 +9,10 @@ import pytest
 pytest.importorskip("robosuite")
 pytest.importorskip("cv2")
 
-from robosuite.utils import camera_utils  # noqa: E402
+from robosuite.utils import camera_utils
 
-from robot_envs import CameraConfig, CupConfig, CupHandoverScene, HandConfig, SceneConfig  # noqa: E402
-from robot_envs.perception import CupPose, NotFound, Roi, SensorNoise, back_project, perceive, project  # noqa: E402
+from robot_envs import CameraConfig, CupConfig, CupHandoverScene, HandConfig, SceneConfig
+from robot_envs.perception import CupPose, NotFound, Roi, SensorNoise, back_project, perceive, project
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,7 @@ def test_reset_is_deterministic_for_a_seed(env):
         return start, (env.cup_position, env.hand_position, env.eef_position)
 
     a, b, c = snapshot(7), snapshot(8), snapshot(7)
-    for x, y in zip(itertools.chain(*a), itertools.chain(*c)):
+    for x, y in zip(itertools.chain(*a), itertools.chain(*c), strict=True):
         np.testing.assert_array_equal(x, y)
     assert not np.allclose(a[0][0], b[0][0])
 
@@ -62,7 +62,7 @@ def test_camera_sees_the_cup_everywhere_it_can_be(env):
     # extent around it, projects inside the image, in front of the camera
     hand, cup = env.config.hand, env.config.cup
     reach = math.hypot(cup.half_height, cup.radius + 0.03)
-    corners = np.array(list(itertools.product(*zip(hand.region_low, hand.region_high))))
+    corners = np.array(list(itertools.product(*zip(hand.region_low, hand.region_high, strict=True))))
     extents = np.array(list(itertools.product((-reach, reach), repeat=3)))
     uvz = project((corners[:, None, :] + extents[None]).reshape(-1, 3), env.intrinsics, env.camera_to_world())
     assert np.all(uvz[:, 2] > 0.3)

@@ -7,8 +7,8 @@ OpenCV; any object with a ``detect(rgb, offset)`` method returning a :class:`Box
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Protocol
 
 import cv2
@@ -128,7 +128,7 @@ class DarkCupDetector:
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"rgb must be an (h, w, 3) uint8 image, got {rgb.shape} {rgb.dtype}")
         dark = (rgb.max(axis=2) < self.max_value).astype(np.uint8)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
         order = [i for i in np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1 if stats[i, cv2.CC_STAT_AREA] >= self.min_area]
         if not order:
             return NotFound("no dark region large enough in view")
@@ -186,7 +186,7 @@ class DarkCupDetector:
         x1, y1 = min(shape[1], x + w + pad), min(shape[0], y + h + pad)
         region = (labels[y0:y1, x0:x1] == label).astype(np.uint8)
         half_width = float(cv2.distanceTransform(region, cv2.DIST_L2, 5).max())
-        k = max(3, int(round(2.0 * half_width * self.opening_ratio)) | 1)
+        k = max(3, round(2.0 * half_width * self.opening_ratio) | 1)
         body = cv2.morphologyEx(region, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
         n, sub, sub_stats, _ = cv2.connectedComponentsWithStats(body, connectivity=8)
         if n < 2:
@@ -200,7 +200,7 @@ class DarkCupDetector:
         pts = np.column_stack([us + (x0 + 0.5), vs + (y0 + 0.5)])
         centre = pts.mean(axis=0)
         cov = np.cov((pts - centre).T)
-        evals, evecs = np.linalg.eigh(cov)
+        _, evecs = np.linalg.eigh(cov)
         major, minor = evecs[:, 1], evecs[:, 0]
         major, minor = self._refine_axis(sub == keep, (x0 + 0.5, y0 + 0.5), centre, major, minor)
         along = (pts - centre) @ major
@@ -224,5 +224,5 @@ class DarkCupDetector:
                 centre + half_len * major - half_wid * minor,
             ]
         )
-        corners = corners + np.asarray(offset, dtype=np.float64)
-        return BoxDetection(corners=corners, area=area)
+        shifted: FloatArray = corners.astype(np.float64) + np.asarray(offset, dtype=np.float64)
+        return BoxDetection(corners=shifted, area=area)

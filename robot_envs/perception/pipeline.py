@@ -5,7 +5,6 @@ Paper: Sec. III-A, Fig. 1-2, Eq. (1)-(5).
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -244,6 +243,7 @@ def perceive(
         rgb, depth = noise.apply(frame.rgb, frame.depth, rng)
         frame = Frame(rgb=rgb, depth=depth, roi=frame.roi)
         t2 = time.perf_counter()
+
         def accept(candidate: BoxDetection, frame: Frame = frame) -> str | None:
             z = depth_at_center(frame, candidate, config.depth_band, config.max_depth)
             return z.reason if isinstance(z, NotFound) else size_check(candidate, z, k, config)
