@@ -24,5 +24,6 @@ nav:
       - Parallel learners: modules/parallel.md
       - NoisyLinear and noise: modules/noisy_linear.md
       - Presets: modules/presets.md
+      - Handover scene and pose pipeline: modules/robot.md
   - Command line: cli.md
   - Benchmarks: benchmarks.md
