@@ -217,3 +217,52 @@ def test_invalid_configs_raise():
         HandConfig(region_low=(1, 0, 0), region_high=(0, 0, 0))
     with pytest.raises(ValueError, match="arm_controller"):
         SceneConfig(arm_controller="TELEPORT")
+
+
+def _rotvec(r):
+    import mujoco
+
+    quat, vel = np.zeros(4), np.zeros(3)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(r).reshape(-1))
+    mujoco.mju_quat2Vel(vel, quat, 1.0)
+    return vel
+
+
+def test_gripper_grasps_and_carries_the_cup():
+    # a scripted side grasp with OSC_POSE: the cup's size and friction suit the Robotiq 85
+    from robot_envs.perception.geometry import rot_y
+
+    scene = CupHandoverScene(SceneConfig(hand=HandConfig(n_moves=0, tilt_range_deg=(0, 0), yaw_range_deg=(0, 0))))
+    try:
+        scene.reset(seed=0)
+        scene.hand.hold()
+        target_rot = rot_y(-math.pi / 2) @ scene.eef_rotation  # approach along +x, away from the robot
+        cup = scene.cup_position
+
+        def act(target, grip):
+            a = np.zeros(scene.action_dim)
+            a[:3] = np.clip((target - scene.eef_position) / 0.05 * 0.8, -1, 1)
+            a[3:6] = np.clip(_rotvec(target_rot @ scene.eef_rotation.T) / 0.5, -1, 1)
+            a[6] = grip
+            return a
+
+        for _ in range(120):
+            scene.step(act(cup - np.array([0.15, 0, 0]), -1))
+        for _ in range(60):
+            scene.step(act(cup, -1))
+        assert np.linalg.norm(scene.eef_position - cup) < 0.01
+        baseline = np.linalg.norm(scene.wrist_force())
+        assert baseline < 2.5  # fingers open around the cup, nothing touching
+        for _ in range(30):
+            scene.step(act(cup, 1))
+        assert scene.cup_grasped
+        assert np.linalg.norm(scene.wrist_force()) > baseline + 3.0  # the operator still holds it: the wrist feels it
+        scene.release()
+        for _ in range(100):
+            scene.step(act(cup + np.array([-0.1, 0, 0.05]), 1))
+        assert scene.cup_grasped
+        assert scene.cup_position[2] > cup[2] - 0.03  # carried, not dropped
+        # after the release the wrist carries the cup's weight as well
+        assert np.linalg.norm(scene.wrist_force()) == pytest.approx(baseline + 9.81 * scene.config.cup.mass, abs=0.6)
+    finally:
+        scene.close()
