@@ -25,13 +25,17 @@ OUT = Path(__file__).resolve().parent.parent / "docs" / "img" / "frames.png"
 COLOURS = ((0, 0, 230), (0, 170, 0), (230, 60, 0))  # BGR: X red, Y green, Z blue
 
 
+def _px(p: np.ndarray) -> tuple[int, int]:
+    return int(np.rint(p[0])), int(np.rint(p[1]))
+
+
 def draw_frame(
     img: np.ndarray, k: CameraIntrinsics, t: np.ndarray, origin: np.ndarray, rot: np.ndarray, length: float, label: str
 ) -> None:
     pts = project(np.vstack([origin, origin + length * rot.T]), k, t)[:, :2]
-    o = tuple(int(round(x)) for x in pts[0])
+    o = _px(pts[0])
     for axis in range(3):
-        cv2.arrowedLine(img, o, tuple(int(round(x)) for x in pts[axis + 1]), COLOURS[axis], 2, tipLength=0.2)
+        cv2.arrowedLine(img, o, _px(pts[axis + 1]), COLOURS[axis], 2, tipLength=0.2)
     cv2.putText(img, label, (o[0] + 6, o[1] - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1, cv2.LINE_AA)
 
 
@@ -68,10 +72,10 @@ def main() -> None:
     if isinstance(pose, CupPose):
         cv2.polylines(view, [np.round(pose.box.corners).astype(np.int32)], True, (0, 0, 230), 1, cv2.LINE_AA)
         c = np.array(pose.center)
-        cv2.circle(view, tuple(int(round(x)) for x in c), 2, (0, 200, 0), -1)
-        cv2.line(view, tuple(int(round(x)) for x in c), (int(round(c[0])), int(round(c[1] - 40))), (120, 120, 120), 1)
+        cv2.circle(view, _px(c), 2, (0, 200, 0), -1)
+        cv2.line(view, _px(c), _px(c - [0.0, 40.0]), (120, 120, 120), 1)
         tip = c + 40 * pose.box.axis
-        cv2.line(view, tuple(int(round(x)) for x in c), tuple(int(round(x)) for x in tip), (0, 170, 0), 1, cv2.LINE_AA)
+        cv2.line(view, _px(c), _px(tip), (0, 170, 0), 1, cv2.LINE_AA)
         text = f"(Cx, Cy) = ({c[0]:.1f}, {c[1]:.1f}), theta = {pose.angle_deg:.1f} deg"
         cv2.putText(view, text, (10, 470), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     args.out.parent.mkdir(parents=True, exist_ok=True)

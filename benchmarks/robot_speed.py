@@ -34,14 +34,19 @@ PERCEPTION_GOAL_MS = 50.0
 
 
 def busy_processes() -> list[str]:
-    """Other processes using the CPU while the benchmark runs (they slow it down)."""
+    """Other processes using the CPU while the benchmark runs (they slow it down), with their nice level."""
     try:
-        out = subprocess.run(["ps", "-eo", "pcpu,ni,comm", "--sort=-pcpu"], capture_output=True, text=True, check=True).stdout
+        out = subprocess.run(
+            ["ps", "-eo", "pid,pcpu,ni,args", "--sort=-pcpu"], capture_output=True, text=True, check=True
+        ).stdout
     except (OSError, subprocess.CalledProcessError):
         return []
-    rows = [line.split(None, 2) for line in out.strip().splitlines()[1:]]
-    me = {"python", "ps"}
-    return [f"{c} ({p}% CPU, nice {n})" for p, n, c in rows if float(p) >= 5.0 and c not in me][:5]
+    busy = []
+    for line in out.strip().splitlines()[1:]:
+        pid, pcpu, nice, args = line.split(None, 3)
+        if int(pid) != os.getpid() and float(pcpu) >= 5.0 and not args.startswith("ps "):
+            busy.append(f"`{args[:90]}` ({pcpu}% CPU, nice {nice})")
+    return busy[:5]
 
 
 def stats_ms(values: list[float]) -> dict[str, float]:
@@ -97,6 +102,7 @@ def robosuite_render(env: CupHandoverScene, n: int) -> dict[str, float]:
 
 def run(steps: int, passes: int, out_dir: Path) -> dict[str, Any]:
     busy = busy_processes()
+    load_before = os.getloadavg()
     env = CupHandoverScene(SceneConfig())
     zero = np.zeros(env.action_dim)
     moving = zero.copy()
@@ -115,7 +121,8 @@ def run(steps: int, passes: int, out_dir: Path) -> dict[str, Any]:
     record: dict[str, Any] = {
         "provenance": provenance(),
         "other_processes": busy,
-        "load_average": os.getloadavg(),
+        "load_average_before": load_before,
+        "load_average_after": os.getloadavg(),
         "camera": {"width": env.config.camera.width, "height": env.config.camera.height},
         "control_freq": env.control_freq,
         "steps": steps,
@@ -180,7 +187,8 @@ def markdown(r: dict[str, Any]) -> str:
     lines += [
         "",
         f"Other processes on the CPU while it ran: {', '.join(r['other_processes']) or 'none above 5 %'}; "
-        f"load average {', '.join(f'{x:.2f}' for x in r['load_average'])}.",
+        f"load average (1, 5, 15 min) {', '.join(f'{x:.2f}' for x in r['load_average_before'])} before, "
+        f"{', '.join(f'{x:.2f}' for x in r['load_average_after'])} after. The machine has 2 cores.",
         "",
         "## How it was run",
         "",

@@ -195,6 +195,13 @@ def markdown(record: dict[str, Any]) -> str:
             f"Targets met: **{'yes' if s['targets_met'] else 'no'}**.",
             "",
         ]
+        if name != "clean":
+            lines += [
+                "The colour noise leaves the box where it was: the cup renders at about 8/255 and its background at "
+                "100/255 or more, so noise of this size flips no pixel across the detector's threshold (60); "
+                "the depth noise is what moves the world position.",
+                "",
+            ]
     lines += [
         "## The paper's Table II (black cup, full-HD Kinect V2, network output against manual annotation)",
         "",
