@@ -16,7 +16,7 @@ from typing import Any, Literal
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-from robosuite.controllers import load_composite_controller_config
+from robosuite.controllers import load_composite_controller_config, load_part_controller_config
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.arenas import TableArena
 from robosuite.models.objects import CompositeObject
@@ -38,7 +38,8 @@ from robot_envs.perception.noise import SensorNoise
 from robot_envs.perception.renderer import RenderQuality, RgbdRenderer
 
 Vec3 = tuple[float, float, float]
-ARM_CONTROLLERS = ("OSC_POSE", "OSC_POSITION", "IK_POSE", "JOINT_VELOCITY", "JOINT_POSITION")
+# robosuite 1.5.2 has no IK for the UR5e, and its JOINT_VELOCITY controller fails to build
+ARM_CONTROLLERS = ("OSC_POSE", "OSC_POSITION", "JOINT_POSITION")
 
 
 @dataclass(frozen=True)
@@ -276,7 +277,12 @@ class CupHandoverScene(ManipulationEnv):
         self.config = config if config is not None else SceneConfig()
         cfg = self.config
         controller = load_composite_controller_config(controller="BASIC", robot=cfg.robot)
-        controller["body_parts"]["right"]["type"] = cfg.arm_controller
+        arm = controller["body_parts"]["right"]
+        if cfg.arm_controller != arm["type"]:
+            # robosuite's default part config of that controller, with the BASIC config's gripper
+            part = load_part_controller_config(default_controller=cfg.arm_controller)
+            part["gripper"] = arm["gripper"]
+            controller["body_parts"]["right"] = part
         self._hand_script = HandScript(np.zeros(3))
         self._tilt_deg = 0.0
         self._yaw_deg = 0.0

@@ -266,3 +266,16 @@ def test_gripper_grasps_and_carries_the_cup():
         assert np.linalg.norm(scene.wrist_force()) == pytest.approx(baseline + 9.81 * scene.config.cup.mass, abs=0.6)
     finally:
         scene.close()
+
+
+def test_osc_position_control():
+    scene = CupHandoverScene(SceneConfig(arm_controller="OSC_POSITION"))
+    try:
+        scene.reset(seed=0)
+        assert scene.action_dim == 4  # dx, dy, dz, grip
+        start = scene.eef_position
+        for _ in range(20):
+            scene.step(np.array([0.5, 0.0, 0.0, -1.0]))
+        assert scene.eef_position[0] - start[0] > 0.05
+    finally:
+        scene.close()
