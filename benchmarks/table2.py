@@ -135,8 +135,21 @@ def run(n_scenes: int, out_dir: Path) -> dict[str, Any]:
     return record
 
 
+def paper_errors() -> dict[str, float]:
+    """Mean and max centre and angle errors of the paper's Table II."""
+    centre = [math.hypot(a - d, b - e) for a, b, _, d, e, _ in PAPER_TABLE2]
+    angle = [angle_difference(t, u) for _, _, t, _, _, u in PAPER_TABLE2]
+    return {
+        "center_mean": statistics.fmean(centre),
+        "center_max": max(centre),
+        "angle_mean": statistics.fmean(angle),
+        "angle_max": max(angle),
+    }
+
+
 def markdown(record: dict[str, Any]) -> str:
     cam = record["camera"]
+    paper = paper_errors()
     lines = [
         "# Table II: cup centre and angle, pipeline against ground truth",
         "",
@@ -204,6 +217,9 @@ def markdown(record: dict[str, Any]) -> str:
             ]
     lines += [
         "## The paper's Table II (black cup, full-HD Kinect V2, network output against manual annotation)",
+        "",
+        f"Centre error mean {paper['center_mean']:.2f} px, max {paper['center_max']:.2f} px; "
+        f"angle error mean {paper['angle_mean']:.2f} deg, max {paper['angle_max']:.2f} deg.",
         "",
         "| C_x | C_y | theta | C'_x | C'_y | theta' |",
         "|---|---|---|---|---|---|",
