@@ -287,6 +287,9 @@ class CupHandoverScene(ManipulationEnv):
         self._tilt_deg = 0.0
         self._yaw_deg = 0.0
         self._renderer: RgbdRenderer | None = None
+        #: generator of the sensor noise of :meth:`perceive`, apart from ``rng`` so that perceiving does not change
+        #: the next episode's scene; ``reset(seed=...)`` reseeds it too
+        self.noise_rng = np.random.default_rng(None if seed is None else [seed, 1])
         self.cup = make_cup(cfg.cup)
         init_noise = {"magnitude": cfg.robot_init_noise, "type": "gaussian"} if cfg.robot_init_noise > 0 else None
         super().__init__(
@@ -438,6 +441,7 @@ class CupHandoverScene(ManipulationEnv):
         """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+            self.noise_rng = np.random.default_rng([seed, 1])
             for robot in self.robots:
                 robot.rng = self.rng
         return super().reset()
@@ -494,6 +498,16 @@ class CupHandoverScene(ManipulationEnv):
         reward, done, info = super()._post_action(action)
         info["truncated"] = self.timestep >= self.horizon
         return reward, done, info
+
+    def close(self) -> None:
+        """Free the simulation and its render context."""
+        ctx = getattr(self.sim, "_render_context_offscreen", None) if self.sim is not None else None
+        if ctx is not None:
+            # robosuite frees the MuJoCo render context in whichever GL context is current; with several scenes
+            # in one process that would delete another scene's buffers, so make this scene's current first
+            ctx.gl_ctx.make_current()
+        self._renderer = None
+        super().close()
 
     def reward(self, action: NDArray[np.float64] | None = None) -> float:
         """The scene has no task reward of its own: 0."""
@@ -611,9 +625,10 @@ class CupHandoverScene(ManipulationEnv):
 
     def wrist_force(self, frame: Literal["sensor", "eef", "world"] = "world") -> FloatArray:
         """
-        The wrist force sensor's reading, newtons, as MuJoCo reports it (the force the gripper exerts on the
-        arm), rotated into ``frame``. With nothing touching it reads about 1.5 N (the gripper's own weight), so
-        thresholds must be taken against the unloaded baseline.
+        The wrist force sensor's reading, newtons, rotated into ``frame``. MuJoCo's force sensor at the gripper
+        mount reports the interaction force between the gripper (child) and the arm (parent), pointing from the
+        gripper towards the arm. With nothing touching it reads about 1.5 N (the gripper's own weight: +z world
+        with the gripper hanging below the wrist), so thresholds must be taken against the unloaded baseline.
 
         :param frame: ``"sensor"`` (the sensor site's axes), ``"eef"`` (the grip site's) or ``"world"``
         """
@@ -676,7 +691,7 @@ class CupHandoverScene(ManipulationEnv):
         :class:`~robot_envs.perception.NotFound` with its reason.
 
         :param noise: sensor noise model; defaults to ``config.noise``
-        :param rng: generator of the noise (defaults to one derived from ``self.rng``)
+        :param rng: generator of the noise (default: ``self.noise_rng``)
         """
         from robot_envs.perception.pipeline import perceive
 

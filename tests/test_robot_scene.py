@@ -147,6 +147,12 @@ def test_roi_render_equals_the_full_frame_crop(env):
     crop = full.rgb[200:300, 250:370].astype(int)
     assert np.mean(np.abs(part.rgb.astype(int) - crop) > 2) < 0.002
     np.testing.assert_allclose(part.depth, full.depth[200:300, 250:370], rtol=1e-4)
+    # a window leaves nothing behind: the full frame and robosuite's own render are as before
+    again = env.rgbd_renderer.render()
+    np.testing.assert_array_equal(again.rgb, full.rgb)
+    cam = env.config.camera
+    robosuite_rgb = env.sim.render(cam.width, cam.height, camera_name=cam.name)[::-1]
+    assert np.mean(np.abs(robosuite_rgb.astype(int) - full.rgb.astype(int)) > 2) < 0.002
 
 
 @pytest.mark.parametrize("noise", [False, True], ids=["clean", "noisy"])
@@ -268,9 +274,14 @@ def test_gripper_grasps_and_carries_the_cup():
         scene.close()
 
 
-def test_osc_position_control():
+def test_osc_position_control_and_two_scenes_in_one_process(env):
+    env.reset(seed=11)
+    before = env.rgbd_renderer.render().rgb
     scene = CupHandoverScene(SceneConfig(arm_controller="OSC_POSITION"))
     try:
+        scene.reset(seed=11)
+        np.testing.assert_array_equal(scene.rgbd_renderer.render().rgb, before)  # same scene, other controller
+        np.testing.assert_array_equal(env.rgbd_renderer.render().rgb, before)  # each renders in its own context
         scene.reset(seed=0)
         assert scene.action_dim == 4  # dx, dy, dz, grip
         start = scene.eef_position
@@ -279,3 +290,31 @@ def test_osc_position_control():
         assert scene.eef_position[0] - start[0] > 0.05
     finally:
         scene.close()
+    np.testing.assert_array_equal(env.rgbd_renderer.render().rgb, before)
+
+
+def test_not_found_when_occluded_or_without_depth(env):
+    from robot_envs.perception import DarkCupDetector, Frame, PipelineConfig, depth_at_center, estimate_pose, size_check
+
+    env.reset(seed=6)
+    frame = env.rgbd_renderer.render()
+    cfg = PipelineConfig()
+    k, t = env.intrinsics, env.camera_to_world()
+
+    def accept(box, frame=frame):
+        z = depth_at_center(frame, box, cfg.depth_band, cfg.max_depth)
+        return z.reason if isinstance(z, NotFound) else size_check(box, z, k, cfg)
+
+    box = DarkCupDetector().detect(frame.rgb, accept=accept)
+    assert not isinstance(box, NotFound)
+    # an occluder (grey, like the wall) over the lower half of the cup
+    occluded = frame.rgb.copy()
+    u, v = (int(x) for x in box.center)
+    occluded[v:, u - 40 : u + 40] = 128
+    result = DarkCupDetector().detect(occluded, accept=accept)
+    assert isinstance(result, NotFound), result
+    # no depth return at the cup (beyond the range)
+    far = Frame(rgb=frame.rgb, depth=np.full_like(frame.depth, 10.0), roi=frame.roi)
+    result = estimate_pose(far, box, k, t, cfg)
+    assert isinstance(result, NotFound)
+    assert "no valid depth" in result.reason

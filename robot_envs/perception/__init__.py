@@ -17,11 +17,12 @@ from robot_envs.perception.geometry import (
     project,
     ray_direction,
     rpy_from_matrix,
+    silhouette_box_offset,
     surface_to_axis,
     tracking_point,
 )
 from robot_envs.perception.noise import SensorNoise
-from robot_envs.perception.pipeline import CupPose, PipelineConfig, depth_at_center, estimate_pose, perceive
+from robot_envs.perception.pipeline import CupPose, PipelineConfig, depth_at_center, estimate_pose, perceive, size_check
 from robot_envs.perception.renderer import Frame, RenderQuality, RgbdRenderer, Roi, metric_depth
 
 __all__ = [
@@ -52,6 +53,8 @@ __all__ = [
     "project",
     "ray_direction",
     "rpy_from_matrix",
+    "silhouette_box_offset",
+    "size_check",
     "surface_to_axis",
     "tracking_point",
 ]

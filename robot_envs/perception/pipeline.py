@@ -221,13 +221,13 @@ def perceive(
 
     :param scene: the handover scene
     :param noise: the sensor noise model (default: ``scene.config.noise``)
-    :param rng: the noise's generator (default: ``scene.rng``)
+    :param rng: the noise's generator (default: ``scene.noise_rng``)
     :param detector: the detector (default: :class:`DarkCupDetector`)
     :param config: pipeline parameters (default: the scene's cup and the paper's tool offsets)
     :param use_roi: render a window around the last detection instead of the full frame
     """
     noise = noise if noise is not None else scene.config.noise
-    rng = rng if rng is not None else scene.rng
+    rng = rng if rng is not None else scene.noise_rng
     detector = detector if detector is not None else DarkCupDetector()
     cup = scene.config.cup
     config = config if config is not None else PipelineConfig(cup_radius=cup.radius, cup_half_height=cup.half_height)

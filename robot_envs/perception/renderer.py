@@ -126,6 +126,8 @@ class RgbdRenderer:
         if ctx is None:
             raise RuntimeError("the simulation has no offscreen render context (has_offscreen_renderer=False)")
         w, h = self.intrinsics.width, self.intrinsics.height
+        # another scene's context may be the current one (several scenes in one process): make ours current
+        ctx.gl_ctx.make_current()
         if ctx.con.offWidth < w or ctx.con.offHeight < h:
             ctx.update_offscreen_size(max(w, ctx.con.offWidth), max(h, ctx.con.offHeight))
         return ctx
@@ -147,18 +149,22 @@ class RgbdRenderer:
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.quality.shadows)
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.quality.reflections)
         flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = int(self.quality.skybox)
-        if roi is not None:
-            # narrow the frustum at the near plane to the window: pixel u maps to x = (u - cx) near / fx
-            for cam in ctx.scn.camera:
-                near = cam.frustum_near
-                left = (win.u0 - k.cx) * near / k.fx
-                right = (win.u0 + win.width - k.cx) * near / k.fx
-                cam.frustum_center = 0.5 * (left + right)
-                cam.frustum_width = 0.5 * (right - left)
-                cam.frustum_top = (k.cy - win.v0) * near / k.fy
-                cam.frustum_bottom = (k.cy - win.v0 - win.height) * near / k.fy
+        # the frustum at the near plane from the intrinsics, narrowed to the window: pixel u maps to
+        # x = (u - cx) near / fx. mjv_updateScene does not reset frustum_center and frustum_width, so they are
+        # set for every render and put back afterwards for other users of the context (robosuite's sim.render)
+        saved = [(cam.frustum_center, cam.frustum_width, cam.frustum_top, cam.frustum_bottom) for cam in ctx.scn.camera]
+        for cam in ctx.scn.camera:
+            near = cam.frustum_near
+            left = (win.u0 - k.cx) * near / k.fx
+            right = (win.u0 + win.width - k.cx) * near / k.fx
+            cam.frustum_center = 0.5 * (left + right)
+            cam.frustum_width = 0.5 * (right - left)
+            cam.frustum_top = (k.cy - win.v0) * near / k.fy
+            cam.frustum_bottom = (k.cy - win.v0 - win.height) * near / k.fy
         viewport = mujoco.MjrRect(0, 0, win.width, win.height)
         mujoco.mjr_render(viewport, ctx.scn, ctx.con)
+        for cam, (center, width, top, bottom) in zip(ctx.scn.camera, saved, strict=True):
+            cam.frustum_center, cam.frustum_width, cam.frustum_top, cam.frustum_bottom = center, width, top, bottom
         rgb = np.empty((win.height, win.width, 3), dtype=np.uint8)
         buf = np.empty((win.height, win.width), dtype=np.float32)
         mujoco.mjr_readPixels(rgb, buf, viewport, ctx.con)
