@@ -25,6 +25,7 @@ nav:
       - Fast Atari: modules/atari.md
       - NoisyLinear and noise: modules/noisy_linear.md
       - Presets: modules/presets.md
+      - Handover scene and pose pipeline: modules/robot.md
       - Servo and handover control: modules/control.md
   - Command line: cli.md
   - Benchmarks: benchmarks.md
