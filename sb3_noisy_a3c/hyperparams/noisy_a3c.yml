@@ -9,6 +9,9 @@ default:
 # heads; 10M steps is the paper's scale. `noisy-a3c train` builds the C++ vector env with the same
 # preprocessing as env_wrapper + frame_stack (which rl_zoo3 reads when it builds SB3's pipeline).
 # Measured here: BreakoutNoFrameskip-v4, 2M steps, seed 0 (docs/benchmarks.md); not tuned.
+# Advantages are not standardised: Atari's clipped, sparse rewards give tiny advantages, which a
+# running scale blows up into noise: on Breakout the policy collapsed onto one action
+# (entropy 1.38 -> 0.22) within 80k steps with "running", and stayed exploring without it.
 atari: &atari
   env_wrapper:
     - stable_baselines3.common.atari_wrappers.AtariWrapper
@@ -19,6 +22,7 @@ atari: &atari
   n_steps: 5
   ent_coef: 0.01
   vf_coef: 0.25
+  normalize_advantage: False
   policy_kwargs: "dict(optimizer_class=RMSpropTFLike, optimizer_kwargs=dict(eps=1e-5))"
 
 # Tuned on seeds 0-15 (benchmarks use held-out seeds 100-104). A joint gradient clip couples the
