@@ -180,3 +180,15 @@ def test_pickled_copy_is_a_fresh_working_env() -> None:
     np.testing.assert_array_equal(copy.reset(), env.reset())
     env.close()
     copy.close()
+
+
+def test_cli_trains_and_evaluates_an_atari_game_on_the_fast_env(tmp_path, capsys) -> None:
+    from sb3_noisy_a3c.cli import main
+
+    out = tmp_path / "breakout"
+    argv = ["train", "--env", BREAKOUT, "--timesteps", "160", "--n-envs", "4", "--output", str(out), "--eval-episodes", "1"]
+    assert main([*argv, "--no-progress-bar"]) == 0
+    printed = capsys.readouterr().out
+    assert f"saved {out}.zip" in printed and f"evaluation on {BREAKOUT}:" in printed
+    model = NoisyA3C.load(str(out) + ".zip")
+    assert model.policy.channels_last and not model.normalize_advantage  # the packaged atari block
