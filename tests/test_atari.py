@@ -71,7 +71,7 @@ def test_scores_are_unclipped_sums_and_games_end_at_game_over() -> None:
         start = 0
         for t, game in zip(ends, games, strict=False):
             assert game["r"] == pytest.approx(r_raw_a[start : t + 1, env_i].sum())
-            assert game["l"] == t + 1 - start
+            assert game["l"] == 4 * (t + 1 - start)  # emulator frames, as SB3's Monitor counts them
             start = t + 1
         # training env: more dones than games (one per life lost), the others carry no score
         n_dones = sum(bool(d[env_i]) for d in d_train)

@@ -50,7 +50,8 @@ class AtariVecEnv(VecEnv):
     ``terminal_on_life_loss`` a life loss reports ``done`` (with ``terminal_observation``) while the
     game goes on, and the older frames of the stack read zero for the next steps, as after
     ``VecFrameStack``'s reset. ``info["episode"]`` (``r``, ``l``, ``t``, like SB3's ``Monitor``) is
-    reported at game over only, with the sum of the raw rewards of the whole game. The time limit of the
+    reported at game over only, with the sum of the raw rewards of the whole game and its length in
+    emulator frames (agent steps x frameskip, as SB3's ``Monitor`` counts under ``AtariWrapper``). The time limit of the
     game (``max_num_frames_per_episode``) is a truncation (``TimeLimit.truncated``), so it is bootstrapped.
 
     SB3's ``FireResetEnv`` presses FIRE inside ``reset``; the C++ env does so at game start, and after a
@@ -156,6 +157,7 @@ class AtariVecEnv(VecEnv):
         self._since_clear = np.full(n_envs, frame_stack, dtype=np.int64)
         self._score = np.zeros(n_envs, dtype=np.float64)
         self._length = np.zeros(n_envs, dtype=np.int64)
+        self._frameskip = frameskip
         self._start = time.time()
         #: Seconds spent blocked waiting for the C++ threads (the env's share of a learner's time)
         self.wait_seconds = 0.0
@@ -222,7 +224,7 @@ class AtariVecEnv(VecEnv):
         game_over = terminated | truncated
         score, length, since_clear = self._score[group], self._length[group], self._since_clear[group]  # views
         score += rewards
-        length += 1
+        length += self._frameskip  # Monitor under SB3's AtariWrapper counts emulator frames
         life_lost = (lives < self._lives[group]) & ~game_over
         self._lives[group] = lives
         if self._has_fire:
