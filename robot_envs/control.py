@@ -425,6 +425,9 @@ class HandoverConfig:
     :param release_time: How long |Fz| must stay in the band to mean the operator has let go (s); paper: 2 s
     :param carry_speed: Speed of the transfer to the target (m/s); paper Sec. IV: 2 cm/s
     :param place_tolerance: Distance to the target (m) at which the cup counts as placed
+    :param place_force: During the carry, a change of the contact force by this much (N) from its value when the
+        carry began (the cup's weight) means the cup has touched down on the surface: the gripper opens there.
+        ``None`` (default) opens at the target only
     """
 
     baseline_ticks: int = 10
@@ -443,6 +446,7 @@ class HandoverConfig:
     release_time: float = 2.0
     carry_speed: float = 0.02
     place_tolerance: float = 0.002
+    place_force: float | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.baseline_ticks, bool) or not isinstance(self.baseline_ticks, int) or self.baseline_ticks < 1:
@@ -463,6 +467,8 @@ class HandoverConfig:
             value = getattr(self, name)
             if not (_finite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.place_force is not None and not (_finite(self.place_force) and self.place_force > 0):
+            raise ValueError(f"place_force must be a finite force > 0 in newtons, or None, got {self.place_force!r}")
         if self.touch_force >= self.grip_force:
             raise ValueError(f"touch_force ({self.touch_force} N) must be below grip_force ({self.grip_force} N)")
         if self.grip_force >= self.force_limit:
@@ -573,6 +579,7 @@ class HandoverController:
         self._since = 0.0  # time the current phase (or sub-condition) began
         self._band_since: float | None = None
         self._grip_pos: np.ndarray | None = None
+        self._carry_load: np.ndarray | None = None  # contact force when the carry began (the cup's weight)
         self._last_t: float | None = None
 
     @property
@@ -643,7 +650,20 @@ class HandoverController:
         elif self.phase is Phase.CARRY:
             to_target = self.target - gripper
             dist = float(np.linalg.norm(to_target))
-            if dist <= self.config.place_tolerance:
+            if self._carry_load is None and contact is not None:
+                self._carry_load = contact.copy()
+            touched = (
+                self.config.place_force is not None
+                and contact is not None
+                and self._carry_load is not None
+                and float(np.linalg.norm(contact - self._carry_load)) >= self.config.place_force
+            )
+            if touched:
+                assert contact is not None and self._carry_load is not None
+                self._gripper = GripperCommand.OPEN
+                change = float(np.linalg.norm(contact - self._carry_load))
+                self._go(t, Phase.PLACE, f"touch-down: contact force changed by {change:.1f} N: opening the gripper")
+            elif dist <= self.config.place_tolerance:
                 delta = to_target  # the last, short correction onto the target
                 self._gripper = GripperCommand.OPEN
                 self._go(t, Phase.PLACE, f"at the target ({dist * 1000:.1f} mm): opening the gripper")

@@ -247,6 +247,9 @@ def make_cup(config: CupConfig) -> CompositeObject:
         geom_names=["body", "handle_bar", "handle_top", "handle_bottom"],
         geom_rgbas=[list(config.rgba)] * 4,
         geom_frictions=[list(config.friction)] * 4,
+        # condim 4 adds torsional friction: without it two finger pads hold the cup like a frictionless hinge and a
+        # gripped cup swings about the pads' line under its own weight
+        geom_condims=[4] * 4,
         density=config.mass / volume,  # the handle adds a few grams
         locations_relative_to_center=True,
         joints="default",

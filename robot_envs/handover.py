@@ -1,0 +1,485 @@
+"""One handover episode in the scene: perception, the stepped servo and the handover state machine driving the arm,
+and the operator's scripted hand.
+
+Paper: Sec. III-A (Eq. 6-8, Table I: the stepped servo) and Sec. IV, Fig. 9-10 (first contact, the 3 N grip,
+Fz-zeroing impedance control, 2 s of zero force means the operator let go, transfer at 2 cm/s).
+
+Frames. The paper's servo aligns X and Z and then approaches along Y (Fig. 9). In the scene the robot takes the
+cup from the side, its gripper pointing along world +x, away from the robot (a side grasp: the cup's handle faces
+away). So the paper's approach axis Y is world x here, and its lateral axes X and Z are world y and z:
+:class:`EpisodeConfig` configures the servo with ``approach_axis=0``, and the paper's Fz is the world-x
+component of the wrist force.
+
+Each control tick (``dt = 1 / control_freq``):
+
+1. perception (every ``perceive_every`` ticks before the grip): the cup's centre from the camera, moved
+   ``grasp_depth`` along the approach so that the cup sits in the fingers, is the servo's object position; a
+   missing estimate is kept while the gripper is within ``keep_estimate_radius`` of it (the gripper hides the cup
+   at the grasp), otherwise it is ``None`` and the arm holds;
+2. the wrist force, negated into the force the environment exerts on the gripper (MuJoCo reports the reaction);
+3. the :class:`~robot_envs.control.HandoverController` tick, whose displacement moves the arm's set-point
+   (the claw coordinate ``x_G`` of Eq. 7); ``OSC_POSE`` tracks the set-point in a fixed side-grasp orientation.
+   The carry aims below the cup's standing height on the target; the gripper opens when the wrist feels the
+   touch-down (``HandoverConfig.place_force``). The two finger pads hold the cup like a hinge about their closing
+   axis, so a tilted cup touches down rim first and swings upright on the table;
+4. the operator: the hand follows its random path; once it has ended and the gripper is at the cup, the operator
+   pushes the cup into the gripper (first contact, force rising); when the fingers have closed on it they hold
+   still and let go after a random delay, then withdraw.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Literal
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from robot_envs.control import GripperCommand, HandoverConfig, HandoverController, Phase, ServoConfig
+from robot_envs.perception.detector import NotFound
+from robot_envs.perception.geometry import FloatArray, rot_y
+from robot_envs.scene import CupHandoverScene, HandConfig, SceneConfig
+
+#: The phases after the fingers have closed on the cup: the perception pipeline is no longer needed
+_HOLDING = (Phase.GRIP, Phase.IMPEDANCE, Phase.CARRY, Phase.PLACE, Phase.DONE)
+
+
+@dataclass(frozen=True)
+class OperatorConfig:
+    """
+    The operator's part of the handover, after the hand's random path (``HandConfig``).
+
+    :param offer_distance: The operator starts pushing the cup into the gripper once the grip site is within this
+        distance of the cup's centre (m) and the hand's path has ended
+    :param offer_speed: Speed of that push along the approach, toward the robot (m/s)
+    :param offer_depth: How far the operator pushes at most (m)
+    :param release_delay: (min, max) of the uniform delay between the fingers closing on the cup and the operator
+        letting go (s); below the controller's 2 s let-go wait, so that the let-go it detects is real
+    """
+
+    offer_distance: float = 0.03
+    offer_speed: float = 0.01
+    offer_depth: float = 0.04
+    release_delay: tuple[float, float] = (0.3, 1.2)
+
+    def __post_init__(self) -> None:
+        for name in ("offer_distance", "offer_speed", "offer_depth"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        lo, hi = self.release_delay
+        if not (0 <= lo <= hi):
+            raise ValueError(f"release_delay must be (min, max) seconds with 0 <= min <= max, got {self.release_delay}")
+
+
+def _handover_defaults() -> HandoverConfig:
+    # grasp zone: the operator pushes the cup 1-2 cm into the fingers while the camera cannot see it
+    return HandoverConfig(grasp_tolerance=0.025, close_time=0.6, open_time=0.6, place_tolerance=0.003, place_force=4.0)
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """
+    Everything that configures :class:`HandoverEpisode`.
+
+    :param scene: The scene (robot, camera, cup, the hand's random path, time limit). Default: the scene's defaults
+        with a 90 s time limit (the carry at 2 cm/s alone takes about 20 s) and the cup tilted by at most 20 degrees
+        (beyond, the operator's palm under the tilted cup comes into the side grasp's path)
+    :param servo: The stepped servo (Table I, Eq. 6-8); its ``dt`` must be ``1 / scene.control_freq``, its
+        ``approach_axis`` 0 (world x, the paper's Y: see the module docstring)
+    :param handover: The handover state machine (grip at 3 N, impedance, let-go after 2 s, carry at 2 cm/s)
+    :param operator: The operator's push and let-go
+    :param perceive_every: Run the camera pipeline every this many control ticks (1: every tick); the estimate is
+        held in between. Perception is the costly part of a tick (13-42 ms)
+    :param grasp_depth: How far past the cup's estimated centre, along the approach, the grip site is servoed (m)
+    :param keep_estimate_radius: A missing estimate is replaced by the last one while the gripper is within this
+        distance of it (m): the fingers hide the cup at the grasp
+    :param ready_position: Where the grip site waits at the start, in the side-grasp orientation (m), world: behind
+        the region the cup moves in (``HandConfig.region_low``), so that the gripper aligns before it approaches
+    :param jump_gate: A detection further than this from the current estimate (m) is not taken for the cup
+    :param settle_ticks: Ticks at reset (not part of the episode) for the arm to move from robosuite's rest pose
+        (gripper pointing down) to ``ready_position`` and turn into the side-grasp orientation
+    :param place_depth: The carry aims the cup's centre this far below its standing height on the target (m), so
+        that it always touches down, whatever the errors of the estimate and of the grasp
+    :param end_at: ``"place"``: the episode ends when the cup is placed (or fails); ``"handover"``: it ends
+        successfully once the operator has let go and the controller starts the carry (the robot holds the cup)
+    :param drop_distance: The cup counts as dropped when the operator does not hold it and it is further than
+        this from the grip site before the gripper opens (m)
+    """
+
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(horizon=1800, hand=HandConfig(tilt_range_deg=(-20.0, 20.0))))
+    servo: ServoConfig = field(default_factory=lambda: ServoConfig(approach_axis=0))
+    handover: HandoverConfig = field(default_factory=_handover_defaults)
+    operator: OperatorConfig = field(default_factory=OperatorConfig)
+    perceive_every: int = 2
+    grasp_depth: float = 0.01
+    keep_estimate_radius: float = 0.06
+    jump_gate: float = 0.05
+    ready_position: tuple[float, float, float] = (-0.15, 0.0, 1.16)
+    settle_ticks: int = 60
+    place_depth: float = 0.02
+    end_at: Literal["place", "handover"] = "place"
+    drop_distance: float = 0.06
+
+    def __post_init__(self) -> None:
+        if abs(self.servo.dt * self.scene.control_freq - 1.0) > 1e-9:
+            raise ValueError(
+                f"servo.dt ({self.servo.dt} s) must be 1 / scene.control_freq ({1 / self.scene.control_freq:g} s)"
+            )
+        if self.servo.approach_axis != 0:
+            raise ValueError(f"servo.approach_axis must be 0: the side grasp approaches along world x, got {self.servo.approach_axis}")
+        if self.scene.arm_controller != "OSC_POSE":
+            raise ValueError(f"the episode drives the arm with OSC_POSE, got scene.arm_controller={self.scene.arm_controller!r}")
+        if isinstance(self.perceive_every, bool) or not isinstance(self.perceive_every, int) or self.perceive_every < 1:
+            raise ValueError(f"perceive_every must be an integer >= 1, got {self.perceive_every!r}")
+        if self.settle_ticks < 0:
+            raise ValueError(f"settle_ticks must be >= 0, got {self.settle_ticks}")
+        for name in ("keep_estimate_radius", "drop_distance", "jump_gate"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        for name in ("grasp_depth", "place_depth"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.end_at not in ("place", "handover"):
+            raise ValueError(f"end_at must be 'place' or 'handover', got {self.end_at!r}")
+
+
+class Outcome(str, Enum):
+    """How an episode ended (HandoverSim's categories, NVlabs/handover-sim, plus the safety stop)."""
+
+    RUNNING = "running"
+    SUCCESS = "success"
+    HAND_CONTACT = "hand_contact"  # the robot touched the operator's hand
+    DROP = "drop"  # the cup fell: neither the operator nor the gripper holds it
+    SAFETY_STOP = "safety_stop"  # the wrist force passed the limit: the arm stopped and holds
+    TIMEOUT = "timeout"  # the time limit (a truncation)
+
+
+class _Operator(str, Enum):
+    PATH = "path"
+    OFFER = "offer"
+    HOLD = "hold"
+    RELEASED = "released"
+
+
+@dataclass(frozen=True)
+class Tick:
+    """
+    One control tick of an episode (the rows of the Fig. 9-10 curves).
+
+    :param t: Episode time at the end of the tick (s)
+    :param phase: Controller phase after the tick
+    :param gripper_pos: Measured grip-site position (m), world
+    :param setpoint: The arm's position set-point after the tick (m), world
+    :param estimate: The servo's object position (cup estimate + ``grasp_depth``) (m); NaN when none
+    :param found: Whether perception found the cup on this tick's (or the last) frame
+    :param cup_pos: Ground truth cup centre (m), for plots and metrics only
+    :param force: Force the environment exerts on the gripper minus the unloaded baseline (N), world; NaN while
+        calibrating
+    :param fz: Its component along the approach (world x), the paper's Fz (N)
+    :param finger: Gripper finger opening command, -1 open .. +1 closed
+    :param hand_holds_cup: Whether the operator holds the cup
+    :param reason: The controller's reason on this tick
+    """
+
+    t: float
+    phase: Phase
+    gripper_pos: FloatArray
+    setpoint: FloatArray
+    estimate: FloatArray
+    found: bool
+    cup_pos: FloatArray
+    force: FloatArray
+    fz: float
+    finger: float
+    hand_holds_cup: bool
+    reason: str
+
+
+def _rotvec(rot: FloatArray) -> FloatArray:
+    return np.asarray(Rotation.from_matrix(rot).as_rotvec(), dtype=np.float64)
+
+
+class HandoverEpisode:
+    """
+    The scene, the camera pipeline, the handover controller and the operator, ticked together.
+
+    ``tick(flags=None)`` runs one control tick: ``None`` lets the stepped servo choose its directions (Eq. 7),
+    a 3-vector in {-1, 0, +1} is an agent's choice per world axis (the servo sets the step magnitude); after
+    the grip the state machine acts alone.
+
+    :param config: The episode's settings; ``None`` for the defaults
+    :param seed: Seed of the first episode
+    """
+
+    def __init__(self, config: EpisodeConfig | None = None, seed: int | None = None) -> None:
+        self.config = config if config is not None else EpisodeConfig()
+        self.scene = CupHandoverScene(self.config.scene, seed=seed)
+        self.controller = HandoverController(self.scene.target_position, self.config.handover, self.config.servo)
+        self.rng = np.random.default_rng(seed)
+        self._robot_bodies = self._robot_body_ids()
+        self.ticks: list[Tick] = []
+        self._init_state()
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seed: int | None = None) -> None:
+        """
+        Start an episode. A seed fixes the hand's path, the cup's pose, the operator's delays and the sensor noise.
+
+        :param seed: The episode's seed
+        """
+        if seed is not None:
+            self.rng = np.random.default_rng([seed, 2])
+        self.scene.reset(seed=seed)
+        self._init_state()
+        # to the ready pose in the side-grasp orientation, before the controller measures its baseline
+        ready = np.asarray(self.config.ready_position, dtype=np.float64)
+        for _ in range(self.config.settle_ticks):
+            self._drive(ready, -1.0)
+        self._setpoint = self.scene.eef_position
+        self.controller.reset(target=self.scene.target_position)
+
+    def _init_state(self) -> None:
+        scene = self.scene
+        self.t = 0.0
+        self.n_ticks = 0
+        self.ticks = []
+        self.outcome = Outcome.RUNNING
+        self.outcome_reason = ""
+        self._side = rot_y(-math.pi / 2) @ self._initial_rotation()  # approach (grip-site Z) along world +x
+        self._ori = self._side.copy()
+        self._setpoint: FloatArray | None = self.scene.eef_position
+        self._estimate: FloatArray | None = None
+        self._rotation_estimate: FloatArray | None = None
+        self._found = False
+        self._cup_offset: FloatArray | None = None  # estimated cup centre minus grip site when the fingers closed
+        self._operator = _Operator.PATH
+        self._release_at = math.inf
+        self._finger = -1.0
+        self.time_to_grasp: float | None = None
+        self.peak_force = 0.0
+        self.hand_contact = False
+        self.n_perceived = 0
+
+    def _initial_rotation(self) -> FloatArray:
+        # the arm's rest orientation (gripper pointing down) is the same at every reset without joint noise
+        if not hasattr(self, "_rest_rot"):
+            self._rest_rot = self.scene.eef_rotation
+        return self._rest_rot
+
+    @property
+    def done(self) -> bool:
+        """Whether the episode has ended (success, failure or time limit)."""
+        return self.outcome is not Outcome.RUNNING
+
+    @property
+    def phase(self) -> Phase:
+        return self.controller.phase
+
+    @property
+    def estimate(self) -> FloatArray | None:
+        """The servo's current object position (m), or ``None``."""
+        return None if self._estimate is None else self._estimate.copy()
+
+    @property
+    def found(self) -> bool:
+        """Whether the current estimate comes from a detection (fresh or kept at the grasp)."""
+        return self._found
+
+    def tick(self, flags: np.ndarray | tuple[int, int, int] | None = None) -> Tick:
+        """
+        One control tick.
+
+        :param flags: ``None`` (the servo's own directions) or the agent's direction per world axis, each -1, 0, +1
+        :return: The tick's :class:`Tick`
+        """
+        if self.done:
+            raise RuntimeError(f"the episode has ended ({self.outcome.value}); call reset()")
+        cfg = self.config
+        scene = self.scene
+        ctl = self.controller
+        phase_before = ctl.phase
+        if phase_before not in _HOLDING and self.n_ticks % cfg.perceive_every == 0:
+            self._perceive()
+        raw = -scene.wrist_force("world")  # the force on the gripper: MuJoCo's sensor reports the reaction
+        assert self._setpoint is not None
+        out = ctl.step(self.t, self._estimate, self._setpoint, raw, gripper_closed=None, flags=flags)
+        self._setpoint = self._setpoint + out.delta
+        self._finger = 1.0 if out.gripper is GripperCommand.CLOSE else -1.0
+        if out.transitioned:
+            self._on_transition(out.phase)
+        self._operate()
+        self._drive(self._setpoint, self._finger)
+        self.t = round(self.t + cfg.servo.dt, 9)
+        self.n_ticks += 1
+        contact = out.contact_force
+        force = np.full(3, np.nan) if contact is None else np.asarray(contact, dtype=np.float64)
+        if contact is not None:
+            self.peak_force = max(self.peak_force, float(np.linalg.norm(contact)))
+        if self._touches_hand():
+            self.hand_contact = True
+        self._judge()
+        est = np.full(3, np.nan) if self._estimate is None else self._estimate.copy()
+        record = Tick(
+            t=self.t,
+            phase=ctl.phase,
+            gripper_pos=scene.eef_position,
+            setpoint=self._setpoint.copy(),
+            estimate=est,
+            found=self._found,
+            cup_pos=scene.cup_position,
+            force=force,
+            fz=float("nan") if out.fz is None else out.fz,
+            finger=self._finger,
+            hand_holds_cup=scene.hand_holds_cup,
+            reason=out.reason,
+        )
+        self.ticks.append(record)
+        return record
+
+    def run(self, seed: int | None = None) -> Outcome:
+        """Reset and run the scripted (automatic) controller to the end of the episode; the outcome."""
+        self.reset(seed=seed)
+        while not self.done:
+            self.tick()
+        return self.outcome
+
+    def close(self) -> None:
+        """Free the scene (and its render context)."""
+        self.scene.close()
+
+    # ------------------------------------------------------------------ parts of a tick
+    def _perceive(self) -> None:
+        cfg = self.config
+        pose = self.scene.perceive()
+        self.n_perceived += 1
+        grip = self.scene.eef_position
+        approach = np.zeros(3)
+        approach[cfg.servo.approach_axis] = 1.0
+        found = not isinstance(pose, NotFound) and bool(np.all(np.isfinite(pose.position)))
+        if found and self._estimate is not None:
+            # validation gate: the cup moves a few cm/s; a detection that jumps further is something else (a dark
+            # part of the robot next to a cup the fingers hide)
+            jump = float(np.linalg.norm(np.asarray(pose.position) + cfg.grasp_depth * approach - self._estimate))
+            found = jump <= cfg.jump_gate
+        if not found:
+            near = self._estimate is not None and float(np.linalg.norm(self._estimate - grip)) <= cfg.keep_estimate_radius
+            if not near:  # too far to be the gripper hiding it: hold still (the controller's "not found")
+                self._estimate = None
+                self._found = False
+            return
+        self._estimate = np.asarray(pose.position, dtype=np.float64) + cfg.grasp_depth * approach
+        self._rotation_estimate = np.asarray(pose.rotation, dtype=np.float64)
+        self._found = True
+
+    def _on_transition(self, phase: Phase) -> None:
+        cfg = self.config
+        if phase is Phase.GRIP and self.time_to_grasp is None:
+            self.time_to_grasp = self.t
+        if phase is Phase.IMPEDANCE:
+            # carry target: the cup's centre below the target spot's standing height; the grip site keeps its offset
+            assert self._estimate is not None
+            approach = np.zeros(3)
+            approach[cfg.servo.approach_axis] = 1.0
+            self._cup_offset = self._estimate - cfg.grasp_depth * approach - self.scene.eef_position
+            # the cup swings about the pads' line; standing upright, its centre is the offset turned upright
+            upright_offset = self._upright_rotation() @ self._cup_offset
+            goal = self.scene.target_position - np.array([0.0, 0.0, cfg.place_depth])
+            self.controller.target = goal - upright_offset
+
+    def _upright_rotation(self) -> FloatArray:
+        # the smallest rotation that turns the estimated cup axis (object Y) onto world +z
+        if self._rotation_estimate is None:
+            return np.eye(3)
+        axis = self._rotation_estimate[:, 1] / np.linalg.norm(self._rotation_estimate[:, 1])
+        up = np.array([0.0, 0.0, 1.0])
+        cross = np.cross(axis, up)
+        s, c = float(np.linalg.norm(cross)), float(axis @ up)
+        if s < 1e-9:
+            return np.eye(3)
+        return np.asarray(Rotation.from_rotvec(cross / s * math.atan2(s, c)).as_matrix(), dtype=np.float64)
+
+    def _operate(self) -> None:
+        # the scripted operator: path, push the cup into the gripper, hold, let go after a random delay
+        cfg = self.config.operator
+        scene = self.scene
+        if self._operator is _Operator.PATH:
+            ended = scene.hand.clock >= scene.hand.end_time
+            near = float(np.linalg.norm(scene.eef_position - scene.cup_position)) <= cfg.offer_distance
+            if scene.cup_grasped:
+                self._hold_then_release()
+            elif ended and near:
+                push = np.zeros(3)
+                push[self.config.servo.approach_axis] = -cfg.offer_depth  # toward the robot
+                scene.hand.move_to(scene.hand.position() + push, cfg.offer_speed)
+                self._operator = _Operator.OFFER
+        elif self._operator is _Operator.OFFER:
+            if scene.cup_grasped:
+                self._hold_then_release()
+        elif self._operator is _Operator.HOLD and self.t >= self._release_at:
+            scene.release()
+            self._operator = _Operator.RELEASED
+
+    def _hold_then_release(self) -> None:
+        self.scene.hand.hold()
+        lo, hi = self.config.operator.release_delay
+        self._release_at = self.t + float(self.rng.uniform(lo, hi))
+        self._operator = _Operator.HOLD
+
+    def _drive(self, setpoint: FloatArray, finger: float) -> None:
+        scene = self.scene
+        action = np.zeros(scene.action_dim)
+        # OSC_POSE deltas (base axes = world axes here), scaled to 5 cm and 0.5 rad per step
+        action[:3] = np.clip((setpoint - scene.eef_position) / 0.05, -1.0, 1.0)
+        action[3:6] = np.clip(_rotvec(self._ori @ scene.eef_rotation.T) / 0.5, -1.0, 1.0)
+        action[6] = finger
+        scene.step(action)
+
+    def _robot_body_ids(self) -> set[int]:
+        m = self.scene.sim.model._model
+        root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, self.scene.robots[0].robot_model.root_body)
+        return {b for b in range(m.nbody) if m.body_rootid[b] == m.body_rootid[root]}
+
+    def _touches_hand(self) -> bool:
+        m, d = self.scene.sim.model._model, self.scene.sim.data._data
+        hand = set(self.scene._hand_geom_ids)
+        for i in range(d.ncon):
+            g1, g2 = int(d.contact[i].geom1), int(d.contact[i].geom2)
+            other = g2 if g1 in hand else g1 if g2 in hand else None
+            if other is not None and int(m.geom_bodyid[other]) in self._robot_bodies:
+                return True
+        return False
+
+    def _judge(self) -> None:
+        cfg = self.config
+        scene = self.scene
+        ctl = self.controller
+        if self.hand_contact:
+            self._end(Outcome.HAND_CONTACT, "the robot touched the operator's hand")
+        elif ctl.phase is Phase.SAFETY_STOP:
+            self._end(Outcome.SAFETY_STOP, ctl.safety_reason or "safety stop")
+        elif (
+            not scene.hand_holds_cup
+            and ctl.phase not in (Phase.PLACE, Phase.DONE)
+            and float(np.linalg.norm(scene.cup_position - scene.eef_position)) > cfg.drop_distance
+        ):
+            self._end(Outcome.DROP, "the cup left the gripper after the operator let go")
+        elif cfg.end_at == "handover" and ctl.phase is Phase.CARRY:
+            self._end(Outcome.SUCCESS, "the operator let go and the robot holds the cup")
+        elif ctl.phase is Phase.DONE:
+            ok = scene._check_success()
+            self._end(Outcome.SUCCESS if ok else Outcome.DROP, "cup placed" if ok else "cup not standing on the target")
+        elif scene.truncated:
+            self._end(Outcome.TIMEOUT, "time limit")
+
+    def _end(self, outcome: Outcome, reason: str) -> None:
+        self.outcome = outcome
+        self.outcome_reason = reason
+
+
+__all__ = ["EpisodeConfig", "HandConfig", "HandoverEpisode", "OperatorConfig", "Outcome", "Tick"]
