@@ -17,8 +17,9 @@ Each control tick (``dt = 1 / control_freq``):
    missing estimate is kept while the gripper is within ``keep_estimate_radius`` of it (the gripper hides the cup
    at the grasp), otherwise it is ``None`` and the arm holds;
 2. the wrist force, negated into the force the environment exerts on the gripper (MuJoCo reports the reaction);
-3. the :class:`~robot_envs.control.HandoverController` tick, whose displacement moves the arm's set-point
-   (the claw coordinate ``x_G`` of Eq. 7); ``OSC_POSE`` tracks the set-point in a fixed side-grasp orientation.
+3. the :class:`~robot_envs.control.HandoverController` tick on the measured grip site; its displacement moves
+   the arm's set-point (``x_G^{k+1} = x_G^k + flag * S`` of Eq. 7, integrated, so that a hold holds against a
+   push and the OSC's steady error under gravity is taken out); ``OSC_POSE`` tracks the set-point in a fixed side-grasp orientation.
    The carry aims below the cup's standing height on the target; the gripper opens when the wrist feels the
    touch-down (``HandoverConfig.place_force``). The two finger pads hold the cup like a hinge about their closing
    axis, so a tilted cup touches down rim first and swings upright on the table;
@@ -97,6 +98,10 @@ class EpisodeConfig:
     :param grasp_depth: How far past the cup's estimated centre, along the approach, the grip site is servoed (m)
     :param keep_estimate_radius: A missing estimate is replaced by the last one while the gripper is within this
         distance of it (m): the fingers hide the cup at the grasp
+    :param arm_init_qpos: The arm's joint positions at reset (rad), ``None`` for robosuite's rest pose. The default
+        is a UR5e configuration with the gripper already pointing along +x and the wrist above the tool: in the
+        rest pose's wrist-down solution, a horizontal gripper cannot come lower than about 12 cm above the table
+        without its wrist hitting the table, so it could not set the cup down
     :param ready_position: Where the grip site waits at the start, in the side-grasp orientation (m), world: behind
         the region the cup moves in (``HandConfig.region_low``), so that the gripper aligns before it approaches
     :param jump_gate: A detection further than this from the current estimate (m) is not taken for the cup
@@ -111,15 +116,16 @@ class EpisodeConfig:
     """
 
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(horizon=1800, hand=HandConfig(tilt_range_deg=(-20.0, 20.0))))
-    servo: ServoConfig = field(default_factory=lambda: ServoConfig(approach_axis=0))
+    servo: ServoConfig = field(default_factory=lambda: ServoConfig(approach_axis=0, still_tolerance=0.01))
     handover: HandoverConfig = field(default_factory=_handover_defaults)
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     perceive_every: int = 2
     grasp_depth: float = 0.01
     keep_estimate_radius: float = 0.06
     jump_gate: float = 0.05
-    ready_position: tuple[float, float, float] = (-0.15, 0.0, 1.16)
-    settle_ticks: int = 60
+    arm_init_qpos: tuple[float, ...] | None = (-0.486, -0.842, 2.556, -1.68, 1.103, 1.596)
+    ready_position: tuple[float, float, float] = (-0.12, 0.0, 1.16)
+    settle_ticks: int = 40
     place_depth: float = 0.02
     end_at: Literal["place", "handover"] = "place"
     drop_distance: float = 0.06
@@ -220,6 +226,9 @@ class HandoverEpisode:
     def __init__(self, config: EpisodeConfig | None = None, seed: int | None = None) -> None:
         self.config = config if config is not None else EpisodeConfig()
         self.scene = CupHandoverScene(self.config.scene, seed=seed)
+        self._initial_rotation()  # the rest pose's orientation, before the arm is moved to its own start
+        if self.config.arm_init_qpos is not None:
+            self.scene.robots[0].init_qpos = np.asarray(self.config.arm_init_qpos, dtype=np.float64)
         self.controller = HandoverController(self.scene.target_position, self.config.handover, self.config.servo)
         self.rng = np.random.default_rng(seed)
         self._robot_bodies = self._robot_body_ids()
@@ -308,7 +317,9 @@ class HandoverEpisode:
             self._perceive()
         raw = -scene.wrist_force("world")  # the force on the gripper: MuJoCo's sensor reports the reaction
         assert self._setpoint is not None
-        out = ctl.step(self.t, self._estimate, self._setpoint, raw, gripper_closed=None, flags=flags)
+        # the controller measures the grip site; its displacements move the set-point, which the arm's OSC tracks
+        # with a steady sag of 1-2 cm under gravity: integrating the displacements takes that error out
+        out = ctl.step(self.t, self._estimate, scene.eef_position, raw, gripper_closed=None, flags=flags)
         self._setpoint = self._setpoint + out.delta
         self._finger = 1.0 if out.gripper is GripperCommand.CLOSE else -1.0
         if out.transitioned:

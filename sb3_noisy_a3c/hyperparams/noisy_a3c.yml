@@ -45,3 +45,20 @@ CartPole-v1:
 
 PongNoFrameskip-v4: *atari
 BreakoutNoFrameskip-v4: *atari
+
+# The cup handover of robot_envs (`import robot_envs` registers it): 4 scenes with the camera pipeline in the
+# loop (about 50-90 env steps/s on 2 cores), so the budget is short; the action is a direction flag per axis
+# (MultiDiscrete [3, 3, 3]) and the reward is dense. Not tuned.
+robot_envs/CupHandover-v0:
+  n_envs: 4
+  n_timesteps: !!float 1e5
+  policy: 'NoisyMlpPolicy'
+  n_steps: 16
+  learning_rate: !!float 1e-3
+  use_rms_prop: False
+  gamma: 0.98
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 1000
+  policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False)"

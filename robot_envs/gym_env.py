@@ -1,0 +1,206 @@
+"""The cup handover as a Gymnasium environment, ``robot_envs/CupHandover-v0``: the agent picks the servo's direction
+per axis, the stepped servo picks the step, the handover state machine does the rest.
+
+Paper: Sec. III-A (A3C makes the robot's servo decisions; Eq. 6-8 and Table I set the step) and Sec. IV.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from robot_envs.control import Phase
+from robot_envs.handover import EpisodeConfig, HandoverEpisode, Outcome
+from robot_envs.scene import HandConfig, SceneConfig
+
+#: The phases in the order of the observation's one-hot block
+PHASES: tuple[Phase, ...] = tuple(Phase)
+#: Phases in which the agent's flags drive the servo; in the others the state machine acts alone
+AGENT_PHASES: tuple[Phase, ...] = (Phase.TRACK, Phase.APPROACH, Phase.SEEK_CONTACT)
+#: Observation layout: name -> (start, stop)
+OBS_LAYOUT: dict[str, tuple[int, int]] = {
+    "found": (0, 1),
+    "error": (1, 4),
+    "gripper": (4, 7),
+    "force": (7, 10),
+    "phase": (10, 10 + len(PHASES)),
+}
+OBS_DIM = OBS_LAYOUT["phase"][1]
+
+
+def _rl_episode() -> EpisodeConfig:
+    # one move of the hand, a 40 s limit, perception every 4 ticks, ending once the robot holds the cup alone
+    scene = SceneConfig(horizon=800, hand=HandConfig(n_moves=1, tilt_range_deg=(-20.0, 20.0)))
+    return EpisodeConfig(scene=scene, perceive_every=4, end_at="handover")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """
+    Reward terms of :class:`CupHandoverEnv`, per step. The distance is the ground truth distance between the grip
+    site and the grasp point (the cup's centre + ``grasp_depth``): a training signal only, never observed.
+
+    :param progress: Per metre the grip site comes closer to the grasp point
+    :param time: Per step (a cost: negative)
+    :param grip: Once, when the gripper closes on the cup (GRIP)
+    :param success: Once, at a successful end (the handover done, or the cup placed)
+    :param hand_contact: Once, when the robot touches the operator's hand (ends the episode)
+    :param drop: Once, when the cup falls (ends the episode)
+    :param safety_stop: Once, when the wrist force passes the safety limit (ends the episode)
+    """
+
+    progress: float = 10.0
+    time: float = -0.01
+    grip: float = 2.0
+    success: float = 10.0
+    hand_contact: float = -10.0
+    drop: float = -10.0
+    safety_stop: float = -10.0
+
+
+@dataclass(frozen=True)
+class CupHandoverEnvConfig:
+    """
+    :param episode: The handover episode (scene, servo, state machine, operator, perception rate). Default: one
+        move of the hand, perception every 4 control ticks, a 40 s limit, success once the operator has let go
+        and the robot holds the cup (the carry that follows has no decision in it)
+    :param reward: The reward terms
+    :param force_scale: Forces are observed divided by this (N)
+    :param error_clip: Position errors are observed clipped to +- this (m)
+    """
+
+    episode: EpisodeConfig = field(default_factory=_rl_episode)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    force_scale: float = 10.0
+    error_clip: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("force_scale", "error_clip"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
+    """
+    Human-to-robot cup handover with the camera pipeline in the loop.
+
+    - Action: ``MultiDiscrete([3, 3, 3])``: the servo's direction flag per world axis (x, y, z), 0 -> -1,
+      1 -> 0, 2 -> +1 (Eq. 7); the stepped servo sets the step magnitude (Table I, Eq. 8). The servo's gate
+      (``ServoConfig.gate_agent``) holds the approach axis (world x) until y and z are aligned and the cup has
+      stayed still for 2 s. Flags act in TRACK, APPROACH and SEEK_CONTACT; from first contact on, the state
+      machine grips, complies, waits for the let-go and carries on its own.
+    - Observation (float32, ``OBS_LAYOUT``): ``found`` (1 if the pipeline has a cup estimate), ``error``
+      (estimated grasp point minus the measured grip site, m, world, 0 when not found), ``gripper`` (measured grip
+      site, m), ``force`` (wrist force on the gripper minus the unloaded baseline, N / ``force_scale``), ``phase``
+      (one-hot over :data:`PHASES`). Nothing comes from privileged simulator state.
+    - Reward: :class:`RewardConfig`.
+    - ``terminated``: success, hand contact, drop or safety stop; ``truncated``: the scene's time limit.
+      ``info``: ``phase``, ``outcome``, ``time_to_grasp`` (s), ``peak_force`` (N), ``t`` (s).
+
+    :param config: Settings; ``None`` for the defaults
+    :param render_mode: ``"rgb_array"`` renders the scene camera's colour image
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, config: CupHandoverEnvConfig | None = None, render_mode: str | None = None) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config = config if config is not None else CupHandoverEnvConfig()
+        self.render_mode = render_mode
+        self.action_space = spaces.MultiDiscrete([3, 3, 3])
+        clip, big = self.config.error_clip, 100.0
+        low = np.zeros(OBS_DIM, dtype=np.float32)
+        high = np.ones(OBS_DIM, dtype=np.float32)
+        low[1:4], high[1:4] = -clip, clip
+        low[4:7], high[4:7] = -3.0, 3.0
+        low[7:10], high[7:10] = -big, big
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.episode: HandoverEpisode | None = None
+        self._distance = 0.0
+
+    def _grasp_distance(self) -> float:
+        assert self.episode is not None
+        scene = self.episode.scene
+        approach = np.zeros(3)
+        approach[self.episode.config.servo.approach_axis] = 1.0
+        return float(np.linalg.norm(scene.cup_position + self.episode.config.grasp_depth * approach - scene.eef_position))
+
+    def _obs(self) -> np.ndarray:
+        assert self.episode is not None
+        ep = self.episode
+        obs = np.zeros(OBS_DIM, dtype=np.float32)
+        grip = ep.scene.eef_position
+        est = ep.estimate
+        if est is not None:
+            obs[0] = 1.0
+            obs[1:4] = np.clip(est - grip, -self.config.error_clip, self.config.error_clip)
+        obs[4:7] = np.clip(grip, -3.0, 3.0)
+        force = ep.ticks[-1].force if ep.ticks else np.full(3, np.nan)
+        if np.all(np.isfinite(force)):
+            obs[7:10] = np.clip(force / self.config.force_scale, -100.0, 100.0)
+        obs[10 + PHASES.index(ep.phase)] = 1.0
+        return obs
+
+    def _info(self) -> dict[str, Any]:
+        assert self.episode is not None
+        ep = self.episode
+        return {
+            "phase": ep.phase.value,
+            "outcome": ep.outcome.value,
+            "time_to_grasp": ep.time_to_grasp,
+            "peak_force": ep.peak_force,
+            "t": ep.t,
+        }
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if self.episode is None:
+            self.episode = HandoverEpisode(self.config.episode, seed=seed)
+        # without a seed, the next episode's seed comes from the env's own generator (seeded by the first reset)
+        episode_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        self.episode.reset(seed=episode_seed)
+        self._distance = self._grasp_distance()
+        return self._obs(), self._info()
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self.episode is None:
+            raise RuntimeError("call reset() before step()")
+        ep = self.episode
+        rc = self.config.reward
+        flags = np.asarray(action, dtype=np.int64).reshape(3) - 1
+        before = ep.phase
+        ep.tick(flags if before in AGENT_PHASES else None)
+        reward = rc.time
+        if before in AGENT_PHASES or before is Phase.CALIBRATE:
+            distance = self._grasp_distance()
+            reward += rc.progress * (self._distance - distance)
+            self._distance = distance
+        if ep.phase is Phase.GRIP and before is not Phase.GRIP:
+            reward += rc.grip
+        terminal = {
+            Outcome.SUCCESS: rc.success,
+            Outcome.HAND_CONTACT: rc.hand_contact,
+            Outcome.DROP: rc.drop,
+            Outcome.SAFETY_STOP: rc.safety_stop,
+        }
+        reward += terminal.get(ep.outcome, 0.0)
+        terminated = ep.outcome in terminal
+        truncated = ep.outcome is Outcome.TIMEOUT
+        return self._obs(), float(reward), terminated, truncated, self._info()
+
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        if self.render_mode != "rgb_array" or self.episode is None:
+            return None
+        return np.asarray(self.episode.scene.rgbd_renderer.render().rgb)
+
+    def close(self) -> None:
+        if self.episode is not None:
+            self.episode.close()
+            self.episode = None
