@@ -1,0 +1,246 @@
+"""NoisyA3C (improved, independent noise) on the cup handover, compared with the scripted controller.
+
+Paper: Sec. III-A (A3C makes the robot's servo decisions) and Sec. IV. Metrics as in HandoverSim
+(NVlabs/handover-sim): success rate, mean accumulated time of the successful episodes, failure rates for hand
+contact, object drop and timeout (plus the safety stop), and the time to grasp and the peak contact force.
+
+    python -m benchmarks.handover_rl train --steps 60000          # writes benchmarks/results/handover_rl/model.zip
+    python -m benchmarks.handover_rl evaluate --episodes 100      # scripted and trained, seeds 1000-1099
+    python -m benchmarks.handover_rl evaluate --episodes 100 --scripted-only
+
+Both controllers run the same seeded episodes of ``robot_envs/CupHandover-v0`` (the env's default settings:
+one move of the hand, perception every 4 control ticks, success once the operator has let go and the robot
+holds the cup alone; the carry and the place that follow are the state machine's alone). The scripted
+controller is the stepped servo's automatic mode (Eq. 7); the agent picks the direction flags. Writes
+benchmarks/results/handover_rl/{evaluation.json,evaluation.md,training.csv}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robot_envs import ENV_ID
+from robot_envs.gym_env import CupHandoverEnv
+from robot_envs.handover import HandoverEpisode, Outcome
+from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+
+RESULTS = Path(__file__).resolve().parent / "results" / "handover_rl"
+PRESET = "improved-indep"
+EVAL_SEED = 1000  # evaluation seeds 1000.. are never used in training (training seeds come from the model's seed)
+
+
+def train(steps: int | None, seed: int, out: Path) -> dict[str, Any]:
+    """Train NoisyA3C on the handover with the packaged zoo hyperparameters; save the model and a learning curve."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from sb3_noisy_a3c.experiments import build_model
+
+    model, run = build_model(ENV_ID, PRESET, seed)
+    total = int(steps if steps is not None else run["n_timesteps"])
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict[str, float]] = []
+    start = time.perf_counter()
+
+    def save() -> None:
+        model.save(out / "model.zip")
+        with open(out / "training.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=["timesteps", "wall_s", "return", "length", "success"])
+            writer.writeheader()
+            writer.writerows(rows)
+
+    class Curve(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.n_calls % 2500 == 0:  # a checkpoint every 10k steps with 4 envs: a long run can be cut short
+                save()
+            for info in self.locals["infos"]:
+                ep = info.get("episode")
+                if ep is not None:
+                    rows.append(
+                        {
+                            "timesteps": float(self.num_timesteps),
+                            "wall_s": time.perf_counter() - start,
+                            "return": float(ep["r"]),
+                            "length": float(ep["l"]),
+                            "success": float(info.get("outcome") == Outcome.SUCCESS.value),
+                        }
+                    )
+            return True
+
+    model.learn(total, callback=Curve())
+    wall = time.perf_counter() - start
+    save()
+    summary = {
+        "preset": PRESET,
+        "seed": seed,
+        "timesteps": total,
+        "wall_s": wall,
+        "env_steps_per_s": total / wall,
+        "episodes": len(rows),
+        "last_100_success": statistics.fmean(r["success"] for r in rows[-100:]) if rows else None,
+        "provenance": provenance(),
+    }
+    (out / "training.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _episode_row(seed: int, ep: HandoverEpisode, wall: float) -> dict[str, Any]:
+    return {
+        "seed": seed,
+        "outcome": ep.outcome.value,
+        "t": ep.t,
+        "time_to_grasp": ep.time_to_grasp,
+        "peak_force": ep.peak_force,
+        "wall_s": wall,
+        "ticks": ep.n_ticks,
+    }
+
+
+def run_scripted(seeds: list[int]) -> list[dict[str, Any]]:
+    """The scripted controller (the servo's own directions) on the env's episodes."""
+    env = CupHandoverEnv()
+    rows = []
+    try:
+        for seed in seeds:
+            t0 = time.perf_counter()
+            env.reset(seed=seed)
+            assert env.episode is not None
+            while not env.episode.done:
+                env.episode.tick(None)
+            rows.append(_episode_row(seed, env.episode, time.perf_counter() - t0))
+    finally:
+        env.close()
+    return rows
+
+
+def run_agent(seeds: list[int], model_path: Path) -> list[dict[str, Any]]:
+    """The trained agent (deterministic: the noise removed) on the same episodes."""
+    from sb3_noisy_a3c import NoisyA3C
+
+    model = NoisyA3C.load(model_path, device="cpu")
+    env = CupHandoverEnv()
+    rows = []
+    try:
+        for seed in seeds:
+            t0 = time.perf_counter()
+            obs, _ = env.reset(seed=seed)
+            done = False
+            while not done:
+                action, _ = model.predict(obs, deterministic=True)
+                obs, _, terminated, truncated, _ = env.step(action)
+                done = terminated or truncated
+            assert env.episode is not None
+            rows.append(_episode_row(seed, env.episode, time.perf_counter() - t0))
+    finally:
+        env.close()
+    return rows
+
+
+def metrics(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """HandoverSim's metrics plus time to grasp and peak force."""
+    n = len(rows)
+
+    def rate(outcome: Outcome) -> float:
+        return sum(r["outcome"] == outcome.value for r in rows) / n
+
+    ok = [r for r in rows if r["outcome"] == Outcome.SUCCESS.value]
+    grasps = [r["time_to_grasp"] for r in rows if r["time_to_grasp"] is not None]
+    sim_s = sum(r["t"] for r in rows)
+    return {
+        "episodes": n,
+        "success_rate": rate(Outcome.SUCCESS),
+        "mean_accumulated_time_s": statistics.fmean(r["t"] for r in ok) if ok else None,
+        "failure_hand_contact": rate(Outcome.HAND_CONTACT),
+        "failure_drop": rate(Outcome.DROP),
+        "failure_timeout": rate(Outcome.TIMEOUT),
+        "failure_safety_stop": rate(Outcome.SAFETY_STOP),
+        "time_to_grasp_mean_s": statistics.fmean(grasps) if grasps else None,
+        "time_to_grasp_median_s": statistics.median(grasps) if grasps else None,
+        "peak_force_mean_n": statistics.fmean(r["peak_force"] for r in rows),
+        "peak_force_max_n": max(r["peak_force"] for r in rows),
+        "simulated_s": sim_s,
+        "wall_s": sum(r["wall_s"] for r in rows),
+        "control_ticks_per_s": sum(r["ticks"] for r in rows) / sum(r["wall_s"] for r in rows),
+    }
+
+
+def _fmt(value: Any, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def write_report(result: dict[str, Any], out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
+    lines = [
+        "# Cup handover: scripted controller vs NoisyA3C",
+        "",
+        f"{result['episodes']} seeded episodes of `{ENV_ID}` (seeds {result['seeds'][0]}-{result['seeds'][-1]}), "
+        "the same for both controllers. Success: the operator let go and the robot holds the cup alone.",
+        "",
+        "| controller | success | mean accumulated time (s) | hand contact | drop | timeout | safety stop "
+        "| time to grasp, mean / median (s) | peak force, mean / max (N) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, m in result["controllers"].items():
+        lines.append(
+            f"| {name} | {m['success_rate']:.0%} | {_fmt(m['mean_accumulated_time_s'], '.1f')} "
+            f"| {m['failure_hand_contact']:.0%} | {m['failure_drop']:.0%} | {m['failure_timeout']:.0%} "
+            f"| {m['failure_safety_stop']:.0%} "
+            f"| {_fmt(m['time_to_grasp_mean_s'], '.2f')} / {_fmt(m['time_to_grasp_median_s'], '.2f')} "
+            f"| {m['peak_force_mean_n']:.1f} / {m['peak_force_max_n']:.1f} |"
+        )
+    lines += ["", "Speed of the evaluation (control ticks per wall-clock second, perception included):", ""]
+    for name, m in result["controllers"].items():
+        lines.append(f"- {name}: {m['control_ticks_per_s']:.0f} ticks/s, {m['wall_s'] / 60:.1f} min")
+    if result.get("training"):
+        tr = result["training"]
+        lines += [
+            "",
+            f"Training: preset `{tr['preset']}`, seed {tr['seed']}, {tr['timesteps']} env steps in "
+            f"{tr['wall_s'] / 60:.1f} min ({tr['env_steps_per_s']:.0f} steps/s), {tr['episodes']} episodes; "
+            f"success over the last 100 training episodes: {_fmt(tr['last_100_success'], '.0%')}.",
+        ]
+    lines += ["", "## Provenance", "", provenance_markdown(result["provenance"])]
+    (out / "evaluation.md").write_text("\n".join(lines))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_train = sub.add_parser("train", help="train NoisyA3C and save the model")
+    p_train.add_argument("--steps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
+    p_train.add_argument("--seed", type=int, default=0)
+    p_eval = sub.add_parser("evaluate", help="scripted controller and trained agent on the same seeded episodes")
+    p_eval.add_argument("--episodes", type=int, default=100)
+    p_eval.add_argument("--scripted-only", action="store_true")
+    for p in (p_train, p_eval):
+        p.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    if args.command == "train":
+        print(json.dumps(train(args.steps, args.seed, args.out), indent=2))
+        return
+    seeds = list(range(EVAL_SEED, EVAL_SEED + args.episodes))
+    result: dict[str, Any] = {"episodes": len(seeds), "seeds": seeds, "controllers": {}, "per_episode": {}}
+    rows = run_scripted(seeds)
+    result["controllers"]["scripted"], result["per_episode"]["scripted"] = metrics(rows), rows
+    model_path = args.out / "model.zip"
+    if not args.scripted_only and model_path.exists():
+        rows = run_agent(seeds, model_path)
+        result["controllers"]["NoisyA3C"], result["per_episode"]["NoisyA3C"] = metrics(rows), rows
+    training = args.out / "training.json"
+    if training.exists():
+        result["training"] = {k: v for k, v in json.loads(training.read_text()).items() if k != "provenance"}
+    result["provenance"] = provenance()
+    write_report(result, args.out)
+    print((args.out / "evaluation.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
