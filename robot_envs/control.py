@@ -425,6 +425,8 @@ class HandoverConfig:
     :param release_time: How long |Fz| must stay in the band to mean the operator has let go (s); paper: 2 s
     :param carry_speed: Speed of the transfer to the target (m/s); paper Sec. IV: 2 cm/s
     :param place_tolerance: Distance to the target (m) at which the cup counts as placed
+    :param place_height: The carry first goes to this height above the target (m), then straight down onto it,
+        so that a touch-down (``place_force``) happens above the target and not on the way; 0 for a straight line
     :param place_force: During the carry, a change of the contact force by this much (N) from its value when the
         carry began (the cup's weight) means the cup has touched down on the surface: the gripper opens there.
         ``None`` (default) opens at the target only
@@ -446,6 +448,7 @@ class HandoverConfig:
     release_time: float = 2.0
     carry_speed: float = 0.02
     place_tolerance: float = 0.002
+    place_height: float = 0.0
     place_force: float | None = None
 
     def __post_init__(self) -> None:
@@ -463,7 +466,7 @@ class HandoverConfig:
             value = getattr(self, name)
             if not (_finite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        for name in ("close_time", "open_time", "stiffness", "release_time"):
+        for name in ("close_time", "open_time", "stiffness", "release_time", "place_height"):
             value = getattr(self, name)
             if not (_finite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -580,6 +583,7 @@ class HandoverController:
         self._band_since: float | None = None
         self._grip_pos: np.ndarray | None = None
         self._carry_load: np.ndarray | None = None  # contact force when the carry began (the cup's weight)
+        self._descending = self.config.place_height == 0.0  # the carry's last leg, straight down onto the target
         self._last_t: float | None = None
 
     @property
@@ -648,7 +652,11 @@ class HandoverController:
             assert fz is not None
             delta = self._impedance(t, gripper, fz)
         elif self.phase is Phase.CARRY:
-            to_target = self.target - gripper
+            via = self.target + np.array([0.0, 0.0, self.config.place_height])
+            if not self._descending and float(np.linalg.norm(via - gripper)) <= self.config.place_tolerance:
+                self._descending = True  # above the target: straight down from here
+            goal = self.target if self._descending else via
+            to_target = goal - gripper
             dist = float(np.linalg.norm(to_target))
             if self._carry_load is None and contact is not None:
                 self._carry_load = contact.copy()
@@ -663,7 +671,7 @@ class HandoverController:
                 self._gripper = GripperCommand.OPEN
                 change = float(np.linalg.norm(contact - self._carry_load))
                 self._go(t, Phase.PLACE, f"touch-down: contact force changed by {change:.1f} N: opening the gripper")
-            elif dist <= self.config.place_tolerance:
+            elif self._descending and dist <= self.config.place_tolerance:
                 delta = to_target  # the last, short correction onto the target
                 self._gripper = GripperCommand.OPEN
                 self._go(t, Phase.PLACE, f"at the target ({dist * 1000:.1f} mm): opening the gripper")

@@ -78,7 +78,9 @@ class OperatorConfig:
 
 def _handover_defaults() -> HandoverConfig:
     # grasp zone: the operator pushes the cup 1-2 cm into the fingers while the camera cannot see it
-    return HandoverConfig(grasp_tolerance=0.025, close_time=0.6, open_time=0.6, place_tolerance=0.003, place_force=4.0)
+    return HandoverConfig(
+        grasp_tolerance=0.025, close_time=0.6, open_time=0.6, place_tolerance=0.003, place_height=0.04, place_force=4.0
+    )
 
 
 @dataclass(frozen=True)
