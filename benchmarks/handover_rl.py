@@ -25,8 +25,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from robot_envs import ENV_ID
 from robot_envs.gym_env import CupHandoverEnv
 from robot_envs.handover import HandoverEpisode, Outcome
@@ -37,8 +35,15 @@ PRESET = "improved-indep"
 EVAL_SEED = 1000  # evaluation seeds 1000.. are never used in training (training seeds come from the model's seed)
 
 
-def train(steps: int | None, seed: int, out: Path) -> dict[str, Any]:
-    """Train NoisyA3C on the handover with the packaged zoo hyperparameters; save the model and a learning curve."""
+def train(steps: int | None, seed: int, out: Path, minutes: float | None = None) -> dict[str, Any]:
+    """
+    Train NoisyA3C on the handover with the packaged zoo hyperparameters; save the model and a learning curve.
+
+    :param steps: Env steps (default: the YAML's ``n_timesteps``)
+    :param seed: Seed of the model and the training envs
+    :param out: Folder of the model, ``training.csv`` and ``training.json``
+    :param minutes: A wall-clock budget: training stops at the first update after it (``None``: no budget)
+    """
     from stable_baselines3.common.callbacks import BaseCallback
 
     from sb3_noisy_a3c.experiments import build_model
@@ -60,6 +65,8 @@ def train(steps: int | None, seed: int, out: Path) -> dict[str, Any]:
         def _on_step(self) -> bool:
             if self.n_calls % 2500 == 0:  # a checkpoint every 10k steps with 4 envs: a long run can be cut short
                 save()
+            if minutes is not None and time.perf_counter() - start > 60 * minutes:
+                return False
             for info in self.locals["infos"]:
                 ep = info.get("episode")
                 if ep is not None:
@@ -77,12 +84,15 @@ def train(steps: int | None, seed: int, out: Path) -> dict[str, Any]:
     model.learn(total, callback=Curve())
     wall = time.perf_counter() - start
     save()
+    done = int(model.num_timesteps)
     summary = {
         "preset": PRESET,
         "seed": seed,
-        "timesteps": total,
+        "timesteps": done,
+        "timesteps_asked": total,
+        "budget_minutes": minutes,
         "wall_s": wall,
-        "env_steps_per_s": total / wall,
+        "env_steps_per_s": done / wall,
         "episodes": len(rows),
         "last_100_success": statistics.fmean(r["success"] for r in rows[-100:]) if rows else None,
         "provenance": provenance(),
@@ -217,18 +227,28 @@ def main() -> None:
     p_train = sub.add_parser("train", help="train NoisyA3C and save the model")
     p_train.add_argument("--steps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
     p_train.add_argument("--seed", type=int, default=0)
+    p_train.add_argument("--minutes", type=float, default=None, help="wall-clock budget of the training")
     p_eval = sub.add_parser("evaluate", help="scripted controller and trained agent on the same seeded episodes")
     p_eval.add_argument("--episodes", type=int, default=100)
     p_eval.add_argument("--scripted-only", action="store_true")
+    p_eval.add_argument(
+        "--reuse-scripted", action="store_true", help="take the scripted controller's episodes from evaluation.json"
+    )
     for p in (p_train, p_eval):
         p.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     if args.command == "train":
-        print(json.dumps(train(args.steps, args.seed, args.out), indent=2))
+        print(json.dumps(train(args.steps, args.seed, args.out, args.minutes), indent=2))
         return
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.episodes))
     result: dict[str, Any] = {"episodes": len(seeds), "seeds": seeds, "controllers": {}, "per_episode": {}}
-    rows = run_scripted(seeds)
+    previous = args.out / "evaluation.json"
+    if args.reuse_scripted and previous.exists() and json.loads(previous.read_text())["seeds"] == seeds:
+        old = json.loads(previous.read_text())
+        result["scripted_provenance"] = old["provenance"]
+        rows = old["per_episode"]["scripted"]
+    else:
+        rows = run_scripted(seeds)
     result["controllers"]["scripted"], result["per_episode"]["scripted"] = metrics(rows), rows
     model_path = args.out / "model.zip"
     if not args.scripted_only and model_path.exists():
