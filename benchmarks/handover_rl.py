@@ -48,6 +48,7 @@ def train(steps: int | None, seed: int, out: Path, minutes: float | None = None)
 
     from sb3_noisy_a3c.experiments import build_model
 
+    record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     model, run = build_model(ENV_ID, PRESET, seed)
     total = int(steps if steps is not None else run["n_timesteps"])
     out.mkdir(parents=True, exist_ok=True)
@@ -95,7 +96,7 @@ def train(steps: int | None, seed: int, out: Path, minutes: float | None = None)
         "env_steps_per_s": done / wall,
         "episodes": len(rows),
         "last_100_success": statistics.fmean(r["success"] for r in rows[-100:]) if rows else None,
-        "provenance": provenance(),
+        "provenance": record,
     }
     (out / "training.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
@@ -240,6 +241,7 @@ def main() -> None:
     if args.command == "train":
         print(json.dumps(train(args.steps, args.seed, args.out, args.minutes), indent=2))
         return
+    record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.episodes))
     result: dict[str, Any] = {"episodes": len(seeds), "seeds": seeds, "controllers": {}, "per_episode": {}}
     previous = args.out / "evaluation.json"
@@ -257,7 +259,7 @@ def main() -> None:
     training = args.out / "training.json"
     if training.exists():
         result["training"] = {k: v for k, v in json.loads(training.read_text()).items() if k != "provenance"}
-    result["provenance"] = provenance()
+    result["provenance"] = record
     write_report(result, args.out)
     print((args.out / "evaluation.md").read_text())
 
