@@ -21,6 +21,7 @@ import argparse
 import csv
 import shutil
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -153,7 +154,7 @@ def write_video(frames: list[np.ndarray], path: Path, fps: float) -> str:
     """An MP4 through imageio's ffmpeg; a GIF through imageio's pillow plugin when ffmpeg is missing."""
     import imageio.v2 as imageio
 
-    small = [f[::2, ::2] for f in frames]  # 320x240
+    small: list[Any] = [f[::2, ::2] for f in frames]  # 320x240
     try:
         imageio.mimwrite(path, small, fps=fps, codec="libx264", quality=6, macro_block_size=8)
         return path.name
@@ -171,6 +172,7 @@ def main() -> None:
     args = parser.parse_args()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    record = provenance()  # before the run: the code that ran
     video_every = 4
     episode, frames = run_episode(args.seed, None if args.no_video else out / "episode.mp4", video_every)
     try:
@@ -207,10 +209,10 @@ def main() -> None:
             "",
             "## Provenance",
             "",
-            provenance_markdown(provenance()),
+            provenance_markdown(record),
         ]
         (out / "summary.md").write_text("\n".join(lines))
-        print("\n".join(lines[:8 + len(log.t)]))
+        print("\n".join(lines[: 8 + len(log.t)]))
     finally:
         episode.close()
 

@@ -195,7 +195,7 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
         truncated = ep.outcome is Outcome.TIMEOUT
         return self._obs(), float(reward), terminated, truncated, self._info()
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array" or self.episode is None:
             return None
         return np.asarray(self.episode.scene.rgbd_renderer.render().rgb)

@@ -19,7 +19,8 @@ Each control tick (``dt = 1 / control_freq``):
 2. the wrist force, negated into the force the environment exerts on the gripper (MuJoCo reports the reaction);
 3. the :class:`~robot_envs.control.HandoverController` tick on the measured grip site; its displacement moves
    the arm's set-point (``x_G^{k+1} = x_G^k + flag * S`` of Eq. 7, integrated, so that a hold holds against a
-   push and the OSC's steady error under gravity is taken out); ``OSC_POSE`` tracks the set-point in a fixed side-grasp orientation.
+   push and the OSC's steady error under gravity is taken out); ``OSC_POSE`` tracks the set-point in a fixed
+   side-grasp orientation.
    The carry aims below the cup's standing height on the target; the gripper opens when the wrist feels the
    touch-down (``HandoverConfig.place_force``). The two finger pads hold the cup like a hinge about their closing
    axis, so a tilted cup touches down rim first and swings upright on the table;
@@ -117,7 +118,9 @@ class EpisodeConfig:
         this from the grip site before the gripper opens (m)
     """
 
-    scene: SceneConfig = field(default_factory=lambda: SceneConfig(horizon=1800, hand=HandConfig(tilt_range_deg=(-20.0, 20.0))))
+    scene: SceneConfig = field(
+        default_factory=lambda: SceneConfig(horizon=1800, hand=HandConfig(tilt_range_deg=(-20.0, 20.0)))
+    )
     servo: ServoConfig = field(default_factory=lambda: ServoConfig(approach_axis=0, still_tolerance=0.01))
     handover: HandoverConfig = field(default_factory=_handover_defaults)
     operator: OperatorConfig = field(default_factory=OperatorConfig)
@@ -138,9 +141,13 @@ class EpisodeConfig:
                 f"servo.dt ({self.servo.dt} s) must be 1 / scene.control_freq ({1 / self.scene.control_freq:g} s)"
             )
         if self.servo.approach_axis != 0:
-            raise ValueError(f"servo.approach_axis must be 0: the side grasp approaches along world x, got {self.servo.approach_axis}")
+            raise ValueError(
+                f"servo.approach_axis must be 0: the side grasp approaches along world x, got {self.servo.approach_axis}"
+            )
         if self.scene.arm_controller != "OSC_POSE":
-            raise ValueError(f"the episode drives the arm with OSC_POSE, got scene.arm_controller={self.scene.arm_controller!r}")
+            raise ValueError(
+                f"the episode drives the arm with OSC_POSE, got scene.arm_controller={self.scene.arm_controller!r}"
+            )
         if isinstance(self.perceive_every, bool) or not isinstance(self.perceive_every, int) or self.perceive_every < 1:
             raise ValueError(f"perceive_every must be an integer >= 1, got {self.perceive_every!r}")
         if self.settle_ticks < 0:
@@ -256,7 +263,6 @@ class HandoverEpisode:
         self.controller.reset(target=self.scene.target_position)
 
     def _init_state(self) -> None:
-        scene = self.scene
         self.t = 0.0
         self.n_ticks = 0
         self.ticks = []
@@ -264,7 +270,7 @@ class HandoverEpisode:
         self.outcome_reason = ""
         self._side = rot_y(-math.pi / 2) @ self._initial_rotation()  # approach (grip-site Z) along world +x
         self._ori = self._side.copy()
-        self._setpoint: FloatArray | None = self.scene.eef_position
+        self._setpoint = self.scene.eef_position
         self._estimate: FloatArray | None = None
         self._rotation_estimate: FloatArray | None = None
         self._found = False
@@ -318,7 +324,6 @@ class HandoverEpisode:
         if phase_before not in _HOLDING and self.n_ticks % cfg.perceive_every == 0:
             self._perceive()
         raw = -scene.wrist_force("world")  # the force on the gripper: MuJoCo's sensor reports the reaction
-        assert self._setpoint is not None
         # the controller measures the grip site; its displacements move the set-point, which the arm's OSC tracks
         # with a steady sag of 1-2 cm under gravity: integrating the displacements takes that error out
         out = ctl.step(self.t, self._estimate, scene.eef_position, raw, gripper_closed=None, flags=flags)

@@ -74,7 +74,7 @@ def test_safety_stop_triggers_and_holds():
 def test_episode_config_validation():
     with pytest.raises(ValueError, match="approach_axis must be 0"):
         EpisodeConfig(servo=ServoConfig(approach_axis=1))
-    with pytest.raises(ValueError, match="servo.dt"):
+    with pytest.raises(ValueError, match=r"servo\.dt"):
         EpisodeConfig(servo=ServoConfig(dt=0.1, approach_axis=0))
     with pytest.raises(ValueError, match="perceive_every"):
         EpisodeConfig(perceive_every=0)
