@@ -96,9 +96,14 @@ def _mark_transitions(ax: plt.Axes, log: TransitionLog, names: tuple[str, ...]) 
 
 
 def fig9(ticks: list[Tick], log: TransitionLog, path: Path) -> None:
+    # the servo's part of the episode, as in the paper: up to a few seconds after the grip (afterwards the estimate
+    # is no longer updated: the cup is in the gripper)
+    grip_t = next((t for t, dst in zip(log.t, log.dst, strict=True) if dst == Phase.GRIP.value), ticks[-1].t)
+    ticks = [k for k in ticks if k.t <= grip_t + 3.0]
     t = np.array([k.t for k in ticks])
     grip = np.stack([k.gripper_pos for k in ticks])
     est = np.stack([k.estimate for k in ticks])
+    est[t > grip_t] = np.nan
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
     for ax, name in zip(axes, ("x", "y"), strict=True):
         i = PAPER_AXES[name]
