@@ -204,7 +204,10 @@ def main() -> None:
             "",
             "| t (s) | from | to | reason |",
             "|---|---|---|---|",
-            *(f"| {t:.2f} | {s} | {d} | {r} |" for t, s, d, r in zip(log.t, log.src, log.dst, log.reason, strict=True)),
+            *(
+                f"| {t:.2f} | {s} | {d} | {r.replace('|', chr(92) + '|')} |"
+                for t, s, d, r in zip(log.t, log.src, log.dst, log.reason, strict=True)
+            ),
             "",
             "![Fig. 9](fig9.png)",
             "",
