@@ -235,6 +235,12 @@ def main() -> None:
     p_eval.add_argument(
         "--reuse-scripted", action="store_true", help="take the scripted controller's episodes from evaluation.json"
     )
+    p_eval.add_argument(
+        "--agent-part",
+        default=None,
+        help="K/N: run only the agent, on every N-th seed from the K-th, into agent_partK.json (parallel runs)",
+    )
+    p_eval.add_argument("--merge-parts", type=int, default=None, help="take the agent's episodes from N agent_part files")
     for p in (p_train, p_eval):
         p.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
@@ -244,6 +250,11 @@ def main() -> None:
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.episodes))
     result: dict[str, Any] = {"episodes": len(seeds), "seeds": seeds, "controllers": {}, "per_episode": {}}
+    if args.agent_part is not None:
+        k, n = (int(v) for v in args.agent_part.split("/"))
+        rows = run_agent(seeds[k::n], args.out / "model.zip")
+        (args.out / f"agent_part{k}.json").write_text(json.dumps({"provenance": record, "rows": rows}, indent=2) + "\n")
+        return
     previous = args.out / "evaluation.json"
     if args.reuse_scripted and previous.exists() and json.loads(previous.read_text())["seeds"] == seeds:
         old = json.loads(previous.read_text())
@@ -253,7 +264,14 @@ def main() -> None:
         rows = run_scripted(seeds)
     result["controllers"]["scripted"], result["per_episode"]["scripted"] = metrics(rows), rows
     model_path = args.out / "model.zip"
-    if not args.scripted_only and model_path.exists():
+    if args.merge_parts is not None:
+        parts = [json.loads((args.out / f"agent_part{k}.json").read_text()) for k in range(args.merge_parts)]
+        rows = sorted((r for part in parts for r in part["rows"]), key=lambda r: r["seed"])
+        if [r["seed"] for r in rows] != seeds:
+            raise ValueError(f"the agent parts hold seeds {[r['seed'] for r in rows]}, not {seeds}")
+        result["agent_provenance"] = parts[0]["provenance"]
+        result["controllers"]["NoisyA3C"], result["per_episode"]["NoisyA3C"] = metrics(rows), rows
+    elif not args.scripted_only and model_path.exists():
         rows = run_agent(seeds, model_path)
         result["controllers"]["NoisyA3C"], result["per_episode"]["NoisyA3C"] = metrics(rows), rows
     training = args.out / "training.json"
