@@ -78,9 +78,11 @@ class OperatorConfig:
 
 
 def _handover_defaults() -> HandoverConfig:
-    # grasp zone: the operator pushes the cup 1-2 cm into the fingers while the camera cannot see it
+    # grasp zone: the operator pushes the cup 1-2 cm into the fingers while the camera cannot see it; impedance
+    # 0.3 s after the close command: the closing fingers squeeze the cup against the operator's grip, and holding
+    # the arm still for 0.6 s let that squeeze pass the 30 N limit in 4 of 100 episodes
     return HandoverConfig(
-        grasp_tolerance=0.025, close_time=0.6, open_time=0.6, place_tolerance=0.003, place_height=0.04, place_force=4.0
+        grasp_tolerance=0.025, close_time=0.3, open_time=0.6, place_tolerance=0.003, place_height=0.04, place_force=4.0
     )
 
 
