@@ -7,6 +7,8 @@ contact, object drop and timeout (plus the safety stop), and the time to grasp a
     python -m benchmarks.handover_rl train --steps 60000          # writes benchmarks/results/handover_rl/model.zip
     python -m benchmarks.handover_rl evaluate --episodes 100      # scripted and trained, seeds 1000-1099
     python -m benchmarks.handover_rl evaluate --episodes 100 --scripted-only
+    python -m benchmarks.handover_rl evaluate --agent-part 0/2 &  python -m benchmarks.handover_rl evaluate --agent-part 1/2
+    python -m benchmarks.handover_rl evaluate --episodes 100 --reuse-scripted --merge-parts 2
 
 Both controllers run the same seeded episodes of ``robot_envs/CupHandover-v0`` (the env's default settings:
 one move of the hand, perception every 4 control ticks, success once the operator has let go and the robot
