@@ -260,7 +260,7 @@ def main() -> None:
     previous = args.out / "evaluation.json"
     if args.reuse_scripted and previous.exists() and json.loads(previous.read_text())["seeds"] == seeds:
         old = json.loads(previous.read_text())
-        result["scripted_provenance"] = old["provenance"]
+        result["scripted_provenance"] = old.get("scripted_provenance", old["provenance"])
         rows = old["per_episode"]["scripted"]
     else:
         rows = run_scripted(seeds)
