@@ -220,7 +220,11 @@ def write_report(result: dict[str, Any], out: Path) -> None:
             f"{tr['wall_s'] / 60:.1f} min ({tr['env_steps_per_s']:.0f} steps/s), {tr['episodes']} episodes; "
             f"success over the last 100 training episodes: {_fmt(tr['last_100_success'], '.0%')}.",
         ]
-    lines += ["", "## Provenance", "", provenance_markdown(result["provenance"])]
+    lines += ["", "## Provenance", ""]
+    for key, what in (("scripted_provenance", "scripted episodes"), ("agent_provenance", "agent episodes")):
+        if key in result:
+            lines.append(f"- {what} run at commit `{result[key]['commit']}` ({result[key]['command']})")
+    lines.append(provenance_markdown(result["provenance"]))
     (out / "evaluation.md").write_text("\n".join(lines))
 
 
