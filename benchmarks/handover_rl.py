@@ -37,7 +37,9 @@ PRESET = "improved-indep"
 EVAL_SEED = 1000  # evaluation seeds 1000.. are never used in training (training seeds come from the model's seed)
 
 
-def train(steps: int | None, seed: int, out: Path, minutes: float | None = None) -> dict[str, Any]:
+def train(
+    steps: int | None, seed: int, out: Path, minutes: float | None = None, vec_env: str = "subproc", log_every: int = 20
+) -> dict[str, Any]:
     """
     Train NoisyA3C on the handover with the packaged zoo hyperparameters; save the model and a learning curve.
 
@@ -45,13 +47,19 @@ def train(steps: int | None, seed: int, out: Path, minutes: float | None = None)
     :param seed: Seed of the model and the training envs
     :param out: Folder of the model, ``training.csv`` and ``training.json``
     :param minutes: A wall-clock budget: training stops at the first update after it (``None``: no budget)
+    :param vec_env: ``"subproc"`` (one process per scene: the scenes step in parallel while the small policy
+        network stays in this process) or ``"dummy"``
+    :param log_every: Print a progress line every this many finished episodes
     """
+    import torch as th
     from stable_baselines3.common.callbacks import BaseCallback
 
     from sb3_noisy_a3c.experiments import build_model
 
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
-    model, run = build_model(ENV_ID, PRESET, seed)
+    if vec_env == "subproc":
+        th.set_num_threads(1)  # a [64, 64] MLP: the cores belong to the scenes' processes
+    model, run = build_model(ENV_ID, PRESET, seed, vec_env=vec_env)
     total = int(steps if steps is not None else run["n_timesteps"])
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, float]] = []
@@ -82,6 +90,14 @@ def train(steps: int | None, seed: int, out: Path, minutes: float | None = None)
                             "success": float(info.get("outcome") == Outcome.SUCCESS.value),
                         }
                     )
+                    if len(rows) % log_every == 0:
+                        last = rows[-log_every:]
+                        print(
+                            f"{self.num_timesteps} steps, {len(rows)} episodes, {rows[-1]['wall_s'] / 60:.1f} min: "
+                            f"last {log_every} mean return {statistics.fmean(r['return'] for r in last):.2f}, "
+                            f"success {statistics.fmean(r['success'] for r in last):.0%}",
+                            flush=True,
+                        )
             return True
 
     model.learn(total, callback=Curve())
@@ -91,6 +107,8 @@ def train(steps: int | None, seed: int, out: Path, minutes: float | None = None)
     summary = {
         "preset": PRESET,
         "seed": seed,
+        "n_envs": model.n_envs,
+        "vec_env": vec_env,
         "timesteps": done,
         "timesteps_asked": total,
         "budget_minutes": minutes,
@@ -235,6 +253,7 @@ def main() -> None:
     p_train.add_argument("--steps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
     p_train.add_argument("--seed", type=int, default=0)
     p_train.add_argument("--minutes", type=float, default=None, help="wall-clock budget of the training")
+    p_train.add_argument("--vec-env", choices=("subproc", "dummy"), default="subproc", help="one process per scene, or one")
     p_eval = sub.add_parser("evaluate", help="scripted controller and trained agent on the same seeded episodes")
     p_eval.add_argument("--episodes", type=int, default=100)
     p_eval.add_argument("--scripted-only", action="store_true")
@@ -251,7 +270,7 @@ def main() -> None:
         p.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     if args.command == "train":
-        print(json.dumps(train(args.steps, args.seed, args.out, args.minutes), indent=2))
+        print(json.dumps(train(args.steps, args.seed, args.out, args.minutes, args.vec_env), indent=2))
         return
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.episodes))

@@ -26,9 +26,10 @@ AGENT_PHASES: tuple[Phase, ...] = (Phase.TRACK, Phase.APPROACH, Phase.SEEK_CONTA
 OBS_LAYOUT: dict[str, tuple[int, int]] = {
     "found": (0, 1),
     "error": (1, 4),
-    "gripper": (4, 7),
-    "force": (7, 10),
-    "phase": (10, 10 + len(PHASES)),
+    "error_fine": (4, 7),
+    "gripper": (7, 10),
+    "force": (10, 13),
+    "phase": (13, 13 + len(PHASES)),
 }
 OBS_DIM = OBS_LAYOUT["phase"][1]
 
@@ -42,10 +43,15 @@ def _rl_episode() -> EpisodeConfig:
 @dataclass(frozen=True)
 class RewardConfig:
     """
-    Reward terms of :class:`CupHandoverEnv`, per step. The distance is the ground truth distance between the grip
-    site and the grasp point (the cup's centre + ``grasp_depth``): a training signal only, never observed.
+    Reward terms of :class:`CupHandoverEnv`, per step. The progress term is a training signal from ground truth
+    (the cup's true grasp point: its centre + ``grasp_depth``), never observed.
 
-    :param progress: Per metre the grip site comes closer to the grasp point
+    :param progress: Per axis and step, at most: ``progress * tanh(g / progress_scale)``, where g is how much the
+        tick's servo displacement shortens the true error on that axis (negative when it lengthens it). It rates
+        the tick's own command (the set-point move), not the arm's lagging response, so that each flag gets its
+        own credit; the tanh keeps the creep of Area1 (0.25-0.5 mm per tick) about as informative as the 7 mm
+        steps of Area5. Counted while the agent's flags act
+    :param progress_scale: The displacement (m) at which the progress term reaches tanh(1) of its maximum
     :param time: Per step (a cost: negative)
     :param grip: Once, when the gripper closes on the cup (GRIP)
     :param success: Once, at a successful end (the handover done, or the cup placed)
@@ -54,13 +60,23 @@ class RewardConfig:
     :param safety_stop: Once, when the wrist force passes the safety limit (ends the episode)
     """
 
-    progress: float = 10.0
+    progress: float = 0.05
+    progress_scale: float = 0.0005
     time: float = -0.01
     grip: float = 2.0
     success: float = 10.0
     hand_contact: float = -10.0
     drop: float = -10.0
     safety_stop: float = -10.0
+
+    def __post_init__(self) -> None:
+        for name in ("progress", "time", "grip", "success", "hand_contact", "drop", "safety_stop"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"RewardConfig.{name} must be a finite number, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.progress_scale) and self.progress_scale > 0):
+            raise ValueError(
+                f"RewardConfig.progress_scale must be a finite distance > 0 in metres, got {self.progress_scale!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -71,16 +87,21 @@ class CupHandoverEnvConfig:
         and the robot holds the cup (the carry that follows has no decision in it)
     :param reward: The reward terms
     :param force_scale: Forces are observed divided by this (N)
-    :param error_clip: Position errors are observed clipped to +- this (m)
+    :param error_clip: Position errors are clipped to +- this (m) before they are scaled
+    :param error_scale: Position errors are observed divided by this (m): an MLP sees 10 cm as 1
+    :param fine_scale: The fine copy of the error is ``tanh(e / fine_scale)``: the sign and size of the last
+        centimetre, where the 5 mm alignment gate is decided, on a scale an MLP resolves
     """
 
     episode: EpisodeConfig = field(default_factory=_rl_episode)
     reward: RewardConfig = field(default_factory=RewardConfig)
     force_scale: float = 10.0
     error_clip: float = 1.0
+    error_scale: float = 0.1
+    fine_scale: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("force_scale", "error_clip"):
+        for name in ("force_scale", "error_clip", "error_scale", "fine_scale"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
@@ -96,8 +117,9 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
       stayed still for 2 s. Flags act in TRACK, APPROACH and SEEK_CONTACT; from first contact on, the state
       machine grips, complies, waits for the let-go and carries on its own.
     - Observation (float32, ``OBS_LAYOUT``): ``found`` (1 if the pipeline has a cup estimate), ``error``
-      (estimated grasp point minus the measured grip site, m, world, 0 when not found), ``gripper`` (measured grip
-      site, m), ``force`` (wrist force on the gripper minus the unloaded baseline, N / ``force_scale``), ``phase``
+      (estimated grasp point minus the measured grip site, world, in units of ``error_scale``, 0 when not found),
+      ``error_fine`` (``tanh(error / fine_scale)``), ``gripper`` (measured grip site, m), ``force`` (wrist force
+      on the gripper minus the unloaded baseline, N / ``force_scale``), ``phase``
       (one-hot over :data:`PHASES`). Nothing comes from privileged simulator state.
     - Reward: :class:`RewardConfig`.
     - ``terminated``: success, hand contact, drop or safety stop; ``truncated``: the scene's time limit.
@@ -115,37 +137,41 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
         self.config = config if config is not None else CupHandoverEnvConfig()
         self.render_mode = render_mode
         self.action_space = spaces.MultiDiscrete([3, 3, 3])
-        clip, big = self.config.error_clip, 100.0
+        clip, big = self.config.error_clip / self.config.error_scale, 100.0
         low = np.zeros(OBS_DIM, dtype=np.float32)
         high = np.ones(OBS_DIM, dtype=np.float32)
-        low[1:4], high[1:4] = -clip, clip
-        low[4:7], high[4:7] = -3.0, 3.0
-        low[7:10], high[7:10] = -big, big
+        for name, bound in (("error", clip), ("error_fine", 1.0), ("gripper", 3.0), ("force", big)):
+            start, stop = OBS_LAYOUT[name]
+            low[start:stop], high[start:stop] = -bound, bound
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.episode: HandoverEpisode | None = None
-        self._distance = 0.0
 
-    def _grasp_distance(self) -> float:
+    def _true_error(self) -> np.ndarray:
+        # ground truth: the cup's grasp point minus the grip site (a training signal only)
         assert self.episode is not None
         scene = self.episode.scene
         approach = np.zeros(3)
         approach[self.episode.config.servo.approach_axis] = 1.0
-        return float(np.linalg.norm(scene.cup_position + self.episode.config.grasp_depth * approach - scene.eef_position))
+        return np.asarray(scene.cup_position + self.episode.config.grasp_depth * approach - scene.eef_position)
 
     def _obs(self) -> np.ndarray:
         assert self.episode is not None
         ep = self.episode
+        cfg = self.config
+        lay = OBS_LAYOUT
         obs = np.zeros(OBS_DIM, dtype=np.float32)
         grip = ep.scene.eef_position
         est = ep.estimate
         if est is not None:
-            obs[0] = 1.0
-            obs[1:4] = np.clip(est - grip, -self.config.error_clip, self.config.error_clip)
-        obs[4:7] = np.clip(grip, -3.0, 3.0)
+            error = np.clip(est - grip, -cfg.error_clip, cfg.error_clip)
+            obs[lay["found"][0]] = 1.0
+            obs[slice(*lay["error"])] = error / cfg.error_scale
+            obs[slice(*lay["error_fine"])] = np.tanh(error / cfg.fine_scale)
+        obs[slice(*lay["gripper"])] = np.clip(grip, -3.0, 3.0)
         force = ep.ticks[-1].force if ep.ticks else np.full(3, np.nan)
         if np.all(np.isfinite(force)):
-            obs[7:10] = np.clip(force / self.config.force_scale, -100.0, 100.0)
-        obs[10 + PHASES.index(ep.phase)] = 1.0
+            obs[slice(*lay["force"])] = np.clip(force / cfg.force_scale, -100.0, 100.0)
+        obs[lay["phase"][0] + PHASES.index(ep.phase)] = 1.0
         return obs
 
     def _info(self) -> dict[str, Any]:
@@ -166,7 +192,6 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
         # without a seed, the next episode's seed comes from the env's own generator (seeded by the first reset)
         episode_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
         self.episode.reset(seed=episode_seed)
-        self._distance = self._grasp_distance()
         return self._obs(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -176,12 +201,15 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
         rc = self.config.reward
         flags = np.asarray(action, dtype=np.int64).reshape(3) - 1
         before = ep.phase
-        ep.tick(flags if before in AGENT_PHASES else None)
+        acting = before in AGENT_PHASES
+        error = self._true_error() if acting else None
+        setpoint = ep.setpoint
+        ep.tick(flags if acting else None)
         reward = rc.time
-        if before in AGENT_PHASES or before is Phase.CALIBRATE:
-            distance = self._grasp_distance()
-            reward += rc.progress * (self._distance - distance)
-            self._distance = distance
+        if error is not None:
+            delta = ep.setpoint - setpoint  # the servo's displacement this tick (Eq. 7)
+            gain = np.abs(error) - np.abs(error - delta)
+            reward += rc.progress * float(np.tanh(gain / rc.progress_scale).sum())
         if ep.phase is Phase.GRIP and before is not Phase.GRIP:
             reward += rc.grip
         terminal = {

@@ -306,6 +306,11 @@ class HandoverEpisode:
         return None if self._estimate is None else self._estimate.copy()
 
     @property
+    def setpoint(self) -> FloatArray:
+        """The arm's position set-point (m), world: the integral of the servo's displacements (Eq. 7)."""
+        return np.asarray(self._setpoint, dtype=np.float64).copy()
+
+    @property
     def found(self) -> bool:
         """Whether the current estimate comes from a detection (fresh or kept at the grasp)."""
         return self._found

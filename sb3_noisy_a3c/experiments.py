@@ -9,6 +9,7 @@ a Fig. 7-style plot.
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import math
 import statistics
@@ -24,6 +25,7 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from sb3_noisy_a3c.a3c import NoisyA3C
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
@@ -109,7 +111,31 @@ def is_atari(env_id: str) -> bool:
     return register_ale() and "ale_py" in str(gym.spec(env_id).entry_point)
 
 
-def make_env(env_id: str, n_envs: int, seed: int, evaluation: bool = False) -> Any:
+class RegisteredEnv:
+    """
+    A picklable ``gym.make(env_id)`` that first imports the module of the id's entry point, so that a subprocess
+    (SB3's ``SubprocVecEnv`` starts them with forkserver or spawn) finds ids that importing a package registers,
+    such as ``robot_envs/CupHandover-v0``.
+
+    :param env_id: Gymnasium environment id
+    """
+
+    def __init__(self, env_id: str) -> None:
+        entry = gym.spec(env_id).entry_point
+        self.env_id = env_id
+        self.module = entry.split(":")[0] if isinstance(entry, str) else None
+
+    def __call__(self, **kwargs: Any) -> gym.Env:
+        if self.module is not None:
+            importlib.import_module(self.module)
+        return gym.make(self.env_id, **kwargs)
+
+
+#: Accepted names of ``make_env``'s ``vec_env``
+VEC_ENVS: dict[str, type[DummyVecEnv] | type[SubprocVecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+
+
+def make_env(env_id: str, n_envs: int, seed: int, evaluation: bool = False, vec_env: str = "dummy") -> Any:
     """
     Vectorised environments: the C++ Atari vector env with SB3's Atari preprocessing
     (:func:`~sb3_noisy_a3c.common.atari.make_atari_vec_env`) for ALE games, Monitor-wrapped copies otherwise.
@@ -118,12 +144,17 @@ def make_env(env_id: str, n_envs: int, seed: int, evaluation: bool = False) -> A
     :param n_envs: Number of copies
     :param seed: Seed of the first copy (copy i gets seed + i)
     :param evaluation: For ALE games, whole games with unclipped rewards (the true score)
+    :param vec_env: ``"dummy"`` (all copies in this process) or ``"subproc"`` (one process per copy, as rl-zoo's
+        ``--vec-env subproc``: for envs whose step costs more than the policy, such as the robot's); ALE games
+        always use the C++ vector env, which has its own threads
     """
+    if vec_env not in VEC_ENVS:
+        raise ValueError(f"vec_env must be one of {sorted(VEC_ENVS)}, got {vec_env!r}")
     if is_atari(env_id):
         from sb3_noisy_a3c.common.atari import make_atari_vec_env
 
         return make_atari_vec_env(env_id, n_envs=n_envs, seed=seed, evaluation=evaluation)
-    return make_vec_env(env_id, n_envs=n_envs, seed=seed)
+    return make_vec_env(RegisteredEnv(env_id), n_envs=n_envs, seed=seed, vec_env_cls=VEC_ENVS[vec_env])
 
 
 def build_model(
@@ -135,6 +166,7 @@ def build_model(
     tensorboard_log: str | None = None,
     verbose: int = 0,
     n_envs: int | None = None,
+    vec_env: str = "dummy",
 ) -> tuple[NoisyA3C, dict[str, Any]]:
     """
     A NoisyA3C model for ``env_id`` from the packaged rl-zoo hyperparameters and a preset.
@@ -147,13 +179,14 @@ def build_model(
     :param tensorboard_log: TensorBoard folder
     :param verbose: Verbosity of the model
     :param n_envs: Environments per learner (default: the YAML's ``n_envs``)
+    :param vec_env: ``"dummy"`` or ``"subproc"`` (see :func:`make_env`)
     :return: The model and the run settings (``n_envs``, ``n_timesteps``, ``policy``)
     """
     preset = get_preset(preset) if isinstance(preset, str) else preset
     run, kwargs = split_hyperparams(load_hyperparams(env_id, hyperparams_file, atari=is_atari(env_id)))
     kwargs.update(overrides or {})
     policy, kwargs = preset.apply(str(run.get("policy", "NoisyMlpPolicy")), kwargs)
-    env = make_env(env_id, n_envs or int(run.get("n_envs", 1)), seed)
+    env = make_env(env_id, n_envs or int(run.get("n_envs", 1)), seed, vec_env=vec_env)
     model = NoisyA3C(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, **kwargs)
     return model, run
 

@@ -10,7 +10,7 @@ import pytest
 
 from robot_envs import ENV_ID, HandConfig, SceneConfig
 from robot_envs.control import HandoverConfig, Phase, ServoConfig
-from robot_envs.gym_env import OBS_DIM, OBS_LAYOUT, PHASES, CupHandoverEnv
+from robot_envs.gym_env import OBS_DIM, OBS_LAYOUT, PHASES, CupHandoverEnv, CupHandoverEnvConfig, RewardConfig
 from robot_envs.handover import EpisodeConfig, HandoverEpisode, OperatorConfig, Outcome
 
 # one move of the hand: a shorter episode than the default three, the same phases
@@ -114,8 +114,11 @@ def test_env_reset_reproduces_and_observes_perception(env):
     for _ in range(12):
         obs, *_ = env.step(np.ones(3, dtype=np.int64))
     assert obs[0] == 1.0  # the camera found the cup
-    err = obs[slice(*OBS_LAYOUT["error"])]
+    cfg = env.unwrapped.config
+    err = obs[slice(*OBS_LAYOUT["error"])] * cfg.error_scale
     np.testing.assert_allclose(err, ep.estimate - ep.scene.eef_position, atol=1e-6)
+    fine = obs[slice(*OBS_LAYOUT["error_fine"])]
+    np.testing.assert_allclose(fine, np.tanh(err / cfg.fine_scale), atol=1e-5)
     # the estimate is the pipeline's, close to (not equal to) the ground truth grasp point
     truth = ep.scene.cup_position + np.array([ep.config.grasp_depth, 0, 0]) - ep.scene.eef_position
     assert 0 < np.abs(err - truth).max() < 0.02
@@ -128,7 +131,7 @@ def test_env_sign_policy_completes_the_handover():
         obs, _ = env.reset(seed=2)
         total, done, info = 0.0, False, {}
         while not done:
-            err = obs[slice(*OBS_LAYOUT["error"])]
+            err = obs[slice(*OBS_LAYOUT["error"])] * env.config.error_scale
             action = (np.where(np.abs(err) > 5e-4, np.sign(err), 0) + 1).astype(np.int64)
             obs, reward, terminated, truncated, info = env.step(action)
             total += reward
@@ -139,3 +142,38 @@ def test_env_sign_policy_completes_the_handover():
         assert total > 0
     finally:
         env.close()
+
+
+def test_env_progress_reward_rates_each_flag():
+    # once the cup is seen, flags toward it earn progress on every moving axis and flags away from it lose it
+    env = CupHandoverEnv()
+    try:
+        rc = env.config.reward
+        rewards = {}
+        for sign in (1, -1):
+            obs, _ = env.reset(seed=6)
+            while env.episode is not None and env.episode.phase is not Phase.TRACK:
+                obs, *_ = env.step(np.ones(3, dtype=np.int64))
+            got = []
+            for _ in range(6):
+                err = obs[slice(*OBS_LAYOUT["error"])]
+                flags = sign * np.sign(err) * (np.arange(3) != 0)  # y and z only: x is gated until aligned
+                obs, reward, *_ = env.step((flags + 1).astype(np.int64))
+                got.append(reward - rc.time)
+            rewards[sign] = got
+        assert all(r > 0 for r in rewards[1][1:]), rewards
+        assert all(r < 0 for r in rewards[-1][1:]), rewards
+        assert max(abs(r) for r in rewards[1] + rewards[-1]) <= 3 * rc.progress + 1e-9
+    finally:
+        env.close()
+
+
+def test_env_config_validation():
+    with pytest.raises(ValueError, match="progress_scale"):
+        RewardConfig(progress_scale=0.0)
+    with pytest.raises(ValueError, match=r"RewardConfig\.time"):
+        RewardConfig(time=float("nan"))
+    with pytest.raises(ValueError, match="fine_scale"):
+        CupHandoverEnvConfig(fine_scale=-1.0)
+    with pytest.raises(ValueError, match="render_mode"):
+        CupHandoverEnv(render_mode="human")

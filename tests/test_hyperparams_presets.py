@@ -83,3 +83,32 @@ def test_presets_build_the_variant(name):
     if preset.advantage == "nstep":
         assert model.gae_lambda == 1.0 and model.normalize_advantage is False
     assert run["n_envs"] == model.n_envs
+
+
+def test_make_env_in_subprocesses_and_bad_vec_env():
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from sb3_noisy_a3c.experiments import make_env
+
+    env = make_env("CartPole-v0", 2, seed=0, vec_env="subproc")
+    try:
+        assert isinstance(env, SubprocVecEnv)
+        assert env.reset().shape == (2, 4)
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match=r"vec_env must be one of \['dummy', 'subproc'\]"):
+        make_env("CartPole-v0", 2, seed=0, vec_env="ray")
+
+
+def test_registered_env_imports_the_entry_points_module():
+    import pickle
+
+    from sb3_noisy_a3c.experiments import RegisteredEnv
+
+    maker = pickle.loads(pickle.dumps(RegisteredEnv("CartPole-v0")))
+    assert maker.module == "gymnasium.envs.classic_control.cartpole"
+    env = maker()
+    try:
+        assert env.spec is not None and env.spec.id == "CartPole-v0"
+    finally:
+        env.close()

@@ -51,8 +51,10 @@ PongNoFrameskip-v4: *atari
 BreakoutNoFrameskip-v4: *atari
 
 # The cup handover of robot_envs (`import robot_envs` registers it): 4 scenes with the camera pipeline in the
-# loop (about 50-90 env steps/s on 2 cores), so the budget is short; the action is a direction flag per axis
-# (MultiDiscrete [3, 3, 3]) and the reward is dense. Not tuned.
+# loop, one process each in benchmarks/handover_rl.py (SubprocVecEnv, about 75 env steps/s on 2 cores); the
+# action is a direction flag per axis (MultiDiscrete [3, 3, 3]). gamma 0.9: the progress reward rates each
+# tick's own command, so a short horizon carries the signal with little variance (0.98 with the earlier
+# distance reward learned nothing in 37k steps). Learning rate, n_steps and net not tuned.
 robot_envs/CupHandover-v0:
   n_envs: 4
   n_timesteps: !!float 1e5
@@ -60,8 +62,8 @@ robot_envs/CupHandover-v0:
   n_steps: 16
   learning_rate: !!float 1e-3
   use_rms_prop: False
-  gamma: 0.98
-  gae_lambda: 0.95
+  gamma: 0.9
+  gae_lambda: 0.9
   ent_coef: 0.01
   vf_coef: 0.5
   max_grad_norm: 1000
