@@ -4,7 +4,8 @@ Paper: Sec. III-A (A3C makes the robot's servo decisions) and Sec. IV. Metrics a
 (NVlabs/handover-sim): success rate, mean accumulated time of the successful episodes, failure rates for hand
 contact, object drop and timeout (plus the safety stop), and the time to grasp and the peak contact force.
 
-    python -m benchmarks.handover_rl train --steps 60000          # writes benchmarks/results/handover_rl/model.zip
+    python -m benchmarks.handover_rl train --steps 1000000 --minutes 25   # model.zip, training.{csv,json,png}
+    python -m benchmarks.handover_rl plot                         # training.png again from training.csv
     python -m benchmarks.handover_rl evaluate --episodes 100      # scripted and trained, seeds 1000-1099
     python -m benchmarks.handover_rl evaluate --episodes 100 --scripted-only
     python -m benchmarks.handover_rl evaluate --agent-part 0/2 &  python -m benchmarks.handover_rl evaluate --agent-part 1/2
@@ -14,7 +15,7 @@ Both controllers run the same seeded episodes of ``robot_envs/CupHandover-v0`` (
 one move of the hand, perception every 4 control ticks, success once the operator has let go and the robot
 holds the cup alone; the carry and the place that follow are the state machine's alone). The scripted
 controller is the stepped servo's automatic mode (Eq. 7); the agent picks the direction flags. Writes
-benchmarks/results/handover_rl/{evaluation.json,evaluation.md,training.csv}.
+benchmarks/results/handover_rl/{evaluation.json,evaluation.md,training.csv,training.json,training.png}.
 """
 
 from __future__ import annotations
@@ -119,7 +120,47 @@ def train(
         "provenance": record,
     }
     (out / "training.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if rows:
+        plot_training(out / "training.csv", out / "training.png")
     return summary
+
+
+def plot_training(csv_path: Path, png_path: Path, window: int = 20) -> None:
+    """
+    The learning curve of a training run: episode return and the success rate over a moving window of episodes.
+
+    :param csv_path: ``training.csv`` written by :func:`train`
+    :param png_path: Where to write the figure
+    :param window: Episodes in the moving average
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    with open(csv_path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{csv_path} holds no finished episode")
+    steps = np.array([float(r["timesteps"]) for r in rows])
+    ret = np.array([float(r["return"]) for r in rows])
+    ok = np.array([float(r["success"]) for r in rows])
+    k = min(window, len(rows))
+    kernel = np.ones(k) / k
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
+    a.plot(steps, ret, ".", alpha=0.35, label="episode")
+    a.plot(steps[k - 1 :], np.convolve(ret, kernel, mode="valid"), label=f"mean of {k}")
+    a.set(xlabel="env steps", ylabel="return", title="Return")
+    a.legend()
+    b.plot(steps[k - 1 :], 100 * np.convolve(ok, kernel, mode="valid"))
+    b.set(xlabel="env steps", ylabel="success (%)", title=f"Success, last {k} episodes", ylim=(-2, 102))
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"NoisyA3C ({PRESET}) on {ENV_ID}")
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)
 
 
 def _episode_row(seed: int, ep: HandoverEpisode, wall: float) -> dict[str, Any]:
@@ -213,7 +254,7 @@ def write_report(result: dict[str, Any], out: Path) -> None:
         "# Cup handover: scripted controller vs NoisyA3C",
         "",
         f"{result['episodes']} seeded episodes of `{ENV_ID}` (seeds {result['seeds'][0]}-{result['seeds'][-1]}), "
-        "the same for both controllers. Success: the operator let go and the robot holds the cup alone.",
+        "the same for every controller. Success: the operator let go and the robot holds the cup alone.",
         "",
         "| controller | success | mean accumulated time (s) | hand contact | drop | timeout | safety stop "
         "| time to grasp, mean / median (s) | peak force, mean / max (N) |",
@@ -230,18 +271,33 @@ def write_report(result: dict[str, Any], out: Path) -> None:
     lines += ["", "Speed of the evaluation (control ticks per wall-clock second, perception included):", ""]
     for name, m in result["controllers"].items():
         lines.append(f"- {name}: {m['control_ticks_per_s']:.0f} ticks/s, {m['wall_s'] / 60:.1f} min")
-    if result.get("training"):
-        tr = result["training"]
+    scripted = result["controllers"].get("scripted")
+    agents = [name for name in result["controllers"] if name != "scripted"]
+    if scripted is not None and agents:
+        lines += ["", "Against the targets (success >= 90 %, mean time to grasp within 20 % of the scripted one):", ""]
+        for name in agents:
+            m = result["controllers"][name]
+            ratio = (
+                m["time_to_grasp_mean_s"] / scripted["time_to_grasp_mean_s"]
+                if m["time_to_grasp_mean_s"] and scripted["time_to_grasp_mean_s"]
+                else None
+            )
+            lines.append(f"- {name}: success {m['success_rate']:.0%}, time to grasp {_fmt(ratio, '.2f')} x the scripted one")
+    for name, tr in result.get("training", {}).items():
         lines += [
             "",
-            f"Training: preset `{tr['preset']}`, seed {tr['seed']}, {tr['timesteps']} env steps in "
-            f"{tr['wall_s'] / 60:.1f} min ({tr['env_steps_per_s']:.0f} steps/s), {tr['episodes']} episodes; "
-            f"success over the last 100 training episodes: {_fmt(tr['last_100_success'], '.0%')}.",
+            f"Training of {name}: preset `{tr['preset']}`, seed {tr['seed']}, {tr['timesteps']} env steps in "
+            f"{tr['wall_s'] / 60:.1f} min ({tr['env_steps_per_s']:.0f} steps/s, {tr.get('n_envs', '?')} scenes, "
+            f"{tr.get('vec_env', 'dummy')}), {tr['episodes']} episodes; success over the last 100 training "
+            f"episodes: {_fmt(tr['last_100_success'], '.0%')}.",
         ]
     lines += ["", "## Provenance", ""]
-    for key, what in (("scripted_provenance", "scripted episodes"), ("agent_provenance", "agent episodes")):
-        if key in result:
-            lines.append(f"- {what} run at commit `{result[key]['commit']}` ({result[key]['command']})")
+    runs = {"scripted episodes": result.get("scripted_provenance")}
+    runs.update({f"{name} episodes": prov for name, prov in result.get("agent_provenance", {}).items()})
+    runs.update({f"{name} training": prov for name, prov in result.get("training_provenance", {}).items()})
+    for what, prov in runs.items():
+        if prov is not None:
+            lines.append(f"- {what} run at commit `{prov['commit']}` ({prov['command']})")
     lines.append(provenance_markdown(result["provenance"]))
     (out / "evaluation.md").write_text("\n".join(lines))
 
@@ -254,6 +310,7 @@ def main() -> None:
     p_train.add_argument("--seed", type=int, default=0)
     p_train.add_argument("--minutes", type=float, default=None, help="wall-clock budget of the training")
     p_train.add_argument("--vec-env", choices=("subproc", "dummy"), default="subproc", help="one process per scene, or one")
+    sub.add_parser("plot", help="the learning curve training.png from training.csv")
     p_eval = sub.add_parser("evaluate", help="scripted controller and trained agent on the same seeded episodes")
     p_eval.add_argument("--episodes", type=int, default=100)
     p_eval.add_argument("--scripted-only", action="store_true")
@@ -266,19 +323,31 @@ def main() -> None:
         help="K/N: run only the agent, on every N-th seed from the K-th, into agent_partK.json (parallel runs)",
     )
     p_eval.add_argument("--merge-parts", type=int, default=None, help="take the agent's episodes from N agent_part files")
-    for p in (p_train, p_eval):
+    p_eval.add_argument(
+        "--agents",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="folders of trained agents (model.zip, training.json, agent_part files); default: --out",
+    )
+    p_eval.add_argument("--model-dir", type=Path, default=None, help="the agent of --agent-part (default: --out)")
+    for p in sub.choices.values():
         p.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     if args.command == "train":
         print(json.dumps(train(args.steps, args.seed, args.out, args.minutes, args.vec_env), indent=2))
+        return
+    if args.command == "plot":
+        plot_training(args.out / "training.csv", args.out / "training.png")
         return
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.episodes))
     result: dict[str, Any] = {"episodes": len(seeds), "seeds": seeds, "controllers": {}, "per_episode": {}}
     if args.agent_part is not None:
         k, n = (int(v) for v in args.agent_part.split("/"))
-        rows = run_agent(seeds[k::n], args.out / "model.zip")
-        (args.out / f"agent_part{k}.json").write_text(json.dumps({"provenance": record, "rows": rows}, indent=2) + "\n")
+        model_dir = args.model_dir or args.out
+        rows = run_agent(seeds[k::n], model_dir / "model.zip")
+        (model_dir / f"agent_part{k}.json").write_text(json.dumps({"provenance": record, "rows": rows}, indent=2) + "\n")
         return
     previous = args.out / "evaluation.json"
     if args.reuse_scripted and previous.exists() and json.loads(previous.read_text())["seeds"] == seeds:
@@ -287,21 +356,28 @@ def main() -> None:
         rows = old["per_episode"]["scripted"]
     else:
         rows = run_scripted(seeds)
+        result["scripted_provenance"] = record
     result["controllers"]["scripted"], result["per_episode"]["scripted"] = metrics(rows), rows
-    model_path = args.out / "model.zip"
-    if args.merge_parts is not None:
-        parts = [json.loads((args.out / f"agent_part{k}.json").read_text()) for k in range(args.merge_parts)]
-        rows = sorted((r for part in parts for r in part["rows"]), key=lambda r: r["seed"])
-        if [r["seed"] for r in rows] != seeds:
-            raise ValueError(f"the agent parts hold seeds {[r['seed'] for r in rows]}, not {seeds}")
-        result["agent_provenance"] = parts[0]["provenance"]
-        result["controllers"]["NoisyA3C"], result["per_episode"]["NoisyA3C"] = metrics(rows), rows
-    elif not args.scripted_only and model_path.exists():
-        rows = run_agent(seeds, model_path)
-        result["controllers"]["NoisyA3C"], result["per_episode"]["NoisyA3C"] = metrics(rows), rows
-    training = args.out / "training.json"
-    if training.exists():
-        result["training"] = {k: v for k, v in json.loads(training.read_text()).items() if k != "provenance"}
+    result["agent_provenance"], result["training"], result["training_provenance"] = {}, {}, {}
+    for folder in args.agents or [args.out]:
+        training_file = folder / "training.json"
+        training = json.loads(training_file.read_text()) if training_file.exists() else None
+        name = f"NoisyA3C seed {training['seed']}" if training else f"NoisyA3C ({folder.name})"
+        if args.merge_parts is not None:
+            parts = [json.loads((folder / f"agent_part{k}.json").read_text()) for k in range(args.merge_parts)]
+            rows = sorted((r for part in parts for r in part["rows"]), key=lambda r: r["seed"])
+            if [r["seed"] for r in rows] != seeds:
+                raise ValueError(f"the agent parts in {folder} hold seeds {[r['seed'] for r in rows]}, not {seeds}")
+            result["agent_provenance"][name] = parts[0]["provenance"]
+        elif not args.scripted_only and (folder / "model.zip").exists():
+            rows = run_agent(seeds, folder / "model.zip")
+            result["agent_provenance"][name] = record
+        else:
+            continue
+        result["controllers"][name], result["per_episode"][name] = metrics(rows), rows
+        if training:
+            result["training_provenance"][name] = training.pop("provenance", None)
+            result["training"][name] = training
     result["provenance"] = record
     write_report(result, args.out)
     print((args.out / "evaluation.md").read_text())
