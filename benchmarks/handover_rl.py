@@ -25,6 +25,7 @@ import csv
 import json
 import statistics
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -63,13 +64,13 @@ def train(
     model, run = build_model(ENV_ID, PRESET, seed, vec_env=vec_env)
     total = int(steps if steps is not None else run["n_timesteps"])
     out.mkdir(parents=True, exist_ok=True)
-    rows: list[dict[str, float]] = []
+    rows: list[dict[str, Any]] = []
     start = time.perf_counter()
 
     def save() -> None:
         model.save(out / "model.zip")
         with open(out / "training.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=["timesteps", "wall_s", "return", "length", "success"])
+            writer = csv.DictWriter(f, fieldnames=["timesteps", "wall_s", "return", "length", "success", "outcome"])
             writer.writeheader()
             writer.writerows(rows)
 
@@ -89,6 +90,7 @@ def train(
                             "return": float(ep["r"]),
                             "length": float(ep["l"]),
                             "success": float(info.get("outcome") == Outcome.SUCCESS.value),
+                            "outcome": str(info.get("outcome")),
                         }
                     )
                     if len(rows) % log_every == 0:
@@ -96,7 +98,8 @@ def train(
                         print(
                             f"{self.num_timesteps} steps, {len(rows)} episodes, {rows[-1]['wall_s'] / 60:.1f} min: "
                             f"last {log_every} mean return {statistics.fmean(r['return'] for r in last):.2f}, "
-                            f"success {statistics.fmean(r['success'] for r in last):.0%}",
+                            f"success {statistics.fmean(r['success'] for r in last):.0%} "
+                            f"({dict(Counter(r['outcome'] for r in last))})",
                             flush=True,
                         )
             return True
