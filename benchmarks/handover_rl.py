@@ -5,7 +5,7 @@ Paper: Sec. III-A (A3C makes the robot's servo decisions) and Sec. IV. Metrics a
 contact, object drop and timeout (plus the safety stop), and the time to grasp and the peak contact force.
 
     python -m benchmarks.handover_rl train --steps 1000000 --minutes 25   # model.zip, training.{csv,json,png}
-    python -m benchmarks.handover_rl plot                         # training.png again from training.csv
+    python -m benchmarks.handover_rl plot [--agents DIR ...]      # training.png from the runs' training.csv
     python -m benchmarks.handover_rl evaluate --episodes 100      # scripted and trained, seeds 1000-1099
     python -m benchmarks.handover_rl evaluate --episodes 100 --scripted-only
     python -m benchmarks.handover_rl evaluate --agent-part 0/2 &  python -m benchmarks.handover_rl evaluate --agent-part 1/2
@@ -124,15 +124,15 @@ def train(
     }
     (out / "training.json").write_text(json.dumps(summary, indent=2) + "\n")
     if rows:
-        plot_training(out / "training.csv", out / "training.png")
+        plot_training({f"seed {seed}": out / "training.csv"}, out / "training.png")
     return summary
 
 
-def plot_training(csv_path: Path, png_path: Path, window: int = 20) -> None:
+def plot_training(runs: dict[str, Path], png_path: Path, window: int = 20) -> None:
     """
-    The learning curve of a training run: episode return and the success rate over a moving window of episodes.
+    Learning curves: the return and the success rate over a moving window of episodes, one line per run.
 
-    :param csv_path: ``training.csv`` written by :func:`train`
+    :param runs: Label -> ``training.csv`` written by :func:`train`
     :param png_path: Where to write the figure
     :param window: Episodes in the moving average
     """
@@ -142,25 +142,26 @@ def plot_training(csv_path: Path, png_path: Path, window: int = 20) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    with open(csv_path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        raise ValueError(f"{csv_path} holds no finished episode")
-    steps = np.array([float(r["timesteps"]) for r in rows])
-    ret = np.array([float(r["return"]) for r in rows])
-    ok = np.array([float(r["success"]) for r in rows])
-    k = min(window, len(rows))
-    kernel = np.ones(k) / k
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
-    a.plot(steps, ret, ".", alpha=0.35, label="episode")
-    a.plot(steps[k - 1 :], np.convolve(ret, kernel, mode="valid"), label=f"mean of {k}")
-    a.set(xlabel="env steps", ylabel="return", title="Return")
-    a.legend()
-    b.plot(steps[k - 1 :], 100 * np.convolve(ok, kernel, mode="valid"))
-    b.set(xlabel="env steps", ylabel="success (%)", title=f"Success, last {k} episodes", ylim=(-2, 102))
+    for label, csv_path in runs.items():
+        with open(csv_path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        if not rows:
+            raise ValueError(f"{csv_path} holds no finished episode")
+        steps = np.array([float(r["timesteps"]) for r in rows])
+        ret = np.array([float(r["return"]) for r in rows])
+        ok = np.array([float(r["success"]) for r in rows])
+        k = min(window, len(rows))
+        kernel = np.ones(k) / k
+        (line,) = a.plot(steps[k - 1 :], np.convolve(ret, kernel, mode="valid"), label=label)
+        a.plot(steps, ret, ".", alpha=0.25, color=line.get_color())
+        b.plot(steps[k - 1 :], 100 * np.convolve(ok, kernel, mode="valid"), label=label)
+    a.set(xlabel="env steps", ylabel="return", title=f"Return (dots: episodes, lines: mean of {window})")
+    b.set(xlabel="env steps", ylabel="success (%)", title=f"Success over the last {window} episodes", ylim=(-2, 102))
     for ax in (a, b):
         ax.grid(alpha=0.3)
-    fig.suptitle(f"NoisyA3C ({PRESET}) on {ENV_ID}")
+        ax.legend()
+    fig.suptitle(f"NoisyA3C ({PRESET}) on {ENV_ID}, training episodes (noisy policy)")
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
     plt.close(fig)
@@ -313,7 +314,8 @@ def main() -> None:
     p_train.add_argument("--seed", type=int, default=0)
     p_train.add_argument("--minutes", type=float, default=None, help="wall-clock budget of the training")
     p_train.add_argument("--vec-env", choices=("subproc", "dummy"), default="subproc", help="one process per scene, or one")
-    sub.add_parser("plot", help="the learning curve training.png from training.csv")
+    p_plot = sub.add_parser("plot", help="learning curves (training.png) from the training.csv of one or more runs")
+    p_plot.add_argument("--agents", type=Path, nargs="+", default=None, help="folders of training runs; default: --out")
     p_eval = sub.add_parser("evaluate", help="scripted controller and trained agent on the same seeded episodes")
     p_eval.add_argument("--episodes", type=int, default=100)
     p_eval.add_argument("--scripted-only", action="store_true")
@@ -341,7 +343,12 @@ def main() -> None:
         print(json.dumps(train(args.steps, args.seed, args.out, args.minutes, args.vec_env), indent=2))
         return
     if args.command == "plot":
-        plot_training(args.out / "training.csv", args.out / "training.png")
+        runs = {}
+        for folder in args.agents or [args.out]:
+            info = folder / "training.json"
+            label = f"seed {json.loads(info.read_text())['seed']}" if info.exists() else folder.name
+            runs[label] = folder / "training.csv"
+        plot_training(runs, args.out / "training.png")
         return
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.episodes))

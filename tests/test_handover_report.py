@@ -54,9 +54,9 @@ def test_learning_curve_is_written(tmp_path):
         writer.writeheader()
         for i in range(30):
             writer.writerow({"timesteps": 700 * i, "wall_s": i, "return": i - 5, "length": 700, "success": float(i > 10)})
-    plot_training(path, tmp_path / "training.png")
+    plot_training({"seed 0": path, "seed 1": path}, tmp_path / "training.png")
     assert (tmp_path / "training.png").stat().st_size > 10_000
     empty = tmp_path / "empty.csv"
     empty.write_text("timesteps,wall_s,return,length,success\n")
     with pytest.raises(ValueError, match="holds no finished episode"):
-        plot_training(empty, tmp_path / "x.png")
+        plot_training({"seed 0": empty}, tmp_path / "x.png")
