@@ -167,6 +167,13 @@ def plot_training(runs: dict[str, Path], png_path: Path, window: int = 20) -> No
     plt.close(fig)
 
 
+def _load_training(folder: Path) -> tuple[str, dict[str, Any] | None]:
+    # a run's label ("seed S" from its training.json, else the folder's name) and its training summary
+    info = folder / "training.json"
+    training = json.loads(info.read_text()) if info.exists() else None
+    return (f"seed {training['seed']}" if training else folder.name), training
+
+
 def _episode_row(seed: int, ep: HandoverEpisode, wall: float) -> dict[str, Any]:
     return {
         "seed": seed,
@@ -343,11 +350,7 @@ def main() -> None:
         print(json.dumps(train(args.steps, args.seed, args.out, args.minutes, args.vec_env), indent=2))
         return
     if args.command == "plot":
-        runs = {}
-        for folder in args.agents or [args.out]:
-            info = folder / "training.json"
-            label = f"seed {json.loads(info.read_text())['seed']}" if info.exists() else folder.name
-            runs[label] = folder / "training.csv"
+        runs = {_load_training(folder)[0]: folder / "training.csv" for folder in args.agents or [args.out]}
         plot_training(runs, args.out / "training.png")
         return
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
@@ -370,9 +373,8 @@ def main() -> None:
     result["controllers"]["scripted"], result["per_episode"]["scripted"] = metrics(rows), rows
     result["agent_provenance"], result["training"], result["training_provenance"] = {}, {}, {}
     for folder in args.agents or [args.out]:
-        training_file = folder / "training.json"
-        training = json.loads(training_file.read_text()) if training_file.exists() else None
-        name = f"NoisyA3C seed {training['seed']}" if training else f"NoisyA3C ({folder.name})"
+        label, training = _load_training(folder)
+        name = f"NoisyA3C {label}" if training else f"NoisyA3C ({label})"
         if args.merge_parts is not None:
             parts = [json.loads((folder / f"agent_part{k}.json").read_text()) for k in range(args.merge_parts)]
             rows = sorted((r for part in parts for r in part["rows"]), key=lambda r: r["seed"])

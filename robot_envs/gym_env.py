@@ -202,11 +202,11 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
         flags = np.asarray(action, dtype=np.int64).reshape(3) - 1
         before = ep.phase
         acting = before in AGENT_PHASES
-        error = self._true_error() if acting else None
-        setpoint = ep.setpoint
+        if acting:
+            error, setpoint = self._true_error(), ep.setpoint
         ep.tick(flags if acting else None)
         reward = rc.time
-        if error is not None:
+        if acting:
             delta = ep.setpoint - setpoint  # the servo's displacement this tick (Eq. 7)
             gain = np.abs(error) - np.abs(error - delta)
             reward += rc.progress * float(np.tanh(gain / rc.progress_scale).sum())

@@ -308,7 +308,7 @@ class HandoverEpisode:
     @property
     def setpoint(self) -> FloatArray:
         """The arm's position set-point (m), world: the integral of the servo's displacements (Eq. 7)."""
-        return np.asarray(self._setpoint, dtype=np.float64).copy()
+        return self._setpoint.copy()
 
     @property
     def found(self) -> bool:
