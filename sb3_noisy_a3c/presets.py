@@ -69,7 +69,19 @@ class Preset:
             policy_kwargs = {k: v for k, v in policy_kwargs.items() if k not in NOISY_POLICY_KEYS}
         kwargs["policy_kwargs"] = policy_kwargs
         kwargs.update(self.algorithm_kwargs())
+        for key, value in self.paper_defaults().items():
+            kwargs.setdefault(key, value)  # the hyperparameters (a YAML block) may set them otherwise
         return self.policy_name(kind), kwargs
+
+    def paper_defaults(self) -> dict[str, Any]:
+        """
+        The paper's settings where they differ from the constructor's defaults, used unless the
+        hyperparameters set them: the entropy weight of A3C (0.01, Eq. 14) and, with GAE, advantages
+        standardised by their running scale (Sec. III-B).
+        """
+        if self.advantage == "nstep":
+            return {"ent_coef": 0.01}
+        return {"ent_coef": 0.01, "normalize_advantage": "running"}
 
 
 PRESETS: dict[str, Preset] = {

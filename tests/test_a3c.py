@@ -83,11 +83,15 @@ def test_different_seeds_differ():
     assert not th.equal(a.policy.action_net.weight_epsilon, b.policy.action_net.weight_epsilon)
 
 
-def test_defaults_follow_the_paper():
+def test_defaults():
+    """GAE and Kaiming noise as in the paper; entropy weight and advantage scale as SB3's A2C (see the docs)."""
     model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1")
-    assert model.advantage == "gae" and model.gae_lambda == 0.95 and model.normalize_advantage == "running"
+    assert model.advantage == "gae" and model.gae_lambda == 0.95 and model.normalize_advantage is False
+    assert model.ent_coef == 0.0
     assert model.policy.noise_config.noise_type == "independent"
     assert model.policy.noise_config.noise_init == "kaiming"
+    with pytest.raises(ValueError, match="accepted values"):
+        NoisyA3C("NoisyMlpPolicy", "CartPole-v1", normalize_advantage=None)
     standard = NoisyA3C("MlpPolicy", "CartPole-v1", advantage="nstep")
     assert standard.gae_lambda == 1.0 and standard.normalize_advantage is False
     assert not any(isinstance(m, NoisyLinear) for m in standard.policy.modules())
@@ -96,7 +100,9 @@ def test_defaults_follow_the_paper():
 
 def test_running_standardisation():
     """'running' divides by the bias-corrected running RMS of the advantages; 'batch' is SB3's."""
-    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", n_steps=4, policy_kwargs=TINY, advantage_ema=0.9)
+    model = NoisyA3C(
+        "NoisyMlpPolicy", "CartPole-v1", n_steps=4, policy_kwargs=TINY, advantage_ema=0.9, normalize_advantage="running"
+    )
     a1, a2 = th.tensor([1.0, -3.0, 2.0]), th.tensor([0.5, 0.5, -0.5])
     rms1 = a1.pow(2).mean().sqrt()
     assert th.allclose(model._standardise(a1), a1 / rms1)

@@ -60,10 +60,13 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
     Advantage actor-critic with NoisyNet exploration and the paper's "new advantage function".
 
     Paper: Sec. III-B. Losses of Eq. (10) (value), (11) (policy), (14) (entropy), summed as in
-    Eq. (15); advantages by generalised advantage estimation, Eq. (12)-(13), standardised per
-    update. With ``advantage="nstep"`` and a plain policy this is the standard A3C update of
-    Mnih et al. (2016) (n-step returns, no noise). One process here; the update is split into
-    loss, gradient reduction and optimizer step so that parallel learners can reduce gradients.
+    Eq. (15); advantages by generalised advantage estimation, Eq. (12)-(13). The paper also
+    standardises them and weights the entropy by 0.01; the constructor's defaults do neither (as SB3's
+    A2C), because both stalled learning on tasks nobody tuned, and the presets
+    (:mod:`sb3_noisy_a3c.presets`) keep the paper's settings. With ``advantage="nstep"`` and a plain
+    policy this is the standard A3C update of Mnih et al. (2016) (n-step returns, no noise).
+    One process here; the update is split into loss, gradient reduction and optimizer step so that
+    parallel learners can reduce gradients.
 
     :param policy: Policy name (``NoisyMlpPolicy``, ``NoisyCnnPolicy``, ``NoisyMultiInputPolicy``,
         or SB3's ``MlpPolicy``/``CnnPolicy``/``MultiInputPolicy`` for no noise) or class
@@ -74,18 +77,21 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
     :param gamma: Discount factor
     :param gae_lambda: lambda of GAE(gamma, lambda), Eq. (12); ``None`` means 0.95 with
         ``advantage="gae"`` and 1.0 (n-step returns) with ``advantage="nstep"``
-    :param ent_coef: Coefficient of the entropy loss, Eq. (14)
+    :param ent_coef: Coefficient of the entropy loss, Eq. (14). 0 by default (as SB3's A2C, and as
+        NoisyNet-A3C, whose noise replaces the entropy bonus): with 0.01 the README's example ended
+        near-uniform on 5 of 5 seeds (see docs/modules/noisy_a3c.md, "Defaults"); the presets keep 0.01
     :param vf_coef: Coefficient of the value loss, Eq. (10)
     :param max_grad_norm: Gradient clipping norm
     :param rms_prop_eps: RMSprop epsilon
     :param use_rms_prop: RMSprop (A3C's optimizer) if True, else Adam
-    :param advantage: ``"gae"`` (the paper's new advantage: GAE, standardised) or ``"nstep"``
+    :param advantage: ``"gae"`` (the paper's new advantage: GAE) or ``"nstep"``
         (the standard A3C advantage R_t - V(s_t) with n-step returns)
     :param normalize_advantage: How the advantages are standardised before Eq. (11):
         ``"running"`` divides them by their running root-mean-square (an exponential average over
         updates, ``advantage_ema``), which keeps each batch's scale relative to the recent ones;
         ``"batch"`` (or ``True``) is SB3's per-batch (A - mean) / std; ``False`` leaves them as they
-        are. ``None`` means ``"running"`` for ``"gae"`` and ``False`` for ``"nstep"``
+        are. Default ``False`` (SB3 A2C's), safe on tasks nobody tuned; the paper's variants (the presets)
+        standardise (``"running"``)
     :param advantage_ema: Decay of the running root-mean-square of ``normalize_advantage="running"``
     :param noise_resample: ``"rollout"`` (one noise sample per rollout, held for its update) or
         ``"step"`` (a new sample before every environment step)
@@ -128,13 +134,13 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         n_steps: int = 5,
         gamma: float = 0.99,
         gae_lambda: float | None = None,
-        ent_coef: float = 0.01,
+        ent_coef: float = 0.0,
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
         rms_prop_eps: float = 1e-5,
         use_rms_prop: bool = True,
         advantage: str = "gae",
-        normalize_advantage: bool | str | None = None,
+        normalize_advantage: bool | str = False,
         advantage_ema: float = 0.99,
         noise_resample: str = "rollout",
         n_workers: int = 1,
@@ -159,8 +165,6 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         check_probability("gae_lambda", gae_lambda)
         if advantage == "nstep" and gae_lambda != 1.0:
             raise ValueError(f"advantage='nstep' uses n-step returns (gae_lambda=1.0), got gae_lambda={gae_lambda}")
-        if normalize_advantage is None:
-            normalize_advantage = "running" if advantage == "gae" else False
         if normalize_advantage is True:
             normalize_advantage = "batch"
         if normalize_advantage not in ADVANTAGE_NORMS:

@@ -1,0 +1,61 @@
+"""benchmarks/defaults.py on budgets of a few hundred steps: runs, resume, report, targets."""
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from benchmarks import defaults
+
+
+@pytest.fixture
+def tiny_tasks(monkeypatch):
+    tasks = {name: replace(task, budget=300) for name, task in defaults.TASKS.items() if name.startswith("CartPole-v0")}
+    monkeypatch.setattr(defaults, "TASKS", tasks)
+    return tasks
+
+
+def test_runs_report_and_targets(tiny_tasks, tmp_path):
+    for algo in ("NoisyA3C", "A2C"):
+        for seed in (0, 1):
+            record = defaults.do_run(tmp_path, "CartPole-v0", algo, seed)
+            assert "error" not in record, record.get("traceback")
+            assert record["timesteps"] >= 300 and 8 <= record["greedy"] <= 200
+    rung = defaults.ablation_ladder()[0]
+    assert defaults.do_run(tmp_path, "CartPole-v0", rung.name, 0, rung)["rung"]["name"] == "paper"
+    text = defaults.report(tmp_path)
+    assert "| CartPole-v0 | 1 | 0k | 195 | NoisyA3C |" in text and "README example" in text
+    assert (tmp_path / "defaults.png").stat().st_size > 10_000
+    saved = json.loads((tmp_path / "defaults.json").read_text())
+    assert set(saved["summary"]["CartPole-v0"]) == {"NoisyA3C", "A2C"}  # the ablation run is not in it
+    assert "| paper |" in defaults.ablation_report(tmp_path)
+
+
+def test_finished_runs_are_skipped_and_failures_rerun(tiny_tasks, tmp_path, capsys):
+    path = defaults.run_path(tmp_path, "CartPole-v0", "A2C", 0)
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"task": "CartPole-v0", "algo": "A2C", "seed": 0, "greedy": 1.0}))
+    defaults.run_all([(tmp_path, "CartPole-v0", "A2C", 0, None)], 1, force=False)
+    assert "1 of 1 runs on disk; running 0" in capsys.readouterr().out
+    record = defaults.do_run(tmp_path, "CartPole-v0", "nope", 0)
+    assert "Unknown algorithm 'nope'" in record["error"]
+
+
+def test_targets_say_what_fails():
+    summary = {
+        "CartPole-v0": {
+            "NoisyA3C": {"greedy": [200.0, 150.0], "last100": [190.0, 120.0], "steps_to_threshold": [None, None]},
+            "A2C": {"greedy": [200.0, 180.0], "last100": [190.0, 100.0], "steps_to_threshold": [None, None]},
+        }
+    }
+    checks = {name: (ok, fig) for name, ok, fig in defaults.check_targets(summary)}
+    assert checks["README example: greedy >= 195 on every seed at 100k"] == (False, "1/2 seeds")
+    assert checks["CartPole-v0: every NoisyA3C seed >= A2C's worst seed (greedy)"][0] is False
+    assert checks["CartPole-v0: every NoisyA3C seed >= A2C's worst seed (last100)"][0] is True
+
+
+def test_bad_arguments():
+    with pytest.raises(SystemExit):
+        defaults.main(["compare", "--jobs", "0"])
+    with pytest.raises(SystemExit):
+        defaults.main(["ablation", "--rungs", "nope"])
