@@ -33,3 +33,49 @@ def test_noisy_ppo_solves_cartpole_v0():
     model = NoisyPPO(run["policy"], env, seed=0, **kwargs)
     best, steps = _learn_until(model, "CartPole-v0", budget=100_000)
     assert best >= 195.0, f"best mean evaluation reward {best} after {steps} steps"
+
+
+def _greedy_return(model, env_id: str, seed: int, episodes: int = 20) -> float:
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    mean, _ = evaluate_policy(model, make_vec_env(env_id, n_envs=1, seed=seed), episodes, deterministic=True)
+    return float(mean)
+
+
+@pytest.fixture
+def one_thread():
+    """The figures below were measured with one torch thread; more threads sum in another order."""
+    import torch as th
+
+    before = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(before)
+
+
+def test_readme_example_learns_quickly(one_thread):
+    """
+    The README's first example, cut to 30k steps: greedy 200 and stochastic 194 (seed 0, measured). With
+    0.1's defaults (entropy 0.01, running advantage scale) the same call gave greedy 67.8 and stochastic
+    23.8 (a near-uniform policy), SB3 A2C's same call 200 / 200.
+    """
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from sb3_noisy_a3c import NoisyA3C
+
+    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v0", seed=0)
+    model.learn(30_000)
+    assert _greedy_return(model, "CartPole-v0", seed=10_000) >= 180.0
+    sampled, _ = evaluate_policy(model, make_vec_env("CartPole-v0", n_envs=1, seed=10_000), 20, deterministic=False)
+    assert sampled >= 150.0
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("seed", range(5))
+def test_readme_example_solves_cartpole(seed, one_thread):
+    """The README's first example as written: greedy return >= 195 at 100k steps (SB3 A2C's same call: 200)."""
+    from sb3_noisy_a3c import NoisyA3C
+
+    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v0", seed=seed)
+    model.learn(100_000)
+    assert _greedy_return(model, "CartPole-v0", seed=10_000 + seed) >= 195.0

@@ -38,6 +38,7 @@ CartPole-v0: &cartpole
   gamma: 0.98
   gae_lambda: 0.95
   ent_coef: 0.01
+  normalize_advantage: 'running'  # tuned with it (docs/benchmarks.md); the constructor's default is False
   vf_coef: 1.0
   max_grad_norm: 1000
   policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False)"
@@ -65,6 +66,7 @@ robot_envs/CupHandover-v0:
   gamma: 0.9
   gae_lambda: 0.9
   ent_coef: 0.01
+  normalize_advantage: 'running'  # trained with it (benchmarks/results/handover_rl); the constructor's default is False
   vf_coef: 0.5
   max_grad_norm: 1000
   policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False)"
