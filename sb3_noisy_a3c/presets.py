@@ -76,12 +76,12 @@ class Preset:
     def paper_defaults(self) -> dict[str, Any]:
         """
         The paper's settings where they differ from the constructor's defaults, used unless the
-        hyperparameters set them: the entropy weight of A3C (0.01, Eq. 14) and, with GAE, advantages
-        standardised by their running scale (Sec. III-B).
+        hyperparameters set them: the entropy weight of A3C (0.01, Eq. 14) and, with GAE, lambda 0.95 and
+        advantages standardised by their running scale (Sec. III-B).
         """
         if self.advantage == "nstep":
             return {"ent_coef": 0.01}
-        return {"ent_coef": 0.01, "normalize_advantage": "running"}
+        return {"ent_coef": 0.01, "gae_lambda": 0.95, "normalize_advantage": "running"}
 
 
 PRESETS: dict[str, Preset] = {

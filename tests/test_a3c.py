@@ -84,9 +84,9 @@ def test_different_seeds_differ():
 
 
 def test_defaults():
-    """GAE and Kaiming noise as in the paper; entropy weight and advantage scale as SB3's A2C (see the docs)."""
+    """Kaiming noise as in the paper; lambda, entropy weight and advantage scale as SB3's A2C (see the docs)."""
     model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1")
-    assert model.advantage == "gae" and model.gae_lambda == 0.95 and model.normalize_advantage is False
+    assert model.advantage == "gae" and model.gae_lambda == 1.0 and model.normalize_advantage is False
     assert model.ent_coef == 0.0
     assert model.policy.noise_config.noise_type == "independent"
     assert model.policy.noise_config.noise_init == "kaiming"

@@ -82,8 +82,8 @@ def test_presets_build_the_variant(name):
         assert model.policy.noise_config.noise_init == preset.policy_kwargs["noise_init"]
     if preset.advantage == "nstep":
         assert model.gae_lambda == 1.0 and model.normalize_advantage is False
-    else:  # the paper's standardisation, which the constructor's default leaves out
-        assert model.normalize_advantage == "running"
+    else:  # the paper's lambda and standardisation, which the constructor's defaults leave out
+        assert model.normalize_advantage == "running" and model.gae_lambda == 0.95
     assert model.ent_coef == 0.01
     assert run["n_envs"] == model.n_envs
 
@@ -92,7 +92,7 @@ def test_presets_keep_the_paper_settings_where_the_yaml_is_silent():
     from sb3_noisy_a3c.presets import get_preset
 
     _, kwargs = get_preset("improved-indep").apply("NoisyMlpPolicy", {})
-    assert kwargs["ent_coef"] == 0.01 and kwargs["normalize_advantage"] == "running"
+    assert kwargs["ent_coef"] == 0.01 and kwargs["normalize_advantage"] == "running" and kwargs["gae_lambda"] == 0.95
     _, kwargs = get_preset("improved-indep").apply("NoisyCnnPolicy", {"normalize_advantage": False, "ent_coef": 0.02})
     assert kwargs["ent_coef"] == 0.02 and kwargs["normalize_advantage"] is False  # a YAML block's own choice
     _, kwargs = get_preset("a3c").apply("MlpPolicy", {})

@@ -60,10 +60,10 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
     Advantage actor-critic with NoisyNet exploration and the paper's "new advantage function".
 
     Paper: Sec. III-B. Losses of Eq. (10) (value), (11) (policy), (14) (entropy), summed as in
-    Eq. (15); advantages by generalised advantage estimation, Eq. (12)-(13). The paper also
-    standardises them and weights the entropy by 0.01; the constructor's defaults do neither (as SB3's
-    A2C), because both stalled learning on tasks nobody tuned, and the presets
-    (:mod:`sb3_noisy_a3c.presets`) keep the paper's settings. With ``advantage="nstep"`` and a plain
+    Eq. (15); advantages by generalised advantage estimation, Eq. (12)-(13). The paper also uses
+    lambda 0.95, standardises the advantages and weights the entropy by 0.01; the constructor's
+    defaults do none of these (as SB3's A2C): with them, learning stalled or was less stable on tasks
+    nobody tuned. The presets (:mod:`sb3_noisy_a3c.presets`) keep the paper's settings. With ``advantage="nstep"`` and a plain
     policy this is the standard A3C update of Mnih et al. (2016) (n-step returns, no noise).
     One process here; the update is split into loss, gradient reduction and optimizer step so that
     parallel learners can reduce gradients.
@@ -75,8 +75,9 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
     :param n_steps: Steps per environment per update (the "n" of n-step returns);
         the batch is ``n_steps * n_envs``
     :param gamma: Discount factor
-    :param gae_lambda: lambda of GAE(gamma, lambda), Eq. (12); ``None`` means 0.95 with
-        ``advantage="gae"`` and 1.0 (n-step returns) with ``advantage="nstep"``
+    :param gae_lambda: lambda of GAE(gamma, lambda), Eq. (12); ``None`` means 1.0 (SB3 A2C's: with
+        ``n_steps=5`` it learned more stably than 0.95, see docs/modules/noisy_a3c.md, "Defaults"; the GAE
+        presets keep the paper's 0.95)
     :param ent_coef: Coefficient of the entropy loss, Eq. (14). 0 by default (as SB3's A2C, and as
         NoisyNet-A3C, whose noise replaces the entropy bonus): with 0.01 the README's example ended
         near-uniform on 5 of 5 seeds (see docs/modules/noisy_a3c.md, "Defaults"); the presets keep 0.01
@@ -161,7 +162,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         if advantage not in ADVANTAGES:
             raise ValueError(f"Unknown advantage {advantage!r}; accepted values: {', '.join(ADVANTAGES)}")
         if gae_lambda is None:
-            gae_lambda = 0.95 if advantage == "gae" else 1.0
+            gae_lambda = 1.0
         check_probability("gae_lambda", gae_lambda)
         if advantage == "nstep" and gae_lambda != 1.0:
             raise ValueError(f"advantage='nstep' uses n-step returns (gae_lambda=1.0), got gae_lambda={gae_lambda}")

@@ -20,6 +20,7 @@ atari: &atari
   n_envs: 16
   n_timesteps: !!float 1e7
   n_steps: 5
+  gae_lambda: 0.95  # the Breakout run's (docs/benchmarks.md); the constructor's default is 1.0
   ent_coef: 0.01
   vf_coef: 0.25
   normalize_advantage: False
