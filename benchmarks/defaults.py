@@ -118,7 +118,7 @@ def _step(prev: Rung, name: str, change: str, policy: str | None = None, **kwarg
 def ablation_ladder() -> list[Rung]:
     """
     The ladder from the paper's settings to SB3 A2C's defaults, one change per step, then branches that
-    each change one thing of a named step (the new defaults, ``adv-raw``, or ``paper``).
+    each change one thing of a named step (the new defaults, ``lambda-1``, or ``paper``).
     """
     rungs = [Rung("paper", "NoisyA3C with the paper's settings (the defaults up to 0.1)", dict(PAPER_SETTINGS))]
     rungs.append(_step(rungs[-1], "ent-0", "entropy coefficient 0 (A2C's) instead of 0.01", ent_coef=0.0))
@@ -126,12 +126,12 @@ def ablation_ladder() -> list[Rung]:
         _step(
             rungs[-1],
             "adv-raw",
-            "advantages as they are (A2C's) instead of / running RMS: the new defaults",
+            "advantages as they are (A2C's) instead of / running RMS",
             normalize_advantage=False,
         )
     )
+    rungs.append(_step(rungs[-1], "lambda-1", "GAE lambda 1.0 (A2C's) instead of 0.95: the new defaults", gae_lambda=1.0))
     defaults = rungs[-1]
-    rungs.append(_step(rungs[-1], "lambda-1", "GAE lambda 1.0 (A2C's n-step returns) instead of 0.95", gae_lambda=1.0))
     rungs.append(
         _step(
             rungs[-1],
@@ -149,13 +149,15 @@ def ablation_ladder() -> list[Rung]:
         _step(paper, "paper+adv-raw", "from paper: advantages as they are (entropy 0.01 kept)", normalize_advantage=False)
     )
     rungs.append(
-        _step(defaults, "adv-raw+batch", "from adv-raw: per-batch z-score of the advantages", normalize_advantage="batch")
+        _step(defaults, "defaults+batch", "from lambda-1: per-batch z-score of the advantages", normalize_advantage="batch")
     )
     rungs.append(
-        _step(defaults, "adv-raw+step-noise", "from adv-raw: a new noise draw before every env step", noise_resample="step")
+        _step(defaults, "defaults+step-noise", "from lambda-1: a new noise draw before every env step", noise_resample="step")
     )
     rungs.append(
-        _step(defaults, "adv-raw+sigma-4", "from adv-raw: noise scale x4 (sigma_init 4.0)", policy_kwargs={"sigma_init": 4.0})
+        _step(
+            defaults, "defaults+sigma-4", "from lambda-1: noise scale x4 (sigma_init 4.0)", policy_kwargs={"sigma_init": 4.0}
+        )
     )
     return rungs
 
