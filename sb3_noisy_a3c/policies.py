@@ -35,7 +35,9 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
     :param action_space: Action space (Discrete, MultiDiscrete, MultiBinary or Box)
     :param lr_schedule: Learning rate schedule
     :param noise_type: ``"independent"`` or ``"factorized"`` Gaussian noise
-    :param noise_init: ``"deepmind"`` (Fortunato et al. 2018) or ``"kaiming"`` (the paper, Eq. 9)
+    :param noise_init: ``"deepmind"`` (Fortunato et al. 2018; the default: on the README's example it
+        ended at 200 on 5 of 5 seeds, Kaiming on 4, see docs/modules/noisy_a3c.md, "Defaults") or
+        ``"kaiming"`` (the paper, Eq. 9; the ``improved-*`` presets)
     :param sigma_init: Noise scale, ``None`` for the default of (noise_type, noise_init);
         see :class:`~sb3_noisy_a3c.noisy.NoiseConfig`
     :param negative_slope: ``c`` in Eq. (9)
@@ -59,7 +61,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         lr_schedule: Any,
         *args: Any,
         noise_type: str = "independent",
-        noise_init: str = "kaiming",
+        noise_init: str = "deepmind",
         sigma_init: float | None = None,
         negative_slope: float = 0.0,
         noisy_action_net: bool = True,

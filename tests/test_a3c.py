@@ -84,12 +84,12 @@ def test_different_seeds_differ():
 
 
 def test_defaults():
-    """Kaiming noise as in the paper; lambda, entropy weight and advantage scale as SB3's A2C (see the docs)."""
+    """GAE machinery and DeepMind's noise; lambda, entropy weight and advantage scale as SB3's A2C (see the docs)."""
     model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1")
     assert model.advantage == "gae" and model.gae_lambda == 1.0 and model.normalize_advantage is False
     assert model.ent_coef == 0.0
     assert model.policy.noise_config.noise_type == "independent"
-    assert model.policy.noise_config.noise_init == "kaiming"
+    assert model.policy.noise_config.noise_init == "deepmind"
     with pytest.raises(ValueError, match="accepted values"):
         NoisyA3C("NoisyMlpPolicy", "CartPole-v1", normalize_advantage=None)
     standard = NoisyA3C("MlpPolicy", "CartPole-v1", advantage="nstep")

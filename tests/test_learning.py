@@ -55,7 +55,7 @@ def one_thread():
 
 def test_readme_example_learns_quickly(one_thread):
     """
-    The README's first example, cut to 30k steps: greedy 200 and stochastic 200 (seed 0, measured). With
+    The README's first example, cut to 30k steps: greedy 198.5 and stochastic 195.8 (seed 0, measured). With
     0.1's defaults (entropy 0.01, running advantage scale) the same call gave greedy 67.8 and stochastic
     23.8 (a near-uniform policy), SB3 A2C's same call 200 / 200.
     """

@@ -24,7 +24,7 @@ atari: &atari
   ent_coef: 0.01
   vf_coef: 0.25
   normalize_advantage: False
-  policy_kwargs: "dict(optimizer_class=RMSpropTFLike, optimizer_kwargs=dict(eps=1e-5))"
+  policy_kwargs: "dict(optimizer_class=RMSpropTFLike, optimizer_kwargs=dict(eps=1e-5), noise_init='kaiming')"
 
 # Tuned on seeds 0-15 (benchmarks use held-out seeds 100-104). A joint gradient clip couples the
 # separate actor and critic networks (the critic's large gradients shrink the actor's step): at 0.5
@@ -42,7 +42,7 @@ CartPole-v0: &cartpole
   normalize_advantage: 'running'  # tuned with it (docs/benchmarks.md); the constructor's default is False
   vf_coef: 1.0
   max_grad_norm: 1000
-  policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False)"
+  policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False, noise_init='kaiming')"
 
 # The CartPole-v0 settings; not tuned for v1's 500-step episodes
 CartPole-v1:
@@ -70,4 +70,4 @@ robot_envs/CupHandover-v0:
   normalize_advantage: 'running'  # trained with it (benchmarks/results/handover_rl); the constructor's default is False
   vf_coef: 0.5
   max_grad_norm: 1000
-  policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False)"
+  policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False, noise_init='kaiming')"

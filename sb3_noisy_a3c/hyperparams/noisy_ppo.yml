@@ -31,5 +31,6 @@ CartPole-v0: &cartpole
   ent_coef: 0.0
   learning_rate: lin_0.001
   clip_range: lin_0.2
+  policy_kwargs: "dict(noise_init='kaiming')"  # measured with it (tests/test_learning.py); the default is deepmind
 
 CartPole-v1: *cartpole

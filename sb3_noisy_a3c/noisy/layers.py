@@ -71,7 +71,7 @@ class NoiseConfig:
     """
 
     noise_type: str = "independent"
-    noise_init: str = "kaiming"
+    noise_init: str = "deepmind"
     sigma_init: float | None = None
     negative_slope: float = 0.0
 
@@ -135,7 +135,7 @@ class NoisyLinear(nn.Module):
         in_features: int,
         out_features: int,
         noise_type: str = "independent",
-        noise_init: str = "kaiming",
+        noise_init: str = "deepmind",
         sigma_init: float | None = None,
         negative_slope: float = 0.0,
         bias: bool = True,
