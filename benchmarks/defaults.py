@@ -118,7 +118,7 @@ def _step(prev: Rung, name: str, change: str, policy: str | None = None, **kwarg
 def ablation_ladder() -> list[Rung]:
     """
     The ladder from the paper's settings to SB3 A2C's defaults, one change per step, then branches that
-    each change one thing of a named step (the new defaults, ``lambda-1``, or ``paper``).
+    each change one thing of a named step (the new defaults, ``deepmind-init``, or ``paper``).
     """
     rungs = [Rung("paper", "NoisyA3C with the paper's settings (the defaults up to 0.1)", dict(PAPER_SETTINGS))]
     rungs.append(_step(rungs[-1], "ent-0", "entropy coefficient 0 (A2C's) instead of 0.01", ent_coef=0.0))
@@ -130,16 +130,16 @@ def ablation_ladder() -> list[Rung]:
             normalize_advantage=False,
         )
     )
-    rungs.append(_step(rungs[-1], "lambda-1", "GAE lambda 1.0 (A2C's) instead of 0.95: the new defaults", gae_lambda=1.0))
-    defaults = rungs[-1]
+    rungs.append(_step(rungs[-1], "lambda-1", "GAE lambda 1.0 (A2C's) instead of 0.95", gae_lambda=1.0))
     rungs.append(
         _step(
             rungs[-1],
             "deepmind-init",
-            "noise initialisation: DeepMind's (sigma 0.017) instead of Kaiming",
+            "noise initialisation: DeepMind's (sigma 0.017) instead of Kaiming: the new defaults",
             policy_kwargs={"noise_init": "deepmind"},
         )
     )
+    defaults = rungs[-1]
     rungs.append(_step(rungs[-1], "no-value-noise", "no noise in the value head", policy_kwargs={"noisy_value_net": False}))
     kwargs = {k: v for k, v in rungs[-1].kwargs.items() if k != "policy_kwargs"}
     rungs.append(Rung("no-noise", "no noise at all (SB3's MlpPolicy and init): SB3 A2C's update", kwargs, "MlpPolicy"))
@@ -149,14 +149,24 @@ def ablation_ladder() -> list[Rung]:
         _step(paper, "paper+adv-raw", "from paper: advantages as they are (entropy 0.01 kept)", normalize_advantage=False)
     )
     rungs.append(
-        _step(defaults, "defaults+batch", "from lambda-1: per-batch z-score of the advantages", normalize_advantage="batch")
-    )
-    rungs.append(
-        _step(defaults, "defaults+step-noise", "from lambda-1: a new noise draw before every env step", noise_resample="step")
+        _step(
+            defaults, "defaults+batch", "from deepmind-init: per-batch z-score of the advantages", normalize_advantage="batch"
+        )
     )
     rungs.append(
         _step(
-            defaults, "defaults+sigma-4", "from lambda-1: noise scale x4 (sigma_init 4.0)", policy_kwargs={"sigma_init": 4.0}
+            defaults,
+            "defaults+step-noise",
+            "from deepmind-init: a new noise draw before every env step",
+            noise_resample="step",
+        )
+    )
+    rungs.append(
+        _step(
+            defaults,
+            "defaults+sigma-4",
+            "from deepmind-init: noise scale x4 (sigma 0.068 instead of 0.017)",
+            policy_kwargs={"sigma_init": 0.068},
         )
     )
     return rungs
