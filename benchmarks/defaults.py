@@ -345,12 +345,14 @@ def check_targets(summary: dict[str, Any]) -> list[tuple[str, bool, str]]:
         )
     for task, algos in summary.items():
         if "NoisyA3C" in algos and "A2C" in algos:
-            for metric in ("greedy", "last100"):
+            # the final policy, greedy and sampled; the training mean is shown beside them, not a target
+            for metric in ("greedy", "sampled", "last100"):
                 worst_a2c = min(algos["A2C"][metric])
                 worst = min(algos["NoisyA3C"][metric])
+                label = f"{task}: every NoisyA3C seed >= A2C's worst seed ({metric})"
                 checks.append(
                     (
-                        f"{task}: every NoisyA3C seed >= A2C's worst seed ({metric})",
+                        label if metric != "last100" else f"(not a target) {label}",
                         worst >= worst_a2c,
                         f"NoisyA3C worst {worst:.1f}, A2C worst {worst_a2c:.1f}",
                     )

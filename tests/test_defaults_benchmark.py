@@ -44,14 +44,25 @@ def test_finished_runs_are_skipped_and_failures_rerun(tiny_tasks, tmp_path, caps
 def test_targets_say_what_fails():
     summary = {
         "CartPole-v0": {
-            "NoisyA3C": {"greedy": [200.0, 150.0], "last100": [190.0, 120.0], "steps_to_threshold": [None, None]},
-            "A2C": {"greedy": [200.0, 180.0], "last100": [190.0, 100.0], "steps_to_threshold": [None, None]},
+            "NoisyA3C": {
+                "greedy": [200.0, 150.0],
+                "sampled": [200.0, 190.0],
+                "last100": [190.0, 120.0],
+                "steps_to_threshold": [None, None],
+            },
+            "A2C": {
+                "greedy": [200.0, 180.0],
+                "sampled": [200.0, 180.0],
+                "last100": [190.0, 100.0],
+                "steps_to_threshold": [None, None],
+            },
         }
     }
     checks = {name: (ok, fig) for name, ok, fig in defaults.check_targets(summary)}
     assert checks["README example: greedy >= 195 on every seed at 100k"] == (False, "1/2 seeds")
     assert checks["CartPole-v0: every NoisyA3C seed >= A2C's worst seed (greedy)"][0] is False
-    assert checks["CartPole-v0: every NoisyA3C seed >= A2C's worst seed (last100)"][0] is True
+    assert checks["CartPole-v0: every NoisyA3C seed >= A2C's worst seed (sampled)"][0] is True
+    assert checks["(not a target) CartPole-v0: every NoisyA3C seed >= A2C's worst seed (last100)"][0] is True
 
 
 def test_bad_arguments():
