@@ -417,6 +417,7 @@ def plot(runs: list[dict[str, Any]], tasks: Sequence[str], algos: Sequence[str],
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     from sb3_noisy_a3c.experiments import smoothed_curve
 
@@ -441,6 +442,7 @@ def plot(runs: list[dict[str, Any]], tasks: Sequence[str], algos: Sequence[str],
         if task.threshold is not None:
             ax.axhline(task.threshold, color="grey", linestyle="--", linewidth=0.8)
         ax.set_title(f"{task_name} ({task.n_envs} env{'s' if task.n_envs > 1 else ''})", fontsize=10)
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
         ax.set_xlabel("env steps")
         ax.set_ylabel("training return (rolling 20)")
         ax.grid(alpha=0.3)
