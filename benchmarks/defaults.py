@@ -12,7 +12,7 @@ environments) of rl-baselines3-zoo's A2C blocks; CartPole-v0 has no zoo block, s
 budget (100k steps, 1 env) and at 150k steps with 8 envs (see ``TASKS``).
 
 Each run writes ``OUT/runs/TASK/ALGO/seedN.json`` (the greedy and the stochastic return of the final policy
-over 20 evaluation episodes on a separate env, the mean of the last 100 training episodes, the env steps at
+over 20 evaluation episodes on a separate env, 100 on LunarLander-v3, the mean of the last 100 training episodes, the env steps at
 which that mean first reached the task's threshold, every training episode, provenance). Finished runs are
 skipped when the command is run again, so a long sweep resumes where it stopped; ``--force`` reruns. From
 the runs the script writes ``OUT/defaults.md`` (the table, the targets checked), ``OUT/defaults.json`` and
@@ -59,6 +59,7 @@ class Task:
     :param budget: Env steps per run
     :param threshold: Return at which the mean of the last 100 training episodes counts as solved
     :param source: Where the budget comes from
+    :param n_eval_episodes: Episodes of each final evaluation (greedy and sampled)
     """
 
     name: str
@@ -67,6 +68,7 @@ class Task:
     budget: int
     threshold: float | None
     source: str
+    n_eval_episodes: int = N_EVAL_EPISODES
 
 
 TASKS: dict[str, Task] = {
@@ -76,7 +78,9 @@ TASKS: dict[str, Task] = {
         Task("CartPole-v0-8envs", "CartPole-v0", 8, 150_000, 195.0, "issue target: solved within 150k with 8 envs"),
         Task("CartPole-v1", "CartPole-v1", 1, 500_000, 475.0, "rl-zoo a2c.yml CartPole-v1 (5e5)"),
         Task("CartPole-v1-8envs", "CartPole-v1", 8, 500_000, 475.0, "rl-zoo a2c.yml CartPole-v1 (5e5, 8 envs)"),
-        Task("LunarLander-v3", "LunarLander-v3", 8, 200_000, 200.0, "rl-zoo a2c.yml LunarLander-v3 (2e5, 8 envs)"),
+        # 100 evaluation episodes: the task's returns spread by ~100 between episodes, so 20 rank seeds by luck
+        # (and "solved" is defined on a 100-episode mean)
+        Task("LunarLander-v3", "LunarLander-v3", 8, 200_000, 200.0, "rl-zoo a2c.yml LunarLander-v3 (2e5, 8 envs)", 100),
         Task("MountainCar-v0", "MountainCar-v0", 16, 1_000_000, -110.0, "rl-zoo a2c.yml MountainCar-v0 (1e6, 16 envs)"),
     )
 }
@@ -233,14 +237,16 @@ def do_run(out: Path, task_name: str, algo: str, seed: int, rung: Rung | None = 
         model.learn(task.budget, callback=recorder)
         wall = time.perf_counter() - start
         eval_env = make_vec_env(task.env_id, n_envs=1, seed=10_000 + seed)
-        greedy = evaluate_policy(model, eval_env, N_EVAL_EPISODES, deterministic=True, return_episode_rewards=True)[0]
-        sampled = evaluate_policy(model, eval_env, N_EVAL_EPISODES, deterministic=False, return_episode_rewards=True)[0]
+        n_eval = task.n_eval_episodes
+        greedy = evaluate_policy(model, eval_env, n_eval, deterministic=True, return_episode_rewards=True)[0]
+        sampled = evaluate_policy(model, eval_env, n_eval, deterministic=False, return_episode_rewards=True)[0]
         returns = [e[2] for e in recorder.episodes]
         record.update(
             timesteps=model.num_timesteps,
             wall_s=wall,
             greedy=float(np.mean(greedy)),
             greedy_std=float(np.std(greedy)),
+            n_eval_episodes=n_eval,
             sampled=float(np.mean(sampled)),
             last100=float(np.mean(returns[-100:])) if returns else math.nan,
             steps_to_threshold=recorder.solved_at,
@@ -360,6 +366,11 @@ def check_targets(summary: dict[str, Any]) -> list[tuple[str, bool, str]]:
     return checks
 
 
+def _eval_exceptions(summary: dict[str, Any]) -> str:
+    other = [f"{TASKS[t].n_eval_episodes} on {t}" for t in summary if TASKS[t].n_eval_episodes != N_EVAL_EPISODES]
+    return ", ".join(other) if other else "on every task"
+
+
 def _fmt_returns(values: Sequence[float]) -> str:
     return f"{statistics.fmean(values):.1f} [{min(values):.1f}, {max(values):.1f}]"
 
@@ -369,7 +380,8 @@ def report_markdown(summary: dict[str, Any], checks: list[tuple[str, bool, str]]
         "# Constructor defaults: NoisyA3C, SB3 A2C and SB3 PPO as a new user calls them",
         "",
         '`Algo("MlpPolicy" or "NoisyMlpPolicy", env, seed=s).learn(budget)`, nothing else passed. Returns: mean over '
-        f"seeds [worst, best]; greedy = deterministic actions ({N_EVAL_EPISODES} episodes on a separate env; NoisyA3C "
+        f"seeds [worst, best]; greedy = deterministic actions ({N_EVAL_EPISODES} episodes on a separate env, "
+        f"{_eval_exceptions(summary)}; NoisyA3C "
         "acts on the mean weights), sampled = stochastic actions (NoisyA3C: with its last noise draw), last-100 = "
         "mean of the last 100 training episodes. Steps: median env steps until the last-100 mean first reached the "
         "threshold (runs that never did count as the budget; reached/runs).",
