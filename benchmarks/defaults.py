@@ -12,8 +12,9 @@ environments) of rl-baselines3-zoo's A2C blocks; CartPole-v0 has no zoo block, s
 budget (100k steps, 1 env) and at 150k steps with 8 envs (see ``TASKS``).
 
 Each run writes ``OUT/runs/TASK/ALGO/seedN.json`` (the greedy and the stochastic return of the final policy
-over 20 evaluation episodes on a separate env, 100 on LunarLander-v3, the mean of the last 100 training episodes, the env steps at
-which that mean first reached the task's threshold, every training episode, provenance). Finished runs are
+over 20 evaluation episodes on a separate env, 100 on LunarLander-v3, the mean of the last 100 training
+episodes, the env steps at which that mean first reached the task's threshold, every training episode,
+provenance). Finished runs are
 skipped when the command is run again, so a long sweep resumes where it stopped; ``--force`` reruns. From
 the runs the script writes ``OUT/defaults.md`` (the table, the targets checked), ``OUT/defaults.json`` and
 ``OUT/defaults.png`` (training return against env steps, mean over seeds with a min-max band).
