@@ -12,8 +12,7 @@ from sb3_noisy_a3c.policies import (
     NoisyMultiInputPolicy,
 )
 from sb3_noisy_a3c.ppo import NoisyPPO
-
-__version__ = "0.1.0"
+from sb3_noisy_a3c.version import __version__
 
 __all__ = [
     "AtariVecEnv",

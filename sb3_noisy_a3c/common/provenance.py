@@ -10,6 +10,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from sb3_noisy_a3c.version import __version__
+
 
 def git_commit() -> str:
     """The commit of the checkout the package runs from, ``-dirty`` with uncommitted changes, else ``unknown``."""
@@ -37,8 +39,6 @@ def provenance() -> dict[str, Any]:
     import gymnasium
     import stable_baselines3
     import torch
-
-    from sb3_noisy_a3c import __version__
 
     return {
         "sb3_noisy_a3c": __version__,
