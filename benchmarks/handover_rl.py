@@ -30,8 +30,8 @@ from pathlib import Path
 from typing import Any
 
 from robot_envs import ENV_ID
+from robot_envs.episode import HandoverEpisode, Outcome
 from robot_envs.gym_env import CupHandoverEnv
-from robot_envs.handover import HandoverEpisode, Outcome
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS = Path(__file__).resolve().parent / "results" / "handover_rl"

@@ -3,7 +3,7 @@
 Paper: Sec. IV, Fig. 9 (the stepped servo: e_x and x_G, e_y and y_G over time) and Fig. 10 (Fz and the gripper
 over time: first contact, the 3 N grip, Fz-zeroing impedance control, 2 s of zero force, transfer at 2 cm/s).
 
-The episode is :class:`robot_envs.handover.HandoverEpisode` with its defaults (the hand's path of three moves
+The episode is :class:`robot_envs.episode.HandoverEpisode` with its defaults (the hand's path of three moves
 with pauses, the whole handover through to placing the cup), driven by the stepped servo's automatic mode. The
 paper's axes are the servo's: Y is the approach, world x in the scene (the side grasp points along +x); the
 paper's X is world y, its Z world z. Errors are ``e = estimate - gripper`` (Eq. 6) with the perception estimate,
@@ -30,7 +30,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robot_envs.control import Phase, TransitionLog
-from robot_envs.handover import EpisodeConfig, HandoverEpisode, Tick
+from robot_envs.episode import EpisodeConfig, HandoverEpisode, Tick
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 ROOT = Path(__file__).resolve().parent

@@ -1,17 +1,46 @@
 """robosuite-derived human-to-robot cup handover environments (paper Sec. III-A and IV).
 
-Importing the package registers the Gymnasium environment ``robot_envs/CupHandover-v0``.
+Importing the package registers the Gymnasium environment ``robot_envs/CupHandover-v0`` by entry-point string
+and imports nothing heavy: the controllers (:mod:`robot_envs.control`), the hand script (:mod:`robot_envs.hand`)
+and the perception geometry (:mod:`robot_envs.perception.geometry`) work without robosuite, mujoco or OpenCV.
+The scene's names below are loaded on first use (PEP 562), which imports robosuite.
 """
 
-import gymnasium
+from __future__ import annotations
 
-from robot_envs.hand import HandScript
-from robot_envs.scene import CameraConfig, CupConfig, CupHandoverScene, HandConfig, SceneConfig
+import importlib
+from typing import TYPE_CHECKING, Any
 
-ENV_ID = "robot_envs/CupHandover-v0"
+from robot_envs.registration import ENV_ID, register_envs
 
-if ENV_ID not in gymnasium.registry:
-    # the scene reports its own time limit as a truncation: no TimeLimit wrapper
-    gymnasium.register(id=ENV_ID, entry_point="robot_envs.gym_env:CupHandoverEnv")
+if TYPE_CHECKING:
+    from robot_envs.hand import HandScript
+    from robot_envs.scene import CameraConfig, CupConfig, CupHandoverScene, HandConfig, SceneConfig
+
+register_envs()
+
+#: Names loaded on first access, and the module each comes from
+_LAZY: dict[str, str] = {
+    "CameraConfig": "robot_envs.scene",
+    "CupConfig": "robot_envs.scene",
+    "CupHandoverScene": "robot_envs.scene",
+    "HandConfig": "robot_envs.scene",
+    "SceneConfig": "robot_envs.scene",
+    "HandScript": "robot_envs.hand",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = ["ENV_ID", "CameraConfig", "CupConfig", "CupHandoverScene", "HandConfig", "HandScript", "SceneConfig"]

@@ -6,7 +6,6 @@ Paper: Sec. III-A (A3C makes the robot's servo decisions; Eq. 6-8 and Table I se
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -14,9 +13,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from robot_envs.control import Phase
-from robot_envs.handover import EpisodeConfig, HandoverEpisode, Outcome
+from robot_envs.control.handover import Phase
+from robot_envs.episode import EpisodeConfig, HandoverEpisode, Outcome
 from robot_envs.scene import HandConfig, SceneConfig
+from robot_envs.validation import check_finite, check_positive
 
 #: The phases in the order of the observation's one-hot block
 PHASES: tuple[Phase, ...] = tuple(Phase)
@@ -71,12 +71,8 @@ class RewardConfig:
 
     def __post_init__(self) -> None:
         for name in ("progress", "time", "grip", "success", "hand_contact", "drop", "safety_stop"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"RewardConfig.{name} must be a finite number, got {getattr(self, name)!r}")
-        if not (math.isfinite(self.progress_scale) and self.progress_scale > 0):
-            raise ValueError(
-                f"RewardConfig.progress_scale must be a finite distance > 0 in metres, got {self.progress_scale!r}"
-            )
+            check_finite(f"RewardConfig.{name}", getattr(self, name))
+        check_positive("RewardConfig.progress_scale", self.progress_scale, "distance in metres")
 
 
 @dataclass(frozen=True)
@@ -102,9 +98,7 @@ class CupHandoverEnvConfig:
 
     def __post_init__(self) -> None:
         for name in ("force_scale", "error_clip", "error_scale", "fine_scale"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+            check_positive(name, getattr(self, name))
 
 
 class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from robot_envs.validation import check_non_negative, check_positive
+
 FloatArray = NDArray[np.float64]
 
 
@@ -112,8 +114,7 @@ class HandScript:
 
     def append_move(self, target: ArrayLike, speed: float) -> None:
         """Append a straight move to ``target`` at ``speed`` m/s (> 0)."""
-        if not speed > 0:
-            raise ValueError(f"speed must be > 0 m/s, got {speed}")
+        check_positive("speed", speed, "speed in m/s")
         p0 = self._last_point().copy()
         p1 = np.asarray(target, dtype=np.float64).copy()
         t0 = self.end_time
@@ -121,8 +122,7 @@ class HandScript:
 
     def append_pause(self, duration: float) -> None:
         """Append a pause of ``duration`` seconds (>= 0)."""
-        if not duration >= 0:
-            raise ValueError(f"a pause must last >= 0 s, got {duration}")
+        check_non_negative("duration", duration, "pause in seconds")
         p = self._last_point().copy()
         t0 = self.end_time
         self._segments.append(Segment(t0, t0 + duration, p, p))

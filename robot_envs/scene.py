@@ -25,6 +25,7 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements
 from robosuite.utils.observables import Observable, sensor
 
 from robot_envs.hand import HandScript
+from robot_envs.perception.detector import CupDetector, NotFound
 from robot_envs.perception.geometry import (
     UPRIGHT_OBJECT_IN_CAMERA,
     CameraIntrinsics,
@@ -35,7 +36,9 @@ from robot_envs.perception.geometry import (
     rot_z,
 )
 from robot_envs.perception.noise import SensorNoise
+from robot_envs.perception.pipeline import CupPose, PipelineConfig, perceive
 from robot_envs.perception.renderer import RenderQuality, RgbdRenderer
+from robot_envs.validation import check_int, check_non_negative, check_positive
 
 Vec3 = tuple[float, float, float]
 # robosuite 1.5.2 has no IK for the UR5e, and its JOINT_VELOCITY controller fails to build
@@ -100,8 +103,7 @@ class CupConfig:
             raise ValueError(f"cup radius must be 0.01..0.0425 m (the gripper opens 85 mm), got {self.radius}")
         if not (self.half_height > self.radius):
             raise ValueError(f"half_height ({self.half_height}) must exceed the radius: the long side defines Y")
-        if not self.mass > 0:
-            raise ValueError(f"mass must be > 0 kg, got {self.mass}")
+        check_positive("mass", self.mass, "mass in kg")
 
 
 @dataclass(frozen=True)
@@ -136,8 +138,7 @@ class HandConfig:
     def __post_init__(self) -> None:
         if np.any(np.asarray(self.region_low) > np.asarray(self.region_high)):
             raise ValueError(f"region_low {self.region_low} must not exceed region_high {self.region_high}")
-        if self.n_moves < 0:
-            raise ValueError(f"n_moves must be >= 0, got {self.n_moves}")
+        check_int("n_moves", self.n_moves, minimum=0)
         for name in ("tilt_range_deg", "yaw_range_deg", "speed_range", "pause_range"):
             lo, hi = getattr(self, name)
             if lo > hi:
@@ -190,10 +191,8 @@ class SceneConfig:
             raise ValueError(f"unknown arm_controller {self.arm_controller!r}; accepted: {', '.join(ARM_CONTROLLERS)}")
         if not (1 <= self.control_freq <= 500):
             raise ValueError(f"control_freq must be 1..500 Hz, got {self.control_freq}")
-        if self.horizon < 1:
-            raise ValueError(f"horizon must be >= 1 step, got {self.horizon}")
-        if self.robot_init_noise < 0:
-            raise ValueError(f"robot_init_noise must be >= 0, got {self.robot_init_noise}")
+        check_int("horizon", self.horizon, minimum=1)
+        check_non_negative("robot_init_noise", self.robot_init_noise, "joint noise in radians")
 
 
 def look_at_quat(position: FloatArray, target: FloatArray) -> FloatArray:
@@ -517,7 +516,13 @@ class CupHandoverScene(ManipulationEnv):
         return 0.0
 
     def _check_success(self) -> bool:
-        """The cup rests on the target spot, upright, released by the operator and by the gripper."""
+        """robosuite's success hook: :attr:`cup_placed`."""
+        return self.cup_placed
+
+    # ------------------------------------------------------------------ accessors for controllers and task envs
+    @property
+    def cup_placed(self) -> bool:
+        """Whether the cup rests on the target spot, upright, released by the operator and by the gripper."""
         cup = self.cup_position
         x, y = self.config.target_spot
         on_spot = math.hypot(cup[0] - x, cup[1] - y) <= self.config.target_radius
@@ -525,7 +530,6 @@ class CupHandoverScene(ManipulationEnv):
         upright = self.cup_rotation[2, 1] > math.cos(math.radians(10.0))
         return bool(on_spot and standing and upright and not self.hand_holds_cup and not self.cup_grasped)
 
-    # ------------------------------------------------------------------ accessors for controllers and task envs
     @property
     def truncated(self) -> bool:
         """Whether the episode has reached its time limit (``horizon`` steps)."""
@@ -545,6 +549,11 @@ class CupHandoverScene(ManipulationEnv):
     def hand_rotation(self) -> FloatArray:
         """The hand frame's orientation (the cup's axes while held), 3x3 world frame."""
         return np.array(self.sim.data._data.xmat[self._hand_body_id]).reshape(3, 3)
+
+    @property
+    def hand_geom_ids(self) -> tuple[int, ...]:
+        """MuJoCo ids of the operator hand's collision geoms (palm, forearm), for contact checks."""
+        return tuple(self._hand_geom_ids)
 
     @property
     def hand_holds_cup(self) -> bool:
@@ -688,14 +697,29 @@ class CupHandoverScene(ManipulationEnv):
         pts = project(np.stack([c, c + axis, c - axis]), self.intrinsics, t)
         return float(pts[0, 0]), float(pts[0, 1]), image_angle(pts[1, :2] - pts[2, :2])
 
-    def perceive(self, noise: SensorNoise | None = None, rng: np.random.Generator | None = None) -> Any:
+    def perceive(
+        self,
+        noise: SensorNoise | None = None,
+        rng: np.random.Generator | None = None,
+        detector: CupDetector | None = None,
+        use_roi: bool = True,
+    ) -> CupPose | NotFound:
         """
-        Render the RGB-D camera and run the pose pipeline: a :class:`~robot_envs.perception.CupPose` or a
+        Render the RGB-D camera and run the pose pipeline (:func:`~robot_envs.perception.pipeline.perceive`, the
+        scene being its camera) for this scene's cup: a :class:`~robot_envs.perception.CupPose` or a
         :class:`~robot_envs.perception.NotFound` with its reason.
 
         :param noise: sensor noise model; defaults to ``config.noise``
         :param rng: generator of the noise (default: ``self.noise_rng``)
+        :param detector: the detector (default: the pipeline's :class:`~robot_envs.perception.DarkCupDetector`)
+        :param use_roi: render a window around the last detection instead of the full frame
         """
-        from robot_envs.perception.pipeline import perceive
-
-        return perceive(self, noise=noise, rng=rng)
+        cup = self.config.cup
+        return perceive(
+            self,
+            noise=noise if noise is not None else self.config.noise,
+            rng=rng if rng is not None else self.noise_rng,
+            detector=detector,
+            config=PipelineConfig(cup_radius=cup.radius, cup_half_height=cup.half_height),
+            use_roi=use_roi,
+        )

@@ -10,8 +10,8 @@ import pytest
 
 from robot_envs import ENV_ID, HandConfig, SceneConfig
 from robot_envs.control import HandoverConfig, Phase, ServoConfig
+from robot_envs.episode import EpisodeConfig, HandoverEpisode, OperatorConfig, Outcome
 from robot_envs.gym_env import OBS_DIM, OBS_LAYOUT, PHASES, CupHandoverEnv, CupHandoverEnvConfig, RewardConfig
-from robot_envs.handover import EpisodeConfig, HandoverEpisode, OperatorConfig, Outcome
 
 # one move of the hand: a shorter episode than the default three, the same phases
 SHORT = SceneConfig(horizon=1200, hand=HandConfig(n_moves=1, tilt_range_deg=(-20.0, 20.0)))

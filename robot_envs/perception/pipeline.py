@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from robot_envs.perception.camera import Camera, Frame, Roi
 from robot_envs.perception.detector import BoxDetection, CupDetector, DarkCupDetector, NotFound
 from robot_envs.perception.geometry import (
     CameraIntrinsics,
@@ -27,10 +27,6 @@ from robot_envs.perception.geometry import (
     tracking_point,
 )
 from robot_envs.perception.noise import SensorNoise
-from robot_envs.perception.renderer import Frame, Roi
-
-if TYPE_CHECKING:
-    from robot_envs.scene import CupHandoverScene
 
 
 @dataclass(frozen=True)
@@ -208,7 +204,7 @@ def estimate_pose(
 
 
 def perceive(
-    scene: CupHandoverScene,
+    camera: Camera,
     noise: SensorNoise | None = None,
     rng: np.random.Generator | None = None,
     detector: CupDetector | None = None,
@@ -216,23 +212,27 @@ def perceive(
     use_roi: bool = True,
 ) -> CupPose | NotFound:
     """
-    Render the scene's camera and run the pipeline. After a detection, the next call renders only a window
-    around it (``use_roi``); a window in which the cup is not found is retried on the full frame.
+    Render the camera and run the pipeline. After a detection, the next call renders only a window around it
+    (``use_roi``); a window in which the cup is not found is retried on the full frame.
 
-    :param scene: the handover scene
-    :param noise: the sensor noise model (default: ``scene.config.noise``)
-    :param rng: the noise's generator (default: ``scene.noise_rng``)
+    The handover scene's :meth:`~robot_envs.scene.CupHandoverScene.perceive` calls this with its own noise model,
+    noise generator and cup.
+
+    :param camera: the camera (:class:`~robot_envs.perception.camera.Camera`: its renderer, intrinsics and pose)
+    :param noise: the sensor noise model (default: none)
+    :param rng: the noise's generator; needed when ``noise`` is enabled
     :param detector: the detector (default: :class:`DarkCupDetector`)
-    :param config: pipeline parameters (default: the scene's cup and the paper's tool offsets)
+    :param config: pipeline parameters (default: :class:`PipelineConfig`'s, the scene's default cup and the paper's
+        tool offsets)
     :param use_roi: render a window around the last detection instead of the full frame
     """
-    noise = noise if noise is not None else scene.config.noise
-    rng = rng if rng is not None else scene.noise_rng
+    noise = noise if noise is not None else SensorNoise()
+    if noise.enabled and rng is None:
+        raise ValueError("rng must be a numpy Generator when noise is enabled (it draws the sensor noise), got None")
     detector = detector if detector is not None else DarkCupDetector()
-    cup = scene.config.cup
-    config = config if config is not None else PipelineConfig(cup_radius=cup.radius, cup_half_height=cup.half_height)
-    renderer = scene.rgbd_renderer
-    k = scene.intrinsics
+    config = config if config is not None else PipelineConfig()
+    renderer = camera.rgbd_renderer
+    k = camera.intrinsics
     timings: dict[str, float] = {}
     roi = renderer.roi if use_roi else None
     result: CupPose | NotFound = NotFound("not run")
@@ -240,7 +240,7 @@ def perceive(
         t0 = time.perf_counter()
         frame = renderer.render(attempt)
         t1 = time.perf_counter()
-        rgb, depth = noise.apply(frame.rgb, frame.depth, rng)
+        rgb, depth = (frame.rgb, frame.depth) if rng is None else noise.apply(frame.rgb, frame.depth, rng)
         frame = Frame(rgb=rgb, depth=depth, roi=frame.roi)
         t2 = time.perf_counter()
 
@@ -255,7 +255,7 @@ def perceive(
         if isinstance(box, NotFound):
             result = box
             continue
-        result = estimate_pose(frame, box, k, scene.camera_to_world(), config)
+        result = estimate_pose(frame, box, k, camera.camera_to_world(), config)
         timings["geometry"] = timings.get("geometry", 0.0) + 1e3 * (time.perf_counter() - t3)
         if isinstance(result, CupPose):
             break

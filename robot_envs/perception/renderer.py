@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from robot_envs.perception.camera import Frame, Roi
 from robot_envs.perception.geometry import CameraIntrinsics
 
 
@@ -42,47 +43,6 @@ class RenderQuality:
     def __post_init__(self) -> None:
         if self.msaa_samples not in (0, 2, 4, 8, 16):
             raise ValueError(f"msaa_samples must be one of 0, 2, 4, 8, 16, got {self.msaa_samples}")
-
-
-@dataclass(frozen=True)
-class Roi:
-    """
-    A window of the full image, in pixels: columns ``[u0, u0 + width)``, rows ``[v0, v0 + height)``.
-
-    :param u0: first column
-    :param v0: first row (counted from the image's top)
-    :param width: window width
-    :param height: window height
-    """
-
-    u0: int
-    v0: int
-    width: int
-    height: int
-
-    @classmethod
-    def around(cls, center: tuple[float, float], half_size: float, intrinsics: CameraIntrinsics) -> Roi:
-        """A square window of half side ``half_size`` around ``center``, clipped to the image."""
-        u0 = max(0, int(np.floor(center[0] - half_size)))
-        v0 = max(0, int(np.floor(center[1] - half_size)))
-        u1 = min(intrinsics.width, int(np.ceil(center[0] + half_size)))
-        v1 = min(intrinsics.height, int(np.ceil(center[1] + half_size)))
-        return cls(u0, v0, max(1, u1 - u0), max(1, v1 - v0))
-
-
-@dataclass
-class Frame:
-    """
-    A rendered RGB-D frame (or window of one).
-
-    :param rgb: (h, w, 3) uint8 colour, row 0 at the top
-    :param depth: (h, w) float32 metric depth along the optical axis, metres, row 0 at the top
-    :param roi: the window of the full image this frame covers
-    """
-
-    rgb: NDArray[np.uint8]
-    depth: NDArray[np.float32]
-    roi: Roi
 
 
 def metric_depth(buffer: NDArray[np.float32], extent: float, znear: float, zfar: float) -> NDArray[np.float32]:

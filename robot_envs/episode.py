@@ -17,7 +17,7 @@ Each control tick (``dt = 1 / control_freq``):
    missing estimate is kept while the gripper is within ``keep_estimate_radius`` of it (the gripper hides the cup
    at the grasp), otherwise it is ``None`` and the arm holds;
 2. the wrist force, negated into the force the environment exerts on the gripper (MuJoCo reports the reaction);
-3. the :class:`~robot_envs.control.HandoverController` tick on the measured grip site; its displacement moves
+3. the :class:`~robot_envs.control.handover.HandoverController` tick on the measured grip site; its displacement moves
    the arm's set-point (``x_G^{k+1} = x_G^k + flag * S`` of Eq. 7, integrated, so that a hold holds against a
    push and the OSC's steady error under gravity is taken out); ``OSC_POSE`` tracks the set-point in a fixed
    side-grasp orientation.
@@ -40,10 +40,12 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from robot_envs.control import GripperCommand, HandoverConfig, HandoverController, Phase, ServoConfig
-from robot_envs.perception.detector import NotFound
+from robot_envs.control.handover import GripperCommand, HandoverConfig, HandoverController, Phase
+from robot_envs.control.servo import ServoConfig
 from robot_envs.perception.geometry import FloatArray, rot_y
+from robot_envs.perception.pipeline import CupPose
 from robot_envs.scene import CupHandoverScene, HandConfig, SceneConfig
+from robot_envs.validation import check_int, check_non_negative, check_positive
 
 #: The phases after the fingers have closed on the cup: the perception pipeline is no longer needed
 _HOLDING = (Phase.GRIP, Phase.IMPEDANCE, Phase.CARRY, Phase.PLACE, Phase.DONE)
@@ -69,9 +71,7 @@ class OperatorConfig:
 
     def __post_init__(self) -> None:
         for name in ("offer_distance", "offer_speed", "offer_depth"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+            check_positive(name, getattr(self, name))
         lo, hi = self.release_delay
         if not (0 <= lo <= hi):
             raise ValueError(f"release_delay must be (min, max) seconds with 0 <= min <= max, got {self.release_delay}")
@@ -150,18 +150,12 @@ class EpisodeConfig:
             raise ValueError(
                 f"the episode drives the arm with OSC_POSE, got scene.arm_controller={self.scene.arm_controller!r}"
             )
-        if isinstance(self.perceive_every, bool) or not isinstance(self.perceive_every, int) or self.perceive_every < 1:
-            raise ValueError(f"perceive_every must be an integer >= 1, got {self.perceive_every!r}")
-        if self.settle_ticks < 0:
-            raise ValueError(f"settle_ticks must be >= 0, got {self.settle_ticks}")
+        check_int("perceive_every", self.perceive_every, minimum=1)
+        check_int("settle_ticks", self.settle_ticks, minimum=0)
         for name in ("keep_estimate_radius", "drop_distance", "jump_gate"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+            check_positive(name, getattr(self, name), "distance in metres")
         for name in ("grasp_depth", "place_depth"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+            check_non_negative(name, getattr(self, name), "distance in metres")
         if self.end_at not in ("place", "handover"):
             raise ValueError(f"end_at must be 'place' or 'handover', got {self.end_at!r}")
 
@@ -386,20 +380,21 @@ class HandoverEpisode:
         grip = self.scene.eef_position
         approach = np.zeros(3)
         approach[cfg.servo.approach_axis] = 1.0
-        found = not isinstance(pose, NotFound) and bool(np.all(np.isfinite(pose.position)))
-        if found and self._estimate is not None:
+        detected = pose if isinstance(pose, CupPose) and bool(np.all(np.isfinite(pose.position))) else None
+        if detected is not None and self._estimate is not None:
             # validation gate: the cup moves a few cm/s; a detection that jumps further is something else (a dark
             # part of the robot next to a cup the fingers hide)
-            jump = float(np.linalg.norm(np.asarray(pose.position) + cfg.grasp_depth * approach - self._estimate))
-            found = jump <= cfg.jump_gate
-        if not found:
+            jump = float(np.linalg.norm(np.asarray(detected.position) + cfg.grasp_depth * approach - self._estimate))
+            if not jump <= cfg.jump_gate:
+                detected = None
+        if detected is None:
             near = self._estimate is not None and float(np.linalg.norm(self._estimate - grip)) <= cfg.keep_estimate_radius
             if not near:  # too far to be the gripper hiding it: hold still (the controller's "not found")
                 self._estimate = None
                 self._found = False
             return
-        self._estimate = np.asarray(pose.position, dtype=np.float64) + cfg.grasp_depth * approach
-        self._rotation_estimate = np.asarray(pose.rotation, dtype=np.float64)
+        self._estimate = np.asarray(detected.position, dtype=np.float64) + cfg.grasp_depth * approach
+        self._rotation_estimate = np.asarray(detected.rotation, dtype=np.float64)
         self._found = True
 
     def _on_transition(self, phase: Phase) -> None:
@@ -472,7 +467,7 @@ class HandoverEpisode:
 
     def _touches_hand(self) -> bool:
         m, d = self.scene.sim.model._model, self.scene.sim.data._data
-        hand = set(self.scene._hand_geom_ids)
+        hand = set(self.scene.hand_geom_ids)
         for i in range(d.ncon):
             g1, g2 = int(d.contact[i].geom1), int(d.contact[i].geom2)
             other = g2 if g1 in hand else g1 if g2 in hand else None
@@ -497,7 +492,7 @@ class HandoverEpisode:
         elif cfg.end_at == "handover" and ctl.phase is Phase.CARRY:
             self._end(Outcome.SUCCESS, "the operator let go and the robot holds the cup")
         elif ctl.phase is Phase.DONE:
-            ok = scene._check_success()
+            ok = scene.cup_placed
             self._end(Outcome.SUCCESS if ok else Outcome.DROP, "cup placed" if ok else "cup not standing on the target")
         elif scene.truncated:
             self._end(Outcome.TIMEOUT, "time limit")

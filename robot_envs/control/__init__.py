@@ -1,0 +1,53 @@
+"""Control logic of the cup handover: the stepped servo and the handover state machine that drives it.
+
+Paper: Sec. III-A, Eq. (6)-(8) and Table I (:mod:`robot_envs.control.servo`) and Sec. IV, Fig. 9-10
+(:mod:`robot_envs.control.handover`).
+
+Pure logic on plain Python and numpy: this package imports neither robosuite, nor mujoco, nor OpenCV, so that
+the controllers run and are tested without a simulator. The scene's episode (:mod:`robot_envs.episode`) feeds
+them its measurements.
+"""
+
+from robot_envs.control.handover import (
+    GripperCommand,
+    HandoverConfig,
+    HandoverController,
+    HandoverOutput,
+    Phase,
+    Transition,
+    TransitionLog,
+)
+from robot_envs.control.servo import (
+    AXIS_NAMES,
+    DEFAULT_SPEED_RANGES,
+    TABLE_I_BOUNDS,
+    TABLE_I_BOUNDS_MM,
+    ServoConfig,
+    ServoOutput,
+    ServoStatus,
+    SteppedServo,
+    area_of,
+    direction_flag,
+    ramp_step,
+)
+
+__all__ = [
+    "AXIS_NAMES",
+    "DEFAULT_SPEED_RANGES",
+    "TABLE_I_BOUNDS",
+    "TABLE_I_BOUNDS_MM",
+    "GripperCommand",
+    "HandoverConfig",
+    "HandoverController",
+    "HandoverOutput",
+    "Phase",
+    "ServoConfig",
+    "ServoOutput",
+    "ServoStatus",
+    "SteppedServo",
+    "Transition",
+    "TransitionLog",
+    "area_of",
+    "direction_flag",
+    "ramp_step",
+]

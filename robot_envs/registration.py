@@ -1,0 +1,30 @@
+"""Registration of ``robot_envs/CupHandover-v0`` with Gymnasium, by entry-point string.
+
+Light: registering imports neither the environment nor robosuite; ``gymnasium.make`` imports
+:mod:`robot_envs.gym_env` (and through it the simulator) only when it builds the env.
+
+:func:`register_envs` runs when ``robot_envs`` is imported, and it is the package's ``gymnasium.envs`` entry point
+(``pyproject.toml``), the plugin hook of Gymnasium releases before 1.0, which call it inside
+``gymnasium.register``'s namespace ``robot_envs`` at ``import gymnasium``. Gymnasium 1.x no longer reads that
+entry point; there, ``gym.make("robot_envs:robot_envs/CupHandover-v0")`` imports the package (light) and makes
+the env in one call.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+#: The environment's Gymnasium id
+ENV_ID = "robot_envs/CupHandover-v0"
+#: Where ``gymnasium.make`` finds the environment class (imported only when the env is made)
+ENTRY_POINT = "robot_envs.gym_env:CupHandoverEnv"
+
+
+def register_envs() -> None:
+    """Register :data:`ENV_ID` unless it is registered already (a second call does nothing)."""
+    if ENV_ID not in gymnasium.registry:
+        # the scene reports its own time limit as a truncation: no TimeLimit wrapper
+        gymnasium.register(id=ENV_ID, entry_point=ENTRY_POINT)
+
+
+__all__ = ["ENTRY_POINT", "ENV_ID", "register_envs"]
