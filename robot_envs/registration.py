@@ -12,7 +12,8 @@ the env in one call.
 
 from __future__ import annotations
 
-import gymnasium
+# from the submodule, not the package: Gymnasium < 1.0 calls its plugins while `gymnasium` is still being imported
+from gymnasium.envs.registration import register, registry
 
 #: The environment's Gymnasium id
 ENV_ID = "robot_envs/CupHandover-v0"
@@ -22,9 +23,9 @@ ENTRY_POINT = "robot_envs.gym_env:CupHandoverEnv"
 
 def register_envs() -> None:
     """Register :data:`ENV_ID` unless it is registered already (a second call does nothing)."""
-    if ENV_ID not in gymnasium.registry:
+    if ENV_ID not in registry:
         # the scene reports its own time limit as a truncation: no TimeLimit wrapper
-        gymnasium.register(id=ENV_ID, entry_point=ENTRY_POINT)
+        register(id=ENV_ID, entry_point=ENTRY_POINT)
 
 
 __all__ = ["ENTRY_POINT", "ENV_ID", "register_envs"]

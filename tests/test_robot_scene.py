@@ -101,6 +101,62 @@ def test_hand_moves_pauses_and_releases_the_cup(env):
     assert float(np.ravel(obs["hand_holds_cup"])[0]) == 0.0
 
 
+def test_public_hand_geoms_and_cup_placed(env):
+    import mujoco
+
+    from robot_envs.scene import mat_to_quat
+
+    env.reset(seed=3)
+    m = env.sim.model._model
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in env.hand_geom_ids]
+    assert names == ["hand_palm", "hand_forearm"]
+    assert not env.cup_placed and not env._check_success()  # in the operator's hand
+    env.release()
+    # stood upright on the target spot (object Y up), nobody holding it
+    upright = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    addr = env._cup_qpos_addr
+    env.sim.data._data.qpos[addr : addr + 3] = env.target_position
+    env.sim.data._data.qpos[addr + 3 : addr + 7] = mat_to_quat(upright)
+    env.sim.forward()
+    assert env.cup_placed and env._check_success()
+    env.sim.data._data.qpos[addr : addr + 3] = env.target_position + np.array([0.2, 0.0, 0.0])  # beside the spot
+    env.sim.forward()
+    assert not env.cup_placed
+
+
+def test_pipeline_runs_on_any_camera(env):
+    """The pipeline needs only the Camera protocol: a recorded frame gives the estimate the scene gives."""
+    env.reset(seed=4)
+    env.rgbd_renderer.invalidate_roi()
+    frame = env.rgbd_renderer.render()
+
+    class Recording:
+        roi: Roi | None = None
+
+        def render(self, roi: Roi | None = None):
+            assert roi is None  # a recording has the full frame only
+            return frame
+
+        def invalidate_roi(self) -> None:
+            self.roi = None
+
+    class RecordedCamera:
+        rgbd_renderer = Recording()
+        intrinsics = env.intrinsics
+        pose = env.camera_to_world()
+
+        def camera_to_world(self):
+            return self.pose
+
+    pose = perceive(RecordedCamera(), use_roi=False)
+    expected = env.perceive(use_roi=False)
+    assert isinstance(pose, CupPose) and isinstance(expected, CupPose)
+    np.testing.assert_array_equal(pose.position, expected.position)
+    np.testing.assert_array_equal(pose.rotation, expected.rotation)
+    with pytest.raises(ValueError, match="rng must be a numpy Generator when noise is enabled"):
+        perceive(RecordedCamera(), noise=SensorNoise(enabled=True), use_roi=False)
+
+
 def test_wrist_force_baseline_and_frames(env):
     env.reset(seed=1)
     zero = np.zeros(env.action_dim)
