@@ -7,11 +7,12 @@ real camera's.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from robot_envs.validation import check_non_negative
 
 
 @dataclass(frozen=True)
@@ -37,9 +38,7 @@ class SensorNoise:
 
     def __post_init__(self) -> None:
         for name in ("depth_sigma_1m", "depth_step", "rgb_sigma"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {value}")
+            check_non_negative(name, getattr(self, name))
 
     def depth_sigma(self, z: float | NDArray[np.float32]) -> float | NDArray[np.float32]:
         """Standard deviation of the depth noise at depth ``z`` metres."""
