@@ -240,6 +240,7 @@ def perceive(
         t0 = time.perf_counter()
         frame = renderer.render(attempt)
         t1 = time.perf_counter()
+        # no generator only with the noise off (checked above), when the frame passes unchanged
         rgb, depth = (frame.rgb, frame.depth) if rng is None else noise.apply(frame.rgb, frame.depth, rng)
         frame = Frame(rgb=rgb, depth=depth, roi=frame.roi)
         t2 = time.perf_counter()
