@@ -117,6 +117,8 @@ def _violations(prefix: str, forbidden: tuple[str, ...]) -> list[str]:
         ("sb3_noisy_a3c.noisy", ("sb3_noisy_a3c.policies", "sb3_noisy_a3c.a3c", "sb3_noisy_a3c.ppo")),
         # the pose pipeline is pure geometry and image processing: the scene hands it a camera
         ("robot_envs.perception", ("robot_envs.scene", "robot_envs.episode", "robot_envs.gym_env")),
+        # the controllers are pure logic: the episode drives them, they know no simulator
+        ("robot_envs.control", ("robot_envs.scene", "robot_envs.episode", "robot_envs.gym_env", "robot_envs.perception")),
     ],
 )
 def test_layers_import_only_downwards(layer: str, forbidden: tuple[str, ...]) -> None:
