@@ -28,12 +28,15 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
+from sb3_noisy_a3c.common.envs import required_reward_threshold
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
-from sb3_noisy_a3c.experiments import RunResult, build_model, plot_curves
+from sb3_noisy_a3c.experiments import build_model
+from sb3_noisy_a3c.report import RunResult, plot_curves, steps_counting_budget
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 ENV_ID = "CartPole-v0"
-THRESHOLD = 195.0
+#: The reward boundary: the env's registered ``reward_threshold`` (195)
+THRESHOLD = required_reward_threshold(ENV_ID)
 
 
 def _noisy_a3c(seed: int) -> BaseAlgorithm:
@@ -99,14 +102,8 @@ def run(seeds: list[int], max_steps: int, out_dir: Path) -> dict[str, Any]:
             print(f"{name:>28} seed {seed}: {recorder.solved_at or 'not reached'} steps ({wall:.1f} s)", flush=True)
     summary = {}
     for name, runs in results.items():
-        steps = [r["steps"] if r["steps"] is not None else max_steps for r in runs]
-        reached = [r["steps"] for r in runs if r["steps"] is not None]
         summary[name] = {
-            "median_steps": statistics.median(steps),
-            "min_steps": min(steps),
-            "max_steps": max(steps),
-            "reached": len(reached),
-            "runs": len(runs),
+            **steps_counting_budget([r["steps"] for r in runs], max_steps),
             "median_seconds": statistics.median([r["seconds"] or r["wall_s"] for r in runs]),
         }
     base = summary["SB3 A2C (defaults, 8 envs)"]["median_steps"]

@@ -432,7 +432,7 @@ def plot(runs: list[dict[str, Any]], tasks: Sequence[str], algos: Sequence[str],
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FuncFormatter
 
-    from sb3_noisy_a3c.experiments import smoothed_curve
+    from sb3_noisy_a3c.report import smoothed_curve
 
     tasks = [t for t in tasks if any(r["task"] == t for r in runs)]
     cols = min(3, len(tasks))

@@ -4,8 +4,9 @@ Paper: Sec. III-A (A3C makes the robot's servo decisions) and Sec. IV. Metrics a
 (NVlabs/handover-sim): success rate, mean accumulated time of the successful episodes, failure rates for hand
 contact, object drop and timeout (plus the safety stop), and the time to grasp and the peak contact force.
 
-    python -m benchmarks.handover_rl train --steps 1000000 --minutes 25   # model.zip, training.{csv,json,png}
-    python -m benchmarks.handover_rl plot [--agents DIR ...]      # training.png from the runs' training.csv
+    python -m benchmarks.handover_rl train --steps 1000000 --minutes 25   # model.zip, training.{json,png}, Monitor CSVs
+    python -m benchmarks.handover_rl train --steps 1000000 --resume       # continue from the latest checkpoint
+    python -m benchmarks.handover_rl plot [--agents DIR ...]      # training.png from the runs' Monitor CSVs
     python -m benchmarks.handover_rl evaluate --episodes 100      # scripted and trained, seeds 1000-1099
     python -m benchmarks.handover_rl evaluate --episodes 100 --scripted-only
     python -m benchmarks.handover_rl evaluate --agent-part 0/2 &  python -m benchmarks.handover_rl evaluate --agent-part 1/2
@@ -15,7 +16,10 @@ Both controllers run the same seeded episodes of ``robot_envs/CupHandover-v0`` (
 one move of the hand, perception every 4 control ticks, success once the operator has let go and the robot
 holds the cup alone; the carry and the place that follow are the state machine's alone). The scripted
 controller is the stepped servo's automatic mode (Eq. 7); the agent picks the direction flags. Writes
-benchmarks/results/handover_rl/{evaluation.json,evaluation.md,training.csv,training.json,training.png}.
+benchmarks/results/handover_rl/{evaluation.json,evaluation.md,training.json,training.png}; the training episodes
+go to SB3's Monitor CSVs (``<i>.monitor.csv``, with the outcome; read them with
+``stable_baselines3.common.results_plotter.load_results``) and its checkpoints to ``checkpoints/``. Runs made
+before kept their episodes in ``training.csv``, which ``plot`` still reads.
 """
 
 from __future__ import annotations
@@ -25,13 +29,14 @@ import csv
 import json
 import statistics
 import time
-from collections import Counter
+from collections import Counter, deque
 from pathlib import Path
 from typing import Any
 
 from robot_envs import ENV_ID
 from robot_envs.gym_env import CupHandoverEnv
 from robot_envs.handover import HandoverEpisode, Outcome
+from sb3_noisy_a3c.common.callbacks import latest_checkpoint
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS = Path(__file__).resolve().parent / "results" / "handover_rl"
@@ -39,75 +44,105 @@ PRESET = "improved-indep"
 EVAL_SEED = 1000  # evaluation seeds 1000.. are never used in training (training seeds come from the model's seed)
 
 
+#: Keys of the env's ``info`` that SB3's Monitor writes beside each episode's return, length and time
+MONITOR_KEYWORDS: tuple[str, ...] = ("outcome",)
+#: ``name_prefix`` of the CheckpointCallback's models (``checkpoints/model_<steps>_steps.zip``)
+CHECKPOINT_PREFIX = "model"
+
+
+def training_logs(out: Path, resume: bool) -> tuple[dict[str, Any], Path | None]:
+    """
+    Where a training run logs: SB3's Monitor CSVs (``out/<i>.monitor.csv``, one per scene, with the episode's
+    outcome) and the CheckpointCallback's models (``out/checkpoints``), so that SB3's
+    ``results_plotter.load_results(out)`` and ``rl_zoo3.plots`` read the run.
+
+    :param out: Folder of the run
+    :param resume: Continue from the latest checkpoint, appending to the Monitor CSVs (when there is one)
+    :return: ``make_env``'s ``monitor_kwargs`` and the checkpoint to continue from (None: a fresh run)
+    """
+    latest = latest_checkpoint(out / "checkpoints", CHECKPOINT_PREFIX) if resume else None
+    return {"info_keywords": MONITOR_KEYWORDS, "override_existing": latest is None}, latest
+
+
 def train(
-    steps: int | None, seed: int, out: Path, minutes: float | None = None, vec_env: str = "subproc", log_every: int = 20
+    steps: int | None,
+    seed: int,
+    out: Path,
+    minutes: float | None = None,
+    vec_env: str = "subproc",
+    log_every: int = 20,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """
-    Train NoisyA3C on the handover with the packaged zoo hyperparameters; save the model and a learning curve.
+    Train NoisyA3C on the handover with the packaged zoo hyperparameters; save the model and its logs.
 
-    :param steps: Env steps (default: the YAML's ``n_timesteps``)
+    The episodes go to SB3's Monitor CSVs in ``out`` and a checkpoint to ``out/checkpoints`` every 2,500
+    updates of the vectorised env (10k steps with 4 scenes), so that a long run can be cut short and continued.
+
+    :param steps: Env steps of the whole run (default: the YAML's ``n_timesteps``)
     :param seed: Seed of the model and the training envs
-    :param out: Folder of the model, ``training.csv`` and ``training.json``
+    :param out: Folder of the model, the Monitor CSVs, the checkpoints and ``training.json``
     :param minutes: A wall-clock budget: training stops at the first update after it (``None``: no budget)
     :param vec_env: ``"subproc"`` (one process per scene: the scenes step in parallel while the small policy
         network stays in this process) or ``"dummy"``
     :param log_every: Print a progress line every this many finished episodes
+    :param resume: Continue from the latest checkpoint in ``out/checkpoints`` up to ``steps`` (the envs start
+        anew from ``seed``); without one, or when False, start a fresh run
     """
     import torch as th
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+    from stable_baselines3.common.monitor import load_results
 
+    from sb3_noisy_a3c import NoisyA3C
     from sb3_noisy_a3c.experiments import build_model
 
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     if vec_env == "subproc":
         th.set_num_threads(1)  # a [64, 64] MLP: the cores belong to the scenes' processes
-    model, run = build_model(ENV_ID, PRESET, seed, vec_env=vec_env)
-    total = int(steps if steps is not None else run["n_timesteps"])
     out.mkdir(parents=True, exist_ok=True)
-    rows: list[dict[str, Any]] = []
+    monitor_kwargs, latest = training_logs(out, resume)
+    model, run = build_model(ENV_ID, PRESET, seed, vec_env=vec_env, monitor_dir=out, monitor_kwargs=monitor_kwargs)
+    if latest is not None:
+        model = NoisyA3C.load(latest, env=model.get_env(), device=model.device)
+        print(f"continuing from {latest} ({model.num_timesteps} steps)", flush=True)
+    first_step = int(model.num_timesteps)
+    total = int(steps if steps is not None else run["n_timesteps"])
+    recent: deque[tuple[float, bool, str]] = deque(maxlen=log_every)
+    finished = [0]
     start = time.perf_counter()
 
-    def save() -> None:
-        model.save(out / "model.zip")
-        with open(out / "training.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=["timesteps", "wall_s", "return", "length", "success", "outcome"])
-            writer.writeheader()
-            writer.writerows(rows)
-
-    class Curve(BaseCallback):
+    class Progress(BaseCallback):
         def _on_step(self) -> bool:
-            if self.n_calls % 2500 == 0:  # a checkpoint every 10k steps with 4 envs: a long run can be cut short
-                save()
             if minutes is not None and time.perf_counter() - start > 60 * minutes:
                 return False
             for info in self.locals["infos"]:
                 ep = info.get("episode")
                 if ep is not None:
-                    rows.append(
-                        {
-                            "timesteps": float(self.num_timesteps),
-                            "wall_s": time.perf_counter() - start,
-                            "return": float(ep["r"]),
-                            "length": float(ep["l"]),
-                            "success": float(info.get("outcome") == Outcome.SUCCESS.value),
-                            "outcome": str(info.get("outcome")),
-                        }
-                    )
-                    if len(rows) % log_every == 0:
-                        last = rows[-log_every:]
+                    outcome = str(info.get("outcome"))
+                    recent.append((float(ep["r"]), outcome == Outcome.SUCCESS.value, outcome))
+                    finished[0] += 1
+                    if finished[0] % log_every == 0:
                         print(
-                            f"{self.num_timesteps} steps, {len(rows)} episodes, {rows[-1]['wall_s'] / 60:.1f} min: "
-                            f"last {log_every} mean return {statistics.fmean(r['return'] for r in last):.2f}, "
-                            f"success {statistics.fmean(r['success'] for r in last):.0%} "
-                            f"({dict(Counter(r['outcome'] for r in last))})",
+                            f"{self.num_timesteps} steps, {finished[0]} episodes, "
+                            f"{(time.perf_counter() - start) / 60:.1f} min: "
+                            f"last {log_every} mean return {statistics.fmean(r[0] for r in recent):.2f}, "
+                            f"success {statistics.fmean(r[1] for r in recent):.0%} "
+                            f"({dict(Counter(r[2] for r in recent))})",
                             flush=True,
                         )
             return True
 
-    model.learn(total, callback=Curve())
+    # a checkpoint every 10k steps with 4 envs: a long run can be cut short and continued
+    checkpoint = CheckpointCallback(2500, str(out / "checkpoints"), name_prefix=CHECKPOINT_PREFIX)
+    model.learn(total - model.num_timesteps, callback=[checkpoint, Progress()], reset_num_timesteps=latest is None)
     wall = time.perf_counter() - start
-    save()
+    model.save(out / "model.zip")
+    train_env = model.get_env()
+    if train_env is not None:
+        train_env.close()  # flushes the Monitor files
     done = int(model.num_timesteps)
+    episodes = load_results(str(out))
+    success = (episodes["outcome"] == Outcome.SUCCESS.value).to_numpy(float) if len(episodes) else None
     summary = {
         "preset": PRESET,
         "seed": seed,
@@ -117,22 +152,51 @@ def train(
         "timesteps_asked": total,
         "budget_minutes": minutes,
         "wall_s": wall,
-        "env_steps_per_s": done / wall,
-        "episodes": len(rows),
-        "last_100_success": statistics.fmean(r["success"] for r in rows[-100:]) if rows else None,
+        "env_steps_per_s": (done - first_step) / wall,
+        "episodes": len(episodes),
+        "last_100_success": None if success is None else float(success[-100:].mean()),
+        "resumed_from": None if latest is None else str(latest),
         "provenance": record,
     }
     (out / "training.json").write_text(json.dumps(summary, indent=2) + "\n")
-    if rows:
-        plot_training({f"seed {seed}": out / "training.csv"}, out / "training.png")
+    if len(episodes):
+        plot_training({f"seed {seed}": out}, out / "training.png")
     return summary
+
+
+def training_curve(run: Path) -> tuple[Any, Any, Any]:
+    """
+    A run's training episodes in the order they finished: env steps, return and success (1 or 0).
+
+    :param run: A folder of SB3 Monitor CSVs with the ``outcome`` column (what :func:`train` writes; env steps
+        are the cumulated episode lengths, as ``results_plotter``'s ``X_TIMESTEPS``), or the ``training.csv``
+        of the runs made before (``timesteps``, ``return``, ``success`` columns)
+    """
+    import numpy as np
+
+    if run.is_dir():
+        from stable_baselines3.common.monitor import get_monitor_files, load_results
+        from stable_baselines3.common.results_plotter import X_TIMESTEPS, ts2xy
+
+        if get_monitor_files(str(run)):
+            df = load_results(str(run))
+            steps, ret = ts2xy(df, X_TIMESTEPS)
+            return steps.astype(float), ret.astype(float), (df["outcome"] == Outcome.SUCCESS.value).to_numpy(float)
+        run = run / "training.csv"
+    with open(run, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return (
+        np.array([float(r["timesteps"]) for r in rows]),
+        np.array([float(r["return"]) for r in rows]),
+        np.array([float(r["success"]) for r in rows]),
+    )
 
 
 def plot_training(runs: dict[str, Path], png_path: Path, window: int = 20) -> None:
     """
     Learning curves: the return and the success rate over a moving window of episodes, one line per run.
 
-    :param runs: Label -> ``training.csv`` written by :func:`train`
+    :param runs: Label -> a run's folder (its Monitor CSVs, see :func:`training_curve`) or ``training.csv``
     :param png_path: Where to write the figure
     :param window: Episodes in the moving average
     """
@@ -143,15 +207,11 @@ def plot_training(runs: dict[str, Path], png_path: Path, window: int = 20) -> No
     import numpy as np
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
-    for label, csv_path in runs.items():
-        with open(csv_path, newline="") as f:
-            rows = list(csv.DictReader(f))
-        if not rows:
-            raise ValueError(f"{csv_path} holds no finished episode")
-        steps = np.array([float(r["timesteps"]) for r in rows])
-        ret = np.array([float(r["return"]) for r in rows])
-        ok = np.array([float(r["success"]) for r in rows])
-        k = min(window, len(rows))
+    for label, path in runs.items():
+        steps, ret, ok = training_curve(path)
+        if not len(steps):
+            raise ValueError(f"{path} holds no finished episode")
+        k = min(window, len(steps))
         kernel = np.ones(k) / k
         (line,) = a.plot(steps[k - 1 :], np.convolve(ret, kernel, mode="valid"), label=label)
         a.plot(steps, ret, ".", alpha=0.25, color=line.get_color())
@@ -321,6 +381,9 @@ def main() -> None:
     p_train.add_argument("--seed", type=int, default=0)
     p_train.add_argument("--minutes", type=float, default=None, help="wall-clock budget of the training")
     p_train.add_argument("--vec-env", choices=("subproc", "dummy"), default="subproc", help="one process per scene, or one")
+    p_train.add_argument(
+        "--resume", action="store_true", help="continue from the latest checkpoint in OUT/checkpoints up to --steps"
+    )
     p_plot = sub.add_parser("plot", help="learning curves (training.png) from the training.csv of one or more runs")
     p_plot.add_argument("--agents", type=Path, nargs="+", default=None, help="folders of training runs; default: --out")
     p_eval = sub.add_parser("evaluate", help="scripted controller and trained agent on the same seeded episodes")
@@ -347,10 +410,11 @@ def main() -> None:
         p.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     if args.command == "train":
-        print(json.dumps(train(args.steps, args.seed, args.out, args.minutes, args.vec_env), indent=2))
+        summary = train(args.steps, args.seed, args.out, args.minutes, args.vec_env, resume=args.resume)
+        print(json.dumps(summary, indent=2))
         return
     if args.command == "plot":
-        runs = {_load_training(folder)[0]: folder / "training.csv" for folder in args.agents or [args.out]}
+        runs = {_load_training(folder)[0]: folder for folder in args.agents or [args.out]}
         plot_training(runs, args.out / "training.png")
         return
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile

@@ -25,12 +25,14 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback, StopTrainingOnRewardThreshold
 from stable_baselines3.common.env_util import make_vec_env
 
+from sb3_noisy_a3c.common.envs import required_reward_threshold
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import build_model
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 ENV_ID = "CartPole-v0"
-THRESHOLD = 195.0
+#: The reward boundary: the env's registered ``reward_threshold`` (195)
+THRESHOLD = required_reward_threshold(ENV_ID)
 EVAL_EVERY = 4096  # global env steps between evaluations
 CONFIGS: dict[str, dict[str, Any]] = {
     "K=1": {"n_workers": 1},

@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import statistics
 import time
 import traceback
 import warnings
@@ -33,10 +32,22 @@ from typing import Any
 
 import numpy as np
 
+from sb3_noisy_a3c.common.envs import is_atari, reward_threshold
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
-from sb3_noisy_a3c.experiments import PAPER_TABLE3, is_atari, run_one, smoothed_curve
+from sb3_noisy_a3c.experiments import run_one
 from sb3_noisy_a3c.presets import PRESETS, get_preset
+from sb3_noisy_a3c.report import (
+    PAPER_TABLE3,
+    curve_band,
+    format_steps,
+    mean_std,
+    read_episodes,
+    smoothed_curve,
+    steps_to_threshold,
+    threshold_line,
+    write_episodes,
+)
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results" / "table3"
 BASELINE, CANDIDATE = "a3c", "improved-indep"
@@ -127,10 +138,7 @@ def do_run(out: Path, env_id: str, preset: str, seed: int, timesteps: int, worke
         return record
     summary = {k: v for k, v in asdict(result).items() if k != "episodes"}
     record.update(status="ok", **summary)
-    with base.with_suffix(".csv").open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["env_steps", "seconds", "return", "length"])
-        writer.writerows(result.episodes)
+    write_episodes(result.episodes, base.with_suffix(".csv"))
     record_file.write_text(json.dumps(record, indent=1))
     return record
 
@@ -196,10 +204,7 @@ def bootstrap_gain(base: list[float], cand: list[float], reps: int = 10_000, see
 
 
 def _steps(runs: list[dict[str, Any]]) -> str:
-    reached = [r["steps_to_threshold"] for r in runs if r["steps_to_threshold"] is not None]
-    if not reached:
-        return f"not reached (0/{len(runs)})"
-    return f"{statistics.median(reached):,.0f} ({len(reached)}/{len(runs)})"
+    return format_steps(*steps_to_threshold([r["steps_to_threshold"] for r in runs]))
 
 
 def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
@@ -221,14 +226,15 @@ def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
         def fmt(values: list[float]) -> str:
             if not values:
                 return "missing"
-            return f"{statistics.fmean(values):.1f} ± {statistics.pstdev(values):.1f} (n={len(values)})"
+            mean, std = mean_std(values)
+            return f"{mean:.1f} ± {std:.1f} (n={len(values)})"
 
         gain = "n/a"
         if len(scores[BASELINE]) >= 2 and len(scores[CANDIDATE]) >= 2:
             g, lo, hi = bootstrap_gain(scores[BASELINE], scores[CANDIDATE])
             gain = f"{g:+.1f} % ({lo:+.1f} to {hi:+.1f})"
 
-        has_threshold = paper.get("max_score") == 200.0  # a reward threshold only for CartPole
+        has_threshold = reward_threshold(env_id) is not None  # CartPole's; the Atari games have none
         steps = {p: _steps(ok[p]) if has_threshold else "" for p in ok}
 
         lines.append(
@@ -246,6 +252,8 @@ def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
                     f"The paper's improved score on {env_id}, {paper['improved']}, exceeds the game's maximum "
                     f"({paper['max_score']:g}): no agent can reach it."
                 )
+    thresholds = [t for t in dict.fromkeys(reward_threshold(e) for e in budget.envs) if t is not None]
+    boundary = " / ".join(f"{t:g}" for t in thresholds) or "the reward threshold"
     notes += [
         f"Standard A3C = preset `{BASELINE}` (asynchronous updates, no noise, n-step returns); improved = "
         f"`{CANDIDATE}` (Kaiming independent noise, standardised GAE, averaged gradients).",
@@ -253,7 +261,7 @@ def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
         "(mean weights). Improvement: relative difference of the mean scores, with a 95 % percentile bootstrap "
         "interval over seeds.",
         "Steps to threshold: median global env steps until the mean of the last 100 training episodes of the "
-        "main learner reached 195 (runs that reached it / runs). The paper's -14.4 % is its claim for this "
+        f"main learner reached {boundary} (runs that reached it / runs). The paper's -14.4 % is its claim for this "
         "column (abstract).",
         "Missing runs: runs that crashed or have not been run; they are not in the statistics.",
     ]
@@ -272,8 +280,8 @@ def ablation_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
             if not ok and not any(r["env_id"] == env_id and r["preset"] == preset for r in rows):
                 continue
             scores = [r["eval_mean"] for r in ok]
-            score = f"{statistics.fmean(scores):.1f} ± {statistics.pstdev(scores):.1f}" if scores else "missing"
-            steps = _steps(ok) if env_id == "CartPole-v0" else ""
+            score = "{:.1f} ± {:.1f}".format(*mean_std(scores)) if scores else "missing"
+            steps = _steps(ok) if reward_threshold(env_id) is not None else ""
             lines.append(
                 f"| {env_id} | {preset} | {get_preset(preset).update} | {score} | {steps} | {len(budget.seeds) - len(ok)} |"
             )
@@ -344,16 +352,6 @@ def aggregate_markdown(agg: dict[str, Any]) -> str:
     )
 
 
-def _band(curves: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    mean = np.nanmean(curves, 0)
-    if len(curves) < 2:
-        return mean, mean, mean
-    idx = rng.integers(0, len(curves), size=(1000, len(curves)))
-    boot = np.nanmean(curves[idx], 1)
-    low, high = np.nanpercentile(boot, [2.5, 97.5], axis=0)
-    return mean, low, high
-
-
 def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) -> Path:
     import matplotlib
 
@@ -371,21 +369,16 @@ def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) 
                 for seed in budget.seeds:
                     csv_file = run_path(out, env_id, preset, seed).with_suffix(".csv")
                     if csv_file.exists():
-                        data = np.loadtxt(csv_file, delimiter=",", skiprows=1, ndmin=2)
-                        runs.append([tuple(r) for r in data])
+                        runs.append(read_episodes(csv_file))
                 if not runs:
                     continue
                 horizon = max(max(e[axis] for e in r) for r in runs if r)
                 grid = np.linspace(0, horizon, 200)
                 curves = np.array([smoothed_curve(r, grid, axis=axis) for r in runs])
-                with np.errstate(all="ignore"), warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    mean, low, high = _band(curves, rng)
+                mean, low, high = curve_band(curves, rng)
                 (line,) = ax.plot(grid, mean, label=f"{preset} ({len(runs)} seeds)")
                 ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
-            threshold = 195.0 if env_id == "CartPole-v0" else None
-            if threshold is not None:
-                ax.axhline(threshold, color="grey", linestyle="--", linewidth=1)
+            threshold_line(ax, reward_threshold(env_id))
             ax.set_title(env_id)
             ax.set_xlabel("environment steps" if axis == 0 else "wall-clock seconds")
             ax.set_ylabel("training return (rolling mean of 20 episodes)")

@@ -83,7 +83,7 @@ class _Window(BaseCallback):
 
 
 def _build(candidate: str, env_id: str, n_envs: int, n_steps: int, seed: int) -> Any:
-    from sb3_noisy_a3c.experiments import register_ale
+    from sb3_noisy_a3c.common.envs import register_ale
 
     register_ale()
     if candidate == "sb3-a2c":

@@ -18,7 +18,7 @@ import gymnasium as gym
 import yaml
 
 from sb3_noisy_a3c import __version__
-from sb3_noisy_a3c.experiments import is_atari, make_env, register_ale
+from sb3_noisy_a3c.common.envs import is_atari, make_env, register_ale
 from sb3_noisy_a3c.presets import PRESETS
 
 ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")

@@ -102,7 +102,7 @@ def test_presets_keep_the_paper_settings_where_the_yaml_is_silent():
 def test_make_env_in_subprocesses_and_bad_vec_env():
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    from sb3_noisy_a3c.experiments import make_env
+    from sb3_noisy_a3c.common.envs import make_env
 
     env = make_env("CartPole-v0", 2, seed=0, vec_env="subproc")
     try:
@@ -117,7 +117,7 @@ def test_make_env_in_subprocesses_and_bad_vec_env():
 def test_registered_env_imports_the_entry_points_module():
     import pickle
 
-    from sb3_noisy_a3c.experiments import RegisteredEnv
+    from sb3_noisy_a3c.common.envs import RegisteredEnv
 
     maker = pickle.loads(pickle.dumps(RegisteredEnv("CartPole-v0")))
     assert maker.module == "gymnasium.envs.classic_control.cartpole"

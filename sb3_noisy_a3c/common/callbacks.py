@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import re
 import time
 from collections import deque
+from pathlib import Path
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
@@ -61,3 +63,16 @@ class EpisodeRecorder(BaseCallback):
                 if self.stop:
                     return False
         return True
+
+
+def latest_checkpoint(folder: str | Path, name_prefix: str = "rl_model") -> Path | None:
+    """
+    The newest model saved by SB3's ``CheckpointCallback`` in ``folder`` (``{name_prefix}_{steps}_steps.zip``,
+    the most steps), to continue a run from; None when there is none.
+
+    :param folder: The callback's ``save_path``
+    :param name_prefix: The callback's ``name_prefix``
+    """
+    pattern = re.compile(rf"{re.escape(name_prefix)}_(\d+)_steps\.zip")
+    found = [(int(m.group(1)), p) for p in Path(folder).glob(f"{name_prefix}_*_steps.zip") if (m := pattern.fullmatch(p.name))]
+    return max(found)[1] if found else None

@@ -1,0 +1,145 @@
+"""
+Building environments by id: ALE registration, the picklable env factory and the vectorised envs.
+
+The CLI, the experiment harness and the benchmarks build their envs here. This module sits on top of
+:mod:`sb3_noisy_a3c.common.atari` (the fast Atari ``VecEnv``) and imports nothing above ``common/``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+from sb3_noisy_a3c.common.atari import make_atari_vec_env, monitor_t_start, register_ale
+
+__all__ = [
+    "VEC_ENVS",
+    "RegisteredEnv",
+    "is_atari",
+    "make_env",
+    "register_ale",
+    "required_reward_threshold",
+    "reward_threshold",
+]
+
+
+def is_atari(env_id: str) -> bool:
+    """
+    Whether ``env_id`` is an ALE game (registered by ale-py when it is installed).
+
+    :param env_id: Gymnasium environment id
+    """
+    return register_ale() and "ale_py" in str(gym.spec(env_id).entry_point)
+
+
+def reward_threshold(env_id: str) -> float | None:
+    """
+    The reward boundary of ``env_id``: its Gymnasium spec's ``reward_threshold`` (195 for CartPole-v0),
+    None for envs registered without one (the Atari games).
+
+    The one source of the threshold of the steps-to-threshold figures, their tables and their plots.
+
+    :param env_id: Gymnasium environment id
+    """
+    register_ale()
+    threshold = gym.spec(env_id).reward_threshold
+    return None if threshold is None else float(threshold)
+
+
+def required_reward_threshold(env_id: str) -> float:
+    """
+    :func:`reward_threshold`, for figures that need one: a ValueError for an env registered without it.
+
+    :param env_id: Gymnasium environment id
+    """
+    threshold = reward_threshold(env_id)
+    if threshold is None:
+        raise ValueError(
+            f"{env_id!r} is registered without a reward_threshold; accepted: an env that has one (CartPole-v0: 195)"
+        )
+    return threshold
+
+
+class RegisteredEnv:
+    """
+    A picklable ``gym.make(env_id)`` that first imports the module of the id's entry point, so that a subprocess
+    (SB3's ``SubprocVecEnv`` starts them with forkserver or spawn) finds ids that importing a package registers,
+    such as ``robot_envs/CupHandover-v0``.
+
+    :param env_id: Gymnasium environment id
+    """
+
+    def __init__(self, env_id: str) -> None:
+        entry = gym.spec(env_id).entry_point
+        self.env_id = env_id
+        self.module = entry.split(":")[0] if isinstance(entry, str) else None
+
+    def __call__(self, **kwargs: Any) -> gym.Env:
+        if self.module is not None:
+            importlib.import_module(self.module)
+        return gym.make(self.env_id, **kwargs)
+
+
+#: Accepted names of ``make_env``'s ``vec_env``
+VEC_ENVS: dict[str, type[DummyVecEnv] | type[SubprocVecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+
+
+def make_env(
+    env_id: str,
+    n_envs: int,
+    seed: int,
+    evaluation: bool = False,
+    vec_env: str = "dummy",
+    monitor_dir: str | Path | None = None,
+    monitor_kwargs: dict[str, Any] | None = None,
+) -> VecEnv:
+    """
+    Vectorised environments: the C++ Atari vector env with SB3's Atari preprocessing
+    (:func:`~sb3_noisy_a3c.common.atari.make_atari_vec_env`) for ALE games, Monitor-wrapped copies otherwise.
+
+    :param env_id: Gymnasium environment id
+    :param n_envs: Number of copies
+    :param seed: Seed of the first copy (copy i gets seed + i)
+    :param evaluation: For ALE games, whole games with unclipped rewards (the true score)
+    :param vec_env: ``"dummy"`` (all copies in this process) or ``"subproc"`` (one process per copy, as rl-zoo's
+        ``--vec-env subproc``: for envs whose step costs more than the policy, such as the robot's); ALE games
+        always use the C++ vector env, which has its own threads
+    :param monitor_dir: Folder of SB3's Monitor CSVs (``{i}.monitor.csv``, one per copy; for ALE games one
+        ``monitor.csv`` with the true game scores), as ``make_vec_env``'s; None: no file
+    :param monitor_kwargs: Further arguments of SB3's ``Monitor`` (e.g. ``info_keywords``, ``override_existing``);
+        for ALE games ``override_existing`` only. With ``override_existing=False`` (a resumed run) the rows are
+        appended to the earlier run's files and timed on their clock
+    """
+    if vec_env not in VEC_ENVS:
+        raise ValueError(f"vec_env must be one of {sorted(VEC_ENVS)}, got {vec_env!r}")
+    if is_atari(env_id):
+        monitor_file = None if monitor_dir is None else str(Path(monitor_dir) / "monitor.csv")
+        extra = {k: v for k, v in (monitor_kwargs or {}).items() if k == "override_existing"}
+        if set(monitor_kwargs or {}) - set(extra):
+            given = sorted(monitor_kwargs or {})
+            raise ValueError(f"for ALE games monitor_kwargs accepts override_existing only, got {given}")
+        return make_atari_vec_env(env_id, n_envs=n_envs, seed=seed, evaluation=evaluation, monitor_file=monitor_file, **extra)
+    appending = monitor_dir is not None and not (monitor_kwargs or {}).get("override_existing", True)
+    # files of an earlier run: their clocks (Monitor's appended rows have no header line of their own)
+    starts = [monitor_t_start(Path(monitor_dir) / f"{i}.{Monitor.EXT}") for i in range(n_envs)] if appending else []
+    if appending and None in starts:  # a missing or headerless file: start every file anew
+        monitor_kwargs = {**(monitor_kwargs or {}), "override_existing": True}
+        starts = []
+    env = make_vec_env(
+        RegisteredEnv(env_id),
+        n_envs=n_envs,
+        seed=seed,
+        vec_env_cls=VEC_ENVS[vec_env],
+        monitor_dir=None if monitor_dir is None else str(monitor_dir),
+        monitor_kwargs=monitor_kwargs,
+    )
+    for i, start in enumerate(starts):
+        # SB3's load_results adds the header's t_start to each row's t and sorts by it: keep one clock per file
+        env.set_attr("t_start", start, indices=i)
+    return env
