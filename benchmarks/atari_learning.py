@@ -5,8 +5,12 @@ hyperparameters on the C++ vector env, and records every finished game's true (u
 
     python -m benchmarks.atari_learning --env BreakoutNoFrameskip-v4 --timesteps 2000000 --seed 0
 
-Partial results are written every ``--save-every`` steps (a run cut short keeps its curve). Writes
-``benchmarks/results/atari_<game>_<preset>_s<seed>.{csv,json,md,png}``. The reference points on the
+Partial results and a checkpoint of the model are written every ``--save-every`` steps: a run cut short
+keeps its curve, and ``--resume`` continues it from the latest checkpoint. Writes
+``benchmarks/results/atari_<game>_<preset>_s<seed>.{json,md,png}``; the games go to the SB3 Monitor CSV
+``atari_<game>_<preset>_s<seed>/monitor.csv`` (true scores, with an ``env_steps`` column; read it with
+``stable_baselines3.common.results_plotter.load_results``) and the checkpoints to ``.../checkpoints/``.
+Runs made before kept their games in ``atari_<game>_<preset>_s<seed>.csv``. The reference points on the
 plot are SB3 A2C with rl-zoo's Atari hyperparameters (16 envs, seed 0), measured on this project's
 machine kind (see ``docs/benchmarks.md``).
 """
@@ -14,16 +18,17 @@ machine kind (see ``docs/benchmarks.md``).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+import pandas
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
-from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
+from sb3_noisy_a3c import NoisyA3C
+from sb3_noisy_a3c.common.callbacks import MonitorWriter, latest_checkpoint
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import build_model
 
@@ -36,9 +41,9 @@ RANDOM_PLAY: dict[str, float] = {"BreakoutNoFrameskip-v4": 1.4, "PongNoFrameskip
 class _Saver(BaseCallback):
     """Write the results so far every ``every`` env steps."""
 
-    def __init__(self, every: int, save: Any) -> None:
+    def __init__(self, every: int, save: Any, start: int = 0) -> None:
         super().__init__()
-        self.every, self.save, self.next = every, save, every
+        self.every, self.save, self.next = every, save, (start // every + 1) * every
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next:
@@ -53,6 +58,24 @@ def last_mean(episodes: list[tuple[int, float, float, int]], upto: int | None = 
     return float(np.mean(scores[-n:])) if scores else None
 
 
+def read_games(run: Path) -> list[tuple[int, float, float, int]]:
+    """
+    The games of a run from its Monitor CSV (:class:`~sb3_noisy_a3c.common.callbacks.MonitorWriter`'s):
+    (env steps at the game's end, seconds, true score, length in frames), in the order they finished.
+
+    :param run: The run's folder
+    """
+    path = run / "monitor.csv"
+    if not path.exists():
+        return []
+    # the file's own order (load_results sorts by time, which two games ending in one step may share)
+    df = pandas.read_csv(path, comment="#")
+    return [
+        (int(steps), float(t), float(score), int(length))
+        for steps, t, score, length in zip(df["env_steps"], df["t"], df["r"], df["l"], strict=True)
+    ]
+
+
 def write(
     out: Path,
     env_id: str,
@@ -61,14 +84,10 @@ def write(
     budget: int,
     steps: int,
     wall: float,
-    recorder: EpisodeRecorder,
     info: dict[str, Any],
+    first_step: int = 0,
 ) -> None:
-    episodes = recorder.episodes
-    with out.with_suffix(".csv").open("w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["env_steps", "seconds", "score", "length"])
-        writer.writerows(episodes)
+    episodes = read_games(out)
     checkpoints = {n: last_mean(episodes, n) for n in sorted({*REFERENCE.get(env_id, {}), steps}) if n <= steps}
     summary: dict[str, Any] = {
         "env_id": env_id,
@@ -77,7 +96,7 @@ def write(
         "budget": budget,
         "steps": steps,
         "wall_s": wall,
-        "steps_per_s": steps / wall if wall > 0 else None,
+        "steps_per_s": (steps - first_step) / wall if wall > 0 else None,
         "games": len(episodes),
         "mean_last_100": last_mean(episodes),
         "mean_last_100_at": checkpoints,
@@ -128,27 +147,41 @@ def plot(path: Path, env_id: str, preset: str, seed: int, episodes: list[tuple[i
     plt.close(fig)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", default="BreakoutNoFrameskip-v4")
     parser.add_argument("--preset", default="improved-indep")
     parser.add_argument("--timesteps", type=int, default=2_000_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--save-every", type=int, default=100_000)
-    parser.add_argument("--out", type=Path, default=None, help="output path without suffix")
-    args = parser.parse_args()
+    parser.add_argument("--out", type=Path, default=None, help="output path without suffix (also the run's folder)")
+    parser.add_argument(
+        "--resume", action="store_true", help="continue from the latest checkpoint in OUT/checkpoints up to --timesteps"
+    )
+    parser.add_argument("--n-envs", type=int, default=None, help="games per learner (default: the YAML's)")
+    args = parser.parse_args(argv)
     game = args.env.split("/")[-1].split("NoFrameskip")[0].split("-")[0].lower()
     out = args.out or RESULTS_DIR / f"atari_{game}_{args.preset}_s{args.seed}"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    model, _ = build_model(args.env, args.preset, args.seed)
-    recorder = EpisodeRecorder(threshold=None, stop=False)
+    out.mkdir(parents=True, exist_ok=True)
+    latest = latest_checkpoint(out / "checkpoints", "model") if args.resume else None
+    model, _ = build_model(args.env, args.preset, args.seed, n_envs=args.n_envs)
+    if latest is not None:  # the games start anew from the seed; the model goes on where it was saved
+        model = NoisyA3C.load(latest, env=model.get_env(), device=model.device)
+        print(f"continuing from {latest} ({model.num_timesteps:,} steps)", flush=True)
+    first_step = int(model.num_timesteps)
     info = provenance()  # of the code as it starts: later edits of the checkout do not change this run
     start = time.perf_counter()
 
     def save(steps: int) -> None:
-        write(out, args.env, args.preset, args.seed, args.timesteps, steps, time.perf_counter() - start, recorder, info)
+        wall = time.perf_counter() - start
+        write(out, args.env, args.preset, args.seed, args.timesteps, steps, wall, info, first_step)
 
-    model.learn(args.timesteps, callback=[recorder, _Saver(args.save_every, save)])
+    callbacks = [
+        MonitorWriter(out / "monitor.csv", override_existing=latest is None),
+        CheckpointCallback(max(1, args.save_every // model.n_envs), str(out / "checkpoints"), name_prefix="model"),
+        _Saver(args.save_every, save, first_step),
+    ]
+    model.learn(args.timesteps - first_step, callback=callbacks, reset_num_timesteps=latest is None)
     save(model.num_timesteps)
     print(out.with_suffix(".md").read_text())
 

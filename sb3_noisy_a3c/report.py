@@ -206,9 +206,7 @@ def format_table(env_id: str, summary: dict[str, Any], baseline: str, candidate:
     return "\n".join(lines) + "\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
 
 
-def smoothed_curve(
-    episodes: Sequence[tuple[int, float, float, int]], grid: np.ndarray, window: int = 20, axis: int = 0
-) -> np.ndarray:
+def smoothed_curve(episodes: Sequence[Sequence[float]], grid: np.ndarray, window: int = 20, axis: int = 0) -> np.ndarray:
     """
     Rolling mean of episode returns, interpolated on a grid of env steps (or seconds).
 

@@ -12,7 +12,6 @@ episode (the game goes on), FIRE starts each life, rewards are clipped to their 
 from __future__ import annotations
 
 import itertools
-import json
 import os
 import time
 from collections.abc import Sequence
@@ -20,7 +19,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.monitor import Monitor, ResultsWriter
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 #: ALE action index of FIRE in the minimal action sets that have it
@@ -39,28 +38,6 @@ def register_ale() -> bool:
         return False
     gym.register_envs(ale_py)
     return True
-
-
-def monitor_t_start(path: str | os.PathLike[str]) -> float | None:
-    """
-    The ``t_start`` in the header line of an SB3 Monitor CSV; None when the file is missing or has no header.
-
-    A run that appends to its Monitor files measures its times from this start, as SB3's ``load_results`` adds
-    it to every row's ``t`` and sorts by the sum.
-
-    :param path: A ``*.monitor.csv`` file
-    """
-    try:
-        with open(path) as fh:
-            first = fh.readline()
-    except FileNotFoundError:
-        return None
-    if not first.startswith("#"):
-        return None
-    try:
-        return float(json.loads(first[1:])["t_start"])
-    except (ValueError, KeyError, TypeError):
-        return None
 
 
 def _ale_spec(env_id: str) -> gym.envs.registration.EnvSpec:
@@ -110,11 +87,6 @@ class AtariVecEnv(VecEnv):
     :param max_num_frames_per_episode: Emulator frames after which a game is truncated
     :param num_threads: C++ threads per group (default: the CPU cores shared out between the groups)
     :param n_groups: Independent C++ vector envs the games are split into (1 or 2; 2 needs ``n_envs >= 2``)
-    :param monitor_file: Write every finished game (its ``info["episode"]``: true score, length, time) to this
-        CSV in SB3's ``Monitor`` format, so that SB3's ``results_plotter.load_results`` and ``rl_zoo3.plots``
-        read it (SB3's ``VecMonitor`` would sum the clipped rewards of each life instead); None: no file.
-        A pickled copy (a parallel learner's) does not write it.
-    :param override_existing: Start ``monitor_file`` anew (True) or append to it (False: a resumed run)
     """
 
     def __init__(
@@ -132,8 +104,6 @@ class AtariVecEnv(VecEnv):
         max_num_frames_per_episode: int = 108_000,
         num_threads: int | None = None,
         n_groups: int = 1,
-        monitor_file: str | None = None,
-        override_existing: bool = True,
     ) -> None:
         # ale-py is optional (the ``atari`` extra): imported when a game is built, not with the package
         from ale_py import Action
@@ -205,16 +175,6 @@ class AtariVecEnv(VecEnv):
         self._start = time.time()
         #: Seconds spent blocked waiting for the C++ threads (the env's share of a learner's time)
         self.wait_seconds = 0.0
-        self._monitor: ResultsWriter | None = None
-        if monitor_file is not None:
-            previous_start = None if override_existing else monitor_t_start(monitor_file)
-            if previous_start is not None:
-                # appended games keep the file's clock, so that load_results orders them after the earlier ones
-                self._start = previous_start
-            header = {"t_start": self._start, "env_id": f"{game} (AtariVecEnv)"}
-            # appending needs the header of an earlier run there
-            fresh = previous_start is None
-            self._monitor = ResultsWriter(monitor_file, header=header, override_existing=fresh)
 
     def reset(self) -> VecEnvObs:
         """Start every game anew, seeded by the last ``seed()`` call."""
@@ -299,8 +259,6 @@ class AtariVecEnv(VecEnv):
                     info["terminal_observation"] = final_obs[i] if final_obs is not None else obs[i].copy()
                     info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                     info["episode"] = {"r": float(score[i]), "l": int(length[i]), "t": round(now - self._start, 6)}
-                    if self._monitor is not None:
-                        self._monitor.write_row(info["episode"])
                     score[i] = 0.0
                     length[i] = 0
                 else:
@@ -321,11 +279,9 @@ class AtariVecEnv(VecEnv):
         self.__init__(**state["init_kwargs"])  # type: ignore[misc]
 
     def close(self) -> None:
-        """Stop the C++ threads (and close the Monitor file)."""
+        """Stop the C++ threads."""
         for ale in self._ales:
             ale.close()
-        if self._monitor is not None:
-            self._monitor.close()
 
     # The games live in C++: attribute access applies to this adapter itself, identically for every index.
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
@@ -379,8 +335,7 @@ def make_atari_vec_env(
     :param num_threads: C++ threads per group of games
     :param n_groups: Groups of games that step independently (default: 2 when ``n_envs >= 2``, which
         lets :class:`~sb3_noisy_a3c.NoisyA3C` act for one group while the other steps)
-    :param kwargs: Further :class:`AtariVecEnv` arguments (e.g. ``noop_max``, ``terminal_on_life_loss``,
-        ``monitor_file``)
+    :param kwargs: Further :class:`AtariVecEnv` arguments (e.g. ``noop_max``, ``terminal_on_life_loss``)
     """
     spec = _ale_spec(env_id)
     if n_envs < 1:

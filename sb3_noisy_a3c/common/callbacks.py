@@ -9,6 +9,9 @@ from pathlib import Path
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor, ResultsWriter
+
+from sb3_noisy_a3c.common.envs import monitor_t_start
 
 
 class EpisodeRecorder(BaseCallback):
@@ -76,3 +79,48 @@ def latest_checkpoint(folder: str | Path, name_prefix: str = "rl_model") -> Path
     pattern = re.compile(rf"{re.escape(name_prefix)}_(\d+)_steps\.zip")
     found = [(int(m.group(1)), p) for p in Path(folder).glob(f"{name_prefix}_*_steps.zip") if (m := pattern.fullmatch(p.name))]
     return max(found)[1] if found else None
+
+
+class MonitorWriter(BaseCallback):
+    """
+    Write every finished training episode (``info["episode"]``) to a CSV in SB3's Monitor format, with the
+    global env steps at its end in an ``env_steps`` column, so that SB3's ``results_plotter.load_results``
+    and ``rl_zoo3.plots`` read the run.
+
+    For vectorised envs that report Monitor's episodes themselves and cannot be wrapped by ``Monitor``:
+    :class:`~sb3_noisy_a3c.common.atari.AtariVecEnv` reports each whole game's true (unclipped) score,
+    where SB3's ``VecMonitor`` would sum the clipped rewards of each life.
+
+    :param filename: The CSV (SB3 adds ``.monitor.csv`` unless the name ends with ``monitor.csv``)
+    :param override_existing: Start the file anew (True) or append to it (False: a resumed run; the rows keep
+        the file's clock, as ``load_results`` orders them by time)
+    :param verbose: Verbosity level
+    """
+
+    def __init__(self, filename: str | Path, override_existing: bool = True, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.filename = str(filename)
+        self.override_existing = override_existing
+        self.writer: ResultsWriter | None = None
+        self.t_start = time.time()
+
+    def _init_callback(self) -> None:
+        path = self.filename if self.filename.endswith(Monitor.EXT) else f"{self.filename}.{Monitor.EXT}"
+        previous = None if self.override_existing else monitor_t_start(path)
+        self.t_start = time.time() if previous is None else previous
+        header: dict[str, float | str] = {"t_start": self.t_start, "env_id": "see the run's summary"}
+        self.writer = ResultsWriter(path, header=header, extra_keys=("env_steps",), override_existing=previous is None)
+
+    def _on_step(self) -> bool:
+        assert self.writer is not None, "the writer opens when training starts"
+        for info in self.locals.get("infos", []):
+            episode = info.get("episode")
+            if episode is not None:
+                row = {"r": float(episode["r"]), "l": int(episode["l"]), "t": round(time.time() - self.t_start, 6)}
+                self.writer.write_row({**row, "env_steps": self.num_timesteps})
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None

@@ -8,6 +8,8 @@ The CLI, the experiment harness and the benchmarks build their envs here. This m
 from __future__ import annotations
 
 import importlib
+import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -16,13 +18,14 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
-from sb3_noisy_a3c.common.atari import make_atari_vec_env, monitor_t_start, register_ale
+from sb3_noisy_a3c.common.atari import make_atari_vec_env, register_ale
 
 __all__ = [
     "VEC_ENVS",
     "RegisteredEnv",
     "is_atari",
     "make_env",
+    "monitor_t_start",
     "register_ale",
     "required_reward_threshold",
     "reward_threshold",
@@ -64,6 +67,28 @@ def required_reward_threshold(env_id: str) -> float:
             f"{env_id!r} is registered without a reward_threshold; accepted: an env that has one (CartPole-v0: 195)"
         )
     return threshold
+
+
+def monitor_t_start(path: str | os.PathLike[str]) -> float | None:
+    """
+    The ``t_start`` in the header line of an SB3 Monitor CSV; None when the file is missing or has no header.
+
+    A run that appends to its Monitor files measures its times from this start, as SB3's ``load_results`` adds
+    it to every row's ``t`` and sorts by the sum.
+
+    :param path: A ``*.monitor.csv`` file
+    """
+    try:
+        with open(path) as fh:
+            first = fh.readline()
+    except FileNotFoundError:
+        return None
+    if not first.startswith("#"):
+        return None
+    try:
+        return float(json.loads(first[1:])["t_start"])
+    except (ValueError, KeyError, TypeError):
+        return None
 
 
 class RegisteredEnv:
@@ -110,27 +135,29 @@ def make_env(
     :param vec_env: ``"dummy"`` (all copies in this process) or ``"subproc"`` (one process per copy, as rl-zoo's
         ``--vec-env subproc``: for envs whose step costs more than the policy, such as the robot's); ALE games
         always use the C++ vector env, which has its own threads
-    :param monitor_dir: Folder of SB3's Monitor CSVs (``{i}.monitor.csv``, one per copy; for ALE games one
-        ``monitor.csv`` with the true game scores), as ``make_vec_env``'s; None: no file
-    :param monitor_kwargs: Further arguments of SB3's ``Monitor`` (e.g. ``info_keywords``, ``override_existing``);
-        for ALE games ``override_existing`` only. With ``override_existing=False`` (a resumed run) the rows are
-        appended to the earlier run's files and timed on their clock
+    :param monitor_dir: Folder of SB3's Monitor CSVs (``{i}.monitor.csv``, one per copy), as ``make_vec_env``'s;
+        None: no file. Not for ALE games (see :class:`~sb3_noisy_a3c.common.callbacks.MonitorWriter`)
+    :param monitor_kwargs: Further arguments of SB3's ``Monitor`` (e.g. ``info_keywords``, ``override_existing``).
+        With ``override_existing=False`` (a resumed run) the rows are appended to the earlier run's files and
+        timed on their clock
     """
     if vec_env not in VEC_ENVS:
         raise ValueError(f"vec_env must be one of {sorted(VEC_ENVS)}, got {vec_env!r}")
     if is_atari(env_id):
-        monitor_file = None if monitor_dir is None else str(Path(monitor_dir) / "monitor.csv")
-        extra = {k: v for k, v in (monitor_kwargs or {}).items() if k == "override_existing"}
-        if set(monitor_kwargs or {}) - set(extra):
-            given = sorted(monitor_kwargs or {})
-            raise ValueError(f"for ALE games monitor_kwargs accepts override_existing only, got {given}")
-        return make_atari_vec_env(env_id, n_envs=n_envs, seed=seed, evaluation=evaluation, monitor_file=monitor_file, **extra)
-    appending = monitor_dir is not None and not (monitor_kwargs or {}).get("override_existing", True)
-    # files of an earlier run: their clocks (Monitor's appended rows have no header line of their own)
-    starts = [monitor_t_start(Path(monitor_dir) / f"{i}.{Monitor.EXT}") for i in range(n_envs)] if appending else []
-    if appending and None in starts:  # a missing or headerless file: start every file anew
-        monitor_kwargs = {**(monitor_kwargs or {}), "override_existing": True}
-        starts = []
+        if monitor_dir is not None or monitor_kwargs:
+            raise ValueError(
+                f"{env_id!r} runs on the C++ Atari vector env, which SB3's Monitor cannot wrap (and VecMonitor would "
+                "log the clipped rewards of each life); accepted: monitor_dir=None, and for the true game scores "
+                "the callback sb3_noisy_a3c.common.callbacks.MonitorWriter"
+            )
+        return make_atari_vec_env(env_id, n_envs=n_envs, seed=seed, evaluation=evaluation)
+    starts: list[float | None] = []
+    if monitor_dir is not None and not (monitor_kwargs or {}).get("override_existing", True):
+        # files of an earlier run: their clocks (Monitor's appended rows have no header line of their own)
+        starts = [monitor_t_start(Path(monitor_dir) / f"{i}.{Monitor.EXT}") for i in range(n_envs)]
+        if None in starts:  # a missing or headerless file: start every file anew
+            monitor_kwargs = {**(monitor_kwargs or {}), "override_existing": True}
+            starts = []
     env = make_vec_env(
         RegisteredEnv(env_id),
         n_envs=n_envs,
