@@ -1,0 +1,207 @@
+"""Env building (common/envs.py), the report pipeline (report.py) and the SB3 logs the benchmarks write."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.monitor import load_results
+
+from sb3_noisy_a3c import NoisyA3C
+from sb3_noisy_a3c.common.callbacks import EpisodeRecorder, MonitorWriter, latest_checkpoint
+from sb3_noisy_a3c.common.envs import make_env, monitor_t_start, required_reward_threshold, reward_threshold
+from sb3_noisy_a3c.report import curve_band, format_steps, steps_counting_budget, steps_to_threshold
+
+ROOT = Path(__file__).resolve().parent.parent
+#: What common/ must not import: everything built on top of it
+ABOVE_COMMON = ("experiments", "cli", "report", "a3c", "ppo", "presets", "policies", "parallel", "zoo")
+
+
+@pytest.mark.parametrize("module", ["atari", "envs", "callbacks", "hyperparams"])
+def test_common_imports_nothing_above_it(module):
+    tree = ast.parse((ROOT / "sb3_noisy_a3c" / "common" / f"{module}.py").read_text())
+    names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+    names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+    upward = [n for n in names if n.startswith("sb3_noisy_a3c.") and n.split(".")[1] in ABOVE_COMMON]
+    assert upward == [], f"common/{module}.py imports {upward}"
+
+
+def test_cli_and_env_building_do_not_import_the_experiment_harness():
+    code = (
+        "import sys, sb3_noisy_a3c.cli, sb3_noisy_a3c.common.envs, benchmarks.throughput\n"
+        "assert 'sb3_noisy_a3c.experiments' not in sys.modules, 'experiments imported'\n"
+        "assert 'sb3_noisy_a3c.report' not in sys.modules, 'report imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+def test_reward_threshold_comes_from_the_env_spec():
+    assert reward_threshold("CartPole-v0") == 195.0 == required_reward_threshold("CartPole-v0")
+    assert reward_threshold("CartPole-v1") == 475.0
+    pytest.importorskip("ale_py")
+    assert reward_threshold("PongNoFrameskip-v4") is None
+    with pytest.raises(ValueError, match="registered without a reward_threshold; accepted: an env that has one"):
+        required_reward_threshold("PongNoFrameskip-v4")
+
+
+def test_steps_to_threshold_figures():
+    assert steps_to_threshold([300, None, 100, 200]) == (200, 3, 4)
+    assert format_steps(*steps_to_threshold([29_360.0, 40_000.0])) == "34,680 (2/2)"
+    assert format_steps(*steps_to_threshold([None, None])) == "not reached (0/2)"
+    assert steps_counting_budget([100, None, 50], 1000) == {
+        "median_steps": 100,
+        "min_steps": 50,
+        "max_steps": 1000,
+        "reached": 2,
+        "runs": 3,
+    }
+
+
+def test_curve_band_min_max_and_bootstrap():
+    curves = np.array([[0.0, 1.0, np.nan], [2.0, 3.0, 4.0], [4.0, 5.0, np.nan]])
+    mean, low, high = curve_band(curves)
+    np.testing.assert_array_equal(mean, [2.0, 3.0, 4.0])
+    np.testing.assert_array_equal(low, [0.0, 1.0, 4.0])
+    np.testing.assert_array_equal(high, [4.0, 5.0, 4.0])
+    mean_b, low_b, high_b = curve_band(curves, np.random.default_rng(0))
+    np.testing.assert_array_equal(mean_b, mean)
+    assert np.all(low_b <= mean) and np.all(mean <= high_b) and low_b[0] < high_b[0]
+    one = curve_band(curves[:1], np.random.default_rng(0))
+    assert all(np.array_equal(x, curves[0], equal_nan=True) for x in one)
+
+
+def test_table3_takes_the_threshold_from_the_env(monkeypatch):
+    from benchmarks import table3
+
+    rows = [
+        {"env_id": "CartPole-v0", "preset": p, "status": "ok", "seed": 100, "eval_mean": 150.0, "steps_to_threshold": 1e4}
+        for p in ("a3c", "improved-indep")
+    ]
+    budget = table3.Budget(("CartPole-v0",), (100,), {"CartPole-v0": 400}, "")
+    assert "training episodes of the main learner reached 195 (runs" in table3.table3_markdown(rows, budget)
+    monkeypatch.setattr(table3, "reward_threshold", lambda env_id: 150.0)
+    assert "reached 150 (runs" in table3.table3_markdown(rows, budget)
+    monkeypatch.setattr(table3, "reward_threshold", lambda env_id: None)
+    table = table3.table3_markdown(rows, budget)
+    assert "10,000 (1/1)" not in table and "reached the reward threshold (runs" in table
+    assert "10,000 (1/1)" not in table3.ablation_markdown(rows, budget)
+
+
+def test_make_env_writes_monitor_csvs_that_load_results_reads_and_appends_on_resume(tmp_path):
+    def play(override: bool) -> None:
+        env = make_env("CartPole-v1", 2, seed=0, monitor_dir=tmp_path, monitor_kwargs={"override_existing": override})
+        env.reset()
+        for _ in range(120):
+            env.step(np.zeros(2, dtype=np.int64))  # always left: an episode ends within about 10 steps
+        env.close()
+
+    play(override=True)
+    first = load_results(str(tmp_path))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["0.monitor.csv", "1.monitor.csv"]
+    assert len(first) > 10 and set(first.columns) >= {"r", "l", "t"}
+    start = monitor_t_start(tmp_path / "0.monitor.csv")
+    assert start is not None
+    play(override=False)  # a resumed run: rows appended, on the first run's clock
+    both = load_results(str(tmp_path))
+    assert len(both) == 2 * len(first) and monitor_t_start(tmp_path / "0.monitor.csv") == start
+    assert both["t"].iloc[: len(first)].max() <= both["t"].iloc[len(first) :].min()  # the resumed rows come after
+    play(override=True)
+    assert len(load_results(str(tmp_path))) == len(first)
+
+
+def test_make_env_refuses_monitor_dir_for_the_atari_vec_env(tmp_path):
+    pytest.importorskip("ale_py")
+    with pytest.raises(ValueError, match="Monitor cannot wrap.*MonitorWriter"):
+        make_env("BreakoutNoFrameskip-v4", 2, seed=0, monitor_dir=tmp_path)
+
+
+def test_monitor_writer_logs_what_the_episode_recorder_sees(tmp_path):
+    model = NoisyA3C("NoisyMlpPolicy", make_env("CartPole-v1", 2, seed=0), n_steps=8, seed=0)
+    recorder = EpisodeRecorder(stop=False)
+    model.learn(600, callback=[recorder, MonitorWriter(tmp_path / "run")])
+    df = load_results(str(tmp_path))
+    assert (tmp_path / "run.monitor.csv").exists() and len(df) == len(recorder.episodes) > 5
+    assert df["env_steps"].tolist() == [e[0] for e in recorder.episodes]
+    assert df["r"].tolist() == [e[2] for e in recorder.episodes]
+    model.learn(200, callback=MonitorWriter(tmp_path / "run", override_existing=False), reset_num_timesteps=False)
+    more = load_results(str(tmp_path))
+    assert len(more) > len(df) and more["env_steps"].is_monotonic_increasing
+
+
+def test_latest_checkpoint(tmp_path):
+    assert latest_checkpoint(tmp_path, "model") is None
+    for steps in (900, 10_000, 2_000):
+        (tmp_path / f"model_{steps}_steps.zip").write_bytes(b"")
+    (tmp_path / "model_replay_buffer_20000_steps.pkl").write_bytes(b"")
+    (tmp_path / "other_50000_steps.zip").write_bytes(b"")
+    assert latest_checkpoint(tmp_path, "model") == tmp_path / "model_10000_steps.zip"
+
+
+class _OutcomeEnv(gym.Wrapper):
+    """CartPole whose info carries the handover env's ``outcome`` (a stand-in for the robot scene)."""
+
+    def __init__(self) -> None:
+        super().__init__(gym.make("CartPole-v1"))
+
+    def step(self, action):  # type: ignore[no-untyped-def]
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info["outcome"] = "success" if truncated else ("drop" if terminated else "running")
+        return obs, reward, terminated, truncated, info
+
+
+gym.register("OutcomeCartPole-v0", entry_point=f"{__name__}:_OutcomeEnv", max_episode_steps=60)
+
+
+def test_handover_training_writes_monitor_csvs_and_checkpoints_and_resumes(tmp_path, monkeypatch, capsys):
+    handover_rl = pytest.importorskip("benchmarks.handover_rl")
+    monkeypatch.setattr(handover_rl, "ENV_ID", "OutcomeCartPole-v0")  # the scene needs minutes; the logging does not
+    first = handover_rl.train(600, 0, tmp_path, vec_env="dummy", log_every=5)
+    df = load_results(str(tmp_path))
+    assert len(df) == first["episodes"] > 5 and set(df["outcome"]) <= {"success", "drop"}
+    assert (tmp_path / "model.zip").exists() and (tmp_path / "training.png").exists()
+    assert first["resumed_from"] is None and first["timesteps"] >= 600
+    # a checkpoint every 2,500 updates: make one by hand, as a run cut short leaves it
+    NoisyA3C.load(tmp_path / "model.zip").save(tmp_path / "checkpoints" / f"model_{first['timesteps']}_steps")
+    second = handover_rl.train(1200, 0, tmp_path, vec_env="dummy", resume=True)
+    assert second["resumed_from"].endswith(f"model_{first['timesteps']}_steps.zip")
+    assert 1200 <= second["timesteps"] < 1200 + 2 * first["timesteps"]
+    both = load_results(str(tmp_path))
+    assert len(both) == second["episodes"] > first["episodes"]
+    steps, returns, success = handover_rl.training_curve(tmp_path)
+    assert len(steps) == len(returns) == len(success) == len(both) and np.all(np.diff(steps) > 0)
+    assert "continuing from" in capsys.readouterr().out
+
+
+def test_handover_plot_still_reads_the_older_training_csv(tmp_path):
+    handover_rl = pytest.importorskip("benchmarks.handover_rl")
+    old = tmp_path / "old"
+    old.mkdir()
+    rows = "\n".join(f"{100 * i}.0,{i}.0,{i % 3}.0,100.0,{float(i % 2)}" for i in range(1, 30))
+    (old / "training.csv").write_text("timesteps,wall_s,return,length,success\n" + rows + "\n")
+    steps, returns, success = handover_rl.training_curve(old)
+    assert steps[0] == 100.0 and returns[2] == 0.0 and success[1] == 0.0 and len(steps) == 29
+    handover_rl.plot_training({"old": old}, tmp_path / "training.png")
+    assert (tmp_path / "training.png").stat().st_size > 0
+
+
+def test_atari_learning_writes_a_monitor_csv_of_true_scores_and_resumes(tmp_path, monkeypatch):
+    pytest.importorskip("ale_py")
+    from benchmarks import atari_learning
+
+    out = tmp_path / "breakout"
+    argv = ["--env", "BreakoutNoFrameskip-v4", "--n-envs", "2", "--save-every", "200", "--out", str(out)]
+    atari_learning.main([*argv, "--timesteps", "800"])
+    df = load_results(str(out))
+    summary = (out.with_suffix(".json")).read_text()
+    assert len(df) >= 1 and f'"games": {len(df)}' in summary
+    assert all(float(s).is_integer() and s >= 0 for s in df["r"])  # whole games' unclipped scores
+    assert latest_checkpoint(out / "checkpoints", "model") == out / "checkpoints" / "model_800_steps.zip"
+    atari_learning.main([*argv, "--timesteps", "1600", "--resume"])
+    more = load_results(str(out))
+    assert len(more) > len(df) and more["env_steps"].is_monotonic_increasing and more["env_steps"].iloc[-1] <= 1600
+    assert latest_checkpoint(out / "checkpoints", "model") == out / "checkpoints" / "model_1600_steps.zip"
