@@ -193,6 +193,9 @@ def test_atari_learning_writes_a_monitor_csv_of_true_scores_and_resumes(tmp_path
     pytest.importorskip("ale_py")
     from benchmarks import atari_learning
 
+    # few updates of the CNN (its backward pass is what costs here): the logging is the same
+    build = atari_learning.build_model
+    monkeypatch.setattr(atari_learning, "build_model", lambda *a, **k: build(*a, **k, overrides={"n_steps": 50}))
     out = tmp_path / "breakout"
     argv = ["--env", "BreakoutNoFrameskip-v4", "--n-envs", "2", "--save-every", "200", "--out", str(out)]
     atari_learning.main([*argv, "--timesteps", "800"])
