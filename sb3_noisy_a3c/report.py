@@ -300,6 +300,7 @@ def plot_curves(results: Sequence[RunResult], path: str | Path, title: str | Non
     :param path: PNG file to write
     :param title: Figure title
     """
+    # imported when a figure is drawn: pyplot is slow to load, and the Agg backend must be chosen before it
     import matplotlib
 
     matplotlib.use("Agg")

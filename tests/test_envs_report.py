@@ -116,7 +116,7 @@ def test_make_env_writes_monitor_csvs_that_load_results_reads_and_appends_on_res
 
 def test_make_env_refuses_monitor_dir_for_the_atari_vec_env(tmp_path):
     pytest.importorskip("ale_py")
-    with pytest.raises(ValueError, match="Monitor cannot wrap.*MonitorWriter"):
+    with pytest.raises(ValueError, match=r"Monitor cannot wrap.*MonitorWriter"):
         make_env("BreakoutNoFrameskip-v4", 2, seed=0, monitor_dir=tmp_path)
 
 
