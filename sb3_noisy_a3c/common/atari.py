@@ -19,16 +19,29 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 #: ALE action index of FIRE in the minimal action sets that have it
 FIRE = 1
 
 
+def register_ale() -> bool:
+    """
+    Register ale-py's games with Gymnasium; False when ale-py is not installed.
+
+    Re-exported by :mod:`sb3_noisy_a3c.common.envs`, which builds every kind of env on top of this module.
+    """
+    try:
+        import ale_py  # optional dependency (the ``atari`` extra): imported only when a game is asked for
+    except ImportError:
+        return False
+    gym.register_envs(ale_py)
+    return True
+
+
 def _ale_spec(env_id: str) -> gym.envs.registration.EnvSpec:
     """The Gymnasium spec of an ALE game, with a ValueError naming what is accepted otherwise."""
-    from sb3_noisy_a3c.experiments import register_ale
-
     accepted = "an ALE game id such as 'PongNoFrameskip-v4', 'BreakoutNoFrameskip-v4' or 'ALE/Breakout-v5'"
     if not register_ale():
         raise ValueError(f"{env_id!r} needs ale-py, which is not installed: pip install 'sb3-noisy-a3c[atari]'")
@@ -92,6 +105,7 @@ class AtariVecEnv(VecEnv):
         num_threads: int | None = None,
         n_groups: int = 1,
     ) -> None:
+        # ale-py is optional (the ``atari`` extra): imported when a game is built, not with the package
         from ale_py import Action
         from ale_py.vector_env import AtariVectorEnv
 
@@ -289,8 +303,6 @@ class AtariVecEnv(VecEnv):
         True for SB3's ``Monitor`` only: ``info["episode"]`` is Monitor's, so that ``evaluate_policy``
         counts whole games and their true scores (not the episodes that end at a life loss).
         """
-        from stable_baselines3.common.monitor import Monitor
-
         return [wrapper_class is Monitor for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
