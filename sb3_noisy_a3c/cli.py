@@ -18,7 +18,7 @@ import gymnasium as gym
 import yaml
 
 from sb3_noisy_a3c import __version__
-from sb3_noisy_a3c.common.envs import is_atari, make_env, register_ale
+from sb3_noisy_a3c.common.envs import env_spec, is_atari, make_env
 from sb3_noisy_a3c.presets import PRESETS
 
 ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")
@@ -43,10 +43,9 @@ def check_env_id(env_id: str) -> None:
 
     :param env_id: Gymnasium environment id
     """
-    register_ale()
     try:
-        gym.spec(env_id)
-    except gym.error.Error as exc:
+        env_spec(env_id)
+    except (gym.error.Error, ModuleNotFoundError) as exc:
         raise CliError(f"unknown environment id {env_id!r}: {exc}") from None
 
 

@@ -8,12 +8,14 @@ The CLI, the experiment harness and the benchmarks build their envs here. This m
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
 import json
 import os
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.envs.registration import EnvSpec, parse_env_id
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
@@ -21,9 +23,12 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from sb3_noisy_a3c.common.atari import make_atari_vec_env, register_ale
 
 __all__ = [
+    "ENV_PLUGIN_GROUP",
     "VEC_ENVS",
     "RegisteredEnv",
+    "env_spec",
     "is_atari",
+    "load_env_plugin",
     "make_env",
     "monitor_t_start",
     "register_ale",
@@ -32,13 +37,53 @@ __all__ = [
 ]
 
 
+#: Entry-point group under which packages declare the function that registers their namespace's envs
+#: (``robot_envs = "robot_envs.registration:register_envs"``): the plugin hook of Gymnasium before 1.0, which
+#: Gymnasium 1.x no longer reads, so the package reads it for the ids it is given
+ENV_PLUGIN_GROUP = "gymnasium.envs"
+
+
+def load_env_plugin(namespace: str) -> bool:
+    """
+    Call the :data:`ENV_PLUGIN_GROUP` entry point named ``namespace``, which registers that namespace's envs.
+
+    :param namespace: The part of an env id before its ``/`` (``robot_envs`` in ``robot_envs/CupHandover-v0``)
+    :return: Whether an installed package declares that entry point
+    """
+    for entry_point in importlib.metadata.entry_points(group=ENV_PLUGIN_GROUP, name=namespace):
+        entry_point.load()()
+        return True
+    return False
+
+
+def env_spec(env_id: str) -> EnvSpec:
+    """
+    ``gym.spec(env_id)``, after registering what the id needs: ALE's games, the ``gymnasium.envs`` entry point
+    of a namespace nobody has registered yet (so ``robot_envs/CupHandover-v0`` works without
+    ``import robot_envs``), and the module of Gymnasium's ``"module:env_id"`` form.
+
+    :param env_id: Gymnasium environment id, optionally ``"module:env_id"``
+    :raise gymnasium.error.Error: The id is not registered (Gymnasium's message names close matches)
+    :raise ModuleNotFoundError: The module of a ``"module:env_id"`` id does not exist
+    """
+    register_ale()
+    module, sep, name = env_id.partition(":")
+    if sep:
+        importlib.import_module(module)
+        env_id = name
+    namespace = parse_env_id(env_id)[0]
+    if namespace is not None and all(spec.namespace != namespace for spec in gym.registry.values()):
+        load_env_plugin(namespace)
+    return gym.spec(env_id)
+
+
 def is_atari(env_id: str) -> bool:
     """
     Whether ``env_id`` is an ALE game (registered by ale-py when it is installed).
 
     :param env_id: Gymnasium environment id
     """
-    return register_ale() and "ale_py" in str(gym.spec(env_id).entry_point)
+    return register_ale() and "ale_py" in str(env_spec(env_id).entry_point)
 
 
 def reward_threshold(env_id: str) -> float | None:
@@ -50,8 +95,7 @@ def reward_threshold(env_id: str) -> float | None:
 
     :param env_id: Gymnasium environment id
     """
-    register_ale()
-    threshold = gym.spec(env_id).reward_threshold
+    threshold = env_spec(env_id).reward_threshold
     return None if threshold is None else float(threshold)
 
 
@@ -101,7 +145,7 @@ class RegisteredEnv:
     """
 
     def __init__(self, env_id: str) -> None:
-        entry = gym.spec(env_id).entry_point
+        entry = env_spec(env_id).entry_point
         self.env_id = env_id
         self.module = entry.split(":")[0] if isinstance(entry, str) else None
 
