@@ -18,6 +18,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Installation: installation.md
+  - Architecture: architecture.md
   - Modules:
       - NoisyA3C: modules/noisy_a3c.md
       - NoisyPPO: modules/noisy_ppo.md
