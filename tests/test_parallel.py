@@ -53,7 +53,7 @@ def _grad_worker(rank, world, port, out_dir):
     x = th.randn(5, 3, generator=th.Generator().manual_seed(100 + rank))  # different data
     net(x).pow(2).sum().backward()
     own = [p.grad.clone() for p in net.parameters()]
-    stopped = AveragedContext(rank, world).reduce_gradients(list(net.parameters()))
+    stopped = AveragedContext(rank, world).reduce_gradients(list(net.parameters())).stopped
     th.save({"own": own, "avg": [p.grad.clone() for p in net.parameters()], "stopped": stopped}, f"{out_dir}/{rank}.pt")
     dist.destroy_process_group()
 

@@ -21,11 +21,11 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_noisy_a3c.a3c.pipeline import collect_rollouts_pipelined, supports_pipeline
-from sb3_noisy_a3c.common.noisy_mixin import NoisyAlgorithmMixin, check_positive, check_probability
+from sb3_noisy_a3c.common.noisy_mixin import NoisyAlgorithmMixin
+from sb3_noisy_a3c.common.validation import check_choice, check_int, check_positive, check_probability
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
-from sb3_noisy_a3c.parallel.averaged import learn_averaged, torchrun_world
-from sb3_noisy_a3c.parallel.common import UPDATE_MODES, LearnArgs, deferred_sigint, pickle_env
-from sb3_noisy_a3c.parallel.hogwild import learn_async
+from sb3_noisy_a3c.parallel import LearnArgs, ParallelContext, check_parallel_options, learn_parallel, wants_parallel
+from sb3_noisy_a3c.parallel.common import deferred_sigint, pickle_env
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
 
 SelfNoisyA3C = TypeVar("SelfNoisyA3C", bound="NoisyA3C")
@@ -33,22 +33,6 @@ SelfNoisyA3C = TypeVar("SelfNoisyA3C", bound="NoisyA3C")
 ADVANTAGES: tuple[str, ...] = ("gae", "nstep")
 ADVANTAGE_NORMS: tuple[str | bool, ...] = ("running", "batch", False)
 _NOISE_KEYS = tuple(NoiseConfig.__dataclass_fields__)
-
-
-def check_parallel_options(n_workers: int, update: str, worker_threads: int | None) -> None:
-    """
-    Raise a ValueError for impossible parallel settings, before any process starts.
-
-    :param n_workers: Number of learners
-    :param update: ``"averaged"`` or ``"async"``
-    :param worker_threads: Torch threads per learner, or None
-    """
-    if not isinstance(n_workers, int) or isinstance(n_workers, bool) or n_workers < 1:
-        raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
-    if update not in UPDATE_MODES:
-        raise ValueError(f"Unknown update {update!r}; accepted values: {', '.join(UPDATE_MODES)}")
-    if worker_threads is not None and (not isinstance(worker_threads, int) or worker_threads < 1):
-        raise ValueError(f"worker_threads must be an integer >= 1 or None, got {worker_threads!r}")
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -126,6 +110,8 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         "CnnPolicy": ActorCriticCnnPolicy,
         "MultiInputPolicy": MultiInputActorCriticPolicy,
     }
+    #: Scalars averaged with the gradients by parallel learners (none: Eq. (15) needs no common decision)
+    gradient_statistics: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
         self,
@@ -159,8 +145,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         _init_setup_model: bool = True,
     ) -> None:
         # Validate before SB3 builds environments and networks
-        if advantage not in ADVANTAGES:
-            raise ValueError(f"Unknown advantage {advantage!r}; accepted values: {', '.join(ADVANTAGES)}")
+        check_choice("advantage", advantage, ADVANTAGES)
         if gae_lambda is None:
             gae_lambda = 1.0
         check_probability("gae_lambda", gae_lambda)
@@ -178,8 +163,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         self.advantage_ema = advantage_ema
         self._advantage_sq_avg = 0.0  # running mean of A^2, bias-corrected by the update count
         self._advantage_avg_updates = 0
-        if not isinstance(n_steps, int) or isinstance(n_steps, bool) or n_steps < 1:
-            raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+        check_int("n_steps", n_steps)
         check_probability("gamma", gamma)
         if not callable(learning_rate):
             check_positive("learning_rate", learning_rate)
@@ -196,7 +180,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         self.update = update
         self.worker_threads = worker_threads
         self.pipeline = pipeline
-        self._parallel: Any = None  # the running parallel mechanism, if any (never saved)
+        self._parallel: ParallelContext | None = None  # the running parallel mechanism, if any (never saved)
         #: After averaged training: the weights checksum of every replica, by rank (all equal)
         self.replica_checksums: list[str] = []
         self._check_action_space(env)
@@ -292,12 +276,12 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         """
         if self._parallel is None:
             return False
-        return bool(self._parallel.reduce_gradients(list(self.policy.parameters())))
+        return self._parallel.reduce_gradients(list(self.policy.parameters())).stopped
 
     def _optimizer_step(self) -> None:
         """The optimizer step: the replica's own, or the shared model's in ``update="async"``."""
-        if self._parallel is not None and hasattr(self._parallel, "optimizer_step"):
-            self._parallel.optimizer_step(self.policy)
+        if self._parallel is not None:
+            self._parallel.optimizer_step(self.policy.optimizer, list(self.policy.parameters()))
             return
         with deferred_sigint():  # a Ctrl-C never leaves half-updated weights
             self.policy.optimizer.step()
@@ -361,19 +345,13 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         :param reset_num_timesteps: Start the step count from zero
         :param progress_bar: Show SB3's progress bar
         """
-        parallel = self._parallel is None and (self.n_workers > 1 or torchrun_world() is not None)
-        if not parallel:
+        if not wants_parallel(self):
             return self._learn_in_process(
                 total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar
             )
         check_parallel_options(self.n_workers, self.update, self.worker_threads)
         args = LearnArgs(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
-        if self.update == "async":
-            if torchrun_world() is not None:
-                raise ValueError("update='async' runs its workers itself; launch it with python, not torchrun")
-            learn_async(self, args)
-        else:
-            learn_averaged(self, args)
+        learn_parallel(self, args)
         return self
 
     def _learn_in_process(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 from gymnasium import spaces
@@ -11,6 +10,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_noisy_a3c.common.validation import check_choice
 from sb3_noisy_a3c.policies import NoisyActorCriticPolicy
 
 NOISE_RESAMPLE: tuple[str, ...] = ("rollout", "step")
@@ -42,8 +42,7 @@ class NoisyAlgorithmMixin:
     noise_resample: str
 
     def _init_noise_options(self, noise_resample: str) -> None:
-        if noise_resample not in NOISE_RESAMPLE:
-            raise ValueError(f"Unknown noise_resample {noise_resample!r}; accepted values: {', '.join(NOISE_RESAMPLE)}")
+        check_choice("noise_resample", noise_resample, NOISE_RESAMPLE)
         self.noise_resample = noise_resample
 
     def _get_policy_from_name(self, policy_name: str) -> type[BasePolicy]:
@@ -108,27 +107,3 @@ class NoisyAlgorithmMixin:
             return
         for name, value in policy.noise_sigma_means().items():
             self.logger.record(f"noise/sigma_mean_{name.replace('.', '_')}", value)
-
-
-def check_probability(name: str, value: float) -> None:
-    """
-    Raise a ValueError unless ``0 <= value <= 1``.
-
-    :param name: Parameter name for the message
-    :param value: The value to check
-    """
-    if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
-        raise ValueError(f"{name} must be in [0, 1], got {value!r}")
-
-
-def check_positive(name: str, value: float, allow_zero: bool = False) -> None:
-    """
-    Raise a ValueError unless ``value`` is a finite number > 0 (>= 0 with ``allow_zero``).
-
-    :param name: Parameter name for the message
-    :param value: The value to check
-    :param allow_zero: Accept 0
-    """
-    ok = isinstance(value, (int, float)) and math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        raise ValueError(f"{name} must be a finite number {'>=' if allow_zero else '>'} 0, got {value!r}")

@@ -1,5 +1,18 @@
-"""Parallel learners: averaged gradients over torch.distributed, and asynchronous Hogwild A3C."""
+"""Parallel learners for any on-policy algorithm that implements :class:`ParallelAlgorithm`: averaged
+gradients over torch.distributed, and asynchronous Hogwild updates."""
 
-from sb3_noisy_a3c.parallel.common import UPDATE_MODES, WorkerError
+from sb3_noisy_a3c.parallel.common import UPDATE_MODES, LearnArgs, WorkerError, check_parallel_options
+from sb3_noisy_a3c.parallel.launch import learn_parallel, wants_parallel
+from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, ParallelContext, Reduced
 
-__all__ = ["UPDATE_MODES", "WorkerError"]
+__all__ = [
+    "UPDATE_MODES",
+    "LearnArgs",
+    "ParallelAlgorithm",
+    "ParallelContext",
+    "Reduced",
+    "WorkerError",
+    "check_parallel_options",
+    "learn_parallel",
+    "wants_parallel",
+]

@@ -15,10 +15,10 @@ from __future__ import annotations
 import os
 import queue
 import time
+from collections.abc import Sequence
 from datetime import timedelta
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-import cloudpickle
 import torch as th
 import torch.distributed as dist
 import torch.multiprocessing as mp
@@ -35,21 +35,23 @@ from sb3_noisy_a3c.parallel.common import (
     WorkerReport,
     base_seed,
     build_replica,
+    deferred_sigint,
     describe_exit,
     drain_reports,
     free_port,
     model_bytes,
     null_logger,
     pickle_env,
+    read_payload,
+    remove_payload,
     report_failure,
     stop_processes,
     threads_per_worker,
     weights_checksum,
     worker_guard,
+    write_payload,
 )
-
-if TYPE_CHECKING:
-    from sb3_noisy_a3c.a3c.a3c import NoisyA3C
+from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
 
 #: Seconds a collective may wait for a peer (a peer that dies closes its socket sooner)
 COLLECTIVE_TIMEOUT_S = 120.0
@@ -76,39 +78,52 @@ def _backend(device: th.device, world: int) -> str:
 
 class AveragedContext:
     """
-    One learner's part in the all-reduce: NoisyA3C's ``train`` calls :meth:`reduce_gradients`.
+    One learner's part in the all-reduce (a :class:`~sb3_noisy_a3c.parallel.protocol.ParallelContext`):
+    the algorithm's ``train`` calls :meth:`reduce_gradients` and :meth:`optimizer_step`.
+
+    Every all-reduce message has the same layout, ``[gradients..., statistics..., stop flag]``, so
+    that the end-of-training message (:meth:`announce_stop`) meets the peers' gradient messages.
 
     :param rank: This learner's rank (0 logs, runs callbacks and saves)
     :param world: Number of learners
+    :param n_statistics: Scalars averaged with every gradient message (the algorithm's ``gradient_statistics``)
     """
 
-    def __init__(self, rank: int, world: int) -> None:
+    def __init__(self, rank: int, world: int, n_statistics: int = 0) -> None:
         self.rank = rank
         self.world = world
+        self.n_statistics = n_statistics
         #: Set when some learner has announced the end of training (rank 0's callbacks stopped it)
         self.peers_stopped = False
         #: The step counter of this learner, which also carries episodes between learners
         self.steps: GlobalSteps | None = None
 
-    def _flat(self, params: list[th.Tensor], flag: float) -> th.Tensor:
+    def _flat(self, params: list[th.Tensor], statistics: Sequence[float], flag: float) -> th.Tensor:
+        if len(statistics) != self.n_statistics:
+            raise ValueError(f"expected {self.n_statistics} statistics to average, got {len(statistics)}")
         grads = [p.grad if p.grad is not None else th.zeros_like(p) for p in params]
-        device = params[0].device
-        return th.cat([g.detach().reshape(-1) for g in grads] + [th.tensor([flag], device=device, dtype=params[0].dtype)])
+        device, dtype = params[0].device, params[0].dtype
+        tail = th.tensor([*statistics, flag], device=device, dtype=dtype)
+        return th.cat([g.detach().reshape(-1) for g in grads] + [tail])
 
-    def reduce_gradients(self, params: list[th.Tensor]) -> bool:
+    def reduce_gradients(self, params: list[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
         """
         Replace every gradient by its mean over the learners (Fig. 5).
 
         :param params: The policy's parameters, in the same order on every learner
-        :return: True if a learner announced the end of training (no step is taken then)
+        :param statistics: Scalars to average too (``n_statistics`` of them)
+        :return: The averaged statistics, and whether a learner announced the end of training (no
+            step is taken then)
         """
-        flat = self._flat(params, 0.0)
+        flat = self._flat(params, statistics, 0.0)
         dist.all_reduce(flat, op=dist.ReduceOp.SUM)
         if flat[-1].item() > 0:
             self.peers_stopped = True
-            return True
+            return Reduced(stopped=True)
         self._exchange_episodes()
-        flat = flat[:-1] / self.world
+        n_grads = flat.numel() - 1 - self.n_statistics
+        means = tuple((flat[n_grads:-1] / self.world).tolist())
+        flat = flat[:n_grads] / self.world
         offset = 0
         for p in params:
             n = p.numel()
@@ -116,7 +131,17 @@ class AveragedContext:
                 p.grad = th.zeros_like(p)
             p.grad.copy_(flat[offset : offset + n].view_as(p))
             offset += n
-        return False
+        return Reduced(stopped=False, means=means)
+
+    def optimizer_step(self, optimizer: th.optim.Optimizer, params: list[th.Tensor]) -> None:
+        """
+        Every replica takes the same step with the same averaged gradients.
+
+        :param optimizer: The replica's optimizer
+        :param params: The policy's parameters (unused: the optimizer holds them)
+        """
+        with deferred_sigint():  # a Ctrl-C never leaves half-updated weights
+            optimizer.step()
 
     def _exchange_episodes(self) -> None:
         """Send this learner's finished episodes to rank 0, which shows them to its callbacks."""
@@ -134,7 +159,7 @@ class AveragedContext:
 
         :param params: The policy's parameters (for the size of the message)
         """
-        flat = self._flat(params, 1.0)
+        flat = self._flat(params, [0.0] * self.n_statistics, 1.0)
         dist.all_reduce(flat, op=dist.ReduceOp.SUM)
         self.peers_stopped = True
 
@@ -154,7 +179,11 @@ def _callbacks(ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool
     return CallbackList(items)
 
 
-def _run_rank(model: NoisyA3C, ctx: AveragedContext, args: LearnArgs) -> None:
+def _context(model: ParallelAlgorithm, rank: int, world: int) -> AveragedContext:
+    return AveragedContext(rank, world, len(model.gradient_statistics))
+
+
+def _run_rank(model: ParallelAlgorithm, ctx: AveragedContext, args: LearnArgs) -> None:
     model._parallel = ctx
     try:
         model._learn_in_process(
@@ -191,19 +220,19 @@ def _worker_main(
     rank: int,
     world: int,
     port: int,
-    payload: bytes,
+    payload: str,
     status_queue: Any,
     error_queue: Any,
 ) -> None:
-    """Entry point of a spawned learner (rank >= 1)."""
+    """Entry point of a spawned learner (rank >= 1); ``payload`` is the path of its start-up file."""
     worker_guard(rank, error_queue)
     try:
-        job = cloudpickle.loads(payload)
+        job = read_payload(payload)
         model = build_replica(job, rank, job["device"])
         status_queue.put(("ready", rank))
         _join_group(model.device, port, rank, world)
         try:
-            _run_rank(model, AveragedContext(rank, world), job["args"])
+            _run_rank(model, _context(model, rank, world), job["args"])
         finally:
             dist.destroy_process_group()
     except BaseException as exc:
@@ -243,7 +272,7 @@ def _diagnose(processes: list[Any], error_queue: Any, reports: dict[int, WorkerR
     return None
 
 
-def learn_averaged(model: NoisyA3C, args: LearnArgs) -> None:
+def learn_averaged(model: ParallelAlgorithm, args: LearnArgs) -> None:
     """
     Train ``model`` with ``model.n_workers`` learners averaging their gradients.
 
@@ -258,20 +287,20 @@ def learn_averaged(model: NoisyA3C, args: LearnArgs) -> None:
         return
     world = model.n_workers
     seed = base_seed(model)
-    payload = cloudpickle.dumps(
-        {
-            "env": pickle_env(model.env),
-            "model": model_bytes(model),
-            "device": str(model.device),
-            "seed": seed,
-            "threads": threads_per_worker(world, model.worker_threads),
-            # the other learners run no callbacks, log nothing and show no progress bar
-            "args": LearnArgs(args.total_timesteps, None, args.log_interval, "worker", args.reset_num_timesteps, False),
-        }
-    )
+    job = {
+        "algorithm": type(model),  # the workers run the caller's class, subclasses included
+        "env": pickle_env(model.env),
+        "model": model_bytes(model),
+        "device": str(model.device),
+        "seed": seed,
+        "threads": threads_per_worker(world, model.worker_threads),
+        # the other learners run no callbacks, log nothing and show no progress bar
+        "args": LearnArgs(args.total_timesteps, None, args.log_interval, "worker", args.reset_num_timesteps, False),
+    }
     context = mp.get_context("spawn")
     status_queue, error_queue = context.Queue(), context.Queue()
     port = free_port()
+    payload = write_payload(job)
     processes = [
         context.Process(
             target=_worker_main,
@@ -291,7 +320,7 @@ def learn_averaged(model: NoisyA3C, args: LearnArgs) -> None:
         th.set_num_threads(threads_per_worker(world, model.worker_threads))
         _join_group(model.device, port, 0, world)
         initialised = True
-        _run_rank(model, AveragedContext(0, world), args)
+        _run_rank(model, _context(model, 0, world), args)
     except (RuntimeError, ConnectionError) as exc:
         if isinstance(exc, WorkerError):
             raise
@@ -303,13 +332,14 @@ def learn_averaged(model: NoisyA3C, args: LearnArgs) -> None:
         if initialised:
             dist.destroy_process_group()
         stop_processes(processes, grace_s=STOP_GRACE_S if initialised else 0.0)
+        remove_payload(payload)
         th.set_num_threads(previous_threads)
         for q in (status_queue, error_queue):
             q.close()
             q.cancel_join_thread()
 
 
-def _learn_under_torchrun(model: NoisyA3C, rank: int, world: int, args: LearnArgs) -> None:
+def _learn_under_torchrun(model: ParallelAlgorithm, rank: int, world: int, args: LearnArgs) -> None:
     created = not dist.is_initialized()
     if created:
         dist.init_process_group(
@@ -326,7 +356,7 @@ def _learn_under_torchrun(model: NoisyA3C, rank: int, world: int, args: LearnArg
             model.set_random_seed(seed + rank * SEED_STRIDE)
             model._last_obs = None
             model.set_logger(null_logger())
-        _run_rank(model, AveragedContext(rank, world), args)
+        _run_rank(model, _context(model, rank, world), args)
     finally:
         if created:
             dist.destroy_process_group()

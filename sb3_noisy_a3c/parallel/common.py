@@ -8,10 +8,11 @@ import io
 import os
 import signal
 import socket
+import tempfile
 import threading
 import time
 import traceback
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +20,10 @@ import cloudpickle
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.type_aliases import MaybeCallback
+
+from sb3_noisy_a3c.common.validation import check_choice, check_int
+from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm
 
 UPDATE_MODES: tuple[str, ...] = ("averaged", "async")
 #: Seeds of worker k: ``seed + k * SEED_STRIDE`` (environments and noise), distinct for every worker
@@ -41,14 +46,30 @@ class LearnArgs:
     """
 
     total_timesteps: int
-    callback: Any = None
+    callback: MaybeCallback = None
     log_interval: int | None = 100
     tb_log_name: str = "NoisyA3C"
     reset_num_timesteps: bool = True
     progress_bar: bool = False
 
 
-def base_seed(model: Any) -> int:
+def check_parallel_options(
+    n_workers: int, update: str, worker_threads: int | None, modes: tuple[str, ...] = UPDATE_MODES
+) -> None:
+    """
+    Raise a ValueError for impossible parallel settings, before any process starts.
+
+    :param n_workers: Number of learners
+    :param update: ``"averaged"`` or ``"async"``
+    :param worker_threads: Torch threads per learner, or None
+    :param modes: The update modes the algorithm supports
+    """
+    check_int("n_workers", n_workers)
+    check_choice("update", update, modes)
+    check_int("worker_threads", worker_threads, allow_none=True)
+
+
+def base_seed(model: ParallelAlgorithm) -> int:
     """
     The seed from which every learner's seeds derive: the model's, or a random one (torch's default
     seed is the same in every process, so unseeded workers would all draw the same noise).
@@ -98,7 +119,7 @@ def pickle_env(env: Any) -> bytes:
         ) from None
 
 
-def model_bytes(model: Any) -> bytes:
+def model_bytes(model: ParallelAlgorithm) -> bytes:
     """
     The model (weights, optimizer state, counters) as SB3 saves it, for building replicas.
 
@@ -123,20 +144,60 @@ def weights_checksum(policy: th.nn.Module) -> str:
     return digest.hexdigest()
 
 
-def build_replica(job: dict[str, Any], rank: int, device: str) -> Any:
+def write_payload(job: dict[str, Any]) -> str:
     """
-    A learner's replica, in a worker process: the model from ``job["model"]`` on its own copy of the
+    Write what the workers need to start (the algorithm's class, the model, the env) to a private file.
+
+    The payload does not travel in the spawned process's arguments: those are written into the
+    child's pipe by ``Process.start()``, which blocks for ever once the pipe is full if the child
+    dies before reading it (the parent itself holds the pipe's read end until the write ends). A file
+    is never a wait: a child that dies before reading it is simply seen dead.
+
+    :param job: The payload; ``job["algorithm"]`` is the model's class (cloudpickle sends a class of
+        an importable module by reference and one of ``__main__`` by value)
+    :return: The file's path; the caller deletes it (:func:`remove_payload`)
+    """
+    fd, path = tempfile.mkstemp(prefix="noisy-a3c-", suffix=".payload")  # mode 0600
+    with os.fdopen(fd, "wb") as file:
+        cloudpickle.dump(job, file)
+    return path
+
+
+def read_payload(path: str) -> dict[str, Any]:
+    """
+    A worker's start-up payload, written by :func:`write_payload`.
+
+    :param path: The file's path
+    """
+    with open(path, "rb") as file:
+        job: dict[str, Any] = cloudpickle.load(file)
+    return job
+
+
+def remove_payload(path: str | None) -> None:
+    """
+    Delete a payload file (once every worker has started or stopped).
+
+    :param path: The file's path, or None
+    """
+    if path is not None:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def build_replica(job: dict[str, Any], rank: int, device: str) -> ParallelAlgorithm:
+    """
+    A learner's replica, in a worker process: the model from ``job["model"]``, rebuilt with the
+    caller's class (``job["algorithm"]``, so a subclass runs in every learner), on its own copy of the
     environments, with its own seeds (environments and noise) and no logging.
 
-    :param job: What the main process sent: ``model``, ``env`` (bytes), ``seed``, ``threads``
+    :param job: What the main process sent: ``algorithm``, ``model``, ``env`` (bytes), ``seed``, ``threads``
     :param rank: The learner's rank (its seeds are ``seed + rank * SEED_STRIDE``)
     :param device: Torch device of the replica
     """
     set_worker_threads(job["threads"])
-    from sb3_noisy_a3c.a3c.a3c import NoisyA3C
-
     env = cloudpickle.loads(job["env"])
-    model = NoisyA3C.load(io.BytesIO(job["model"]), env=env, device=device)
+    model: ParallelAlgorithm = job["algorithm"].load(io.BytesIO(job["model"]), env=env, device=device)
     model._last_obs = None  # this learner's own environments start fresh
     model.set_random_seed(job["seed"] + rank * SEED_STRIDE)
     model.set_logger(null_logger())
@@ -284,7 +345,7 @@ class GlobalSteps(BaseCallback):
     :param should_stop: Called at every step; training stops when it returns True
     """
 
-    def __init__(self, n_workers: int, should_stop: Any) -> None:
+    def __init__(self, n_workers: int, should_stop: Callable[[], bool]) -> None:
         super().__init__()
         self.n_workers = n_workers
         self.should_stop = should_stop

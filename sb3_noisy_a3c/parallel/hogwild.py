@@ -17,9 +17,9 @@ import contextlib
 import queue
 import time
 import warnings
-from typing import TYPE_CHECKING, Any
+from collections.abc import Sequence
+from typing import Any
 
-import cloudpickle
 import numpy as np
 import torch as th
 import torch.multiprocessing as mp
@@ -37,14 +37,15 @@ from sb3_noisy_a3c.parallel.common import (
     drain_reports,
     model_bytes,
     pickle_env,
+    read_payload,
+    remove_payload,
     report_failure,
     stop_processes,
     threads_per_worker,
     worker_guard,
+    write_payload,
 )
-
-if TYPE_CHECKING:
-    from sb3_noisy_a3c.a3c.a3c import NoisyA3C
+from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
 
 #: Seconds between two looks of the main process at the workers
 POLL_S = 0.05
@@ -90,7 +91,8 @@ def share_optimizer_state(optimizer: th.optim.Optimizer) -> list[dict[str, Any]]
 
 
 class _HogwildStep:
-    """A worker's optimizer step: its gradients go to the shared weights, through the shared optimizer.
+    """A worker's optimizer step: its gradients go to the shared weights, through the shared optimizer
+    (a :class:`~sb3_noisy_a3c.parallel.protocol.ParallelContext` that reduces nothing).
 
     :param local_optimizer: The replica's optimizer (holds the current learning rate)
     :param shared_params: The shared weights, in the replica's parameter order
@@ -104,13 +106,13 @@ class _HogwildStep:
         for param, state in zip(shared_params, shared_states, strict=True):
             self.optimizer.state[param] = state
 
-    def reduce_gradients(self, params: list[th.Tensor]) -> bool:
-        return False
+    def reduce_gradients(self, params: list[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
+        return Reduced(stopped=False, means=tuple(statistics))  # each worker steps with its own gradient
 
-    def optimizer_step(self, policy: th.nn.Module) -> None:
-        for shared_group, local_group in zip(self.optimizer.param_groups, self.local_optimizer.param_groups, strict=True):
+    def optimizer_step(self, optimizer: th.optim.Optimizer, params: list[th.Tensor]) -> None:
+        for shared_group, local_group in zip(self.optimizer.param_groups, optimizer.param_groups, strict=True):
             shared_group["lr"] = local_group["lr"]
-        for shared, local in zip(self.shared_params, policy.parameters(), strict=True):
+        for shared, local in zip(self.shared_params, params, strict=True):
             shared.grad = local.grad  # this process's view only; the data of `shared` is in shared memory
         self.optimizer.step()  # Hogwild: no lock
 
@@ -174,7 +176,7 @@ class _WorkerHooks(BaseCallback):
 
 def _worker_main(
     rank: int,
-    payload: bytes,
+    payload: str,
     shared_params: list[th.Tensor],
     shared_states: list[dict],
     counter: Any,
@@ -182,10 +184,10 @@ def _worker_main(
     reports: Any,
     error_queue: Any,
 ) -> None:
-    """Entry point of an asynchronous learner."""
+    """Entry point of an asynchronous learner; ``payload`` is the path of its start-up file."""
     worker_guard(rank, error_queue)
     try:
-        job = cloudpickle.loads(payload)
+        job = read_payload(payload)
         model = build_replica(job, rank, "cpu")
         hogwild = _HogwildStep(model.policy.optimizer, shared_params, shared_states)
         model._parallel = hogwild
@@ -208,7 +210,7 @@ def _worker_main(
             reports.join_thread()
 
 
-def learn_async(model: NoisyA3C, args: LearnArgs) -> None:
+def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
     """
     Train ``model`` with ``model.n_workers`` asynchronous Hogwild learners.
 
@@ -232,19 +234,25 @@ def learn_async(model: NoisyA3C, args: LearnArgs) -> None:
     shared_states = share_optimizer_state(policy.optimizer)
     policy.share_memory()
     shared_params = list(policy.parameters())
-    payload = cloudpickle.dumps(
-        {
-            "env": env_payload,
-            "model": model_bytes(model),
-            "seed": seed,
-            "threads": threads_per_worker(world, model.worker_threads),
-            "total_timesteps": total_timesteps,
-        }
-    )
+    job = {
+        "algorithm": type(model),  # the workers run the caller's class, subclasses included
+        "env": env_payload,
+        "model": model_bytes(model),
+        "seed": seed,
+        "threads": threads_per_worker(world, model.worker_threads),
+        "total_timesteps": total_timesteps,
+    }
     context = mp.get_context("spawn")
     counter = _StepCounter(context, world, model.num_timesteps)
     stop = context.RawValue("b", 0)
     report_queue, error_queue = context.Queue(), context.Queue()
+    failures: dict[int, WorkerReport] = {}
+    per_call = model.n_envs * world
+    driven = model.num_timesteps  # global steps for which callbacks have run
+    updates = 0
+    pending: list[dict[str, float]] = []
+    cb.on_training_start(locals(), globals())
+    payload = write_payload(job)
     processes = [
         context.Process(
             target=_worker_main,
@@ -254,12 +262,6 @@ def learn_async(model: NoisyA3C, args: LearnArgs) -> None:
         )
         for rank in range(world)
     ]
-    failures: dict[int, WorkerReport] = {}
-    per_call = model.n_envs * world
-    driven = model.num_timesteps  # global steps for which callbacks have run
-    updates = 0
-    pending: list[dict[str, float]] = []
-    cb.on_training_start(locals(), globals())
     try:
         for proc in processes:
             proc.start()
@@ -307,12 +309,15 @@ def learn_async(model: NoisyA3C, args: LearnArgs) -> None:
     finally:
         stop.value = 1
         stop_processes(processes)
+        remove_payload(payload)
         for q in (report_queue, error_queue):
             q.close()
             q.cancel_join_thread()
 
 
-def _collect_reports(model: NoisyA3C, report_queue: Any, callback: BaseCallback) -> tuple[int, list[dict[str, float]]]:
+def _collect_reports(
+    model: ParallelAlgorithm, report_queue: Any, callback: BaseCallback
+) -> tuple[int, list[dict[str, float]]]:
     """
     Move the workers' finished episodes and training statistics into the main model's buffers and logger.
 

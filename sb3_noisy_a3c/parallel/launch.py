@@ -1,0 +1,33 @@
+"""The entry point of the algorithms into the parallel learners: which mechanism runs a ``learn()`` call."""
+
+from __future__ import annotations
+
+from sb3_noisy_a3c.parallel.averaged import learn_averaged, torchrun_world
+from sb3_noisy_a3c.parallel.common import LearnArgs
+from sb3_noisy_a3c.parallel.hogwild import learn_async
+from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm
+
+
+def wants_parallel(model: ParallelAlgorithm) -> bool:
+    """
+    Whether ``model.learn()`` must go through :func:`learn_parallel`: several learners were asked for,
+    or this process was launched by torchrun, and the model is not already one of the learners.
+
+    :param model: The model being trained
+    """
+    return model._parallel is None and (model.n_workers > 1 or torchrun_world() is not None)
+
+
+def learn_parallel(model: ParallelAlgorithm, args: LearnArgs) -> None:
+    """
+    Train ``model`` with ``model.n_workers`` learners, by ``model.update``.
+
+    :param model: The model (any algorithm implementing the protocol); the workers rebuild it with its class
+    :param args: ``learn()``'s arguments
+    """
+    if model.update == "async":
+        if torchrun_world() is not None:
+            raise ValueError("update='async' runs its workers itself; launch it with python, not torchrun")
+        learn_async(model, args)
+    else:
+        learn_averaged(model, args)
