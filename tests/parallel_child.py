@@ -5,6 +5,8 @@ then saves the model and prints ``SAVED``.
 """
 
 import multiprocessing
+import os
+import signal
 import sys
 import threading
 import warnings
@@ -29,6 +31,30 @@ class FailInWorker(gym.Wrapper):
 
 def make_failing_env():
     return FailInWorker(gym.make("CartPole-v1"))
+
+
+def _in_learner() -> bool:
+    return multiprocessing.current_process().name.startswith("noisy-a3c")
+
+
+def _rebuild(how):
+    """Unpickle a :class:`BreaksOnArrival` env: fine in the main process, fatal in a learner."""
+    if _in_learner():
+        if how == "kill":
+            os.kill(os.getpid(), signal.SIGKILL)  # as the kernel's OOM killer would
+        raise RuntimeError("simulated failure while unpickling the environment")
+    return BreaksOnArrival(gym.make("CartPole-v1"), how)
+
+
+class BreaksOnArrival(gym.Wrapper):
+    """An env that a learner cannot unpickle: it raises (``how="raise"``) or dies by SIGKILL (``"kill"``)."""
+
+    def __init__(self, env, how):
+        super().__init__(env)
+        self.how = how
+
+    def __reduce__(self):
+        return _rebuild, (self.how,)
 
 
 class Unpicklable(gym.Wrapper):

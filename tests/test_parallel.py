@@ -2,6 +2,7 @@
 
 import multiprocessing
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -15,7 +16,7 @@ import pytest
 import torch as th
 import torch.distributed as dist
 import torch.multiprocessing as mp
-from parallel_child import Unpicklable, make_failing_env
+from parallel_child import BreaksOnArrival, Unpicklable, make_failing_env
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -34,6 +35,20 @@ TINY = dict(net_arch=[16])
 def _model(update, n_workers=2, **kwargs):
     env = make_vec_env("CartPole-v1", n_envs=4, seed=0)
     return NoisyA3C("NoisyMlpPolicy", env, n_workers=n_workers, update=update, n_steps=8, seed=0, policy_kwargs=TINY, **kwargs)
+
+
+class RecordingA3C(NoisyA3C):
+    """A subclass with its own loss: every call leaves the learner's pid in $RECORD_DIR (and scales the loss)."""
+
+    def _compute_loss(self, data):
+        loss, terms = super()._compute_loss(data)
+        with open(Path(os.environ["RECORD_DIR"]) / f"{os.getpid()}.{type(self).__name__}", "a") as file:
+            file.write("x")
+        return 0.5 * loss, terms
+
+
+def _recorded(directory):
+    return {int(path.stem): path.suffix[1:] for path in Path(directory).iterdir()}
 
 
 def _alive(pid):
@@ -168,6 +183,108 @@ def test_a_worker_that_raises_is_named_with_its_error(update):
         model.learn(10**7)
     assert time.monotonic() - start < 60
     assert not multiprocessing.active_children()
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_every_learner_runs_the_callers_subclass(update, tmp_path, monkeypatch):
+    monkeypatch.setenv("RECORD_DIR", str(tmp_path))  # the spawned learners inherit it
+    env = make_vec_env("CartPole-v1", n_envs=4, seed=0)
+    model = RecordingA3C("NoisyMlpPolicy", env, n_workers=2, update=update, n_steps=8, seed=0, policy_kwargs=TINY)
+
+    class UntilBothRecorded(BaseCallback):  # a Hogwild worker may finish a short run before the other starts
+        def _on_step(self):
+            return len(list(tmp_path.iterdir())) < 2 or self.num_timesteps < 512
+
+    model.learn(10**6, callback=UntilBothRecorded())
+    assert model.num_timesteps < 10**6
+    learners = _recorded(tmp_path)
+    assert set(learners.values()) == {"RecordingA3C"}
+    assert len(learners) == 2  # rank 0 and rank 1, or the two Hogwild workers
+    assert (os.getpid() in learners) == (update == "averaged")  # the async main process does not learn
+    if update == "averaged":
+        assert len(set(model.replica_checksums)) == 1
+
+
+def test_a_subclass_defined_in_main_runs_in_every_learner(tmp_path):
+    script = tmp_path / "main_subclass.py"
+    script.write_text(
+        "import os, sys, warnings\nwarnings.filterwarnings('ignore')\n"
+        "from stable_baselines3.common.env_util import make_vec_env\n"
+        "from sb3_noisy_a3c import NoisyA3C\n"
+        "class MainA3C(NoisyA3C):\n"
+        "    def _compute_loss(self, data):\n"
+        "        open(os.path.join(sys.argv[1], f'{os.getpid()}.MainA3C'), 'a').close()\n"
+        "        return super()._compute_loss(data)\n"
+        "if __name__ == '__main__':\n"
+        "    env = make_vec_env('CartPole-v1', n_envs=2, seed=0)\n"
+        "    m = MainA3C('NoisyMlpPolicy', env, n_workers=2, n_steps=8, seed=0, policy_kwargs=dict(net_arch=[16]))\n"
+        "    m.learn(256)\n"
+        "    print(os.getpid(), len(set(m.replica_checksums)))\n"
+    )
+    records = tmp_path / "records"
+    records.mkdir()
+    result = subprocess.run([sys.executable, str(script), str(records)], capture_output=True, text=True, timeout=150)
+    assert result.returncode == 0, result.stderr[-2000:]
+    pid, distinct = map(int, result.stdout.split())
+    learners = _recorded(records)
+    assert len(learners) == 2 and pid in learners and set(learners.values()) == {"MainA3C"}
+    assert distinct == 1
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+@pytest.mark.parametrize(
+    ("how", "message"),
+    [
+        ("raise", r"worker \d \(pid \d+\) raised: RuntimeError: simulated failure while unpickling"),
+        ("kill", r"worker \d \(pid \d+\) was killed by SIGKILL"),
+    ],
+)
+def test_a_worker_that_dies_while_unpickling_its_env_is_named_in_time(update, how, message):
+    env = DummyVecEnv([lambda: BreaksOnArrival(gym.make("CartPole-v1"), how)] * 2)
+    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, update=update, n_steps=8, seed=0, policy_kwargs=TINY)
+    start = time.monotonic()
+    with pytest.raises(WorkerError, match=message):
+        model.learn(10**7)
+    assert time.monotonic() - start < 30
+    assert not multiprocessing.active_children()
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_a_worker_killed_before_it_reads_its_payload_is_named_in_time(update, tmp_path):
+    """A learner that dies while spawn re-imports the main module, before it reads anything from its
+    parent, with a payload larger than a pipe holds: the parent used to block for ever writing it."""
+    script = tmp_path / "dies_at_start.py"
+    script.write_text(
+        "import os, signal, sys, time, warnings\nwarnings.filterwarnings('ignore')\n"
+        "if __name__ == '__mp_main__':\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)  # a learner killed during start-up (e.g. out of memory)\n"
+        "from stable_baselines3.common.env_util import make_vec_env\n"
+        "from sb3_noisy_a3c import NoisyA3C\n"
+        "from sb3_noisy_a3c.parallel import WorkerError\n"
+        "if __name__ == '__main__':\n"
+        "    env = make_vec_env('CartPole-v1', n_envs=2, seed=0)\n"
+        "    kw = dict(net_arch=[256, 256])  # about 2 MB of weights: more than the 64 KiB of a pipe\n"
+        "    m = NoisyA3C('NoisyMlpPolicy', env, n_workers=2, update=sys.argv[1], seed=0, policy_kwargs=kw)\n"
+        "    start = time.monotonic()\n"
+        "    try:\n"
+        "        m.learn(10**7)\n"
+        "    except WorkerError as exc:\n"
+        "        print(f'{time.monotonic() - start:.1f}', exc, flush=True)\n"
+    )
+    child = subprocess.Popen([sys.executable, str(script), update], stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, _ = child.communicate(timeout=90)
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+    assert child.returncode == 0
+    seconds, message = out.split(" ", 1)
+    assert float(seconds) < 30
+    assert re.search(r"worker \d \(pid \d+\) was killed by SIGKILL", message), message
+    deadline = time.monotonic() + 5
+    while _session_processes(child.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _session_processes(child.pid)
 
 
 def _session_processes(sid):

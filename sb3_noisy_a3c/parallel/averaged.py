@@ -98,7 +98,7 @@ class AveragedContext:
         #: The step counter of this learner, which also carries episodes between learners
         self.steps: GlobalSteps | None = None
 
-    def _flat(self, params: list[th.Tensor], statistics: Sequence[float], flag: float) -> th.Tensor:
+    def _flat(self, params: Sequence[th.Tensor], statistics: Sequence[float], flag: float) -> th.Tensor:
         if len(statistics) != self.n_statistics:
             raise ValueError(f"expected {self.n_statistics} statistics to average, got {len(statistics)}")
         grads = [p.grad if p.grad is not None else th.zeros_like(p) for p in params]
@@ -106,7 +106,7 @@ class AveragedContext:
         tail = th.tensor([*statistics, flag], device=device, dtype=dtype)
         return th.cat([g.detach().reshape(-1) for g in grads] + [tail])
 
-    def reduce_gradients(self, params: list[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
+    def reduce_gradients(self, params: Sequence[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
         """
         Replace every gradient by its mean over the learners (Fig. 5).
 
@@ -133,7 +133,7 @@ class AveragedContext:
             offset += n
         return Reduced(stopped=False, means=means)
 
-    def optimizer_step(self, optimizer: th.optim.Optimizer, params: list[th.Tensor]) -> None:
+    def optimizer_step(self, optimizer: th.optim.Optimizer, params: Sequence[th.Tensor]) -> None:
         """
         Every replica takes the same step with the same averaged gradients.
 
@@ -153,7 +153,7 @@ class AveragedContext:
         if self.rank == 0:
             self.steps.inbox.extend(ep for rank, episodes in enumerate(gathered) if rank != 0 for ep in episodes)
 
-    def announce_stop(self, params: list[th.Tensor]) -> None:
+    def announce_stop(self, params: Sequence[th.Tensor]) -> None:
         """
         Tell the other learners, which wait in :meth:`reduce_gradients`, that training has ended.
 

@@ -99,17 +99,19 @@ class _HogwildStep:
     :param shared_states: The shared optimizer statistics, in the same order
     """
 
-    def __init__(self, local_optimizer: th.optim.Optimizer, shared_params: list[th.Tensor], shared_states: list[dict]) -> None:
+    def __init__(
+        self, local_optimizer: th.optim.Optimizer, shared_params: Sequence[th.Tensor], shared_states: list[dict]
+    ) -> None:
         self.local_optimizer = local_optimizer
         self.shared_params = shared_params
         self.optimizer = type(local_optimizer)(shared_params, **local_optimizer.defaults)
         for param, state in zip(shared_params, shared_states, strict=True):
             self.optimizer.state[param] = state
 
-    def reduce_gradients(self, params: list[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
+    def reduce_gradients(self, params: Sequence[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
         return Reduced(stopped=False, means=tuple(statistics))  # each worker steps with its own gradient
 
-    def optimizer_step(self, optimizer: th.optim.Optimizer, params: list[th.Tensor]) -> None:
+    def optimizer_step(self, optimizer: th.optim.Optimizer, params: Sequence[th.Tensor]) -> None:
         for shared_group, local_group in zip(self.optimizer.param_groups, optimizer.param_groups, strict=True):
             shared_group["lr"] = local_group["lr"]
         for shared, local in zip(self.shared_params, params, strict=True):
@@ -177,7 +179,7 @@ class _WorkerHooks(BaseCallback):
 def _worker_main(
     rank: int,
     payload: str,
-    shared_params: list[th.Tensor],
+    shared_params: Sequence[th.Tensor],
     shared_states: list[dict],
     counter: Any,
     stop: Any,

@@ -44,7 +44,7 @@ class Reduced:
 class ParallelContext(Protocol):
     """What an algorithm's ``train()`` calls on ``model._parallel`` (averaged all-reduce or Hogwild)."""
 
-    def reduce_gradients(self, params: list[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
+    def reduce_gradients(self, params: Sequence[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
         """
         Combine the gradients of ``params`` across learners, before clipping.
 
@@ -55,7 +55,7 @@ class ParallelContext(Protocol):
         """
         ...
 
-    def optimizer_step(self, optimizer: th.optim.Optimizer, params: list[th.Tensor]) -> None:
+    def optimizer_step(self, optimizer: th.optim.Optimizer, params: Sequence[th.Tensor]) -> None:
         """
         Take the optimizer step with the (reduced, clipped) gradients of ``params``.
 
