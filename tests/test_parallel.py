@@ -249,21 +249,20 @@ def test_a_worker_that_dies_while_unpickling_its_env_is_named_in_time(update, ho
     assert not multiprocessing.active_children()
 
 
-@pytest.mark.parametrize("update", ["averaged", "async"])
-def test_a_worker_killed_before_it_reads_its_payload_is_named_in_time(update, tmp_path):
-    """A learner that dies while spawn re-imports the main module, before it reads anything from its
-    parent, with a payload larger than a pipe holds: the parent used to block for ever writing it."""
+def _run_dying_learners(tmp_path, update, prologue, net_arch):
+    """Run a script whose learners die as ``prologue`` (run when spawn imports it in a learner) says;
+    assert that ``learn()`` names the SIGKILL within 30 s and leaves no process behind."""
     script = tmp_path / "dies_at_start.py"
     script.write_text(
         "import os, signal, sys, time, warnings\nwarnings.filterwarnings('ignore')\n"
-        "if __name__ == '__mp_main__':\n"
-        "    os.kill(os.getpid(), signal.SIGKILL)  # a learner killed during start-up (e.g. out of memory)\n"
+        "import sb3_noisy_a3c.parallel.averaged as averaged\n"
+        f"if __name__ == '__mp_main__':\n{prologue}"
         "from stable_baselines3.common.env_util import make_vec_env\n"
         "from sb3_noisy_a3c import NoisyA3C\n"
         "from sb3_noisy_a3c.parallel import WorkerError\n"
         "if __name__ == '__main__':\n"
         "    env = make_vec_env('CartPole-v1', n_envs=2, seed=0)\n"
-        "    kw = dict(net_arch=[256, 256])  # about 2 MB of weights: more than the 64 KiB of a pipe\n"
+        f"    kw = dict(net_arch={net_arch!r})\n"
         "    m = NoisyA3C('NoisyMlpPolicy', env, n_workers=2, update=sys.argv[1], seed=0, policy_kwargs=kw)\n"
         "    start = time.monotonic()\n"
         "    try:\n"
@@ -285,6 +284,26 @@ def test_a_worker_killed_before_it_reads_its_payload_is_named_in_time(update, tm
     while _session_processes(child.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not _session_processes(child.pid)
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_a_worker_killed_before_it_reads_its_payload_is_named_in_time(update, tmp_path):
+    """A learner that dies while spawn re-imports the main module, before it reads anything from its
+    parent, with a payload larger than a pipe holds: the parent used to block for ever writing it."""
+    prologue = "    os.kill(os.getpid(), signal.SIGKILL)  # a learner killed during start-up (e.g. out of memory)\n"
+    _run_dying_learners(tmp_path, update, prologue, net_arch=[256, 256])  # about 2 MB: more than a pipe's 64 KiB
+
+
+def test_a_learner_killed_while_the_group_forms_is_named_in_time(tmp_path):
+    """A learner that dies after it said it is ready, while rank 0 joins the process group: rank 0's
+    join used to wait for the 120 s collective timeout."""
+    prologue = (
+        "    def die(*args, **kwargs):\n"
+        "        time.sleep(1.0)  # rank 0 is in its join by now\n"
+        "        os.kill(os.getpid(), signal.SIGKILL)\n"
+        "    averaged._join_group = die\n"
+    )
+    _run_dying_learners(tmp_path, "averaged", prologue, net_arch=[16])
 
 
 def _session_processes(sid):

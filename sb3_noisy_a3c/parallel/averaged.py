@@ -57,6 +57,9 @@ from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
 COLLECTIVE_TIMEOUT_S = 120.0
 #: Seconds the spawned workers may take to start (import torch, build envs and the replica)
 STARTUP_TIMEOUT_S = 120.0
+#: Seconds rank 0 may take to join the group once every learner has said it is ready (they join at
+#: once): a learner that dies in between is named within this, not after a collective timeout
+JOIN_TIMEOUT_S = 10.0
 
 
 def torchrun_world() -> tuple[int, int] | None:
@@ -206,14 +209,29 @@ def _run_rank(model: ParallelAlgorithm, ctx: AveragedContext, args: LearnArgs) -
         model._parallel = None
 
 
-def _join_group(device: th.device, port: int, rank: int, world: int) -> None:
+def _join_group(device: th.device, port: int, rank: int, world: int, timeout_s: float = COLLECTIVE_TIMEOUT_S) -> None:
+    """
+    Join the process group of the ``world`` learners.
+
+    :param device: The replica's device (chooses the backend)
+    :param port: The rendezvous port on 127.0.0.1
+    :param rank: This learner's rank
+    :param world: Number of learners
+    :param timeout_s: Seconds the join may wait for the others; collectives then get
+        ``COLLECTIVE_TIMEOUT_S``, where torch can change a group's timeout (else the join waits that long too)
+    """
+    set_timeout = getattr(dist.distributed_c10d, "_set_pg_timeout", None)  # torch >= 2.3, private
+    if not callable(set_timeout):
+        timeout_s = COLLECTIVE_TIMEOUT_S
     dist.init_process_group(
         _backend(device, world),
         init_method=f"tcp://127.0.0.1:{port}",
         rank=rank,
         world_size=world,
-        timeout=timedelta(seconds=COLLECTIVE_TIMEOUT_S),
+        timeout=timedelta(seconds=timeout_s),
     )
+    if callable(set_timeout) and timeout_s != COLLECTIVE_TIMEOUT_S:
+        set_timeout(timedelta(seconds=COLLECTIVE_TIMEOUT_S))
 
 
 def _worker_main(
@@ -318,7 +336,7 @@ def learn_averaged(model: ParallelAlgorithm, args: LearnArgs) -> None:
             proc.start()
         _wait_ready(processes, status_queue, error_queue, reports)
         th.set_num_threads(threads_per_worker(world, model.worker_threads))
-        _join_group(model.device, port, 0, world)
+        _join_group(model.device, port, 0, world, JOIN_TIMEOUT_S)  # the others are waiting in theirs
         initialised = True
         _run_rank(model, _context(model, 0, world), args)
     except (RuntimeError, ConnectionError) as exc:
