@@ -8,7 +8,6 @@ import pytest
 import torch as th
 from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewardThreshold
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_noisy_a3c import NoisyPPO
 from sb3_noisy_a3c.parallel.common import weights_checksum
@@ -126,18 +125,9 @@ def _cartpole_ppo(seed):
     )
 
 
-def test_averaged_ppo_improves_on_cartpole_quickly():
-    model = _cartpole_ppo(seed=0)
-    untrained, _ = evaluate_policy(model, make_vec_env("CartPole-v1", n_envs=1, seed=99), n_eval_episodes=10)
-    model.learn(20_000)
-    trained, _ = evaluate_policy(model, make_vec_env("CartPole-v1", n_envs=1, seed=99), n_eval_episodes=10)
-    assert trained > max(2 * untrained, 100)
-    assert len(set(model.replica_checksums)) == 1
-
-
-@pytest.mark.expensive
-@pytest.mark.timeout(900)
+@pytest.mark.timeout(300)
 def test_averaged_ppo_with_two_learners_learns_cartpole_v1():
+    """About 30 s here (2 cores): the early stop at a mean return of 475 comes early."""
     model = _cartpole_ppo(seed=0)
     stop = StopTrainingOnRewardThreshold(reward_threshold=475)
     evaluation = EvalCallback(
