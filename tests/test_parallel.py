@@ -6,6 +6,7 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -247,6 +248,23 @@ def test_a_worker_that_dies_while_unpickling_its_env_is_named_in_time(update, ho
         model.learn(10**7)
     assert time.monotonic() - start < 30
     assert not multiprocessing.active_children()
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_the_start_up_payload_goes_through_a_private_file_that_is_removed(update, tmp_path, monkeypatch):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where mkstemp writes it
+    seen = []
+
+    class Look(BaseCallback):
+        def _on_step(self):
+            seen.extend(tmp_path.glob("noisy-a3c-*.payload"))
+            return True
+
+    model = _model(update)
+    model.learn(256, callback=Look())
+    if update == "async":  # kept until the workers stop (averaged: removed once all are ready)
+        assert seen and all(path.stat().st_mode & 0o077 == 0 for path in set(seen) if path.exists())
+    assert not list(tmp_path.glob("noisy-a3c-*.payload"))
 
 
 def _run_dying_learners(tmp_path, update, prologue, net_arch):

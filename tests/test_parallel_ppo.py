@@ -106,7 +106,7 @@ def test_bad_parallel_settings(kwargs, message):
 
 
 def _cartpole_ppo(seed):
-    """The packaged CartPole hyperparameters (noisy_ppo.yml), per learner."""
+    """The packaged CartPole hyperparameters (noisy_ppo.yml) per learner, without their linear schedules."""
     return NoisyPPO(
         "NoisyMlpPolicy",
         make_vec_env("CartPole-v1", n_envs=8, seed=seed),

@@ -335,6 +335,7 @@ def learn_averaged(model: ParallelAlgorithm, args: LearnArgs) -> None:
         for proc in processes:
             proc.start()
         _wait_ready(processes, status_queue, error_queue, reports)
+        remove_payload(payload)  # every learner has read it
         th.set_num_threads(threads_per_worker(world, model.worker_threads))
         _join_group(model.device, port, 0, world, JOIN_TIMEOUT_S)  # the others are waiting in theirs
         initialised = True
