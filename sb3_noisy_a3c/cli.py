@@ -77,8 +77,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         policy, kwargs = get_preset(args.preset).apply(policy, kwargs)
     rank, world = int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1"))
     if args.n_workers is not None or args.update is not None or world > 1:
-        if args.algo != "noisy_a3c":
-            raise CliError("--n-workers and --update apply to noisy_a3c only")
+        # both algorithms take parallel learners (NoisyPPO refuses update="async" itself, saying why)
         kwargs["n_workers"] = world if world > 1 else (args.n_workers or 1)
         if args.update is not None:
             kwargs["update"] = args.update
@@ -205,9 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--n-envs", type=int, default=None)
     train.add_argument(
-        "--n-workers", type=int, default=None, help="learner processes (noisy_a3c; under torchrun: the number of processes)"
+        "--n-workers", type=int, default=None, help="learner processes (under torchrun: the number of processes)"
     )
-    train.add_argument("--update", default=None, help="averaged (default) or async, with --n-workers > 1")
+    train.add_argument("--update", default=None, help="averaged (default) or async (noisy_a3c only), with --n-workers > 1")
     train.add_argument("--tensorboard-log", default=None)
     train.add_argument("--conf-file", default=None, help="rl-zoo YAML hyperparameter file")
     train.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY=VALUE", help="override hyperparameters")

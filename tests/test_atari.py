@@ -116,8 +116,8 @@ def test_seeding_reproduces_and_grouping_does_not_change_the_games() -> None:
     [
         ({"env_id": "CartPole-v1"}, "not an Atari game"),
         ({"env_id": "NoSuchGameNoFrameskip-v4"}, "Unknown environment"),
-        ({"env_id": BREAKOUT, "n_envs": 0}, "n_envs must be >= 1"),
-        ({"env_id": BREAKOUT, "frame_stack": 0}, "frame_stack must be >= 1"),
+        ({"env_id": BREAKOUT, "n_envs": 0}, "n_envs must be an integer >= 1"),
+        ({"env_id": BREAKOUT, "frame_stack": 0}, "frame_stack must be an integer >= 1"),
         ({"env_id": "Breakout-v4"}, "random number of frames"),
         ({"env_id": BREAKOUT, "n_envs": 1, "n_groups": 2}, "n_groups"),
     ],

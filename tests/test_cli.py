@@ -93,6 +93,8 @@ def test_train_ppo_and_preset(tmp_path, capsys):
         (["train", "--env", "CartPole-v1", "--hyperparams", "n_steps=0"], "n_steps must be an integer >= 1"),
         (["train", "--env", "CartPole-v1", "--hyperparams", "bogus=1"], "bad hyperparameter"),
         (["compare", "--env", "NoSuchEnv-v0"], "unknown environment id"),
+        (["train", "--env", "robot_envs/NoSuchEnv-v0"], "unknown environment id 'robot_envs/NoSuchEnv-v0'"),
+        (["train", "--env", "CartPole-v1", "--algo", "noisy_ppo", "--n-workers", "2", "--update", "async"], "async"),
     ],
 )
 def test_errors_are_one_line(argv, message, capsys):
@@ -163,3 +165,12 @@ def test_compare_writes_table_and_plot(tmp_path, capsys):
 def test_module_entry_point():
     result = subprocess.run([sys.executable, "-m", "sb3_noisy_a3c", "--version"], capture_output=True, text=True)
     assert result.returncode == 0 and "noisy-a3c" in result.stdout
+
+
+def test_train_ppo_with_averaged_learners(tmp_path, capsys):
+    out = tmp_path / "ppo2"
+    argv = ["train", "--env", "CartPole-v1", "--algo", "noisy_ppo", "--n-workers", "2", "--timesteps", "512"]
+    argv += ["--hyperparams", "n_steps=128", "batch_size=64", "n_epochs=2", "--output", str(out)]
+    assert main([*argv, "--eval-episodes", "1", "--no-progress-bar"]) == 0
+    assert (tmp_path / "ppo2.zip").exists()
+    capsys.readouterr()

@@ -21,9 +21,9 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_noisy_a3c.a3c.pipeline import collect_rollouts_pipelined, supports_pipeline
-from sb3_noisy_a3c.common.noisy_mixin import NoisyAlgorithmMixin
 from sb3_noisy_a3c.common.validation import check_choice, check_int, check_positive, check_probability
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
+from sb3_noisy_a3c.noisy_algorithm import NoisyAlgorithmMixin
 from sb3_noisy_a3c.parallel import LearnArgs, ParallelContext, check_parallel_options, learn_parallel, wants_parallel
 from sb3_noisy_a3c.parallel.common import deferred_sigint, pickle_env
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy

@@ -22,6 +22,8 @@ import numpy as np
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
+from sb3_noisy_a3c.common.validation import check_int
+
 #: ALE action index of FIRE in the minimal action sets that have it
 FIRE = 1
 
@@ -109,12 +111,9 @@ class AtariVecEnv(VecEnv):
         from ale_py import Action
         from ale_py.vector_env import AtariVectorEnv
 
-        if n_envs < 1:
-            raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-        if frame_stack < 1:
-            raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
-        if frameskip < 1:
-            raise ValueError(f"frameskip must be >= 1, got {frameskip}")
+        check_int("n_envs", n_envs)
+        check_int("frame_stack", frame_stack)
+        check_int("frameskip", frameskip)
         if n_groups not in (1, 2) or n_groups > n_envs:
             raise ValueError(f"n_groups must be 1 or 2 (and at most n_envs={n_envs}), got {n_groups}")
         self.game = game
@@ -338,10 +337,8 @@ def make_atari_vec_env(
     :param kwargs: Further :class:`AtariVecEnv` arguments (e.g. ``noop_max``, ``terminal_on_life_loss``)
     """
     spec = _ale_spec(env_id)
-    if n_envs < 1:
-        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-    if frame_stack < 1:
-        raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
+    check_int("n_envs", n_envs)
+    check_int("frame_stack", frame_stack)
     frameskip = spec.kwargs.get("frameskip", 4)
     if not isinstance(frameskip, int):
         raise ValueError(

@@ -12,6 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor, ResultsWriter
 
 from sb3_noisy_a3c.common.envs import monitor_t_start
+from sb3_noisy_a3c.common.validation import check_int
 
 
 class EpisodeRecorder(BaseCallback):
@@ -30,8 +31,7 @@ class EpisodeRecorder(BaseCallback):
 
     def __init__(self, threshold: float | None = None, window: int = 100, stop: bool = True, verbose: int = 0) -> None:
         super().__init__(verbose)
-        if window < 1:
-            raise ValueError(f"window must be >= 1, got {window}")
+        check_int("window", window)
         self.threshold = threshold
         self.stop = stop
         self.window = window

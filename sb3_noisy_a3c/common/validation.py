@@ -4,6 +4,7 @@ the argument, what was given and what is accepted (SB3 mostly asserts, deep insi
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Iterable
 from typing import Any
 
@@ -43,7 +44,8 @@ def check_int(name: str, value: Any, minimum: int = 1, allow_none: bool = False)
     """
     if allow_none and value is None:
         return
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+    # numbers.Integral: numpy's integers too (a space's sizes are numpy ints)
+    if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}{' or None' if allow_none else ''}, got {value!r}")
 
 
@@ -61,5 +63,5 @@ def check_choice(name: str, value: Any, accepted: Iterable[Any]) -> None:
 
 
 def _is_number(value: Any) -> bool:
-    # bool is an int to Python, but True is no learning rate
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+    # bool is an int to Python, but True is no learning rate; numbers.Real takes numpy's scalars too
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)

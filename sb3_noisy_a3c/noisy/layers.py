@@ -15,6 +15,8 @@ import torch as th
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_noisy_a3c.common.validation import check_int, check_positive
+
 NoiseType = Literal["independent", "factorized"]
 NoiseInit = Literal["deepmind", "kaiming"]
 
@@ -41,8 +43,7 @@ def kaiming_std(fan_in: int, negative_slope: float = 0.0) -> float:
     :param negative_slope: Negative slope of the following activation (``c``)
     :return: The standard deviation
     """
-    if fan_in < 1:
-        raise ValueError(f"fan_in must be >= 1, got {fan_in}")
+    check_int("fan_in", fan_in)
     return math.sqrt(2.0 / ((1.0 + negative_slope**2) * fan_in))
 
 
@@ -80,10 +81,9 @@ class NoiseConfig:
             raise ValueError(f"Unknown noise_type {self.noise_type!r}; accepted values: {', '.join(NOISE_TYPES)}")
         if self.noise_init not in NOISE_INITS:
             raise ValueError(f"Unknown noise_init {self.noise_init!r}; accepted values: {', '.join(NOISE_INITS)}")
-        if self.sigma_init is not None and not (self.sigma_init >= 0 and math.isfinite(self.sigma_init)):
-            raise ValueError(f"sigma_init must be a finite number >= 0 (or None for the default), got {self.sigma_init}")
-        if not (self.negative_slope >= 0 and math.isfinite(self.negative_slope)):
-            raise ValueError(f"negative_slope must be a finite number >= 0, got {self.negative_slope}")
+        if self.sigma_init is not None:  # None: the initialisation's own default
+            check_positive("sigma_init", self.sigma_init, allow_zero=True)
+        check_positive("negative_slope", self.negative_slope, allow_zero=True)
 
     @property
     def sigma(self) -> float:
@@ -143,8 +143,8 @@ class NoisyLinear(nn.Module):
         dtype: th.dtype | None = None,
     ) -> None:
         super().__init__()
-        if in_features < 1 or out_features < 1:
-            raise ValueError(f"in_features and out_features must be >= 1, got {in_features} and {out_features}")
+        check_int("in_features", in_features)
+        check_int("out_features", out_features)
         self.config = NoiseConfig(noise_type, noise_init, sigma_init, negative_slope)
         self.in_features = in_features
         self.out_features = out_features

@@ -13,8 +13,8 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Rollout
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
-from sb3_noisy_a3c.common.noisy_mixin import NoisyAlgorithmMixin
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
+from sb3_noisy_a3c.noisy_algorithm import NoisyAlgorithmMixin
 from sb3_noisy_a3c.parallel import LearnArgs, ParallelContext, check_parallel_options, learn_parallel, wants_parallel
 from sb3_noisy_a3c.parallel.common import pickle_env
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
