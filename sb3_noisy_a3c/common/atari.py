@@ -19,16 +19,31 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+from sb3_noisy_a3c.common.validation import check_int
 
 #: ALE action index of FIRE in the minimal action sets that have it
 FIRE = 1
 
 
+def register_ale() -> bool:
+    """
+    Register ale-py's games with Gymnasium; False when ale-py is not installed.
+
+    Re-exported by :mod:`sb3_noisy_a3c.common.envs`, which builds every kind of env on top of this module.
+    """
+    try:
+        import ale_py  # optional dependency (the ``atari`` extra): imported only when a game is asked for
+    except ImportError:
+        return False
+    gym.register_envs(ale_py)
+    return True
+
+
 def _ale_spec(env_id: str) -> gym.envs.registration.EnvSpec:
     """The Gymnasium spec of an ALE game, with a ValueError naming what is accepted otherwise."""
-    from sb3_noisy_a3c.experiments import register_ale
-
     accepted = "an ALE game id such as 'PongNoFrameskip-v4', 'BreakoutNoFrameskip-v4' or 'ALE/Breakout-v5'"
     if not register_ale():
         raise ValueError(f"{env_id!r} needs ale-py, which is not installed: pip install 'sb3-noisy-a3c[atari]'")
@@ -92,15 +107,13 @@ class AtariVecEnv(VecEnv):
         num_threads: int | None = None,
         n_groups: int = 1,
     ) -> None:
+        # ale-py is optional (the ``atari`` extra): imported when a game is built, not with the package
         from ale_py import Action
         from ale_py.vector_env import AtariVectorEnv
 
-        if n_envs < 1:
-            raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-        if frame_stack < 1:
-            raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
-        if frameskip < 1:
-            raise ValueError(f"frameskip must be >= 1, got {frameskip}")
+        check_int("n_envs", n_envs)
+        check_int("frame_stack", frame_stack)
+        check_int("frameskip", frameskip)
         if n_groups not in (1, 2) or n_groups > n_envs:
             raise ValueError(f"n_groups must be 1 or 2 (and at most n_envs={n_envs}), got {n_groups}")
         self.game = game
@@ -289,8 +302,6 @@ class AtariVecEnv(VecEnv):
         True for SB3's ``Monitor`` only: ``info["episode"]`` is Monitor's, so that ``evaluate_policy``
         counts whole games and their true scores (not the episodes that end at a life loss).
         """
-        from stable_baselines3.common.monitor import Monitor
-
         return [wrapper_class is Monitor for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
@@ -326,10 +337,8 @@ def make_atari_vec_env(
     :param kwargs: Further :class:`AtariVecEnv` arguments (e.g. ``noop_max``, ``terminal_on_life_loss``)
     """
     spec = _ale_spec(env_id)
-    if n_envs < 1:
-        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-    if frame_stack < 1:
-        raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
+    check_int("n_envs", n_envs)
+    check_int("frame_stack", frame_stack)
     frameskip = spec.kwargs.get("frameskip", 4)
     if not isinstance(frameskip, int):
         raise ValueError(

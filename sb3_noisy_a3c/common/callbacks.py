@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import re
 import time
 from collections import deque
+from pathlib import Path
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor, ResultsWriter
+
+from sb3_noisy_a3c.common.envs import monitor_t_start
+from sb3_noisy_a3c.common.validation import check_int
 
 
 class EpisodeRecorder(BaseCallback):
@@ -25,8 +31,7 @@ class EpisodeRecorder(BaseCallback):
 
     def __init__(self, threshold: float | None = None, window: int = 100, stop: bool = True, verbose: int = 0) -> None:
         super().__init__(verbose)
-        if window < 1:
-            raise ValueError(f"window must be >= 1, got {window}")
+        check_int("window", window)
         self.threshold = threshold
         self.stop = stop
         self.window = window
@@ -61,3 +66,61 @@ class EpisodeRecorder(BaseCallback):
                 if self.stop:
                     return False
         return True
+
+
+def latest_checkpoint(folder: str | Path, name_prefix: str = "rl_model") -> Path | None:
+    """
+    The newest model saved by SB3's ``CheckpointCallback`` in ``folder`` (``{name_prefix}_{steps}_steps.zip``,
+    the most steps), to continue a run from; None when there is none.
+
+    :param folder: The callback's ``save_path``
+    :param name_prefix: The callback's ``name_prefix``
+    """
+    pattern = re.compile(rf"{re.escape(name_prefix)}_(\d+)_steps\.zip")
+    found = [(int(m.group(1)), p) for p in Path(folder).glob(f"{name_prefix}_*_steps.zip") if (m := pattern.fullmatch(p.name))]
+    return max(found)[1] if found else None
+
+
+class MonitorWriter(BaseCallback):
+    """
+    Write every finished training episode (``info["episode"]``) to a CSV in SB3's Monitor format, with the
+    global env steps at its end in an ``env_steps`` column, so that SB3's ``results_plotter.load_results``
+    and ``rl_zoo3.plots`` read the run.
+
+    For vectorised envs that report Monitor's episodes themselves and cannot be wrapped by ``Monitor``:
+    :class:`~sb3_noisy_a3c.common.atari.AtariVecEnv` reports each whole game's true (unclipped) score,
+    where SB3's ``VecMonitor`` would sum the clipped rewards of each life.
+
+    :param filename: The CSV (SB3 adds ``.monitor.csv`` unless the name ends with ``monitor.csv``)
+    :param override_existing: Start the file anew (True) or append to it (False: a resumed run; the rows keep
+        the file's clock, as ``load_results`` orders them by time)
+    :param verbose: Verbosity level
+    """
+
+    def __init__(self, filename: str | Path, override_existing: bool = True, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.filename = str(filename)
+        self.override_existing = override_existing
+        self.writer: ResultsWriter | None = None
+        self.t_start = time.time()
+
+    def _init_callback(self) -> None:
+        path = self.filename if self.filename.endswith(Monitor.EXT) else f"{self.filename}.{Monitor.EXT}"
+        previous = None if self.override_existing else monitor_t_start(path)
+        self.t_start = time.time() if previous is None else previous
+        header: dict[str, float | str] = {"t_start": self.t_start, "env_id": "see the run's summary"}
+        self.writer = ResultsWriter(path, header=header, extra_keys=("env_steps",), override_existing=previous is None)
+
+    def _on_step(self) -> bool:
+        assert self.writer is not None, "the writer opens when training starts"
+        for info in self.locals.get("infos", []):
+            episode = info.get("episode")
+            if episode is not None:
+                row = {"r": float(episode["r"]), "l": int(episode["l"]), "t": round(time.time() - self.t_start, 6)}
+                self.writer.write_row({**row, "env_steps": self.num_timesteps})
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
