@@ -279,7 +279,10 @@ class CupHandoverScene(ManipulationEnv):
         self.config = config if config is not None else SceneConfig()
         cfg = self.config
         controller = load_composite_controller_config(controller="BASIC", robot=cfg.robot)
+        # BASIC's config is written for a humanoid (left arm, torso, head, base, legs): robosuite drops the parts a
+        # single fixed-base arm lacks, with a WARNING each. The arm is the robot's one part; its gripper rides in it.
         arm = controller["body_parts"]["right"]
+        controller["body_parts"] = {"right": arm}
         if cfg.arm_controller != arm["type"]:
             # robosuite's default part config of that controller, with the BASIC config's gripper
             part = load_part_controller_config(default_controller=cfg.arm_controller)
