@@ -41,7 +41,7 @@ plugins:
             members_order: source
             heading_level: 2
             filters: ["!^_[^_]"]
-            show_if_no_docstring: false
+            show_if_no_docstring: true  # every public name, documented or not (constants, SB3-style aliases)
 nav:
   - Home: index.md
   - Getting started: getting-started.md
