@@ -1,7 +1,8 @@
 """The docs cannot drift from the code: every module of both packages is on an API reference page, the site builds
 with ``mkdocs build --strict``, and the built reference shows every name the packages export.
 
-The module check reads the pages and the source tree only; the build needs the ``dev`` extra's MkDocs tools.
+The module check reads the pages and the source tree only (default run); the build needs the ``dev`` extra's MkDocs
+tools and is marked ``expensive`` (``pytest -m expensive tests/test_docs.py``).
 """
 
 from __future__ import annotations
@@ -65,6 +66,7 @@ def test_api_pages_are_in_the_nav() -> None:
     assert sorted(p.name for p in API.glob("*.md") if f"api/{p.name}" not in nav) == []
 
 
+@pytest.mark.expensive  # about 10 s; CI builds the site with --strict in every run (.ci/run)
 def test_docs_build_strict_and_show_every_export(tmp_path: Path) -> None:
     pytest.importorskip("mkdocs")
     pytest.importorskip("mkdocstrings_handlers.python")

@@ -81,16 +81,20 @@ def test_building_resetting_and_stepping_the_env_logs_nothing() -> None:
         import numpy as np
         from robot_envs.scene import CupHandoverScene, SceneConfig
 
-        for arm in ("OSC_POSE", "JOINT_POSITION"):  # the BASIC config's arm, and a part config swapped in
-            scene = CupHandoverScene(SceneConfig(arm_controller=arm), seed=0)
+        def parts(scene):
             # the controller config holds the robot's one part, the arm (BASIC's humanoid parts trimmed)
-            assert set(scene.robots[0].composite_controller_config["body_parts"]) == {"right"}
-            for seed in (0, 1):
-                scene.reset(seed=seed)
-                scene.step(np.zeros(scene.action_dim))
-            scene.close()
+            return set(scene.robots[0].composite_controller_config["body_parts"])
+
+        # a part config swapped in for BASIC's arm
+        scene = CupHandoverScene(SceneConfig(arm_controller="JOINT_POSITION"), seed=0)
+        assert parts(scene) == {"right"}
+        scene.reset(seed=1)
+        scene.step(np.zeros(scene.action_dim))
+        scene.close()
+        # the task env on BASIC's own arm (OSC_POSE), reset twice
         env = gym.make("robot_envs/CupHandover-v0")
         env.reset(seed=0)
+        assert parts(env.unwrapped.episode.scene) == {"right"}
         env.step(env.action_space.sample())
         env.reset(seed=1)
         env.close()
