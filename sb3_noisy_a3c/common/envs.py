@@ -167,6 +167,7 @@ def make_env(
     vec_env: str = "dummy",
     monitor_dir: str | Path | None = None,
     monitor_kwargs: dict[str, Any] | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> VecEnv:
     """
     Vectorised environments: the C++ Atari vector env with SB3's Atari preprocessing
@@ -184,6 +185,8 @@ def make_env(
     :param monitor_kwargs: Further arguments of SB3's ``Monitor`` (e.g. ``info_keywords``, ``override_existing``).
         With ``override_existing=False`` (a resumed run) the rows are appended to the earlier run's files and
         timed on their clock
+    :param env_kwargs: Keyword arguments of ``gym.make`` (rl-zoo's ``--env-kwargs``); not for ALE games, whose
+        vector env takes none
     """
     if vec_env not in VEC_ENVS:
         raise ValueError(f"vec_env must be one of {sorted(VEC_ENVS)}, got {vec_env!r}")
@@ -193,6 +196,10 @@ def make_env(
                 f"{env_id!r} runs on the C++ Atari vector env, which SB3's Monitor cannot wrap (and VecMonitor would "
                 "log the clipped rewards of each life); accepted: monitor_dir=None, and for the true game scores "
                 "the callback sb3_noisy_a3c.common.callbacks.MonitorWriter"
+            )
+        if env_kwargs:
+            raise ValueError(
+                f"{env_id!r} runs on the C++ Atari vector env, which takes no env_kwargs; accepted: env_kwargs=None"
             )
         return make_atari_vec_env(env_id, n_envs=n_envs, seed=seed, evaluation=evaluation)
     starts: list[float | None] = []
@@ -209,6 +216,7 @@ def make_env(
         vec_env_cls=VEC_ENVS[vec_env],
         monitor_dir=None if monitor_dir is None else str(monitor_dir),
         monitor_kwargs=monitor_kwargs,
+        env_kwargs=env_kwargs,
     )
     for i, start in enumerate(starts):
         # SB3's load_results adds the header's t_start to each row's t and sorts by it: keep one clock per file
