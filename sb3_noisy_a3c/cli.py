@@ -304,7 +304,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     except Exception as exc:  # a zip archive without SB3's files
         raise CliError(f"cannot load {path}: not a Stable-Baselines3 save ({type(exc).__name__}: {exc})") from None
     if data is None:
-        raise CliError(f"cannot load {path}: the archive has no Stable-Baselines3 'data' entry")
+        raise CliError(f"cannot load {path}: not a Stable-Baselines3 save (the archive has no 'data' entry)")
     if algo == "auto":
         algo = "noisy_ppo" if "clip_range" in data else "noisy_a3c"
     try:

@@ -1,10 +1,11 @@
 import json
 import subprocess
 import sys
+import zipfile
 
 import pytest
 
-from sb3_noisy_a3c.cli import main
+from sb3_noisy_a3c.cli import build_parser, main
 
 
 def test_train_then_eval(tmp_path, capsys):
@@ -89,7 +90,22 @@ def test_train_ppo_and_preset(tmp_path, capsys):
     [
         (["train", "--env", "NoSuchEnv-v0", "--timesteps", "10"], "unknown environment id 'NoSuchEnv-v0'"),
         (["eval", "nowhere.zip", "--env", "CartPole-v1"], "no saved model at nowhere.zip"),
-        (["train", "--env", "CartPole-v1", "--hyperparams", "n_steps"], "key=value"),
+        (["train", "--env", "CartPole-v1", "--hyperparams", "n_steps"], "key:value (or key=value)"),
+        (["train", "--env", "CartPole-v1", "-params", "n_envs:0"], "n_envs (of -params or the YAML block) must be"),
+        (["train", "--env", "CartPole-v1", "--eval-freq", "0"], "--eval-freq must be an integer >= 1, or -1 for off"),
+        (["train", "--env", "CartPole-v1", "--save-freq", "-3"], "--save-freq must be an integer >= 1, or -1 for off"),
+        (["train", "--env", "CartPole-v1", "--num-threads", "0"], "--num-threads must be an integer >= 1, or -1"),
+        (["train", "--env", "CartPole-v1", "--log-interval", "0"], "--log-interval must be an integer >= 1, or -1"),
+        (["train", "--env", "CartPole-v1", "--eval-episodes", "0"], "--eval-episodes must be an integer >= 1"),
+        (["train", "--env", "CartPole-v1", "--seed", "-1"], "--seed must be an integer >= 0, got -1"),
+        (["train", "--env", "CartPole-v1", "--device", "gpu"], "--device must be auto or a torch device"),
+        (["train", "--env", "CartPole-v1", "--gym-packages", "no_such_module"], "cannot import 'no_such_module'"),
+        (["train", "--env", "CartPole-v1", "--env-kwargs", "max_episode_steps"], "--env-kwargs takes key:value"),
+        (["train", "--env", "CartPole-v1", "-i", "nowhere.zip"], "no saved model at nowhere.zip (-i)"),
+        (["compare", "--threads", "0"], "--threads must be an integer >= 1, got 0"),
+        (["compare", "--timesteps", "0"], "-n/--timesteps must be an integer >= 1, got 0"),
+        (["compare", "--seeds", "1", "-2"], "--seeds must be an integer >= 0, got -2"),
+        (["eval", "x.zip", "--env", "CartPole-v1", "--seed", "-4"], "--seed must be an integer >= 0, got -4"),
         (["train", "--env", "CartPole-v1", "--hyperparams", "n_steps=0"], "n_steps must be an integer >= 1"),
         (["train", "--env", "CartPole-v1", "--hyperparams", "bogus=1"], "bad hyperparameter"),
         (["compare", "--env", "NoSuchEnv-v0"], "unknown environment id"),
@@ -108,24 +124,77 @@ def test_errors_are_one_line(argv, message, capsys):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["train", "--env", "CartPole-v1", "--algo", "dqn"], "unknown algorithm 'dqn'; accepted: noisy_a3c, noisy_ppo"),
-        (["eval", "x.zip", "--env", "CartPole-v1", "--algo", "dqn"], "unknown algorithm 'dqn'"),
-        (["train", "--env", "CartPole-v1", "--preset", "best"], "Unknown preset 'best'; accepted names: a3c, a3c-gae"),
-        (["compare", "--candidate", "best"], "Unknown preset 'best'; accepted names: a3c"),
+        (["train", "--env", "CartPole-v1", "--algo", "dqn"], "invalid choice: 'dqn' (choose from 'noisy_a3c', 'noisy_ppo')"),
+        (["eval", "x.zip", "--env", "CartPole-v1", "--algo", "dqn"], "invalid choice: 'dqn'"),
+        (["train", "--env", "CartPole-v1", "--preset", "best"], "invalid choice: 'best' (choose from 'a3c', 'a3c-gae'"),
+        (["compare", "--candidate", "best"], "invalid choice: 'best' (choose from 'a3c'"),
+        (["train", "--env", "CartPole-v1", "--vec-env", "ray"], "invalid choice: 'ray' (choose from 'dummy', 'subproc')"),
+        (["train", "--env", "CartPole-v1", "--update", "sync"], "invalid choice: 'sync' (choose from 'averaged'"),
+        (["train", "--env", "CartPole-v1", "-n", "many"], "argument -n/--n-timesteps/--timesteps: invalid int value"),
+        (["zoo", "tune"], "invalid choice: 'tune' (choose from 'train', 'enjoy', 'optimize', 'record-video'"),
     ],
 )
 def test_unknown_names_are_one_line(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"noisy-a3c: error: {message}" or (err.startswith("noisy-a3c: error: ") and message in err)
+    assert err.startswith(f"noisy-a3c {argv[0]}: error: ") and message in err and err.endswith("--help)")
     assert "\n" not in err
+
+
+def test_every_option_has_help():
+    parser = build_parser()
+    for name, sub in parser._subparsers._group_actions[0].choices.items():  # type: ignore[union-attr]
+        for action in sub._actions:
+            assert action.help, f"noisy-a3c {name} {action.option_strings or action.dest} has no help"
+
+
+def test_rl_zoo_spellings_and_old_aliases(tmp_path, capsys):
+    """-n, -f, -params, --env-kwargs, --eval-freq, --save-freq, -i: rl-zoo's names; --timesteps, --hyperparams kept."""
+    argv = ["train", "--env", "CartPole-v1", "-n", "200", "-f", str(tmp_path), "-params", "n_envs:2", "n_steps:4"]
+    argv += ["--hyperparams", "policy_kwargs=dict(net_arch=[8])", "--eval-freq", "100", "--save-freq", "100"]
+    argv += ["--eval-episodes", "1", "--no-progress-bar", "--num-threads", "1", "--log-interval", "5", "--device", "cpu"]
+    assert main(argv) == 0
+    saved = tmp_path / "noisy_a3c" / "CartPole-v1_0.zip"
+    assert f"saved {saved}" in capsys.readouterr().out
+    assert (tmp_path / "noisy_a3c" / "CartPole-v1_0_eval" / "evaluations.npz").exists()
+    assert (tmp_path / "noisy_a3c" / "CartPole-v1_0_checkpoints" / "rl_model_200_steps.zip").exists()
+    from sb3_noisy_a3c import NoisyA3C
+
+    first = NoisyA3C.load(saved)
+    assert first.n_envs == 2 and first.n_steps == 4 and first.policy_kwargs["net_arch"] == [8]
+    out = tmp_path / "continued"
+    argv = ["train", "--env", "CartPole-v1", "-i", str(saved), "--timesteps", "40", "--output", str(out)]
+    assert main([*argv, "--eval-episodes", "1", "--no-progress-bar"]) == 0
+    assert NoisyA3C.load(out).num_timesteps > first.num_timesteps  # continued, not restarted
+    # --env-kwargs reach gym.make: episodes cut at 5 steps score at most 5
+    assert (
+        main(["eval", str(out) + ".zip", "--env", "CartPole-v1", "--episodes", "2", "--env-kwargs", "max_episode_steps:5"])
+        == 0
+    )
+    assert "evaluation on CartPole-v1: 5.00 ± 0.00" in capsys.readouterr().out
+    assert main([*argv, "-params", "n_steps:8"]) == 2
+    assert "-i/--trained-agent continues the saved model" in capsys.readouterr().err
+
+
+def test_eval_refuses_a_model_of_another_env(tmp_path, capsys):
+    out = tmp_path / "m"
+    argv = ["train", "--env", "CartPole-v1", "-n", "8", "--output", str(out), "-params", "n_envs:1", "n_steps:4"]
+    assert main([*argv, "--eval-episodes", "1", "--no-progress-bar"]) == 0
+    assert main(["eval", str(out) + ".zip", "--env", "Acrobot-v1"]) == 2
+    err = capsys.readouterr().err
+    assert "was trained on observations" in err and "pass the env the model was trained on" in err
 
 
 def test_eval_of_a_file_that_is_not_a_model(tmp_path, capsys):
     bogus = tmp_path / "model.zip"
     bogus.write_text("not a zip")
     assert main(["eval", str(bogus), "--env", "CartPole-v1"]) == 2
-    assert "cannot load a" in capsys.readouterr().err
+    assert "it is not a zip archive; accepted: a model saved by noisy-a3c train" in capsys.readouterr().err
+    archive = tmp_path / "other.zip"
+    with zipfile.ZipFile(archive, "w") as zf:
+        zf.writestr("hello.txt", "not a model")
+    assert main(["eval", str(archive), "--env", "CartPole-v1"]) == 2
+    assert "not a Stable-Baselines3 save" in capsys.readouterr().err
 
 
 def test_malformed_conf_file(tmp_path, capsys):
