@@ -10,7 +10,9 @@ of :mod:`sb3_noisy_a3c.zoo_samplers`.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import os
 import runpy
 import sys
 from collections.abc import Sequence
@@ -64,6 +66,20 @@ def _hub_compat() -> None:
         hub.generate_metadata = generate_metadata  # type: ignore[attr-defined]
 
 
+def register_env(env_id: str) -> None:
+    """
+    Register what ``env_id`` needs before rl_zoo3 builds it: the ``gymnasium.envs`` entry point of its namespace
+    (``robot_envs/CupHandover-v0`` without ``--gym-packages robot_envs``), ALE's games. An unknown id is left
+    to rl_zoo3, which reports it.
+
+    :param env_id: Gymnasium environment id
+    """
+    from sb3_noisy_a3c.common.envs import env_spec
+
+    with contextlib.suppress(Exception):
+        env_spec(env_id)
+
+
 def canonical_command(command: str) -> str:
     """
     The ``noisy-a3c zoo`` command named ``command`` (rl_zoo3's ``record_video``/``push_to_hub`` spellings too).
@@ -108,6 +124,10 @@ def run(command: str, argv: Sequence[str]) -> None:
     command = canonical_command(command)
     args = zoo_argv(command, argv)
     register()
+    if "--env" in args[:-1]:
+        register_env(args[args.index("--env") + 1])
+    if command in ("record-video", "push-to-hub"):
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # pygame's rgb_array rendering without a display
     saved = sys.argv
     sys.argv = [f"rl_zoo3 {command}", *args]
     try:

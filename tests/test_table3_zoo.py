@@ -118,8 +118,14 @@ def test_zoo_arguments():
     assert args[:2] == ["--algo", "noisy_a3c"] and args[-2] == "--conf-file" and args[-1].endswith("noisy_a3c.yml")
     assert "--conf-file" not in zoo.zoo_argv("train", ["--algo", "noisy_a3c", "-conf", "mine.yml"])[:-2]
     assert zoo.zoo_argv("enjoy", ["--env", "CartPole-v1"]) == ["--algo", "noisy_a3c", "--env", "CartPole-v1"]
-    with pytest.raises(ValueError, match="accepted: train, enjoy"):
+    with pytest.raises(ValueError, match="accepted: train, enjoy, optimize, record-video, push-to-hub"):
         zoo.zoo_argv("tune", [])
+    optimize = zoo.zoo_argv("optimize", ["--env", "CartPole-v1", "--algo", "noisy_ppo"])
+    assert optimize[-1] == "-optimize" and optimize[-2].endswith("noisy_ppo.yml")
+    assert zoo.zoo_argv("optimize", ["--optimize-hyperparameters"]).count("-optimize") == 0
+    # rl_zoo3's script names are accepted; record-video and push-to-hub take no --conf-file
+    assert zoo.zoo_argv("record_video", ["--env", "CartPole-v1"]) == ["--algo", "noisy_a3c", "--env", "CartPole-v1"]
+    assert zoo.zoo_argv("push_to_hub", ["-f", "logs"]) == ["--algo", "noisy_a3c", "-f", "logs"]
 
 
 def test_zoo_train_then_enjoy(tmp_path):

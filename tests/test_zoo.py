@@ -128,3 +128,15 @@ def test_push_to_hub_with_the_hub_client_mocked(trained_log_folder, tmp_path, mo
     assert repo_id == "someone/noisy_a3c-CartPole-v1" and message == "noisy agent"
     assert {"README.md", "config.yml", "noisy_a3c-CartPole-v1.zip", "results.json"} <= set(files)
     assert "NoisyA3C" in (tmp_path / "hub" / "noisy_a3c-CartPole-v1" / "README.md").read_text()
+
+
+@pytest.mark.expensive
+def test_zoo_train_finds_the_packages_robot_env(tmp_path):
+    """robot_envs/CupHandover-v0 is registered through its entry point before rl_zoo3 builds it."""
+    argv = ["zoo", "train", "--env", "robot_envs/CupHandover-v0", "-n", "2", "-params", "n_envs:1", "n_steps:2"]
+    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": os.pathsep.join(sys.path)}
+    result = subprocess.run(
+        [NOISY_A3C, *argv, "-f", str(tmp_path), "--eval-freq", "-1"], capture_output=True, text=True, timeout=300, env=env
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert (tmp_path / "noisy_a3c" / "robot_envs-CupHandover-v0_1" / "robot_envs-CupHandover-v0.zip").exists()
