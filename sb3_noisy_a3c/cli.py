@@ -433,6 +433,7 @@ def build_parser() -> argparse.ArgumentParser:
         dest="timesteps",
         type=int,
         default=None,
+        metavar="N",
         help="env steps, >= 1 (default: the YAML's n_timesteps)",
     )
     train.add_argument("--seed", type=int, default=0, help="random seed, >= 0 (default 0)")
