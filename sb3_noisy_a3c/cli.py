@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 import warnings
 import zipfile
@@ -42,6 +43,10 @@ class _Parser(argparse.ArgumentParser):
     """argparse with its errors on one line (``PROG: error: MESSAGE (see PROG --help)``), as the CLI's own."""
 
     def error(self, message: str) -> NoReturn:
+        # "invalid choice: 'x' (choose from 'a', 'b')" in the wording of the package's other errors
+        choice = re.fullmatch(r"(.*invalid choice: .*?) \(choose from (.*)\)", message)
+        if choice is not None:
+            message = f"{choice[1]}; accepted values: {choice[2].replace(chr(39), '')}"
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 

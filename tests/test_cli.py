@@ -124,14 +124,14 @@ def test_errors_are_one_line(argv, message, capsys):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["train", "--env", "CartPole-v1", "--algo", "dqn"], "invalid choice: 'dqn' (choose from 'noisy_a3c', 'noisy_ppo')"),
+        (["train", "--env", "CartPole-v1", "--algo", "dqn"], "invalid choice: 'dqn'; accepted values: noisy_a3c, noisy_ppo"),
         (["eval", "x.zip", "--env", "CartPole-v1", "--algo", "dqn"], "invalid choice: 'dqn'"),
-        (["train", "--env", "CartPole-v1", "--preset", "best"], "invalid choice: 'best' (choose from 'a3c', 'a3c-gae'"),
-        (["compare", "--candidate", "best"], "invalid choice: 'best' (choose from 'a3c'"),
-        (["train", "--env", "CartPole-v1", "--vec-env", "ray"], "invalid choice: 'ray' (choose from 'dummy', 'subproc')"),
-        (["train", "--env", "CartPole-v1", "--update", "sync"], "invalid choice: 'sync' (choose from 'averaged'"),
+        (["train", "--env", "CartPole-v1", "--preset", "best"], "invalid choice: 'best'; accepted values: a3c, a3c-gae"),
+        (["compare", "--candidate", "best"], "invalid choice: 'best'; accepted values: a3c"),
+        (["train", "--env", "CartPole-v1", "--vec-env", "ray"], "invalid choice: 'ray'; accepted values: dummy, subproc"),
+        (["train", "--env", "CartPole-v1", "--update", "sync"], "invalid choice: 'sync'; accepted values: averaged, async"),
         (["train", "--env", "CartPole-v1", "-n", "many"], "argument -n/--n-timesteps/--timesteps: invalid int value"),
-        (["zoo", "tune"], "invalid choice: 'tune' (choose from 'train', 'enjoy', 'optimize', 'record-video'"),
+        (["zoo", "tune"], "invalid choice: 'tune'; accepted values: train, enjoy, optimize, record-video"),
     ],
 )
 def test_unknown_names_are_one_line(argv, message, capsys):
