@@ -21,18 +21,16 @@ def _run(*argv: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
     ("argv", "message"),
     [
         (["train", "--env", "CartPole-v1", "--timesteps", "-5"], "-n/--n-timesteps must be an integer >= 1, got -5"),
-        (["train", "--env", "CartPole-v1", "--timesteps", "0"], "-n/--n-timesteps must be an integer >= 1, got 0"),
         (["train", "--env", "CartPole-v1", "--n-workers", "0"], "--n-workers must be an integer >= 1, got 0"),
         (["train", "--env", "CartPole-v1", "--n-envs", "-2"], "--n-envs must be an integer >= 1, got -2"),
-        (["train", "--env", "CartPole-v1", "--n-envs", "0"], "--n-envs must be an integer >= 1, got 0"),
         (["eval", "model.zip", "--env", "CartPole-v1", "--episodes", "0"], "--episodes must be an integer >= 1, got 0"),
-        (["eval", "model.zip", "--env", "CartPole-v1", "--episodes", "-1"], "--episodes must be an integer >= 1, got -1"),
         (["eval", "/etc/passwd", "--env", "CartPole-v1"], "cannot load /etc/passwd: it is not a zip archive; accepted:"),
         # the package's own env id is accepted (found through its entry point) and the missing model is reported
         (["eval", "nowhere.zip", "--env", "robot_envs/CupHandover-v0"], "no saved model at nowhere.zip"),
     ],
 )
 def test_table_rows_fail_with_one_line(argv, message):
+    """The table's rows through the installed entry point (the other values of each row: in-process, test_cli.py)."""
     result = _run(*argv)
     assert result.returncode == 2, result.stderr
     assert result.stderr == f"noisy-a3c: error: {message}" + result.stderr.split(message, 1)[1]
