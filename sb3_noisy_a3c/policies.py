@@ -48,7 +48,10 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
     :param channels_last: Keep the convolutions' weights and inputs in the channels-last memory
         format (NHWC), which oneDNN convolves faster: on 2 CPU cores NatureCNN's forward+backward
         on 80 Atari frames takes 19 ms instead of 31 ms. The results are the same up to float rounding.
-    :param kwargs: Passed to :class:`~stable_baselines3.common.policies.ActorCriticPolicy`
+    :param kwargs: Passed to :class:`~stable_baselines3.common.policies.ActorCriticPolicy`; with
+        ``use_sde=True`` (Box actions) the noisy action head gives the mean of SB3's gSDE distribution,
+        and gSDE's exploration matrix (resampled by SB3's ``reset_noise``) adds its state-dependent
+        noise to the actions: both explorations at once
     """
 
     #: Features extractor used when ``features_extractor_class`` is not given
@@ -70,11 +73,6 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         channels_last: bool = True,
         **kwargs: Any,
     ) -> None:
-        if kwargs.get("use_sde", False):
-            raise ValueError(
-                "use_sde=True is not supported by noisy policies: NoisyNet layers are the exploration "
-                "mechanism. Use use_sde=False, or SB3's MlpPolicy for gSDE."
-            )
         kwargs.setdefault("features_extractor_class", self.default_features_extractor)
         # Set before super().__init__, which calls _build()
         self.noise_config = NoiseConfig(noise_type, noise_init, sigma_init, negative_slope)

@@ -169,9 +169,15 @@ def test_sigma_logged(tmp_path):
     assert "noise/sigma_mean_value_net" in header
 
 
-def test_use_sde_rejected():
-    with pytest.raises(ValueError, match="use_sde"):
-        NoisyPPO("NoisyMlpPolicy", IdentityEnvBox(), use_sde=True)
+@pytest.mark.parametrize("algo", [NoisyA3C, NoisyPPO])
+def test_use_sde_with_noisy_heads(algo):
+    # gSDE's distribution takes its mean from the noisy action head; its exploration matrix adds to it
+    model = algo("NoisyMlpPolicy", IdentityEnvBox(), use_sde=True, n_steps=8, policy_kwargs=dict(net_arch=[8]), seed=0)
+    assert isinstance(model.policy.action_net, NoisyLinear)
+    assert model.policy.use_sde and model.policy.log_std.shape == (8, 1)
+    model.learn(32)
+    obs, _ = IdentityEnvBox().reset(seed=0)
+    assert np.array_equal(model.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
 
 
 def test_noisy_ppo_holds_noise_through_its_epochs():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import pathlib
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
@@ -90,6 +92,11 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
     :param pipeline: Overlap env stepping with the forward passes when the env steps in two groups
         (:func:`~sb3_noisy_a3c.make_atari_vec_env`'s default), acting for one group while the other
         steps; the rollout then uses half the torch threads (see :mod:`sb3_noisy_a3c.a3c.pipeline`)
+    :param use_sde: Generalized State-Dependent Exploration (gSDE) for Box actions, as in SB3's A2C.
+        With a noisy policy the noisy action head gives the mean and gSDE adds its state-dependent
+        action noise to it (two exploration mechanisms; the noisy heads alone are NoisyNet-A3C)
+    :param sde_sample_freq: With gSDE, draw a new exploration matrix every this many steps
+        (-1: only at the start of each rollout)
     :param rollout_buffer_class: Rollout buffer class (default: SB3's RolloutBuffer)
     :param rollout_buffer_kwargs: Keyword arguments of the rollout buffer
     :param stats_window_size: Episodes averaged in the rollout logs
@@ -134,6 +141,8 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         update: str = "averaged",
         worker_threads: int | None = None,
         pipeline: bool = True,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -170,6 +179,8 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         check_positive("vf_coef", vf_coef, allow_zero=True)
         check_positive("ent_coef", ent_coef, allow_zero=True)
         check_positive("max_grad_norm", max_grad_norm)
+        if isinstance(sde_sample_freq, bool) or not isinstance(sde_sample_freq, int) or sde_sample_freq < -1:
+            raise ValueError(f"sde_sample_freq must be an int >= -1 (-1: once per rollout), got {sde_sample_freq!r}")
         # a copy: SB3 adds its optimizer to policy_kwargs, which would leak into the caller's dict
         policy_kwargs = dict(policy_kwargs or {})
         noise_kwargs = {k: v for k, v in policy_kwargs.items() if k in _NOISE_KEYS}
@@ -198,6 +209,8 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
             max_grad_norm=max_grad_norm,
             rms_prop_eps=rms_prop_eps,
             use_rms_prop=use_rms_prop,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
             rollout_buffer_class=rollout_buffer_class,
             rollout_buffer_kwargs=rollout_buffer_kwargs,
             normalize_advantage=bool(normalize_advantage),
@@ -374,7 +387,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         )
 
     def _rollout_loop(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int) -> bool:
-        if not (self.pipeline and supports_pipeline(env)):
+        if not (self.pipeline and supports_pipeline(env)) or self.use_sde:  # the pipeline does not resample gSDE
             return super()._rollout_loop(env, callback, rollout_buffer, n_rollout_steps)
         threads = th.get_num_threads()
         # the two halves of the work (network, C++ emulators) run side by side: half the threads each
@@ -384,5 +397,57 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         finally:
             th.set_num_threads(threads)
 
+    @classmethod
+    def load(
+        cls: type[SelfNoisyA3C],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfNoisyA3C:
+        """
+        Load a saved model (SB3's ``load``; see :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`).
+
+        ``policy_kwargs``, if given, must equal the stored ones, as in SB3, except that the optimizer
+        entries the constructor adds itself (RMSprop, ``use_rms_prop=True``) may be left out: the
+        dict the model was built with is accepted. The constructor copies that dict, so (unlike
+        SB3's A2C) it never receives those entries.
+
+        :param path: Path of the zip file (or a file-like object)
+        :param env: Environment to attach (None: the model cannot learn until one is set)
+        :param device: Torch device
+        :param custom_objects: Objects to substitute when deserialising
+        :param print_system_info: Print the saving and the current system's information
+        :param force_reset: Reset the environment before the next ``learn``
+        :param kwargs: Attributes to set on the loaded model (``policy_kwargs`` is compared, not set)
+        :return: The loaded model
+        """
+        given = kwargs.pop("policy_kwargs", None)
+        model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        if given is not None and given != model.policy_kwargs and given != _without_added_optimizer(model.policy_kwargs):
+            raise ValueError(
+                f"The specified policy kwargs do not equal the stored policy kwargs. "
+                f"Stored kwargs: {model.policy_kwargs}, specified kwargs: {given}"
+            )
+        return model
+
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_parallel"]
+
+
+def _without_added_optimizer(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``policy_kwargs`` less the RMSprop entries that A2C's constructor adds when the caller gave no optimizer."""
+    optimizer_kwargs = policy_kwargs.get("optimizer_kwargs")
+    added = (
+        policy_kwargs.get("optimizer_class") is th.optim.RMSprop
+        and isinstance(optimizer_kwargs, dict)
+        and set(optimizer_kwargs) == {"alpha", "eps", "weight_decay"}
+        and optimizer_kwargs["alpha"] == 0.99
+        and optimizer_kwargs["weight_decay"] == 0
+    )
+    if not added:
+        return policy_kwargs
+    return {k: v for k, v in policy_kwargs.items() if k not in ("optimizer_class", "optimizer_kwargs")}
