@@ -76,8 +76,8 @@ def rebind_a2c(stand_in: type) -> None:
     import stable_baselines3
     import stable_baselines3.a2c
 
-    stable_baselines3.A2C = stand_in  # type: ignore[assignment]
-    stable_baselines3.a2c.A2C = stand_in  # type: ignore[assignment]
+    stable_baselines3.A2C = stand_in  # type: ignore[misc,assignment]
+    stable_baselines3.a2c.A2C = stand_in  # type: ignore[misc,assignment]
 
 
 class _Markers:
