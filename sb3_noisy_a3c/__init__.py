@@ -12,6 +12,7 @@ from sb3_noisy_a3c.policies import (
     NoisyMultiInputPolicy,
 )
 from sb3_noisy_a3c.ppo import NoisyPPO
+from sb3_noisy_a3c.recurrent_ppo import NoisyMlpLstmPolicy, NoisyRecurrentActorCriticPolicy, NoisyRecurrentPPO
 from sb3_noisy_a3c.version import __version__
 
 __all__ = [
@@ -22,10 +23,13 @@ __all__ = [
     "NoisyActorCriticPolicy",
     "NoisyCnnPolicy",
     "NoisyLinear",
+    "NoisyMlpLstmPolicy",
     "NoisyMlpPolicy",
     "NoisyMultiInputActorCriticPolicy",
     "NoisyMultiInputPolicy",
     "NoisyPPO",
+    "NoisyRecurrentActorCriticPolicy",
+    "NoisyRecurrentPPO",
     "NonFiniteLossError",
     "__version__",
     "make_atari_vec_env",
