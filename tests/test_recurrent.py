@@ -6,6 +6,7 @@ import pytest
 import torch as th
 from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import SimpleMultiObsEnv
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_noisy_a3c import NoisyLinear, NoisyRecurrentPPO
@@ -113,6 +114,8 @@ def test_bad_noise_options():
         NoisyRecurrentPPO("NoisyMlpLstmPolicy", masked_cartpole(), policy_kwargs=dict(noise_type="pink"))
     with pytest.raises(ValueError, match="NoisyMlpLstmPolicy"):
         NoisyRecurrentPPO("NoisyMlpPolicy", masked_cartpole())
+    with pytest.raises(ValueError, match="MultiInputLstmPolicy"):
+        NoisyRecurrentPPO("NoisyMlpLstmPolicy", SimpleMultiObsEnv())
 
 
 @pytest.mark.expensive

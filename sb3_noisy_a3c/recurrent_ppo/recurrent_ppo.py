@@ -49,5 +49,6 @@ class NoisyRecurrentPPO(NoisyAlgorithmMixin, RecurrentPPO):
         self._check_action_space(env)
         setup = kwargs.pop("_init_setup_model", True)
         super().__init__(policy, env, *args, _init_setup_model=False, **kwargs)  # type: ignore[misc]
+        self._check_policy_for_space(policy)
         if setup:
             self._setup_model()
