@@ -50,6 +50,7 @@ nav:
   - Modules:
       - NoisyA3C: modules/noisy_a3c.md
       - NoisyPPO: modules/noisy_ppo.md
+      - NoisyRecurrentPPO: modules/noisy_recurrent_ppo.md
       - Parallel learners: modules/parallel.md
       - Fast Atari: modules/atari.md
       - NoisyLinear and noise: modules/noisy_linear.md

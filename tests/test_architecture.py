@@ -96,7 +96,13 @@ def _violations(prefix: str, forbidden: tuple[str, ...]) -> list[str]:
         # the parallel learners serve any algorithm through their Protocol
         (
             "sb3_noisy_a3c.parallel",
-            ("sb3_noisy_a3c.a3c", "sb3_noisy_a3c.ppo", "sb3_noisy_a3c.policies", "sb3_noisy_a3c.experiments"),
+            (
+                "sb3_noisy_a3c.a3c",
+                "sb3_noisy_a3c.ppo",
+                "sb3_noisy_a3c.recurrent_ppo",
+                "sb3_noisy_a3c.policies",
+                "sb3_noisy_a3c.experiments",
+            ),
         ),
         # common/ is used by every layer and uses none of them
         (
@@ -104,6 +110,7 @@ def _violations(prefix: str, forbidden: tuple[str, ...]) -> list[str]:
             (
                 "sb3_noisy_a3c.a3c",
                 "sb3_noisy_a3c.ppo",
+                "sb3_noisy_a3c.recurrent_ppo",
                 "sb3_noisy_a3c.parallel",
                 "sb3_noisy_a3c.policies",
                 "sb3_noisy_a3c.presets",
@@ -114,7 +121,10 @@ def _violations(prefix: str, forbidden: tuple[str, ...]) -> list[str]:
             ),
         ),
         # the layers themselves know nothing of policies or algorithms
-        ("sb3_noisy_a3c.noisy", ("sb3_noisy_a3c.policies", "sb3_noisy_a3c.a3c", "sb3_noisy_a3c.ppo")),
+        (
+            "sb3_noisy_a3c.noisy",
+            ("sb3_noisy_a3c.policies", "sb3_noisy_a3c.a3c", "sb3_noisy_a3c.ppo", "sb3_noisy_a3c.recurrent_ppo"),
+        ),
         # the pose pipeline is pure geometry and image processing: the scene hands it a camera
         ("robot_envs.perception", ("robot_envs.scene", "robot_envs.episode", "robot_envs.gym_env")),
         # the controllers are pure logic: the episode drives them, they know no simulator

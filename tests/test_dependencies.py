@@ -79,7 +79,8 @@ def test_every_import_is_declared() -> None:
         "robot_envs": _declared("robot"),
         # the algorithms import the Atari and rl-zoo extras only where those are used
         "sb3_noisy_a3c": _declared(*extras),
-        "benchmarks": _declared(*extras),
+        # benchmarks/sb3_suite.py runs SB3's test suite: a developer's tool, on the dev extra's pytest
+        "benchmarks": _declared(*extras, "dev"),
     }
     undeclared = [
         f"{package} imports {module} ({', '.join(sorted(dists))})"
