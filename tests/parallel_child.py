@@ -64,6 +64,10 @@ class Unpicklable(gym.Wrapper):
 
 
 if __name__ == "__main__":
+    # a Ctrl-C must reach this script whatever the process that started it ignored or blocked (a signal's
+    # SIG_IGN and the blocked-signal mask are inherited across exec): start as a fresh shell's command would
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     warnings.filterwarnings("ignore")
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
