@@ -21,7 +21,9 @@ the runs the script writes ``OUT/defaults.md`` (the table, the targets checked),
 
 ``ablation`` walks from the paper's settings (NoisyA3C's defaults up to 0.1: GAE lambda 0.95, entropy
 0.01, advantages divided by their running RMS, Kaiming noise in both heads) to SB3 A2C's, one change a
-step, on the README's example (CartPole-v0, 1 env, 100k steps), and writes ``OUT/ablation.md``.
+step, on the README's example (CartPole-v0, 1 env, 100k steps), and writes ``OUT/ablation.md``;
+``--task`` runs chosen steps on another task of the comparison (``OUT/ablation_TASK.md``), e.g.
+``python -m benchmarks.defaults ablation --task LunarLander-v3 --rungs defaults+sb3-mu``.
 
 Runs use one torch thread each; ``--jobs`` runs that many at once (the figures are env steps and returns,
 not times, so parallel runs do not disturb them).
@@ -172,6 +174,14 @@ def ablation_ladder() -> list[Rung]:
             "defaults+sigma-4",
             "from deepmind-init: noise scale x4 (sigma 0.068 instead of 0.017)",
             policy_kwargs={"sigma_init": 0.068},
+        )
+    )
+    rungs.append(
+        _step(
+            defaults,
+            "defaults+sb3-mu",
+            "from deepmind-init: the heads' mean weights from SB3's orthogonal init (action gain 0.01, value 1)",
+            policy_kwargs={"mu_init": "sb3"},
         )
     )
     return rungs
@@ -484,58 +494,79 @@ def report(out: Path) -> str:
 
 
 def ablation_report(out: Path) -> str:
-    """Write ``ablation.{md,png}`` from the ablation's runs on disk."""
+    """Write ``ablation.{md,png}`` (CartPole-v0) and ``ablation_TASK.{md,png}`` (other tasks) from the runs on disk."""
     rungs = ablation_ladder()
     runs = [r for r in load_runs(out) if "rung" in r]
-    summary = summarise(runs, ["CartPole-v0"], [r.name for r in rungs]).get("CartPole-v0", {})
-    task = TASKS["CartPole-v0"]
+    texts = []
+    for task_name in ["CartPole-v0", *sorted({r["task"] for r in runs} - {"CartPole-v0"})]:
+        texts.append(_ablation_task_report(out, rungs, [r for r in runs if r["task"] == task_name], task_name))
+    return "\n".join(texts)
+
+
+def _ablation_task_report(out: Path, rungs: list[Rung], runs: list[dict[str, Any]], task_name: str) -> str:
+    task = TASKS[task_name]
+    summary = summarise(runs, [task_name], [r.name for r in rungs]).get(task_name, {})
+    thr = task.threshold
+    if task_name == "CartPole-v0":
+        intro = (
+            'CartPole-v0, 1 env, 100k steps (the README\'s example), `NoisyA3C(policy, "CartPole-v0", seed=s, **step)`; '
+            "each row changes one thing from the row above (the branches: from the step they name)."
+        )
+        shown = rungs
+    else:
+        intro = (
+            f"{task_name}, {task.n_envs} env(s), {task.budget:,} steps, `NoisyA3C(policy, env, seed=s, **step)`: the "
+            "steps of the ladder run on this task (each changes one thing from the step it names), beside the "
+            "comparison's NoisyA3C (the defaults, = `deepmind-init`) and A2C runs."
+        )
+        shown = [r for r in rungs if r.name in summary]
     lines = [
         "# Ablation: from the paper's settings to SB3 A2C's defaults, one change per step",
         "",
-        'CartPole-v0, 1 env, 100k steps (the README\'s example), `NoisyA3C(policy, "CartPole-v0", seed=s, **step)`; '
-        "each row changes one thing from the row above. Returns: mean over seeds [worst, best].",
+        intro + " Returns: mean over seeds [worst, best].",
         "",
-        "| step | change | greedy | sampled | last-100 | seeds with greedy >= 195 | steps to 195 |",
+        f"| step | change | greedy | sampled | last-100 | seeds with greedy >= {thr:g} | steps to {thr:g} |",
         "|---|---|---|---|---|---|---|",
     ]
-    for rung in rungs:
-        s = summary.get(rung.name)
-        if s is None:
-            lines.append(f"| {rung.name} | {rung.change} | not run | | | | |")
-            continue
-        good = sum(g >= 195 for g in s["greedy"])
-        lines.append(
-            f"| {rung.name} | {rung.change} | {_fmt_returns(s['greedy'])} | {_fmt_returns(s['sampled'])} | "
+
+    def row(name: str, change: str, s: dict[str, Any]) -> str:
+        good = sum(g >= (thr if thr is not None else math.inf) for g in s["greedy"])
+        return (
+            f"| {name} | {change} | {_fmt_returns(s['greedy'])} | {_fmt_returns(s['sampled'])} | "
             f"{_fmt_returns(s['last100'])} | {good}/{len(s['greedy'])} | {_fmt_steps(s['steps_to_threshold'], task.budget)} |"
         )
-    a2c = summarise(load_runs(out), ["CartPole-v0"], ["A2C"]).get("CartPole-v0", {}).get("A2C")
-    if a2c is not None:
-        good = sum(g >= 195 for g in a2c["greedy"])
-        lines.append(
-            f'| SB3 A2C | `A2C("MlpPolicy", "CartPole-v0", seed=s)`, from the comparison | '
-            f"{_fmt_returns(a2c['greedy'])} | "
-            f"{_fmt_returns(a2c['sampled'])} | {_fmt_returns(a2c['last100'])} | {good}/{len(a2c['greedy'])} | "
-            f"{_fmt_steps(a2c['steps_to_threshold'], task.budget)} |"
-        )
+
+    for rung in shown:
+        s = summary.get(rung.name)
+        lines.append(row(rung.name, rung.change, s) if s else f"| {rung.name} | {rung.change} | not run | | | | |")
+    comparison = summarise(load_runs(out), [task_name], ["NoisyA3C", "A2C"]).get(task_name, {})
+    for algo, call in (("NoisyA3C", '"NoisyMlpPolicy"'), ("A2C", '"MlpPolicy"')):
+        if algo in comparison and not (algo == "NoisyA3C" and task_name == "CartPole-v0"):
+            label = f"SB3 {algo}" if algo == "A2C" else algo
+            lines.append(row(label, f"`{algo}({call}, env, seed=s)`, from the comparison", comparison[algo]))
     lines += ["", "## Settings of each step", ""]
-    lines += [f"- {r.name}: `{r.policy}`, `{r.kwargs}`" for r in rungs]
+    lines += [f"- {r.name}: `{r.policy}`, `{r.kwargs}`" for r in shown]
     if runs:
+        extra = "" if task_name == "CartPole-v0" else f" --task {task_name} --rungs {' '.join(summary)}"
         lines += [
             "",
             "## How it was run",
             "",
-            "- command: `python -m benchmarks.defaults ablation`",
+            f"- command: `python -m benchmarks.defaults ablation{extra}`",
+            f"- seeds: {', '.join(str(x) for x in sorted({r['seed'] for r in runs}))}",
             f"- commits: {', '.join(f'`{c}`' for c in sorted({r['provenance']['commit'] for r in runs}))}",
             f"- machine: `{runs[0]['provenance']['machine']}`, one torch thread per run",
         ]
     text = "\n".join(lines) + "\n"
-    (out / "ablation.md").write_text(text)
+    stem = "ablation" if task_name == "CartPole-v0" else f"ablation_{task_name}"
+    (out / f"{stem}.md").write_text(text)
+    a2c_runs = [r for r in load_runs(out) if r["task"] == task_name and r["algo"] == "A2C"]
     plot(
-        [{**r, "task": "CartPole-v0", "algo": r["rung"]["name"]} for r in runs],
-        ["CartPole-v0"],
-        [r.name for r in rungs],
-        out / "ablation.png",
-        "Ablation on the README's example",
+        [{**r, "algo": r["rung"]["name"]} for r in runs] + a2c_runs,
+        [task_name],
+        [r.name for r in shown] + ["A2C"],
+        out / f"{stem}.png",
+        f"Ablation on {task_name}",
     )
     return text
 
@@ -546,6 +577,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS), help="tasks to run")
     parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS, help="algorithms to run")
     parser.add_argument("--rungs", nargs="+", default=None, help="ablation steps to run (default: all)")
+    parser.add_argument(
+        "--task", default="CartPole-v0", choices=list(TASKS), help="task of the ablation (default CartPole-v0)"
+    )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="seeds (default 0-4)")
     parser.add_argument("--jobs", type=int, default=2, help="runs at once, one torch thread each (default 2)")
     parser.add_argument("--force", action="store_true", help="rerun runs already on disk")
@@ -564,7 +598,7 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             parser.error(f"unknown ablation steps {sorted(unknown)}; accepted: {', '.join(names)}")
         chosen = [r for r in rungs if args.rungs is None or r.name in args.rungs]
-        run_all([(args.out, "CartPole-v0", r.name, s, r) for r in chosen for s in args.seeds], args.jobs, args.force)
+        run_all([(args.out, args.task, r.name, s, r) for r in chosen for s in args.seeds], args.jobs, args.force)
     if args.command in ("ablation", "report"):
         print(ablation_report(args.out))
     if args.command in ("compare", "report"):

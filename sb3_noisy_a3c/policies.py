@@ -3,7 +3,8 @@
 The networks are SB3's own (``MlpExtractor``, ``NatureCNN``, ``CombinedExtractor``); after SB3
 has built and orthogonally initialised them, the chosen ``nn.Linear`` layers are swapped for
 :class:`~sb3_noisy_a3c.noisy.NoisyLinear`, which initialise themselves. ``ortho_init`` therefore
-never touches a noisy layer.
+never touches a noisy layer, unless ``mu_init="sb3"`` keeps SB3's initialised weights as the noisy
+layers' means.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ from torch import nn
 
 from sb3_noisy_a3c.noisy.layers import NoiseConfig, NoisyLinear
 from sb3_noisy_a3c.noisy.utils import noisy_modules, replace_linear_layers, sample_noise, set_noise
+
+#: Accepted ``mu_init`` values of the noisy policies
+MU_INITS: tuple[str, ...] = ("noisynet", "sb3")
 
 
 class NoisyActorCriticPolicy(ActorCriticPolicy):
@@ -41,6 +45,10 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
     :param sigma_init: Noise scale, ``None`` for the default of (noise_type, noise_init);
         see :class:`~sb3_noisy_a3c.noisy.NoiseConfig`
     :param negative_slope: ``c`` in Eq. (9)
+    :param mu_init: Initial mean weights of the noisy layers: ``"noisynet"`` (the noise
+        initialisation's uniform mu, Fortunato et al. 2018) or ``"sb3"`` (the weights SB3 gave the
+        replaced layer: with ``ortho_init``, orthogonal with gain 0.01 for the action head and 1 for
+        the value head, so that the first policy is near uniform, as A2C's and PPO's are)
     :param noisy_action_net: Make the action head noisy
     :param noisy_value_net: Make the value head noisy
     :param noisy_extractor: Also make every linear layer of the MLP extractor and of the
@@ -67,6 +75,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         noise_init: str = "deepmind",
         sigma_init: float | None = None,
         negative_slope: float = 0.0,
+        mu_init: str = "noisynet",
         noisy_action_net: bool = True,
         noisy_value_net: bool = True,
         noisy_extractor: bool = False,
@@ -76,6 +85,9 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         kwargs.setdefault("features_extractor_class", self.default_features_extractor)
         # Set before super().__init__, which calls _build()
         self.noise_config = NoiseConfig(noise_type, noise_init, sigma_init, negative_slope)
+        if mu_init not in MU_INITS:
+            raise ValueError(f"Unknown mu_init {mu_init!r}; accepted values: {', '.join(MU_INITS)}")
+        self.mu_init = mu_init
         self.noisy_action_net = noisy_action_net
         self.noisy_value_net = noisy_value_net
         self.noisy_extractor = noisy_extractor
@@ -85,18 +97,18 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
 
     def _build(self, lr_schedule: Any) -> None:
         super()._build(lr_schedule)
-        cfg = self.noise_config
+        cfg, keep = self.noise_config, self.mu_init == "sb3"
         if self.noisy_extractor:
-            replace_linear_layers(self.mlp_extractor, cfg)
+            replace_linear_layers(self.mlp_extractor, cfg, keep)
             for extractor in {self.features_extractor, self.pi_features_extractor, self.vf_features_extractor}:
-                replace_linear_layers(extractor, cfg)
+                replace_linear_layers(extractor, cfg, keep)
         if self.noisy_action_net:
             if isinstance(self.action_net, nn.Linear):
-                self.action_net = NoisyLinear.from_linear(self.action_net, cfg)
+                self.action_net = NoisyLinear.from_linear(self.action_net, cfg, keep)
             else:  # pragma: no cover - every SB3 distribution used here has a linear head
-                replace_linear_layers(self.action_net, cfg)
+                replace_linear_layers(self.action_net, cfg, keep)
         if self.noisy_value_net:
-            self.value_net = NoisyLinear.from_linear(self.value_net, cfg)  # type: ignore[assignment]
+            self.value_net = NoisyLinear.from_linear(self.value_net, cfg, keep)  # type: ignore[assignment]
         if self.channels_last:
             for conv in (m for m in self.modules() if isinstance(m, nn.Conv2d)):
                 conv.to(memory_format=th.channels_last)  # type: ignore[call-overload]  # torch's stubs omit it
@@ -111,6 +123,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
             noise_init=self.noise_config.noise_init,
             sigma_init=self.noise_config.sigma_init,
             negative_slope=self.noise_config.negative_slope,
+            mu_init=self.mu_init,
             noisy_action_net=self.noisy_action_net,
             noisy_value_net=self.noisy_value_net,
             noisy_extractor=self.noisy_extractor,

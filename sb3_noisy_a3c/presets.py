@@ -7,7 +7,16 @@ from typing import Any
 
 #: Policy keyword arguments that only noisy policies accept
 NOISY_POLICY_KEYS: frozenset[str] = frozenset(
-    {"noise_type", "noise_init", "sigma_init", "negative_slope", "noisy_action_net", "noisy_value_net", "noisy_extractor"}
+    {
+        "noise_type",
+        "noise_init",
+        "sigma_init",
+        "negative_slope",
+        "mu_init",
+        "noisy_action_net",
+        "noisy_value_net",
+        "noisy_extractor",
+    }
 )
 
 

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3 import A2C
 from stable_baselines3.common.envs import (
     FakeImageEnv,
     IdentityEnv,
@@ -92,6 +93,38 @@ def test_ortho_init_does_not_overwrite_noisy_init(noise_type, noise_init):
     w = model.policy.mlp_extractor.policy_net[0].weight
     gram = w.T @ w if w.shape[0] >= w.shape[1] else w @ w.T
     assert th.allclose(gram, 2 * th.eye(gram.shape[0]), atol=1e-4)
+
+
+@pytest.mark.parametrize("noisy_extractor", [False, True])
+def test_mu_init_sb3_keeps_sb3_weights(noisy_extractor):
+    kwargs = dict(net_arch=[64], ortho_init=True, noisy_extractor=noisy_extractor)
+    plain = A2C("MlpPolicy", IdentityEnv(4), seed=3, policy_kwargs=dict(net_arch=[64])).policy
+    noisy = NoisyA3C("NoisyMlpPolicy", IdentityEnv(4), seed=3, policy_kwargs=dict(mu_init="sb3", **kwargs)).policy
+    # the action head's means are SB3's orthogonal weights of gain 0.01: the first policy is near uniform
+    w = noisy.action_net.weight_mu
+    assert th.allclose(w @ w.T, 1e-4 * th.eye(4), atol=1e-8)
+    assert th.allclose(noisy.value_net.weight_mu.norm(), th.tensor(1.0), atol=1e-5)
+    assert th.allclose(noisy.action_net.weight_sigma, th.full_like(w, 0.017))
+    if noisy_extractor:
+        hidden = noisy.mlp_extractor.policy_net[0].weight_mu
+        gram = hidden.T @ hidden if hidden.shape[0] >= hidden.shape[1] else hidden @ hidden.T
+        assert th.allclose(gram, 2 * th.eye(gram.shape[0]), atol=1e-4)
+    # the same seed gives SB3's plain policy the same hidden weights, and the heads the same means
+    if not noisy_extractor:
+        assert th.equal(plain.mlp_extractor.policy_net[0].weight, noisy.mlp_extractor.policy_net[0].weight)
+        assert th.equal(plain.action_net.weight, noisy.action_net.weight_mu)
+    with th.no_grad():
+        noisy.set_noise(False)
+        logits = noisy.action_net(th.randn(32, 64))
+    assert logits.abs().max() < 0.1
+    # saved and loaded with the option
+    model = NoisyA3C("NoisyMlpPolicy", IdentityEnv(4), policy_kwargs=dict(mu_init="sb3"))
+    assert model.policy._get_constructor_parameters()["mu_init"] == "sb3"
+
+
+def test_mu_init_rejects_unknown_value():
+    with pytest.raises(ValueError, match=r"mu_init.*noisynet, sb3"):
+        NoisyA3C("NoisyMlpPolicy", IdentityEnv(4), policy_kwargs=dict(mu_init="zeros"))
 
 
 def test_noise_is_on_during_rollouts_despite_eval_mode():

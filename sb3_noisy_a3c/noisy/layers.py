@@ -165,14 +165,16 @@ class NoisyLinear(nn.Module):
         self.sample_noise()
 
     @classmethod
-    def from_linear(cls, linear: nn.Linear, config: NoiseConfig) -> NoisyLinear:
+    def from_linear(cls, linear: nn.Linear, config: NoiseConfig, keep_weights: bool = False) -> NoisyLinear:
         """
-        A noisy layer of the same shape, device and dtype as ``linear`` (freshly initialised).
+        A noisy layer of the same shape, device and dtype as ``linear``.
 
         :param linear: The layer to replace
         :param config: Noise type, initialisation and scale
+        :param keep_weights: Take ``mu`` from ``linear``'s weights and bias (e.g. SB3's orthogonal
+            initialisation) instead of the noise initialisation's own; sigma is initialised as usual
         """
-        return cls(
+        layer = cls(
             linear.in_features,
             linear.out_features,
             noise_type=config.noise_type,
@@ -183,6 +185,12 @@ class NoisyLinear(nn.Module):
             device=linear.weight.device,
             dtype=linear.weight.dtype,
         )
+        if keep_weights:
+            with th.no_grad():
+                layer.weight_mu.copy_(linear.weight)
+                if linear.bias is not None and layer.bias_mu is not None:
+                    layer.bias_mu.copy_(linear.bias)
+        return layer
 
     @property
     def noise_type(self) -> str:

@@ -7,21 +7,23 @@ from torch import nn
 from sb3_noisy_a3c.noisy.layers import NoiseConfig, NoisyLinear
 
 
-def replace_linear_layers(module: nn.Module, config: NoiseConfig) -> int:
+def replace_linear_layers(module: nn.Module, config: NoiseConfig, keep_weights: bool = False) -> int:
     """
     Replace every ``nn.Linear`` inside ``module`` (recursively, in place) by a :class:`NoisyLinear`.
 
     :param module: The module to modify
     :param config: Noise type, initialisation and scale of the new layers
+    :param keep_weights: The new layers' ``mu`` are the old layers' weights (see
+        :meth:`NoisyLinear.from_linear`)
     :return: The number of layers replaced
     """
     count = 0
     for name, child in module.named_children():
         if isinstance(child, nn.Linear):
-            setattr(module, name, NoisyLinear.from_linear(child, config))
+            setattr(module, name, NoisyLinear.from_linear(child, config, keep_weights))
             count += 1
         else:
-            count += replace_linear_layers(child, config)
+            count += replace_linear_layers(child, config, keep_weights)
     return count
 
 
