@@ -26,7 +26,10 @@ Each control tick (``dt = 1 / control_freq``):
    axis, so a tilted cup touches down rim first and swings upright on the table;
 4. the operator: the hand follows its random path; once it has ended and the gripper is at the cup, the operator
    pushes the cup into the gripper (first contact, force rising); when the fingers have closed on it they hold
-   still and let go after a random delay, then withdraw.
+   still and let go after a delay, then withdraw. How long they hold, and what else they do, is the operator's
+   behaviour (:data:`OPERATOR_BEHAVIOURS`, ``OperatorConfig.behaviour``): let go on cue (after 0.3-1.2 s), hold
+   for 5 s or 15 s, never let go, pull the cup back once after the grip (and hand it over when the robot comes
+   again), or move the cup once more while the gripper approaches.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Literal
+from typing import Literal, get_args
 
 import mujoco
 import numpy as np
@@ -51,38 +54,105 @@ from robot_envs.validation import check_int, check_non_negative, check_positive
 _HOLDING = (Phase.GRIP, Phase.IMPEDANCE, Phase.CARRY, Phase.PLACE, Phase.DONE)
 
 
+#: What the simulated operator does once the robot has the cup in its fingers (or while it approaches)
+OperatorBehaviour = Literal["on_cue", "hold_5s", "hold_15s", "never", "pull_back", "move_again"]
+#: The accepted values of ``OperatorConfig.behaviour``:
+#:
+#: - ``"on_cue"``: lets go after ``release_delay`` (0.3-1.2 s), before the paper's 2 s let-go wait has passed
+#: - ``"hold_5s"``, ``"hold_15s"``: keeps holding for 5 s or 15 s, then lets go
+#: - ``"never"``: never lets go
+#: - ``"pull_back"``: after the grip, pulls the cup back along the approach, away from the robot (once); when the
+#:   robot has let go of it and comes again, hands it over on cue
+#: - ``"move_again"``: while the gripper approaches, moves the cup once more to a new spot, then hands it over on cue
+OPERATOR_BEHAVIOURS: tuple[str, ...] = get_args(OperatorBehaviour)
+_HOLD_S = {"hold_5s": 5.0, "hold_15s": 15.0, "never": math.inf}
+
+
+def check_behaviour(behaviour: object) -> str:
+    """
+    :param behaviour: An operator behaviour's name
+    :return: The name, if it is one of :data:`OPERATOR_BEHAVIOURS`; otherwise a ``ValueError`` lists them
+    """
+    if not isinstance(behaviour, str) or behaviour not in OPERATOR_BEHAVIOURS:
+        raise ValueError(f"unknown operator behaviour {behaviour!r}; accepted: {', '.join(OPERATOR_BEHAVIOURS)}")
+    return behaviour
+
+
 @dataclass(frozen=True)
 class OperatorConfig:
     """
     The operator's part of the handover, after the hand's random path (``HandConfig``).
+
+    :param behaviour: What the operator does, one of :data:`OPERATOR_BEHAVIOURS` (default ``"on_cue"``)
 
     :param offer_distance: The operator starts pushing the cup into the gripper once the grip site is within this
         distance of the cup's centre (m) and the hand's path has ended
     :param offer_speed: Speed of that push along the approach, toward the robot (m/s)
     :param offer_depth: How far the operator pushes at most (m)
     :param release_delay: (min, max) of the uniform delay between the fingers closing on the cup and the operator
-        letting go (s); below the controller's 2 s let-go wait, so that the let-go it detects is real
+        letting go (s) when the operator lets go on cue; below the controller's 2 s let-go wait
+    :param pull_delay: ``"pull_back"``: (min, max) of the uniform delay between the fingers closing and the pull (s)
+    :param pull_distance: ``"pull_back"``: how far the hand pulls the cup back along the approach (m)
+    :param pull_speed: ``"pull_back"``: speed of that pull (m/s)
+    :param move_again_distance: ``"move_again"``: the hand moves the cup again once the grip site comes within this
+        distance of it (m), after the hand's path has ended and before the offer
+    :param move_again_shift: ``"move_again"``: the move's largest displacement per world axis (m): uniform in
+        [0, x] away from the robot and in [-y, y], [-z, z]
+    :param move_again_speed: ``"move_again"``: speed of that move (m/s)
     """
 
+    behaviour: OperatorBehaviour = "on_cue"
     offer_distance: float = 0.03
     offer_speed: float = 0.01
     offer_depth: float = 0.04
     release_delay: tuple[float, float] = (0.3, 1.2)
+    pull_delay: tuple[float, float] = (0.5, 1.0)
+    pull_distance: float = 0.08
+    pull_speed: float = 0.04
+    move_again_distance: float = 0.08
+    move_again_shift: tuple[float, float, float] = (0.03, 0.06, 0.04)
+    move_again_speed: float = 0.04
 
     def __post_init__(self) -> None:
-        for name in ("offer_distance", "offer_speed", "offer_depth"):
+        check_behaviour(self.behaviour)
+        for name in ("offer_distance", "offer_speed", "offer_depth", "pull_distance", "pull_speed"):
             check_positive(name, getattr(self, name))
-        lo, hi = self.release_delay
-        if not (0 <= lo <= hi):
-            raise ValueError(f"release_delay must be (min, max) seconds with 0 <= min <= max, got {self.release_delay}")
+        for name in ("move_again_distance", "move_again_speed"):
+            check_positive(name, getattr(self, name))
+        for name in ("release_delay", "pull_delay"):
+            lo, hi = getattr(self, name)
+            if not (0 <= lo <= hi):
+                raise ValueError(f"{name} must be (min, max) seconds with 0 <= min <= max, got {(lo, hi)}")
+        if len(self.move_again_shift) != 3 or min(self.move_again_shift) < 0:
+            raise ValueError(f"move_again_shift must be three distances >= 0 (m), got {self.move_again_shift}")
+
+    def hold_time(self, rng: np.random.Generator, behaviour: str | None = None) -> float:
+        """
+        How long the operator holds the cup after the fingers closed on it before letting go (s; ``inf``: never).
+
+        :param rng: Draws the on-cue delay
+        :param behaviour: The behaviour; ``None`` for ``self.behaviour``
+        """
+        name = check_behaviour(self.behaviour if behaviour is None else behaviour)
+        if name in _HOLD_S:
+            return _HOLD_S[name]
+        return float(rng.uniform(*self.release_delay))
 
 
 def _handover_defaults() -> HandoverConfig:
     # grasp zone: the operator pushes the cup 1-2 cm into the fingers while the camera cannot see it; impedance
     # 0.3 s after the close command: the closing fingers squeeze the cup against the operator's grip, and holding
     # the arm still for 0.6 s let that squeeze pass the 30 N limit in 4 of 100 episodes
+    # let-go: the cup's weight (1.5 N) on the wrist and a free 5 mm lift, besides the paper's 2 s of quiet Fz
     return HandoverConfig(
-        grasp_tolerance=0.025, close_time=0.3, open_time=0.6, place_tolerance=0.003, place_height=0.04, place_force=4.0
+        grasp_tolerance=0.025,
+        close_time=0.3,
+        open_time=0.6,
+        place_tolerance=0.003,
+        place_height=0.04,
+        place_force=4.0,
+        load_force=1.0,
+        probe_distance=0.005,
     )
 
 
@@ -92,12 +162,14 @@ class EpisodeConfig:
     Everything that configures :class:`HandoverEpisode`.
 
     :param scene: The scene (robot, camera, cup, the hand's random path, time limit). Default: the scene's defaults
-        with a 90 s time limit (the carry at 2 cm/s alone takes about 20 s) and the cup tilted by at most 20 degrees
-        (beyond, the operator's palm under the tilted cup comes into the side grasp's path)
+        with a 120 s time limit (the carry at 2 cm/s alone takes about 20 s, an operator may hold for 15 s) and the
+        cup tilted by at most 20 degrees (beyond, the operator's palm under the tilted cup comes into the side grasp's
+        path)
     :param servo: The stepped servo (Table I, Eq. 6-8); its ``dt`` must be ``1 / scene.control_freq``, its
         ``approach_axis`` 0 (world x, the paper's Y: see the module docstring)
-    :param handover: The handover state machine (grip at 3 N, impedance, let-go after 2 s, carry at 2 cm/s)
-    :param operator: The operator's push and let-go
+    :param handover: The handover state machine (grip at 3 N, impedance, let-go after 2 s of quiet Fz with the cup's
+        weight on the wrist and a free lift, carry at 2 cm/s)
+    :param operator: The operator's push, let-go and behaviour
     :param perceive_every: Run the camera pipeline every this many control ticks (1: every tick); the estimate is
         held in between. Perception is the costly part of a tick (13-42 ms)
     :param grasp_depth: How far past the cup's estimated centre, along the approach, the grip site is servoed (m)
@@ -121,7 +193,7 @@ class EpisodeConfig:
     """
 
     scene: SceneConfig = field(
-        default_factory=lambda: SceneConfig(horizon=1800, hand=HandConfig(tilt_range_deg=(-20.0, 20.0)))
+        default_factory=lambda: SceneConfig(horizon=2400, hand=HandConfig(tilt_range_deg=(-20.0, 20.0)))
     )
     servo: ServoConfig = field(default_factory=lambda: ServoConfig(approach_axis=0, still_tolerance=0.01))
     handover: HandoverConfig = field(default_factory=_handover_defaults)
@@ -175,6 +247,7 @@ class _Operator(str, Enum):
     PATH = "path"
     OFFER = "offer"
     HOLD = "hold"
+    PULL = "pull"  # pulling the cup back (``"pull_back"``)
     RELEASED = "released"
 
 
@@ -238,15 +311,19 @@ class HandoverEpisode:
         self.rng = np.random.default_rng(seed)
         self._robot_bodies = self._robot_body_ids()
         self.ticks: list[Tick] = []
+        self.behaviour: str = self.config.operator.behaviour
         self._init_state()
 
     # ------------------------------------------------------------------ episode
-    def reset(self, seed: int | None = None) -> None:
+    def reset(self, seed: int | None = None, behaviour: str | None = None) -> None:
         """
         Start an episode. A seed fixes the hand's path, the cup's pose, the operator's delays and the sensor noise.
 
         :param seed: The episode's seed
+        :param behaviour: The operator's behaviour in this episode (one of :data:`OPERATOR_BEHAVIOURS`); ``None`` for
+            ``config.operator.behaviour``
         """
+        self.behaviour = check_behaviour(self.config.operator.behaviour if behaviour is None else behaviour)
         if seed is not None:
             self.rng = np.random.default_rng([seed, 2])
         self.scene.reset(seed=seed)
@@ -273,6 +350,10 @@ class HandoverEpisode:
         self._cup_offset: FloatArray | None = None  # estimated cup centre minus grip site when the fingers closed
         self._operator = _Operator.PATH
         self._release_at = math.inf
+        self._pull_at = math.inf
+        self._moved_again = False
+        self.pull_t: float | None = None  # when the operator began pulling the cup back
+        self.hand_back_t: float | None = None  # when the controller opened the gripper for it (HAND_BACK)
         self._finger = -1.0
         self.time_to_grasp: float | None = None
         self.peak_force = 0.0
@@ -401,7 +482,14 @@ class HandoverEpisode:
         cfg = self.config
         if phase is Phase.GRIP and self.time_to_grasp is None:
             self.time_to_grasp = self.t
-        if phase is Phase.IMPEDANCE:
+        if phase is Phase.HAND_BACK:
+            if self.hand_back_t is None:
+                self.hand_back_t = self.t
+            # the cup leaves with the operator: look for it afresh, and measure its offset at the next grip
+            self._estimate = None
+            self._found = False
+            self._cup_offset = None
+        if phase is Phase.IMPEDANCE and self._cup_offset is None:  # from GRIP, not back from a held carry
             # carry target: the cup's centre below the target spot's standing height; the grip site keeps its offset
             assert self._estimate is not None
             approach = np.zeros(3)
@@ -425,30 +513,53 @@ class HandoverEpisode:
         return np.asarray(Rotation.from_rotvec(cross / s * math.atan2(s, c)).as_matrix(), dtype=np.float64)
 
     def _operate(self) -> None:
-        # the scripted operator: path, push the cup into the gripper, hold, let go after a random delay
+        # the scripted operator: path, push the cup into the gripper, hold, let go (or not) as the behaviour says
         cfg = self.config.operator
         scene = self.scene
+        ax = self.config.servo.approach_axis
         if self._operator is _Operator.PATH:
             ended = scene.hand.clock >= scene.hand.end_time
-            near = float(np.linalg.norm(scene.eef_position - scene.cup_position)) <= cfg.offer_distance
+            gap = float(np.linalg.norm(scene.eef_position - scene.cup_position))
             if scene.cup_grasped:
-                self._hold_then_release()
-            elif ended and near:
+                self._hold()
+            elif self.behaviour == "move_again" and not self._moved_again and ended and gap <= cfg.move_again_distance:
+                # the gripper is on its way: the operator moves the cup once more (away from the robot or sideways)
+                self._moved_again = True
+                span = np.asarray(cfg.move_again_shift)
+                shift = self.rng.uniform(-span, span)
+                shift[ax] = abs(shift[ax])  # never toward the gripper
+                scene.hand.move_to(scene.hand.position() + shift, cfg.move_again_speed)
+            elif ended and gap <= cfg.offer_distance:
                 push = np.zeros(3)
-                push[self.config.servo.approach_axis] = -cfg.offer_depth  # toward the robot
+                push[ax] = -cfg.offer_depth  # toward the robot
                 scene.hand.move_to(scene.hand.position() + push, cfg.offer_speed)
                 self._operator = _Operator.OFFER
         elif self._operator is _Operator.OFFER:
             if scene.cup_grasped:
-                self._hold_then_release()
-        elif self._operator is _Operator.HOLD and self.t >= self._release_at:
-            scene.release()
-            self._operator = _Operator.RELEASED
+                self._hold()
+        elif self._operator is _Operator.HOLD:
+            if self.t >= self._pull_at:
+                pull = np.zeros(3)
+                pull[ax] = cfg.pull_distance  # away from the robot, the cup in the gripper
+                scene.hand.move_to(scene.hand.position() + pull, cfg.pull_speed)
+                self._pull_at = math.inf
+                self.pull_t = self.t
+                self._operator = _Operator.PULL
+            elif self.t >= self._release_at:
+                scene.release()
+                self._operator = _Operator.RELEASED
+        elif self._operator is _Operator.PULL and scene.hand.clock >= scene.hand.end_time:
+            self._operator = _Operator.PATH  # holds the cup where the pull ended; offers it when the robot comes
 
-    def _hold_then_release(self) -> None:
+    def _hold(self) -> None:
+        # the fingers have closed on the cup: hold still, then pull back (once) or let go after the behaviour's wait
+        cfg = self.config.operator
         self.scene.hand.hold()
-        lo, hi = self.config.operator.release_delay
-        self._release_at = self.t + float(self.rng.uniform(lo, hi))
+        if self.behaviour == "pull_back" and self.pull_t is None:
+            self._pull_at = self.t + float(self.rng.uniform(*cfg.pull_delay))
+            self._release_at = math.inf
+        else:
+            self._release_at = self.t + cfg.hold_time(self.rng, self.behaviour)
         self._operator = _Operator.HOLD
 
     def _drive(self, setpoint: FloatArray, finger: float) -> None:
@@ -502,4 +613,14 @@ class HandoverEpisode:
         self.outcome_reason = reason
 
 
-__all__ = ["EpisodeConfig", "HandConfig", "HandoverEpisode", "OperatorConfig", "Outcome", "Tick"]
+__all__ = [
+    "OPERATOR_BEHAVIOURS",
+    "EpisodeConfig",
+    "HandConfig",
+    "HandoverEpisode",
+    "OperatorBehaviour",
+    "OperatorConfig",
+    "Outcome",
+    "Tick",
+    "check_behaviour",
+]

@@ -4,6 +4,12 @@ Paper: Sec. IV, Fig. 9-10 (first contact, grip once the wrist force exceeds 3 N,
 Fz, 2 s of zero force means the operator has let go, transfer to the target at 2 cm/s); the servo phases run
 the stepped servo of :mod:`robot_envs.control.servo` (Sec. III-A, Eq. 6-8, Table I).
 
+The paper's let-go rule alone cannot tell an operator who let go from one who keeps holding: the impedance
+control drives Fz to zero in both cases. With ``load_force`` and ``probe_distance`` set, the let-go also needs
+evidence a holding hand cannot give: the cup's weight on the wrist along gravity, then a small lift that meets no
+resistance. A carry that meets resistance against its motion before the touch-down yields back to impedance, and
+an operator who pulls the cup back gets it (HAND_BACK).
+
 Plain Python and numpy, independent of any simulator: the caller feeds one tick of measurements (time, object
 estimate, gripper position, wrist force, gripper state) and gets back a displacement of the gripper set-point
 and a gripper command.
@@ -45,6 +51,11 @@ class Phase(str, Enum):
     PLACE = "place"  # at the target: open the gripper
     DONE = "done"
     SAFETY_STOP = "safety_stop"  # latched: the arm holds until reset()
+    HAND_BACK = "hand_back"  # the operator pulled the cup back: open, back off, then track the cup again
+
+
+#: World axis that points up (against gravity): forces and positions are world-frame (x, y, z), z up
+UP_AXIS = 2
 
 
 class GripperCommand(str, Enum):
@@ -76,14 +87,40 @@ class HandoverConfig:
     :param damping: B of the admittance law (N s/m): the set-point moves at (Fz - K * offset) / B
     :param impedance_max_speed: Largest set-point speed under admittance (m/s)
     :param release_band: |Fz| (N, over the baseline) that counts as zero for the let-go test
-    :param release_time: How long |Fz| must stay in the band to mean the operator has let go (s); paper: 2 s
+    :param release_time: How long |Fz| must stay in the band to mean the operator has let go (s); paper: 2 s.
+        With ``load_force`` / ``probe_distance`` set this is one input of the let-go test, not the whole of it
+    :param load_force: Least downward contact force along gravity (N, over the baseline) that means the gripper
+        carries the cup's weight, i.e. nothing else holds it up; it must last ``load_time`` before the let-go is
+        probed. A holding hand carries (most of) the weight itself. ``None`` (default): the paper's rule alone.
+        The scene's 0.15 kg cup weighs 1.5 N
+    :param load_time: How long the weight must stay on the wrist (s)
+    :param probe_distance: Once Fz is quiet and the weight is on the wrist, the gripper lifts the cup by this much
+        (m, straight up) at ``probe_speed``; a holding hand resists the lift, a released cup follows it. 0
+        (default): no probe
+    :param probe_speed: Speed of that lift (m/s)
+    :param probe_force: A change of the contact force by this much (N) during the lift means a hand still holds the
+        cup: the lift is undone and the let-go test starts over
+    :param pull_force: Under impedance, a force of at least this much (N) pulling the gripper along the approach
+        (away from the robot, +Fz: the gripper approaches along the approach axis' positive direction) for
+        ``pull_time`` means the operator takes the cup back: the gripper opens (HAND_BACK); ``None`` disables it
+    :param pull_time: How long the pull must last (s)
+    :param yield_damping: In HAND_BACK, while the fingers open (``open_time``), the set-point follows the pull at
+        Fz / this (N s/m), so that the force does not build up against the operator
+    :param yield_max_speed: Largest set-point speed of that yield (m/s)
+    :param retreat_distance: In HAND_BACK, once the fingers are open, the gripper backs off by this much against
+        the approach (m) before it tracks the cup again
+    :param retreat_speed: Speed of that retreat (m/s)
     :param carry_speed: Speed of the transfer to the target (m/s); paper Sec. IV: 2 cm/s
     :param place_tolerance: Distance to the target (m) at which the cup counts as placed
     :param place_height: The carry first goes to this height above the target (m), then straight down onto it,
         so that a touch-down (``place_force``) happens above the target and not on the way; 0 for a straight line
-    :param place_force: During the carry, a change of the contact force by this much (N) from its value when the
-        carry began (the cup's weight) means the cup has touched down on the surface: the gripper opens there.
-        ``None`` (default) opens at the target only
+    :param place_force: During the carry's last leg (straight down onto the target; the whole carry when
+        ``place_height`` is 0), a change of the contact force by this much (N) from its value when the carry began
+        (the cup's weight) means the cup has touched down on the surface: the gripper opens there. ``None``
+        (default) opens at the target only
+    :param carry_resist: Before that last leg, a contact force change of this much (N) against the carry's motion
+        means something holds the cup back (an operator who has not let go): the carry stops and the controller
+        goes back to impedance, without opening; ``None`` disables it
     """
 
     baseline_ticks: int = 10
@@ -100,10 +137,22 @@ class HandoverConfig:
     impedance_max_speed: float = 0.05
     release_band: float = 0.5
     release_time: float = 2.0
+    load_force: float | None = None
+    load_time: float = 0.5
+    probe_distance: float = 0.0
+    probe_speed: float = 0.01
+    probe_force: float = 1.0
+    pull_force: float | None = 3.0
+    pull_time: float = 0.1
+    yield_damping: float = 50.0
+    yield_max_speed: float = 0.1
+    retreat_distance: float = 0.05
+    retreat_speed: float = 0.05
     carry_speed: float = 0.02
     place_tolerance: float = 0.002
     place_height: float = 0.0
     place_force: float | None = None
+    carry_resist: float | None = 2.0
 
     def __post_init__(self) -> None:
         check_int("baseline_ticks", self.baseline_ticks, minimum=1)
@@ -114,13 +163,17 @@ class HandoverConfig:
         positive = (
             *("baseline_spread", "touch_force", "grip_force", "force_limit", "grasp_tolerance", "damping"),
             *("impedance_max_speed", "release_band", "carry_speed", "place_tolerance"),
+            *("probe_speed", "probe_force", "retreat_speed", "yield_damping", "yield_max_speed"),
         )
         for name in positive:
             check_positive(name, getattr(self, name))
         for name in ("close_time", "open_time", "stiffness", "release_time", "place_height"):
             check_non_negative(name, getattr(self, name))
-        if self.place_force is not None:
-            check_positive("place_force", self.place_force, "force in newtons (or None)")
+        for name in ("load_time", "probe_distance", "pull_time", "retreat_distance"):
+            check_non_negative(name, getattr(self, name))
+        for name in ("place_force", "load_force", "pull_force", "carry_resist"):
+            if getattr(self, name) is not None:
+                check_positive(name, getattr(self, name), "force in newtons (or None)")
         if self.touch_force >= self.grip_force:
             raise ValueError(f"touch_force ({self.touch_force} N) must be below grip_force ({self.grip_force} N)")
         if self.grip_force >= self.force_limit:
@@ -179,7 +232,8 @@ class HandoverController:
 
     Phases (see :class:`Phase`)::
 
-        CALIBRATE -> TRACK <-> APPROACH <-> SEEK_CONTACT <-> CONTACT -> GRIP -> IMPEDANCE -> CARRY -> PLACE -> DONE
+        CALIBRATE -> TRACK <-> APPROACH <-> SEEK_CONTACT <-> CONTACT -> GRIP -> IMPEDANCE <-> CARRY -> PLACE -> DONE
+        IMPEDANCE -> HAND_BACK -> TRACK (the operator pulled the cup back)
         any phase -> SAFETY_STOP (latched until reset())
 
     - CALIBRATE: hold still for ``baseline_ticks`` ticks and average the wrist force: the unloaded baseline.
@@ -188,8 +242,15 @@ class HandoverController:
     - CONTACT: the contact force (reading - baseline) exceeded ``touch_force``: the arm holds. Once it exceeds
       ``grip_force`` (3 N) and the gripper is within ``grasp_tolerance`` of the cup, GRIP closes the gripper.
     - IMPEDANCE: admittance along the approach axis, v = (Fz - K * offset) / B, zeroes Fz while the operator
-      still holds the cup; |Fz| <= ``release_band`` for ``release_time`` (2 s) means the operator let go.
+      still holds the cup; |Fz| <= ``release_band`` for ``release_time`` (2 s) is the paper's let-go rule. With
+      ``load_force`` set the cup's weight must also be on the wrist (downward, along gravity) for ``load_time``,
+      and with ``probe_distance`` set a lift of that much must then meet no resistance (``probe_force``): a hand
+      that holds the cup carries its weight and resists the lift, so it cannot pass for one that let go. A pull
+      along the approach (``pull_force`` for ``pull_time``) opens the gripper: HAND_BACK.
     - CARRY moves the cup in a straight line to ``target`` at ``carry_speed`` (2 cm/s); PLACE opens the gripper.
+      Before the last leg down onto the target, a force against the motion (``carry_resist``) stops the carry and
+      goes back to IMPEDANCE with the gripper closed: something still holds the cup.
+    - HAND_BACK opens the gripper, backs off by ``retreat_distance`` against the approach and goes to TRACK.
     - SAFETY_STOP: a raw wrist force above ``force_limit`` (or a non-finite reading) stops the arm; it holds and
       keeps its last gripper command until :meth:`reset`.
 
@@ -234,6 +295,12 @@ class HandoverController:
         self._carry_load: np.ndarray | None = None  # contact force when the carry began (the cup's weight)
         self._descending = self.config.place_height == 0.0  # the carry's last leg, straight down onto the target
         self._last_t: float | None = None
+        self._load_since: float | None = None  # since when the cup's weight is on the wrist
+        self._pull_since: float | None = None  # since when the operator pulls along the approach
+        self._probe_ref: np.ndarray | None = None  # contact force when the let-go probe began; None: no probe
+        self._probe_lift = 0.0  # how far the probe has lifted the set-point (m)
+        self._probe_evidence = ""  # what the let-go test had seen when the probe began
+        self._retreat = 0.0  # how far HAND_BACK has backed off (m)
 
     @property
     def baseline(self) -> np.ndarray | None:
@@ -294,12 +361,13 @@ class HandoverController:
             delta, note, servo_out = self._pre_grip(t, object_pos, gripper, contact, flags)
         elif self.phase is Phase.GRIP:
             if gripper_closed or (gripper_closed is None and t - self._since >= self.config.close_time - 1e-9):
-                self._grip_pos = gripper.copy()
-                self._band_since = None
-                self._go(t, Phase.IMPEDANCE, "gripper closed on the cup: impedance control zeroes Fz")
+                self._enter_impedance(t, gripper, "gripper closed on the cup: impedance control zeroes Fz")
         elif self.phase is Phase.IMPEDANCE:
+            assert contact is not None and fz is not None
+            delta, note = self._impedance(t, gripper, contact, fz)
+        elif self.phase is Phase.HAND_BACK:
             assert fz is not None
-            delta = self._impedance(t, gripper, fz)
+            delta = self._hand_back(t, fz)
         elif self.phase is Phase.CARRY:
             via = self.target + np.array([0.0, 0.0, self.config.place_height])
             if not self._descending and float(np.linalg.norm(via - gripper)) <= self.config.place_tolerance:
@@ -309,13 +377,23 @@ class HandoverController:
             dist = float(np.linalg.norm(to_target))
             if self._carry_load is None and contact is not None:
                 self._carry_load = contact.copy()
+            change = None if contact is None or self._carry_load is None else contact - self._carry_load
+            # against the motion: the force change opposes the direction the cup is carried in
+            against = 0.0 if change is None or dist == 0.0 else -float(change @ to_target) / dist
             touched = (
-                self.config.place_force is not None
-                and contact is not None
-                and self._carry_load is not None
-                and float(np.linalg.norm(contact - self._carry_load)) >= self.config.place_force
+                self._descending
+                and self.config.place_force is not None
+                and change is not None
+                and float(np.linalg.norm(change)) >= self.config.place_force
             )
-            if touched:
+            held_back = not self._descending and self.config.carry_resist is not None and against >= self.config.carry_resist
+            if held_back:
+                # not the table (that is met on the last leg, along gravity): a hand still holds the cup
+                self._carry_load = None
+                self._descending = self.config.place_height == 0.0
+                why = f"{against:.1f} N against the carry before the touch-down: the cup is held, back to impedance"
+                self._enter_impedance(t, gripper, why)
+            elif touched:
                 assert contact is not None and self._carry_load is not None
                 self._gripper = GripperCommand.OPEN
                 change = float(np.linalg.norm(contact - self._carry_load))
@@ -424,24 +502,110 @@ class HandoverController:
         note = "" if out.status is ServoStatus.APPROACHING else out.status.value
         return out.delta, note, out
 
-    def _impedance(self, t: float, gripper: np.ndarray, fz: float) -> np.ndarray:
+    def _enter_impedance(self, t: float, gripper: np.ndarray, reason: str) -> None:
+        self._grip_pos = gripper.copy()
+        self._band_since = self._load_since = self._pull_since = None
+        self._probe_ref = None
+        self._go(t, Phase.IMPEDANCE, reason)
+
+    def _impedance(self, t: float, gripper: np.ndarray, contact: np.ndarray, fz: float) -> tuple[np.ndarray, str]:
         cfg = self.config
         ax = self.servo.config.approach_axis
+        dt = self.servo.config.dt
+        # the operator pulls the cup away along the approach: give it back rather than pull against them
+        if cfg.pull_force is not None and fz >= cfg.pull_force:
+            self._pull_since = t if self._pull_since is None else self._pull_since
+            if t - self._pull_since >= cfg.pull_time - 1e-9:
+                self._gripper = GripperCommand.OPEN
+                self._retreat = 0.0
+                why = f"Fz {fz:.1f} N pulling along the approach for {cfg.pull_time:g} s: the operator takes the cup back"
+                self._go(t, Phase.HAND_BACK, why)
+                return self._undo_probe(), ""
+        else:
+            self._pull_since = None
+        if self._probe_ref is not None:
+            return self._probe(t, contact)
+        # the paper's rule (Sec. IV): |Fz| near zero for release_time
         if abs(fz) <= cfg.release_band:
-            if self._band_since is None:
-                self._band_since = t
-            if t - self._band_since >= cfg.release_time - 1e-9:
-                self._go(t, Phase.CARRY, f"|Fz| <= {cfg.release_band:g} N for {cfg.release_time:g} s: the operator let go")
-                return np.zeros(3)
+            self._band_since = t if self._band_since is None else self._band_since
         else:
             self._band_since = None
+        quiet = self._band_since is not None and t - self._band_since >= cfg.release_time - 1e-9
+        # the cup's weight on the wrist, along gravity: while a hand holds the cup it carries the weight itself
+        weight = -float(contact[UP_AXIS])
+        if cfg.load_force is None or weight >= cfg.load_force:
+            self._load_since = t if self._load_since is None else self._load_since
+        else:
+            self._load_since = None
+        loaded = cfg.load_force is None or (self._load_since is not None and t - self._load_since >= cfg.load_time - 1e-9)
+        if quiet and loaded:
+            evidence = f"|Fz| <= {cfg.release_band:g} N for {cfg.release_time:g} s"
+            if cfg.load_force is not None:
+                evidence += f", the cup's weight ({weight:.1f} N) on the wrist"
+            if cfg.probe_distance == 0.0:
+                self._go(t, Phase.CARRY, f"{evidence}: the operator let go")
+                return np.zeros(3), ""
+            self._probe_ref = contact.copy()
+            self._probe_lift = 0.0
+            self._probe_evidence = evidence
+            return self._probe(t, contact)
         assert self._grip_pos is not None
         offset = float(gripper[ax] - self._grip_pos[ax])
         # admittance: yield along the force until it is zero; the set-point speed is proportional to the force error
         speed = (fz - cfg.stiffness * offset) / cfg.damping
         speed = max(-cfg.impedance_max_speed, min(cfg.impedance_max_speed, speed))
         delta = np.zeros(3)
-        delta[ax] = speed * self.servo.config.dt
+        delta[ax] = speed * dt
+        return delta, ""
+
+    def _probe(self, t: float, contact: np.ndarray) -> tuple[np.ndarray, str]:
+        # lift the cup a little: a released cup follows at no extra force, a holding hand pulls back
+        cfg = self.config
+        assert self._probe_ref is not None
+        change = float(np.linalg.norm(contact - self._probe_ref))
+        if change >= cfg.probe_force:
+            lift = self._probe_lift
+            delta = self._undo_probe()
+            self._band_since = self._load_since = None  # the let-go test starts over
+            return delta, f"a {lift * 1000:.1f} mm lift met {change:.1f} N: the operator still holds the cup"
+        if self._probe_lift >= cfg.probe_distance - 1e-12:
+            self._probe_ref = None
+            why = (
+                f"{self._probe_evidence}, and a {cfg.probe_distance * 1000:g} mm lift met {change:.1f} N: the operator let go"
+            )
+            self._go(t, Phase.CARRY, why)
+            return np.zeros(3), ""
+        step = min(cfg.probe_speed * self.servo.config.dt, cfg.probe_distance - self._probe_lift)
+        self._probe_lift += step
+        delta = np.zeros(3)
+        delta[UP_AXIS] = step
+        return delta, "probing the let-go: lifting the cup"
+
+    def _undo_probe(self) -> np.ndarray:
+        # back down by what the probe lifted, so that a holding operator is not left pulled on
+        delta = np.zeros(3)
+        delta[UP_AXIS] = -self._probe_lift
+        self._probe_lift = 0.0
+        self._probe_ref = None
+        return delta
+
+    def _hand_back(self, t: float, fz: float) -> np.ndarray:
+        # open (already commanded) and go with the pull while the fingers open; then back off along the approach,
+        # away from the operator's hand, and start over
+        cfg = self.config
+        scfg = self.servo.config
+        delta = np.zeros(3)
+        if t - self._since < cfg.open_time - 1e-9:
+            speed = max(-cfg.yield_max_speed, min(cfg.yield_max_speed, fz / cfg.yield_damping))
+            delta[scfg.approach_axis] = speed * scfg.dt
+        elif self._retreat < cfg.retreat_distance - 1e-12:
+            step = min(cfg.retreat_speed * scfg.dt, cfg.retreat_distance - self._retreat)
+            self._retreat += step
+            delta[scfg.approach_axis] = -step
+        else:
+            self.servo.reset()
+            self._grip_pos = None
+            self._go(t, Phase.TRACK, "cup handed back and the gripper backed off: tracking the cup again")
         return delta
 
     # helpers
