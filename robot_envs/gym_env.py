@@ -14,12 +14,14 @@ import numpy as np
 from gymnasium import spaces
 
 from robot_envs.control.handover import Phase
-from robot_envs.episode import EpisodeConfig, HandoverEpisode, Outcome
+from robot_envs.episode import EpisodeConfig, HandoverEpisode, Outcome, check_behaviour
 from robot_envs.scene import HandConfig, SceneConfig
 from robot_envs.validation import check_finite, check_positive
 
-#: The phases in the order of the observation's one-hot block
-PHASES: tuple[Phase, ...] = tuple(Phase)
+#: The phases in the order of the observation's one-hot block (the layout agents were trained on)
+PHASES: tuple[Phase, ...] = tuple(p for p in Phase if p is not Phase.HAND_BACK)
+#: Phases observed in another's slot: handing the cup back ends in TRACK, the handover starting over
+OBSERVED_AS: dict[Phase, Phase] = {Phase.HAND_BACK: Phase.TRACK}
 #: Phases in which the agent's flags drive the servo; in the others the state machine acts alone
 AGENT_PHASES: tuple[Phase, ...] = (Phase.TRACK, Phase.APPROACH, Phase.SEEK_CONTACT)
 #: Observation layout: name -> (start, stop)
@@ -35,8 +37,9 @@ OBS_DIM = OBS_LAYOUT["phase"][1]
 
 
 def _rl_episode() -> EpisodeConfig:
-    # one move of the hand, a 40 s limit, perception every 4 ticks, ending once the robot holds the cup alone
-    scene = SceneConfig(horizon=800, hand=HandConfig(n_moves=1, tilt_range_deg=(-20.0, 20.0)))
+    # one move of the hand, a 60 s limit (room for an operator who holds 15 s), perception every 4 ticks, ending
+    # once the robot holds the cup alone
+    scene = SceneConfig(horizon=1200, hand=HandConfig(n_moves=1, tilt_range_deg=(-20.0, 20.0)))
     return EpisodeConfig(scene=scene, perceive_every=4, end_at="handover")
 
 
@@ -78,9 +81,9 @@ class RewardConfig:
 @dataclass(frozen=True)
 class CupHandoverEnvConfig:
     """
-    :param episode: The handover episode (scene, servo, state machine, operator, perception rate). Default: one
-        move of the hand, perception every 4 control ticks, a 40 s limit, success once the operator has let go
-        and the robot holds the cup (the carry that follows has no decision in it)
+    :param episode: The handover episode (scene, servo, state machine, operator and its behaviour, perception
+        rate). Default: one move of the hand, perception every 4 control ticks, a 60 s limit, success once the
+        operator has let go and the robot holds the cup (the carry that follows has no decision in it)
     :param reward: The reward terms
     :param force_scale: Forces are observed divided by this (N)
     :param error_clip: Position errors are clipped to +- this (m) before they are scaled
@@ -117,7 +120,8 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
       (one-hot over :data:`PHASES`). Nothing comes from privileged simulator state.
     - Reward: :class:`RewardConfig`.
     - ``terminated``: success, hand contact, drop or safety stop; ``truncated``: the scene's time limit.
-      ``info``: ``phase``, ``outcome``, ``time_to_grasp`` (s), ``peak_force`` (N), ``t`` (s).
+      ``info``: ``phase``, ``outcome``, ``time_to_grasp`` (s), ``peak_force`` (N), ``t`` (s), ``operator``.
+    - ``reset(options={"operator": name})`` picks the operator's behaviour (:data:`~robot_envs.episode.OPERATOR_BEHAVIOURS`).
 
     :param config: Settings; ``None`` for the defaults
     :param render_mode: ``"rgb_array"`` renders the scene camera's colour image
@@ -165,7 +169,7 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
         force = ep.ticks[-1].force if ep.ticks else np.full(3, np.nan)
         if np.all(np.isfinite(force)):
             obs[slice(*lay["force"])] = np.clip(force / cfg.force_scale, -100.0, 100.0)
-        obs[lay["phase"][0] + PHASES.index(ep.phase)] = 1.0
+        obs[lay["phase"][0] + PHASES.index(OBSERVED_AS.get(ep.phase, ep.phase))] = 1.0
         return obs
 
     def _info(self) -> dict[str, Any]:
@@ -177,15 +181,29 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
             "time_to_grasp": ep.time_to_grasp,
             "peak_force": ep.peak_force,
             "t": ep.t,
+            "operator": ep.behaviour,
         }
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """
+        Start an episode.
+
+        :param seed: The episode's seed (hand path, cup pose, operator delays, sensor noise)
+        :param options: ``{"operator": name}`` picks the operator's behaviour for this episode, one of
+            :data:`~robot_envs.episode.OPERATOR_BEHAVIOURS`; without it, ``config.episode.operator.behaviour``
+        """
         super().reset(seed=seed)
+        options = dict(options or {})
+        behaviour = options.pop("operator", None)
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)}; accepted: 'operator'")
+        if behaviour is not None:
+            check_behaviour(behaviour)
         if self.episode is None:
             self.episode = HandoverEpisode(self.config.episode, seed=seed)
         # without a seed, the next episode's seed comes from the env's own generator (seeded by the first reset)
         episode_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
-        self.episode.reset(seed=episode_seed)
+        self.episode.reset(seed=episode_seed, behaviour=behaviour)
         return self._obs(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:

@@ -1,0 +1,250 @@
+"""The scripted handover against each operator behaviour: on cue, holding 5 s and 15 s, never letting go, pulling
+the cup back, moving it again during the approach.
+
+Paper: Sec. IV (grip at 3 N, Fz-zeroing impedance control, 2 s of zero force, transfer at 2 cm/s). The paper's
+let-go rule alone cannot tell an operator who keeps holding from one who let go; the episode's controller also
+needs the cup's weight on the wrist and a free 5 mm lift, yields when its carry is held back, and opens when the
+operator pulls the cup back. Metrics as in HandoverSim (NVlabs/handover-sim): success, mean accumulated time of
+the successful episodes, hand contact, drop, timeout, safety stop; plus time to grasp and peak contact force, and
+for ``pull_back`` the delay from the pull to the opening.
+
+    python -m benchmarks.handover_operators --episodes 8            # seeds 2000-2007 per behaviour
+    python -m benchmarks.handover_operators --episodes 3 --behaviours never pull_back --moves 1
+
+Each episode is the full handover (:class:`~robot_envs.episode.EpisodeConfig`'s defaults: perception every 2
+ticks, a 120 s limit, success once the cup stands on the target) with ``--moves`` moves of the hand before the
+offer (default 0: the hand pauses at a random start, then offers). Writes
+benchmarks/results/handover_operators/{operators.json,operators.md}, the JSON after every episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, Outcome, check_behaviour
+from robot_envs.scene import HandConfig, SceneConfig
+from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+
+RESULTS = Path(__file__).resolve().parent / "results" / "handover_operators"
+SEED = 2000
+#: Targets per behaviour: what the issue asks of the scripted controller
+TARGETS: dict[str, str] = {
+    "on_cue": "success >= 98 %",
+    "hold_5s": "success >= 98 %",
+    "hold_15s": "success >= 98 %",
+    "never": "0 % drop, 0 % safety stop, ends in a timeout with the cup held (by both or by the operator)",
+    "pull_back": "opens within 1 s of the pull, no hand contact",
+    "move_again": "success >= 95 %",
+}
+PEAK_LIMIT_N = 30.0
+
+
+def episode_config(moves: int) -> EpisodeConfig:
+    """
+    The episode's defaults with ``moves`` moves of the hand.
+
+    :param moves: Straight moves of the hand's path before the offer
+    """
+    default = EpisodeConfig()
+    hand = HandConfig(n_moves=moves, tilt_range_deg=default.scene.hand.tilt_range_deg)
+    return EpisodeConfig(scene=SceneConfig(horizon=default.scene.horizon, hand=hand))
+
+
+def holder(ep: HandoverEpisode) -> str:
+    """Who holds the cup at the end (ground truth, for the table only): both, operator, gripper or neither."""
+    by_hand, by_gripper = ep.scene.hand_holds_cup, ep.scene.cup_grasped
+    return {(True, True): "both", (True, False): "operator", (False, True): "gripper"}.get((by_hand, by_gripper), "neither")
+
+
+def run_episode(ep: HandoverEpisode, seed: int, behaviour: str) -> dict[str, Any]:
+    """
+    One scripted episode.
+
+    :param ep: The episode (reused across seeds)
+    :param seed: The episode's seed
+    :param behaviour: The operator's behaviour
+    """
+    t0 = time.perf_counter()
+    ep.reset(seed=seed, behaviour=behaviour)
+    while not ep.done:
+        ep.tick()
+    wall = time.perf_counter() - t0
+    delay = None if ep.pull_t is None or ep.hand_back_t is None else ep.hand_back_t - ep.pull_t
+    return {
+        "seed": seed,
+        "behaviour": behaviour,
+        "outcome": ep.outcome.value,
+        "reason": ep.outcome_reason,
+        "t": ep.t,
+        "time_to_grasp": ep.time_to_grasp,
+        "peak_force": ep.peak_force,
+        "hand_contact": ep.hand_contact,
+        "pull_t": ep.pull_t,
+        "hand_back_t": ep.hand_back_t,
+        "open_delay": delay,
+        "holder": holder(ep),
+        "wall_s": wall,
+        "ticks": ep.n_ticks,
+    }
+
+
+def metrics(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """HandoverSim's metrics plus time to grasp, peak force, the pull-back's opening delay and who holds the cup."""
+    n = len(rows)
+
+    def rate(outcome: Outcome) -> float:
+        return sum(r["outcome"] == outcome.value for r in rows) / n
+
+    ok = [r for r in rows if r["outcome"] == Outcome.SUCCESS.value]
+    grasps = [r["time_to_grasp"] for r in rows if r["time_to_grasp"] is not None]
+    delays = [r["open_delay"] for r in rows if r["open_delay"] is not None]
+    pulled = [r for r in rows if r["pull_t"] is not None]
+    holders: dict[str, int] = {}
+    for r in rows:
+        holders[r["holder"]] = holders.get(r["holder"], 0) + 1
+    return {
+        "episodes": n,
+        "success_rate": rate(Outcome.SUCCESS),
+        "mean_accumulated_time_s": statistics.fmean(r["t"] for r in ok) if ok else None,
+        "failure_hand_contact": rate(Outcome.HAND_CONTACT),
+        "failure_drop": rate(Outcome.DROP),
+        "failure_timeout": rate(Outcome.TIMEOUT),
+        "failure_safety_stop": rate(Outcome.SAFETY_STOP),
+        "hand_contact_any": sum(bool(r["hand_contact"]) for r in rows) / n,
+        "time_to_grasp_mean_s": statistics.fmean(grasps) if grasps else None,
+        "peak_force_mean_n": statistics.fmean(r["peak_force"] for r in rows),
+        "peak_force_max_n": max(r["peak_force"] for r in rows),
+        "pulls": len(pulled),
+        "opened_after_pull": len(delays),
+        "open_delay_max_s": max(delays) if delays else None,
+        "holder_at_end": holders,
+        "wall_s": sum(r["wall_s"] for r in rows),
+    }
+
+
+def target_met(behaviour: str, m: dict[str, Any]) -> bool:
+    """
+    Whether a behaviour's metrics meet its target of :data:`TARGETS` (and peak force <= 30 N).
+
+    :param behaviour: The operator behaviour
+    :param m: Its :func:`metrics`
+    """
+    force_ok = m["peak_force_max_n"] <= PEAK_LIMIT_N
+    if behaviour in ("on_cue", "hold_5s", "hold_15s"):
+        return force_ok and m["success_rate"] >= 0.98
+    if behaviour == "move_again":
+        return force_ok and m["success_rate"] >= 0.95
+    if behaviour == "never":
+        held = m["holder_at_end"].get("both", 0) + m["holder_at_end"].get("operator", 0)
+        return (
+            force_ok
+            and m["failure_drop"] == 0
+            and m["failure_safety_stop"] == 0
+            and m["failure_timeout"] == 1.0
+            and held == m["episodes"]
+        )
+    if behaviour == "pull_back":
+        delay = m["open_delay_max_s"]
+        opened = m["opened_after_pull"] == m["pulls"] > 0
+        return force_ok and opened and delay is not None and delay <= 1.0 and m["hand_contact_any"] == 0
+    raise ValueError(f"no target for {behaviour!r}")
+
+
+def _fmt(value: Any, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def write_report(result: dict[str, Any], out: Path) -> None:
+    """
+    ``operators.json`` and ``operators.md``.
+
+    :param result: Rows, metrics, settings and provenance
+    :param out: The results folder
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "operators.json").write_text(json.dumps(result, indent=2) + "\n")
+    n, seeds = result["episodes_per_behaviour"], result["seeds"]
+    lines = [
+        "# Cup handover: the scripted controller against each operator behaviour",
+        "",
+        f"N = {n} seeded episodes per behaviour (seeds {seeds[0]}-{seeds[-1]}, the same for every behaviour), "
+        f"the full handover (`EpisodeConfig` defaults, {result['moves']} moves of the hand before the offer, a "
+        f"{result['time_limit_s']:g} s limit). Success: the cup stands on the target.",
+        "",
+        "| operator | success | mean accumulated time (s) | hand contact | drop | timeout | safety stop "
+        "| time to grasp (s) | peak force, mean / max (N) | pull -> open, max (s) | cup at the end | target met |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, m in result["behaviours"].items():
+        holders = ", ".join(f"{k} {v}" for k, v in sorted(m["holder_at_end"].items()))
+        lines.append(
+            f"| {name} | {m['success_rate']:.0%} | {_fmt(m['mean_accumulated_time_s'], '.1f')} "
+            f"| {m['hand_contact_any']:.0%} | {m['failure_drop']:.0%} | {m['failure_timeout']:.0%} "
+            f"| {m['failure_safety_stop']:.0%} | {_fmt(m['time_to_grasp_mean_s'], '.1f')} "
+            f"| {m['peak_force_mean_n']:.1f} / {m['peak_force_max_n']:.1f} | {_fmt(m['open_delay_max_s'], '.2f')} "
+            f"| {holders} | {'yes' if target_met(name, m) else 'no'} |"
+        )
+    lines += ["", "Targets (and peak force <= 30 N everywhere):", ""]
+    lines += [f"- {name}: {TARGETS[name]}" for name in result["behaviours"]]
+    lines += [
+        "",
+        'Hand contact counts any touch of the robot on the operator\'s hand. "cup at the end": who holds it when '
+        "the episode ends (both, operator, gripper, neither: on the table or dropped).",
+        "",
+        "## Provenance",
+        "",
+        provenance_markdown(result["provenance"]),
+    ]
+    (out / "operators.md").write_text("\n".join(lines) + "\n")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--episodes", type=int, default=8, help="seeded episodes per behaviour")
+    parser.add_argument("--behaviours", nargs="+", default=list(OPERATOR_BEHAVIOURS), help="operator behaviours")
+    parser.add_argument("--moves", type=int, default=0, help="moves of the hand's path before the offer")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    if args.episodes < 1:
+        parser.error(f"--episodes must be an integer >= 1, got {args.episodes}")
+    for name in args.behaviours:
+        try:
+            check_behaviour(name)
+        except ValueError as err:
+            parser.error(str(err))
+    record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
+    config = episode_config(args.moves)
+    seeds = list(range(SEED, SEED + args.episodes))
+    rows: dict[str, list[dict[str, Any]]] = {name: [] for name in args.behaviours}
+    result: dict[str, Any] = {
+        "episodes_per_behaviour": 0,
+        "seeds": seeds,
+        "moves": args.moves,
+        "time_limit_s": config.scene.horizon / config.scene.control_freq,
+        "behaviours": {},
+        "per_episode": rows,
+        "provenance": record,
+    }
+    ep = HandoverEpisode(config)
+    try:
+        for k, seed in enumerate(seeds):  # seed by seed, so that an interrupted run has every behaviour
+            for name in args.behaviours:
+                row = run_episode(ep, seed, name)
+                rows[name].append(row)
+                print(json.dumps({key: row[key] for key in ("behaviour", "seed", "outcome", "peak_force", "wall_s")}))
+            result["episodes_per_behaviour"] = k + 1
+            result["seeds"] = seeds[: k + 1]
+            result["behaviours"] = {name: metrics(r) for name, r in rows.items()}
+            write_report(result, args.out)
+    finally:
+        ep.close()
+    print((args.out / "operators.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
