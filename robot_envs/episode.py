@@ -351,7 +351,7 @@ class HandoverEpisode:
         self._operator = _Operator.PATH
         self._release_at = math.inf
         self._pull_at = math.inf
-        self._moved_again = False
+        self.move_again_t: float | None = None  # when the operator moved the cup again during the approach
         self.pull_t: float | None = None  # when the operator began pulling the cup back
         self.hand_back_t: float | None = None  # when the controller opened the gripper for it (HAND_BACK)
         self._finger = -1.0
@@ -522,9 +522,9 @@ class HandoverEpisode:
             gap = float(np.linalg.norm(scene.eef_position - scene.cup_position))
             if scene.cup_grasped:
                 self._hold()
-            elif self.behaviour == "move_again" and not self._moved_again and ended and gap <= cfg.move_again_distance:
+            elif self.behaviour == "move_again" and self.move_again_t is None and ended and gap <= cfg.move_again_distance:
                 # the gripper is on its way: the operator moves the cup once more (away from the robot or sideways)
-                self._moved_again = True
+                self.move_again_t = self.t
                 span = np.asarray(cfg.move_again_shift)
                 shift = self.rng.uniform(-span, span)
                 shift[ax] = abs(shift[ax])  # never toward the gripper

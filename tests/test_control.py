@@ -505,3 +505,107 @@ def test_reset_sets_a_new_target() -> None:
     ctl.reset(target=[0.1, 0.2, 0.3])
     np.testing.assert_array_equal(ctl.target, [0.1, 0.2, 0.3])
     assert ctl.phase is Phase.CALIBRATE and ctl.baseline is None
+
+
+# ---------------------------------------------------------------- let-go evidence, carry yield, pull-back
+
+WEIGHT = np.array([0.0, 0.0, -1.5])  # the cup's weight on the wrist once nobody else holds it up
+
+
+def _gripped(**config) -> Scene:
+    ctl = HandoverController((0.3, 0.1, 0.2), HandoverConfig(**config), CFG)
+    sc = Scene(ctl, np.zeros(3), np.zeros(3))
+    sc.run_until(Phase.SEEK_CONTACT)
+    sc.tick(contact=3.5)
+    sc.run_until(Phase.IMPEDANCE, contact=3.5)
+    return sc
+
+
+def test_quiet_fz_alone_is_not_a_let_go_when_the_weight_test_is_on() -> None:
+    # impedance zeroes Fz whether or not the operator holds: a holding hand keeps the cup's weight off the wrist
+    sc = _gripped(load_force=1.0, probe_distance=0.005)
+    for _ in range(int(20.0 / DT)):
+        assert sc.tick(contact=0.0).phase is Phase.IMPEDANCE
+    # the operator lets go: the weight arrives, a free 5 mm lift follows, then the carry
+    lifted, out = 0.0, None
+    for _ in range(int(5.0 / DT)):
+        out = sc.tick(contact=WEIGHT)
+        lifted += out.delta[2] if out.phase is Phase.IMPEDANCE else 0.0
+        if out.phase is Phase.CARRY:
+            break
+    assert out is not None and out.phase is Phase.CARRY, out.reason
+    assert lifted == pytest.approx(0.005)
+    assert "weight" in out.reason and "lift" in out.reason and "let go" in out.reason
+    assert out.gripper is GripperCommand.CLOSE
+
+
+def test_a_resisted_lift_undoes_itself_and_the_let_go_test_starts_over() -> None:
+    # an operator who presses the cup down fakes the weight, but resists the lift
+    sc = _gripped(load_force=1.0, probe_distance=0.005)
+    start = sc.gripper.copy()
+    out = sc.run_until(Phase.IMPEDANCE, contact=WEIGHT)
+    while "probing" not in out.reason:
+        out = sc.tick(contact=WEIGHT)
+    for _ in range(3):
+        out = sc.tick(contact=WEIGHT)
+    out = sc.tick(contact=WEIGHT + np.array([0.0, 0.0, -1.2]))  # the hand pulls the cup back down
+    assert out.phase is Phase.IMPEDANCE and "still holds" in out.reason
+    assert sc.gripper[2] == pytest.approx(start[2], abs=1e-12)  # the lift undone
+    for _ in range(int(1.9 / DT)):  # the 2 s wait starts over
+        assert sc.tick(contact=WEIGHT).phase is Phase.IMPEDANCE
+
+
+def test_a_carry_held_back_before_the_touch_down_returns_to_impedance() -> None:
+    sc = _gripped(place_height=0.04, place_force=4.0)
+    out = sc.run_until(Phase.CARRY, contact=0.0)
+    for _ in range(10):
+        out = sc.tick(contact=0.0)
+    direction = out.delta / np.linalg.norm(out.delta)
+    out = sc.tick(contact=-2.5 * direction)  # something holds the cup back against the motion
+    assert out.phase is Phase.IMPEDANCE and out.transitioned and "against the carry" in out.reason
+    assert out.gripper is GripperCommand.CLOSE  # not opened: the cup is not on the table
+    assert Phase.PLACE not in [tr.dst for tr in sc.ctl.log]
+
+
+def test_a_touch_down_on_the_last_leg_still_places() -> None:
+    sc = _gripped(place_height=0.04, place_force=4.0)
+    sc.run_until(Phase.CARRY, contact=0.0)
+    while not sc.ctl._descending:
+        sc.tick(contact=0.0)
+    out = sc.tick(contact=np.array([0.0, 0.0, 5.0]))  # the table pushes up
+    assert out.phase is Phase.PLACE and out.gripper is GripperCommand.OPEN and "touch-down" in out.reason
+
+
+def test_a_pull_back_opens_at_once_backs_off_and_tracks_again() -> None:
+    sc = _gripped()
+    for _ in range(int(0.5 / DT)):
+        sc.tick(contact=0.0)
+    t_pull, out = sc.t, None
+    for _ in range(10):
+        out = sc.tick(contact=5.0)  # pulling along the approach (+y), away from the robot
+        if out.phase is Phase.HAND_BACK:
+            break
+    assert out is not None and out.phase is Phase.HAND_BACK and out.gripper is GripperCommand.OPEN
+    assert out.t - t_pull <= 0.2
+    at_open = sc.gripper.copy()
+    out = sc.tick(contact=5.0)
+    assert out.delta[1] > 0  # goes with the pull while the fingers open
+    out = sc.run_until(Phase.TRACK, contact=0.0)
+    assert sc.gripper[1] < at_open[1] - 0.04  # backed off against the approach
+    assert out.gripper is GripperCommand.OPEN
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"load_force": -1.0}, "load_force"),
+        ({"probe_distance": -0.01}, "probe_distance"),
+        ({"probe_force": 0.0}, "probe_force"),
+        ({"pull_force": 0.0}, "pull_force"),
+        ({"carry_resist": float("nan")}, "carry_resist"),
+        ({"yield_damping": 0.0}, "yield_damping"),
+    ],
+)
+def test_let_go_config_validation(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        HandoverConfig(**kwargs)

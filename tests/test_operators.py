@@ -1,0 +1,140 @@
+"""The handover against the operator's behaviours: lets go on cue, holds 5 s / 15 s, never lets go, pulls the cup
+back, moves it again during the approach; selected by config and by the env's ``reset(options=...)``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_envs import HandConfig, SceneConfig
+from robot_envs.control import HandoverConfig, Phase
+from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, OperatorConfig, Outcome
+from robot_envs.gym_env import CupHandoverEnv
+
+LIMIT = HandoverConfig().force_limit  # 30 N, the issue's peak force bound too
+
+
+def _config(horizon: int, moves: int = 0) -> EpisodeConfig:
+    # no move of the hand before the offer: the cheapest episode with every phase after the grip
+    return EpisodeConfig(scene=SceneConfig(horizon=horizon, hand=HandConfig(n_moves=moves, tilt_range_deg=(-20.0, 20.0))))
+
+
+@pytest.fixture(scope="module")
+def episode():
+    ep = HandoverEpisode(_config(horizon=1800))
+    yield ep
+    ep.close()
+
+
+def _phases(ep: HandoverEpisode) -> list[Phase]:
+    return [tr.dst for tr in ep.controller.log]
+
+
+def test_behaviour_is_validated_with_the_accepted_values() -> None:
+    assert OPERATOR_BEHAVIOURS == ("on_cue", "hold_5s", "hold_15s", "never", "pull_back", "move_again")
+    with pytest.raises(ValueError, match="accepted: on_cue, hold_5s, hold_15s, never, pull_back, move_again"):
+        OperatorConfig(behaviour="sometimes")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="pull_delay"):
+        OperatorConfig(pull_delay=(1.0, 0.5))
+    rng = np.random.default_rng(0)
+    assert OperatorConfig(behaviour="hold_15s").hold_time(rng) == 15.0
+    assert OperatorConfig(behaviour="never").hold_time(rng) == float("inf")
+    assert 0.3 <= OperatorConfig().hold_time(rng) <= 1.2
+
+
+def test_default_time_limit_leaves_room_for_a_15_s_hold() -> None:
+    scene = EpisodeConfig().scene
+    assert scene.horizon / scene.control_freq >= 120.0
+
+
+def test_never_letting_go_is_not_taken_for_a_let_go() -> None:
+    # the paper's rule alone (2 s of quiet Fz) started the carry with the cup in the operator's hand: a drop
+    ep = HandoverEpisode(_config(horizon=900), seed=3)
+    try:
+        ep.reset(seed=3, behaviour="never")
+        while not ep.done:
+            ep.tick()
+        assert ep.outcome is Outcome.TIMEOUT, ep.outcome_reason
+        grip = next(tr.t for tr in ep.controller.log if tr.dst is Phase.GRIP)
+        assert ep.t - grip > 20.0  # ten times the paper's 2 s wait, held under impedance
+        assert ep.scene.hand_holds_cup  # the cup in both hands or back with the operator
+        assert ep.phase is Phase.IMPEDANCE and Phase.CARRY not in _phases(ep)
+        assert not ep.hand_contact and ep.peak_force <= LIMIT
+    finally:
+        ep.close()
+
+
+@pytest.mark.parametrize(("behaviour", "hold"), [("hold_5s", 5.0), ("hold_15s", 15.0)])
+def test_a_hold_then_the_handover_succeeds(episode, behaviour: str, hold: float) -> None:
+    episode.reset(seed=3, behaviour=behaviour)
+    while not episode.done:
+        episode.tick()
+    assert episode.outcome is Outcome.SUCCESS, episode.outcome_reason
+    grip = next(tr.t for tr in episode.controller.log if tr.dst is Phase.GRIP)
+    let_go = next(k.t for k in episode.ticks if not k.hand_holds_cup)
+    carry = next(tr for tr in episode.controller.log if tr.dst is Phase.CARRY)
+    assert let_go - grip == pytest.approx(hold, abs=0.1)
+    assert let_go < carry.t  # the carry waited for the real let-go, not for the paper's 2 s
+    assert "weight" in carry.reason and "lift" in carry.reason
+    assert not episode.hand_contact and episode.peak_force <= LIMIT
+
+
+def test_the_cup_moved_again_during_the_approach_is_still_taken(episode) -> None:
+    episode.reset(seed=3, behaviour="move_again")
+    start = None
+    while not episode.done:
+        k = episode.tick()
+        if start is None and episode.move_again_t is not None:
+            start = k.cup_pos.copy()
+    assert start is not None  # the operator did move the cup again
+    assert episode.outcome is Outcome.SUCCESS, episode.outcome_reason
+    grip = next(k for k in episode.ticks if k.phase is Phase.GRIP)
+    assert np.linalg.norm(grip.cup_pos - start) > 0.005  # taken where it went, not where it was
+    assert not episode.hand_contact and episode.peak_force <= LIMIT
+
+
+def test_a_pull_back_gets_the_cup_back_within_a_second(episode) -> None:
+    episode.reset(seed=3, behaviour="pull_back")
+    while not episode.done and not (episode.hand_back_t is not None and episode.phase is Phase.TRACK):
+        episode.tick()
+    assert episode.pull_t is not None and episode.hand_back_t is not None, episode.outcome_reason
+    assert 0.0 <= episode.hand_back_t - episode.pull_t <= 1.0
+    assert Phase.CARRY not in _phases(episode)
+    assert episode.scene.hand_holds_cup and not episode.scene.cup_grasped  # back with the operator
+    assert not episode.hand_contact and episode.peak_force <= LIMIT
+
+
+def test_env_reset_options_pick_the_operator() -> None:
+    env = CupHandoverEnv()
+    try:
+        _, info = env.reset(seed=1, options={"operator": "never"})
+        assert info["operator"] == "never" and env.episode is not None and env.episode.behaviour == "never"
+        _, info = env.reset(seed=1)
+        assert info["operator"] == "on_cue"  # the config's behaviour again
+        with pytest.raises(ValueError, match="accepted: on_cue"):
+            env.reset(seed=1, options={"operator": "sometimes"})
+        with pytest.raises(ValueError, match="unknown reset options"):
+            env.reset(seed=1, options={"operater": "never"})
+    finally:
+        env.close()
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("behaviour", OPERATOR_BEHAVIOURS)
+@pytest.mark.parametrize("seed", [11, 23])
+def test_each_behaviour_meets_its_target(behaviour: str, seed: int) -> None:
+    ep = HandoverEpisode(_config(horizon=2400, moves=1), seed=seed)
+    try:
+        ep.reset(seed=seed, behaviour=behaviour)
+        while not ep.done:
+            ep.tick()
+        assert ep.peak_force <= LIMIT
+        if behaviour == "never":
+            assert ep.outcome is Outcome.TIMEOUT and ep.scene.hand_holds_cup, ep.outcome_reason
+        elif behaviour == "pull_back":
+            assert ep.pull_t is not None and ep.hand_back_t is not None and ep.hand_back_t - ep.pull_t <= 1.0
+            assert not ep.hand_contact and ep.outcome is not Outcome.DROP, ep.outcome_reason
+        else:
+            assert ep.outcome is Outcome.SUCCESS, ep.outcome_reason
+    finally:
+        ep.close()
