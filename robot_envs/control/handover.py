@@ -114,13 +114,16 @@ class HandoverConfig:
     :param place_tolerance: Distance to the target (m) at which the cup counts as placed
     :param place_height: The carry first goes to this height above the target (m), then straight down onto it,
         so that a touch-down (``place_force``) happens above the target and not on the way; 0 for a straight line
-    :param place_force: During the carry's last leg (straight down onto the target; the whole carry when
-        ``place_height`` is 0), a change of the contact force by this much (N) from its value when the carry began
-        (the cup's weight) means the cup has touched down on the surface: the gripper opens there. ``None``
-        (default) opens at the target only
-    :param carry_resist: Before that last leg, a contact force change of this much (N) against the carry's motion
-        means something holds the cup back (an operator who has not let go): the carry stops and the controller
-        goes back to impedance, without opening; ``None`` disables it
+    :param place_force: Where the touch-down is expected (``touch_zone``: on the last leg straight down onto the
+        target, the whole carry when ``place_height`` is 0, or near the target), a change of the contact force by
+        this much (N) from its value when the carry began (the cup's weight) means the cup has touched down on the
+        surface: the gripper opens there. ``None`` (default) opens at the target only
+    :param carry_resist: Before the touch-down is expected, a contact force change of this much (N) against the
+        carry's motion means something holds the cup back (an operator who has not let go): the carry stops and
+        the controller goes back to impedance, without opening; ``None`` disables it
+    :param touch_zone: The touch-down is expected on the last leg, or once the gripper is within
+        ``place_height + touch_zone`` of the target (m): a cup gripped lower than estimated meets the table
+        before the last leg
     """
 
     baseline_ticks: int = 10
@@ -153,6 +156,7 @@ class HandoverConfig:
     place_height: float = 0.0
     place_force: float | None = None
     carry_resist: float | None = 2.0
+    touch_zone: float = 0.03
 
     def __post_init__(self) -> None:
         check_int("baseline_ticks", self.baseline_ticks, minimum=1)
@@ -169,7 +173,7 @@ class HandoverConfig:
             check_positive(name, getattr(self, name))
         for name in ("close_time", "open_time", "stiffness", "release_time", "place_height"):
             check_non_negative(name, getattr(self, name))
-        for name in ("load_time", "probe_distance", "pull_time", "retreat_distance"):
+        for name in ("load_time", "probe_distance", "pull_time", "retreat_distance", "touch_zone"):
             check_non_negative(name, getattr(self, name))
         for name in ("place_force", "load_force", "pull_force", "carry_resist"):
             if getattr(self, name) is not None:
@@ -248,8 +252,9 @@ class HandoverController:
       that holds the cup carries its weight and resists the lift, so it cannot pass for one that let go. A pull
       along the approach (``pull_force`` for ``pull_time``) opens the gripper: HAND_BACK.
     - CARRY moves the cup in a straight line to ``target`` at ``carry_speed`` (2 cm/s); PLACE opens the gripper.
-      Before the last leg down onto the target, a force against the motion (``carry_resist``) stops the carry and
-      goes back to IMPEDANCE with the gripper closed: something still holds the cup.
+      Before the touch-down is expected (the last leg down onto the target, or within ``place_height +
+      touch_zone`` of it), a force against the motion (``carry_resist``) stops the carry and goes back to
+      IMPEDANCE with the gripper closed: something still holds the cup.
     - HAND_BACK opens the gripper, backs off by ``retreat_distance`` against the approach and goes to TRACK.
     - SAFETY_STOP: a raw wrist force above ``force_limit`` (or a non-finite reading) stops the arm; it holds and
       keeps its last gripper command until :meth:`reset`.
@@ -380,13 +385,17 @@ class HandoverController:
             change = None if contact is None or self._carry_load is None else contact - self._carry_load
             # against the motion: the force change opposes the direction the cup is carried in
             against = 0.0 if change is None or dist == 0.0 else -float(change @ to_target) / dist
+            # where the table can be met: the last leg, or near the target
+            expected = self._descending or float(np.linalg.norm(self.target - gripper)) <= (
+                self.config.place_height + self.config.touch_zone
+            )
             touched = (
-                self._descending
+                expected
                 and self.config.place_force is not None
                 and change is not None
                 and float(np.linalg.norm(change)) >= self.config.place_force
             )
-            held_back = not self._descending and self.config.carry_resist is not None and against >= self.config.carry_resist
+            held_back = not expected and self.config.carry_resist is not None and against >= self.config.carry_resist
             if held_back:
                 # not the table (that is met on the last leg, along gravity): a hand still holds the cup
                 self._carry_load = None
