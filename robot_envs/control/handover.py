@@ -245,8 +245,9 @@ class HandoverController:
       cup moves); SEEK_CONTACT is the approach with |e_y| in Area1. A missing estimate holds still.
     - CONTACT: the contact force (reading - baseline) exceeded ``touch_force``: the arm holds. Once it exceeds
       ``grip_force`` (3 N) and the gripper is within ``grasp_tolerance`` of the cup, GRIP closes the gripper.
-    - IMPEDANCE: admittance along the approach axis, v = (Fz - K * offset) / B, zeroes Fz while the operator
-      still holds the cup; |Fz| <= ``release_band`` for ``release_time`` (2 s) is the paper's let-go rule. With
+    - IMPEDANCE: admittance along the approach axis, v = (Fz - K * offset) / B (Fz inside ``release_band`` counts
+      as 0), zeroes Fz while the operator still holds the cup; |Fz| <= ``release_band`` for ``release_time`` (2 s)
+      is the paper's let-go rule. With
       ``load_force`` set the cup's weight must also be on the wrist (downward, along gravity) for ``load_time``,
       and with ``probe_distance`` set a lift of that much must then meet no resistance (``probe_force``): a hand
       that holds the cup carries its weight and resists the lift, so it cannot pass for one that let go. A pull
@@ -560,8 +561,10 @@ class HandoverController:
             return self._probe(t, contact)
         assert self._grip_pos is not None
         offset = float(gripper[ax] - self._grip_pos[ax])
-        # admittance: yield along the force until it is zero; the set-point speed is proportional to the force error
-        speed = (fz - cfg.stiffness * offset) / cfg.damping
+        # admittance: yield along the force until it is zero; the set-point speed is proportional to the force error.
+        # Inside the band Fz counts as zero (Sec. IV): no creep on a small bias during a long hold
+        push = 0.0 if abs(fz) <= cfg.release_band else fz
+        speed = (push - cfg.stiffness * offset) / cfg.damping
         speed = max(-cfg.impedance_max_speed, min(cfg.impedance_max_speed, speed))
         delta = np.zeros(3)
         delta[ax] = speed * dt
