@@ -73,7 +73,7 @@ def test_a_hold_then_the_handover_succeeds(episode, behaviour: str, hold: float)
     grip = next(tr.t for tr in episode.controller.log if tr.dst is Phase.GRIP)
     let_go = next(k.t for k in episode.ticks if not k.hand_holds_cup)
     carry = next(tr for tr in episode.controller.log if tr.dst is Phase.CARRY)
-    assert let_go - grip == pytest.approx(hold, abs=0.1)
+    assert hold <= let_go - grip <= hold + 0.6  # the operator's wait starts once both fingers touch the cup
     assert let_go < carry.t  # the carry waited for the real let-go, not for the paper's 2 s
     assert "weight" in carry.reason and "lift" in carry.reason
     assert not episode.hand_contact and episode.peak_force <= LIMIT
