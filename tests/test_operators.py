@@ -64,7 +64,10 @@ def test_never_letting_go_is_not_taken_for_a_let_go() -> None:
         ep.close()
 
 
-@pytest.mark.parametrize(("behaviour", "hold"), [("hold_5s", 5.0), ("hold_15s", 15.0)])
+# the 15 s hold is the longest episode of the file: in the expensive run, the 5 s hold keeps the rule in the default one
+@pytest.mark.parametrize(
+    ("behaviour", "hold"), [("hold_5s", 5.0), pytest.param("hold_15s", 15.0, marks=pytest.mark.expensive)]
+)
 def test_a_hold_then_the_handover_succeeds(episode, behaviour: str, hold: float) -> None:
     episode.reset(seed=3, behaviour=behaviour)
     while not episode.done:
