@@ -74,16 +74,20 @@ class Budget:
     :param seeds: Seeds (each preset runs every seed)
     :param timesteps: Env steps per run, by environment
     :param expected: What it costs on this machine (2 cores)
+    :param bootstrap_reps: Bootstrap resamples of rliable's confidence intervals
     """
 
     envs: tuple[str, ...]
     seeds: tuple[int, ...]
     timesteps: dict[str, int]
     expected: str
+    bootstrap_reps: int = 5000
 
 
 BUDGETS: dict[str, Budget] = {
-    "smoke": Budget(("CartPole-v0",), (100,), {"CartPole-v0": 600}, "seconds (for the tests)"),
+    "smoke": Budget(
+        ("CartPole-v0",), (100,), {"CartPole-v0": 600}, "seconds (for the tests)", bootstrap_reps=200
+    ),  # 200 resamples: its CIs are of one seed, and 5000 cost 40 s here
     "quick": Budget(
         ("CartPole-v0",),
         (100, 101, 102, 103, 104),
@@ -316,7 +320,7 @@ def aggregate(rows: list[dict[str, Any]], budget: Budget) -> dict[str, Any]:
     def agg(x: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x), metrics.aggregate_median(x)])
 
-    point, interval = rly.get_interval_estimates(scores, agg, reps=5000)
+    point, interval = rly.get_interval_estimates(scores, agg, reps=budget.bootstrap_reps)
     for p in scores:
         out["presets"][p] = {
             name: {"point": float(point[p][i]), "ci95": [float(interval[p][0][i]), float(interval[p][1][i])]}
@@ -326,7 +330,7 @@ def aggregate(rows: list[dict[str, Any]], budget: Budget) -> dict[str, Any]:
         if p != BASELINE and BASELINE in scores:
             key = f"{p},{BASELINE}"
             prob, prob_ci = rly.get_interval_estimates(
-                {key: (scores[p], scores[BASELINE])}, metrics.probability_of_improvement, reps=5000
+                {key: (scores[p], scores[BASELINE])}, metrics.probability_of_improvement, reps=budget.bootstrap_reps
             )
             out["probability_of_improvement"][key] = {
                 "point": float(prob[key]),
@@ -421,7 +425,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"unknown environment {env_id!r}; accepted: {', '.join(NORMALISATION)}")
     seeds = tuple(args.seeds) if args.seeds else budget.seeds
     timesteps = {e: args.timesteps or budget.timesteps[e] for e in envs}
-    budget = Budget(envs, seeds, timesteps, budget.expected)
+    budget = Budget(envs, seeds, timesteps, budget.expected, budget.bootstrap_reps)
     args.out.mkdir(parents=True, exist_ok=True)
 
     start = time.perf_counter()

@@ -24,7 +24,7 @@ def episode():
     ep.close()
 
 
-@pytest.mark.parametrize("seed", [3, 11])
+@pytest.mark.parametrize("seed", [pytest.param(3, marks=pytest.mark.expensive), 11])  # one episode per default run
 def test_scripted_handover_succeeds(episode, seed):
     assert episode.run(seed=seed) is Outcome.SUCCESS, episode.outcome_reason
     phases = [tr.dst for tr in episode.controller.log]

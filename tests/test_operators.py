@@ -82,6 +82,7 @@ def test_a_hold_then_the_handover_succeeds(episode, behaviour: str, hold: float)
     assert not episode.hand_contact and episode.peak_force <= LIMIT
 
 
+@pytest.mark.expensive  # one of the longest episodes of the file; test_each_behaviour_meets_its_target covers it too
 def test_the_cup_moved_again_during_the_approach_is_still_taken(episode) -> None:
     episode.reset(seed=3, behaviour="move_again")
     start = None
