@@ -198,6 +198,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         if args.algo != "noisy_a3c":
             raise CliError("--preset applies to noisy_a3c only")
         policy, kwargs = get_preset(args.preset).apply(policy, kwargs)
+        # -params win over the preset too (policy_kwargs went in before it: the preset's noise applies to it)
+        kwargs.update({k: v for k, v in overrides.items() if k in kwargs and k != "policy_kwargs"})
     rank, world = int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1"))
     if trained_agent is not None and (overrides or args.preset or args.n_workers or args.update or world > 1):
         raise CliError(

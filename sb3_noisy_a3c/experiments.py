@@ -45,7 +45,8 @@ def build_model(
     :param preset: Preset (or its name) fixing noise and advantage
     :param seed: Seed of the environments and the model
     :param hyperparams_file: rl-zoo YAML file (default: the packaged ``noisy_a3c.yml``)
-    :param overrides: Constructor keyword arguments that replace the YAML's
+    :param overrides: Constructor keyword arguments that replace the YAML's and the preset's (e.g.
+        ``update="async"``); ``policy_kwargs`` replaces the YAML's, and the preset's noise settings apply to it
     :param tensorboard_log: TensorBoard folder
     :param verbose: Verbosity of the model
     :param n_envs: Environments per learner (default: the YAML's ``n_envs``)
@@ -56,8 +57,11 @@ def build_model(
     """
     preset = get_preset(preset) if isinstance(preset, str) else preset
     run, kwargs = split_hyperparams(load_hyperparams(env_id, hyperparams_file, atari=is_atari(env_id)))
-    kwargs.update(overrides or {})
+    overrides = dict(overrides or {})
+    if "policy_kwargs" in overrides:  # the network replaces the YAML's; the preset's noise still applies
+        kwargs["policy_kwargs"] = overrides.pop("policy_kwargs")
     policy, kwargs = preset.apply(str(run.get("policy", "NoisyMlpPolicy")), kwargs)
+    kwargs.update(overrides)  # the caller's explicit choices win over the YAML and the preset
     n = n_envs or int(run.get("n_envs", 1))
     env = make_env(env_id, n, seed, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs)
     model = NoisyA3C(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, **kwargs)

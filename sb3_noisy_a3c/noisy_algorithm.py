@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Any, ClassVar
 
+import numpy as np
+import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import RolloutBufferSamples
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_noisy_a3c.common.validation import check_choice
-from sb3_noisy_a3c.policies import NoisyActorCriticPolicy
+from sb3_noisy_a3c.policies import NoiseDraw, NoisyActorCriticPolicy
 
 NOISE_RESAMPLE: tuple[str, ...] = ("rollout", "step")
 SUPPORTED_ACTION_SPACES: tuple[type[spaces.Space], ...] = (
@@ -28,7 +33,9 @@ class NoisyAlgorithmMixin:
 
     - Noise is drawn once at the start of each rollout (``noise_resample="rollout"``, as in
       NoisyNet-A3C) and held fixed while acting and during that rollout's gradient step(s);
-      ``"step"`` draws a new sample before every environment step.
+      ``"step"`` draws a new sample before every environment step, keeps every draw of the rollout,
+      and the update evaluates each sample under the draw that chose its action
+      (:meth:`_rollout_batches`; algorithms whose ``train`` uses it set ``learns_on_step_noise``).
     - SB3's eval mode during rollouts does not touch the noise (it is an explicit switch).
     - Mean |sigma| of every noisy layer is recorded under ``noise/``.
     - Unknown policy names and Dict observations with a non-Dict policy raise a ValueError.
@@ -40,6 +47,12 @@ class NoisyAlgorithmMixin:
     logger: Any
     observation_space: spaces.Space
     noise_resample: str
+    rollout_buffer: RolloutBuffer
+    device: th.device
+    #: Whether ``train`` evaluates each sample under its own step's noise (:meth:`_rollout_batches`)
+    learns_on_step_noise: ClassVar[bool] = False
+    #: With ``noise_resample="step"``: the rollout's noise draws and the draw of each (step, env)
+    _step_noise: tuple[list[NoiseDraw], np.ndarray] | None = None
 
     def _init_noise_options(self, noise_resample: str) -> None:
         check_choice("noise_resample", noise_resample, NOISE_RESAMPLE)
@@ -91,15 +104,53 @@ class NoisyAlgorithmMixin:
             policy.sample_noise()
         else:
             policy.set_noise(True)
-        policy.resample_noise_each_forward = self.noise_resample == "step"
+        step = self.noise_resample == "step"
+        policy.resample_noise_each_forward = step
+        self._step_noise = None
+        policy.recorded_draws = [] if step and self.learns_on_step_noise else None
         try:
-            return self._rollout_loop(env, callback, rollout_buffer, n_rollout_steps)
+            complete = self._rollout_loop(env, callback, rollout_buffer, n_rollout_steps)
+            if complete and policy.recorded_draws is not None:
+                self._step_noise = _draws_by_position(policy.recorded_draws, rollout_buffer)
+            return complete
         finally:
             policy.resample_noise_each_forward = False
+            policy.recorded_draws = None
+
+    def _rollout_batches(
+        self, batch_size: int | None
+    ) -> Iterator[tuple[RolloutBufferSamples, contextlib.AbstractContextManager[None]]]:
+        """
+        The batches of ``rollout_buffer.get(batch_size)``, each with the context in which to evaluate it:
+        with ``noise_resample="step"``, each sample passes through the noisy layers with the draw that
+        chose its action (the gradient is that of the policy that acted); otherwise the rollout's one
+        draw, already in place (a context that does nothing).
+
+        :param batch_size: Samples per batch (None: the whole rollout)
+        """
+        buffer, policy, noise = self.rollout_buffer, self.noisy_policy, self._step_noise
+        if policy is None or noise is None:
+            for data in buffer.get(batch_size):
+                yield data, contextlib.nullcontext()
+            return
+        draws, draw_of = noise
+        size = buffer.buffer_size * buffer.n_envs
+        # the permutation get() draws next from numpy's generator, looked at without drawing it
+        state = np.random.get_state()
+        order = np.random.permutation(size)
+        np.random.set_state(state)
+        flat = draw_of.swapaxes(0, 1).reshape(-1)  # the buffer's flattened order (env-major, swap_and_flatten)
+        step = size if batch_size is None else batch_size
+        for start, data in zip(range(0, size, step), buffer.get(batch_size), strict=True):
+            draw = th.as_tensor(flat[order[start : start + step]], device=self.device)
+            yield data, policy.per_sample_noise(draws, draw)
 
     def _rollout_loop(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int) -> bool:
         """The loop that fills the buffer: SB3's, unless the algorithm has a faster one for ``env``."""
         return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)  # type: ignore[misc]
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_step_noise"]  # type: ignore[misc]  # the rollout's, not the model's
 
     def _record_noise(self) -> None:
         policy = self.noisy_policy
@@ -107,3 +158,21 @@ class NoisyAlgorithmMixin:
             return
         for name, value in policy.noise_sigma_means().items():
             self.logger.record(f"noise/sigma_mean_{name.replace('.', '_')}", value)
+
+
+def _draws_by_position(recorded: list[tuple[NoiseDraw, int]], buffer: RolloutBuffer) -> tuple[list[NoiseDraw], np.ndarray]:
+    """
+    The draw of each (step, env) of a full rollout, from the policy's draws in the order it acted: each
+    forward pass acted for the next ``batch`` envs of the step (all of them, or one group of a pipelined
+    rollout, groups in env order).
+
+    :param recorded: (draw, batch size) of every forward pass of the rollout
+    :param buffer: The rollout's buffer
+    :return: The draws and an array (n_steps, n_envs) of draw indices
+    """
+    sizes = [batch for _, batch in recorded]
+    expected = buffer.buffer_size * buffer.n_envs
+    if sum(sizes) != expected:
+        raise RuntimeError(f"the policy acted for {sum(sizes)} samples in a rollout of {expected}")
+    draw_of = np.repeat(np.arange(len(sizes)), sizes).reshape(buffer.buffer_size, buffer.n_envs)
+    return [draw for draw, _ in recorded], draw_of

@@ -25,6 +25,8 @@ from sb3_noisy_a3c.noisy.utils import noisy_modules, replace_linear_layers, samp
 
 #: Accepted ``mu_init`` values of the noisy policies
 MU_INITS: tuple[str, ...] = ("noisynet", "sb3")
+#: One noise draw of a policy: (epsilon_w, epsilon_b or None) of every noisy layer
+NoiseDraw = list[tuple[th.Tensor, th.Tensor | None]]
 
 
 class NoisyActorCriticPolicy(ActorCriticPolicy):
@@ -93,6 +95,8 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         self.noisy_extractor = noisy_extractor
         self.channels_last = channels_last
         self.resample_noise_each_forward = False
+        #: While not None, every draw of ``resample_noise_each_forward`` with its batch size (see :meth:`record_draws`)
+        self.recorded_draws: list[tuple[NoiseDraw, int]] | None = None
         super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
 
     def _build(self, lr_schedule: Any) -> None:
@@ -152,6 +156,31 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         """Act on the mean weights until :meth:`set_noise` or :meth:`sample_noise` is called."""
         self.set_noise(False)
 
+    def current_draw(self) -> NoiseDraw:
+        """A copy of every noisy layer's epsilon (weights, bias), in :meth:`noisy_layers` order."""
+        return [
+            (layer.weight_epsilon.clone(), None if layer.bias_epsilon is None else layer.bias_epsilon.clone())
+            for _, layer in self.noisy_layers()
+        ]
+
+    @contextmanager
+    def per_sample_noise(self, draws: list[NoiseDraw], draw: th.Tensor) -> Iterator[None]:
+        """
+        Context in which sample ``i`` of a batch passes through the noisy layers with ``draws[draw[i]]``.
+
+        :param draws: Noise draws (:meth:`current_draw`)
+        :param draw: The draw of each sample, shape (batch,)
+        """
+        layers = [layer for _, layer in self.noisy_layers()]
+        for k, layer in enumerate(layers):
+            bias = None if draws[0][k][1] is None else th.stack([d[k][1] for d in draws])  # type: ignore[misc]
+            layer.use_sample_noise(th.stack([d[k][0] for d in draws]), bias, draw)
+        try:
+            yield
+        finally:
+            for layer in layers:
+                layer.use_sample_noise(None, None, None)
+
     @contextmanager
     def mean_weights(self) -> Iterator[None]:
         """Context in which the policy acts on the mean weights; the noise state is restored after."""
@@ -184,7 +213,11 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         if deterministic:
             with self.mean_weights():
                 return super().forward(obs, deterministic=True)
-        return super().forward(obs, deterministic=False)
+        actions, values, log_prob = super().forward(obs, deterministic=False)
+        if self.resample_noise_each_forward and self.recorded_draws is not None:
+            # kept so that the update evaluates each action under the draw that chose it
+            self.recorded_draws.append((self.current_draw(), actions.shape[0]))
+        return actions, values, log_prob
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         # deterministic=True acts greedily on the mean weights; False keeps the current noise

@@ -52,18 +52,23 @@ class Preset:
         return f"{'Noisy' if self.noisy else ''}{kind}Policy"
 
     def algorithm_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`~sb3_noisy_a3c.NoisyA3C` that this preset fixes."""
+        """
+        Keyword arguments of :class:`~sb3_noisy_a3c.NoisyA3C` that define this variant, whatever the
+        hyperparameters say: the advantage (n-step returns, which are GAE with lambda 1 and raw
+        advantages; or GAE with advantages standardised by their running scale, Sec. III-B) and the update.
+        """
         if self.advantage == "nstep":
             return {"advantage": "nstep", "gae_lambda": 1.0, "normalize_advantage": False, "update": self.update}
-        return {"advantage": "gae", "update": self.update}
+        return {"advantage": "gae", "normalize_advantage": "running", "update": self.update}
 
     def apply(self, policy: str, kwargs: dict[str, Any]) -> tuple[str, dict[str, Any]]:
         """
         Apply the preset to a policy name and hyperparameters (e.g. a block of the YAML file).
 
-        The network (``net_arch``, activation ...) and the choice of noisy layers are kept; the
-        noise type and initialisation become the preset's; a preset without noise drops every
-        noise setting.
+        The preset's variant wins over the hyperparameters: the noise type and initialisation, the
+        advantage (:meth:`algorithm_kwargs`) and the update mechanism; a preset without noise drops every
+        noise setting. The rest is the hyperparameters' (the env's tuning: network, learning rate,
+        ``n_steps``, the choice of noisy layers ...), with :meth:`paper_defaults` where they are silent.
 
         :param policy: Policy name from the hyperparameters (its kind, Mlp/Cnn/MultiInput, is kept)
         :param kwargs: Constructor keyword arguments
@@ -85,12 +90,12 @@ class Preset:
     def paper_defaults(self) -> dict[str, Any]:
         """
         The paper's settings where they differ from the constructor's defaults, used unless the
-        hyperparameters set them: the entropy weight of A3C (0.01, Eq. 14) and, with GAE, lambda 0.95 and
-        advantages standardised by their running scale (Sec. III-B).
+        hyperparameters set them (they tune the variant, they do not define it): the entropy weight of
+        A3C (0.01, Eq. 14) and, with GAE, lambda 0.95 (Sec. III-B).
         """
         if self.advantage == "nstep":
             return {"ent_coef": 0.01}
-        return {"ent_coef": 0.01, "gae_lambda": 0.95, "normalize_advantage": "running"}
+        return {"ent_coef": 0.01, "gae_lambda": 0.95}
 
 
 PRESETS: dict[str, Preset] = {

@@ -12,6 +12,7 @@ import threading
 import warnings
 
 import gymnasium as gym
+import numpy as np
 
 
 class FailInWorker(gym.Wrapper):
@@ -61,6 +62,26 @@ class Unpicklable(gym.Wrapper):
     def __init__(self, env):
         super().__init__(env)
         self.lock = threading.Lock()
+
+
+class FixedLength(gym.Env):
+    """Every episode lasts exactly ``length`` steps, whatever the actions."""
+
+    def __init__(self, length=10):
+        self.length = length
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.action_space = gym.spaces.Discrete(2)
+        self.t = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(2, np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        obs = np.array([self.t / self.length, float(action)], np.float32)
+        return obs, float(action), self.t >= self.length, False, {}
 
 
 if __name__ == "__main__":

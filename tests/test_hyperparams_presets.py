@@ -93,10 +93,35 @@ def test_presets_keep_the_paper_settings_where_the_yaml_is_silent():
 
     _, kwargs = get_preset("improved-indep").apply("NoisyMlpPolicy", {})
     assert kwargs["ent_coef"] == 0.01 and kwargs["normalize_advantage"] == "running" and kwargs["gae_lambda"] == 0.95
-    _, kwargs = get_preset("improved-indep").apply("NoisyCnnPolicy", {"normalize_advantage": False, "ent_coef": 0.02})
-    assert kwargs["ent_coef"] == 0.02 and kwargs["normalize_advantage"] is False  # a YAML block's own choice
+    block = {"normalize_advantage": False, "ent_coef": 0.02, "gae_lambda": 0.9}
+    _, kwargs = get_preset("improved-indep").apply("NoisyCnnPolicy", block)
+    assert kwargs["ent_coef"] == 0.02 and kwargs["gae_lambda"] == 0.9  # a YAML block's tuning
+    assert kwargs["normalize_advantage"] == "running"  # the variant's: standardised GAE
     _, kwargs = get_preset("a3c").apply("MlpPolicy", {})
     assert kwargs["ent_coef"] == 0.01 and kwargs["normalize_advantage"] is False
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_presets_define_their_variant_on_atari_too(name):
+    preset = get_preset(name)
+    model, _ = build_model("BreakoutNoFrameskip-v4", name, seed=0, n_envs=2)
+    try:
+        assert model.advantage == preset.advantage and model.update == preset.update
+        if preset.advantage == "nstep":
+            assert model.gae_lambda == 1.0 and model.normalize_advantage is False
+        else:  # the atari block's normalize_advantage: False is its default, not the variant's
+            assert model.normalize_advantage == "running" and model.gae_lambda == 0.95
+    finally:
+        model.env.close()
+    # without a preset, the package's Atari default stays unstandardised
+    assert load_hyperparams("BreakoutNoFrameskip-v4", atari=True)["normalize_advantage"] is False
+
+
+def test_the_callers_overrides_win_over_the_preset():
+    overrides = dict(n_workers=2, update="async", normalize_advantage=False, policy_kwargs=dict(net_arch=[8]))
+    model, _ = build_model("CartPole-v0", "improved-indep", seed=0, overrides=overrides, n_envs=1)
+    assert model.update == "async" and model.normalize_advantage is False
+    assert model.policy_kwargs["net_arch"] == [8] and model.policy.noise_config.noise_init == "kaiming"
 
 
 def test_make_env_in_subprocesses_and_bad_vec_env():

@@ -200,3 +200,20 @@ def test_bad_configuration(kwargs, message):
 def test_bad_sizes():
     with pytest.raises(ValueError, match=">= 1"):
         NoisyLinear(0, 2)
+
+
+@pytest.mark.parametrize("noise_type", ["independent", "factorized"])
+def test_per_sample_noise_matches_each_draw(noise_type):
+    layer = NoisyLinear(5, 3, noise_type=noise_type, noise_init="kaiming")
+    draws = []
+    for _ in range(3):
+        layer.sample_noise()
+        draws.append((layer.weight_epsilon.clone(), layer.bias_epsilon.clone()))
+    x, index = th.randn(7, 5), th.tensor([2, 0, 1, 2, 2, 0, 1])
+    layer.use_sample_noise(th.stack([w for w, _ in draws]), th.stack([b for _, b in draws]), index)
+    out = layer(x)
+    layer.use_sample_noise(None, None, None)
+    for i, d in enumerate(index.tolist()):
+        weight = layer.weight_mu + layer.weight_sigma * draws[d][0]
+        expected = x[i] @ weight.T + layer.bias_mu + layer.bias_sigma * draws[d][1]
+        th.testing.assert_close(out[i], expected)

@@ -17,7 +17,7 @@ import pytest
 import torch as th
 import torch.distributed as dist
 import torch.multiprocessing as mp
-from parallel_child import BreaksOnArrival, Unpicklable, make_failing_env
+from parallel_child import BreaksOnArrival, FixedLength, Unpicklable, make_failing_env
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -443,6 +443,28 @@ def test_thread_split():
     assert threads_per_worker(2) == max(1, cores // 2)
     assert threads_per_worker(64) == 1
     assert threads_per_worker(2, requested=3) == 3
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_episodes_are_stamped_with_the_global_step_at_which_they_finished(update):
+    from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
+
+    length, n_envs, n_steps = 10, 2, 8
+    recorder = EpisodeRecorder()
+    env = make_vec_env(FixedLength, n_envs=n_envs, seed=0, env_kwargs=dict(length=length))
+    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, update=update, n_steps=n_steps, seed=0, policy_kwargs=TINY)
+    model.learn(4000, callback=recorder)
+    stamps = np.array([step for step, *_ in recorder.episodes])
+    k = np.arange(1, len(stamps) + 1)
+    assert len(stamps) > 200 and (np.diff(stamps) >= 0).all()
+    # The k-th episode ends once the learners have taken k * length steps of finished episodes (a lower
+    # bound), and before k + 2 * n_envs episodes (one in progress in each of the 2 x n_envs envs) have
+    # finished; a stamp is the first callback step at or after it (2 x n_envs global steps each). In
+    # averaged mode the other learner's episodes reach the callbacks with its next gradient, a rollout late.
+    late = 2 * n_envs + (2 * n_envs * n_steps if update == "averaged" else 0)
+    assert (stamps >= k * length).all(), f"{int((stamps < k * length).sum())} episodes stamped before they ended"
+    assert (stamps <= (k + 2 * n_envs) * length + late).all(), f"stamped up to {(stamps - k * length).max()} late"
+    assert stamps[-1] <= model.num_timesteps
 
 
 def test_hogwild_workers_update_shared_weights_without_a_lock():

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import A2C
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import (
     FakeImageEnv,
     IdentityEnv,
@@ -223,3 +224,42 @@ def test_noisy_ppo_holds_noise_through_its_epochs():
     assert all(th.equal(train_eps[0], e) for _, e in seen)
     model.learn(16, reset_num_timesteps=False)
     assert not th.equal(seen[-1][1], train_eps[0])
+
+
+class _LogProbGaps:
+    """Mixin of the test algorithms below: the gap between each batch's log-probabilities before the update
+    (under the noise the training step uses) and those recorded when the actions were chosen."""
+
+    def _compute_loss(self, data, *args):
+        if not getattr(self, "_checked", False):  # the first batch after a rollout: the weights that acted
+            actions = data.actions.long().flatten()
+            with th.no_grad():
+                _, log_prob, _ = self.policy.evaluate_actions(data.observations, actions)
+            self.gaps.append((log_prob - data.old_log_prob).abs().max().item())
+            self._checked = True
+        return super()._compute_loss(data, *args)
+
+    def collect_rollouts(self, *args, **kwargs):
+        self._checked = False
+        return super().collect_rollouts(*args, **kwargs)
+
+
+class _CheckedA3C(_LogProbGaps, NoisyA3C):
+    gaps: list
+
+
+class _CheckedPPO(_LogProbGaps, NoisyPPO):
+    gaps: list
+
+
+@pytest.mark.parametrize("noise_type", ["independent", "factorized"])
+@pytest.mark.parametrize("algo", [_CheckedA3C, _CheckedPPO])
+def test_step_resampling_learns_on_the_noise_that_chose_each_action(algo, noise_type):
+    extra = dict(n_epochs=2, batch_size=24) if algo is _CheckedPPO else {}
+    policy_kwargs = dict(net_arch=[16], noise_type=noise_type, noise_init="kaiming", noisy_extractor=True)
+    env = make_vec_env("CartPole-v1", n_envs=3, seed=0)
+    model = algo("NoisyMlpPolicy", env, n_steps=8, noise_resample="step", policy_kwargs=policy_kwargs, seed=0, **extra)
+    model.gaps = []
+    model.learn(3 * 8 * 3)
+    assert len(model.gaps) == 3
+    assert max(model.gaps) < 1e-5  # each sample evaluated under its own step's noise, not the last draw

@@ -81,7 +81,9 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         standardise (``"running"``)
     :param advantage_ema: Decay of the running root-mean-square of ``normalize_advantage="running"``
     :param noise_resample: ``"rollout"`` (one noise sample per rollout, held for its update) or
-        ``"step"`` (a new sample before every environment step)
+        ``"step"`` (a new sample before every environment step; the rollout keeps every draw and the
+        update evaluates each sample under the draw that chose its action, so acting and learning use
+        the same noise)
     :param n_workers: Number of learner processes K; 1 is the single-process learner.
         Paper: Sec. III-B, Fig. 3 and 5
     :param update: How K > 1 learners combine their gradients: ``"averaged"`` (the paper's
@@ -119,6 +121,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
     }
     #: Scalars averaged with the gradients by parallel learners (none: Eq. (15) needs no common decision)
     gradient_statistics: ClassVar[tuple[str, ...]] = ()
+    learns_on_step_noise: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -245,7 +248,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         actions = data.actions
         if isinstance(self.action_space, spaces.Discrete):
             actions = actions.long().flatten()
-        # The noise drawn for this rollout is still in place: same policy as when acting
+        # The noise that chose the actions is in place (the rollout's draw, or each step's): same policy as when acting
         values, log_prob, entropy = self.policy.evaluate_actions(data.observations, actions)
         values = values.flatten()
 
@@ -313,8 +316,9 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
 
-        data = next(iter(self.rollout_buffer.get(batch_size=None)))
-        loss, terms = self._compute_loss(data)
+        data, noise = next(self._rollout_batches(batch_size=None))
+        with noise:  # noise_resample="step": each sample under the draw that chose its action
+            loss, terms = self._compute_loss(data)
         if not th.isfinite(loss):
             self._raise_non_finite("the loss", terms)
 

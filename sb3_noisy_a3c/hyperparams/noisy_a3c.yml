@@ -12,6 +12,7 @@ default:
 # Advantages are not standardised: Atari's clipped, sparse rewards give tiny advantages, which a
 # running scale blows up into noise: on Breakout the policy collapsed onto one action
 # (entropy 1.38 -> 0.22) within 80k steps with "running", and stayed exploring without it.
+# The presets set their own advantage (the GAE ones standardise): this is the default without a preset.
 atari: &atari
   env_wrapper:
     - stable_baselines3.common.atari_wrappers.AtariWrapper

@@ -161,6 +161,8 @@ class NoisyLinear(nn.Module):
             self.register_buffer("bias_epsilon", None)
         # The switch is a plain attribute, not train()/eval(), so SB3's eval mode keeps the noise.
         self.noise_enabled = True
+        #: Per-sample noise (:meth:`use_sample_noise`): stacked epsilons of several draws and each sample's draw
+        self.sample_noise_bank: tuple[th.Tensor, th.Tensor | None, th.Tensor] | None = None
         self.reset_parameters()
         self.sample_noise()
 
@@ -281,8 +283,38 @@ class NoisyLinear(nn.Module):
             return self.bias_mu + self.bias_sigma * self.bias_epsilon
         return self.bias_mu
 
+    def use_sample_noise(self, weight_eps: th.Tensor | None, bias_eps: th.Tensor | None, draw: th.Tensor | None) -> None:
+        """
+        Apply a different noise draw to each sample of the batch (while the noise is on), or stop (None).
+
+        :param weight_eps: epsilon_w of every draw, shape (draws, out_features, in_features)
+        :param bias_eps: epsilon_b of every draw, shape (draws, out_features), or None without bias
+        :param draw: For each sample of the next batches, the index of its draw, shape (batch,)
+        """
+        self.sample_noise_bank = None if weight_eps is None or draw is None else (weight_eps, bias_eps, draw)
+
     def forward(self, x: th.Tensor) -> th.Tensor:
+        if self.noise_enabled and self.sample_noise_bank is not None:
+            return self._forward_per_sample(x)
         return F.linear(x, self.effective_weight(), self.effective_bias())
+
+    def _forward_per_sample(self, x: th.Tensor) -> th.Tensor:
+        """The forward pass with each sample's own draw: one matrix product per draw over its samples
+        (a per-sample weight tensor would take batch x out x in memory)."""
+        assert self.sample_noise_bank is not None
+        weight_eps, bias_eps, draw = self.sample_noise_bank
+        if x.dim() != 2 or x.shape[0] != draw.shape[0]:
+            raise ValueError(f"per-sample noise for {draw.shape[0]} samples, got an input of shape {tuple(x.shape)}")
+        order = th.argsort(draw, stable=True)
+        draws, counts = th.unique_consecutive(draw[order], return_counts=True)
+        parts = []
+        for d, rows in zip(draws.tolist(), th.split(order, counts.tolist()), strict=True):
+            weight = self.weight_mu + self.weight_sigma * weight_eps[d]  # the weights the action was chosen with
+            bias = None
+            if self.bias_mu is not None and self.bias_sigma is not None and bias_eps is not None:
+                bias = self.bias_mu + self.bias_sigma * bias_eps[d]
+            parts.append(F.linear(x[rows], weight, bias))
+        return th.cat(parts)[th.argsort(order)]  # back in the samples' order
 
     def sigma_mean(self) -> float:
         """Mean |sigma| over weights and biases, the quantity logged under ``noise/``."""

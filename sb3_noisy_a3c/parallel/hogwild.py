@@ -9,6 +9,11 @@ weights with the shared optimizer, without a lock. Shared counters hold the glob
 The counters and the stop flag are lock-free shared memory (one step counter per worker, each written
 by its worker only): a worker killed by a signal while holding a lock would block every other process.
 The main process does not learn: it runs the callbacks, evaluates and logs.
+
+Each finished episode travels with the global step count at which it ended, and every report of a
+worker with the count at which it was sent. The callbacks run for a global step only once every
+worker has reported past it, so that each episode reaches them at the first callback step at or
+after its end (as in one process), not at whichever step the main process happened to be at.
 """
 
 from __future__ import annotations
@@ -142,6 +147,11 @@ class _StepCounter:
         return self.start + sum(self.counts)
 
 
+#: A worker's report: (rank, global steps when sent, finished episodes with the global steps at their
+#: end, training statistics, whether it is the worker's last)
+Report = tuple[int, int, list[tuple[int, dict[str, float]]], dict[str, float], bool]
+
+
 class _WorkerHooks(BaseCallback):
     """Inside a worker: pull the shared weights before each rollout, count global steps, report to the main process."""
 
@@ -153,27 +163,87 @@ class _WorkerHooks(BaseCallback):
         self.stop = stop
         self.reports = reports
         self.total = total
-        self.episodes: list[dict[str, float]] = []
+        self.episodes: list[tuple[int, dict[str, float]]] = []
 
     def _on_rollout_start(self) -> None:
+        self.report()
+        assert self.model is not None
+        self.hogwild.pull(self.model.policy)
+
+    def report(self, final: bool = False) -> None:
+        """
+        Send the episodes finished since the last report and the last update's statistics (every
+        rollout, even with nothing in it: the global step it carries lets the callbacks advance).
+
+        :param final: Whether this is the worker's last report
+        """
         assert self.model is not None
         stats = {k: float(v) for k, v in self.model.logger.name_to_value.items() if k.startswith(("train/", "noise/"))}
-        if stats or self.episodes:
-            self.reports.put((self.rank, self.episodes, stats))
+        # read after the episodes: every episode of this worker that ends later ends at a higher count
+        self.reports.put((self.rank, self.counter.total(), self.episodes, stats, final))
         self.model.logger.name_to_value.clear()
         self.episodes = []
-        self.hogwild.pull(self.model.policy)
 
     def _on_step(self) -> bool:
         assert self.model is not None
-        for info in self.locals.get("infos", []):
-            if "episode" in info:
-                self.episodes.append({k: float(info["episode"][k]) for k in ("r", "l", "t")})
         n = self.training_env.num_envs
         self.counter.counts[self.rank] += n  # this worker's own slot: no lock needed
-        global_steps = self.counter.total()
+        global_steps = self.counter.total()  # the step at which this step's episodes ended
+        for info in self.locals.get("infos", []):
+            if "episode" in info:
+                self.episodes.append((global_steps, {k: float(info["episode"][k]) for k in ("r", "l", "t")}))
         self.model.num_timesteps = global_steps
         return not self.stop.value and global_steps < self.total
+
+
+class _CallbackDriver:
+    """
+    In the main process: run the callbacks for the global steps that every worker has reported past,
+    one ``on_step`` per ``K * n_envs`` global steps, each with the episodes that ended by its step.
+
+    :param model: The main model (its ``num_timesteps`` is the callbacks' step count)
+    :param callback: The callbacks
+    :param world: Number of workers
+    :param per_call: Global steps per ``on_step``
+    """
+
+    def __init__(self, model: ParallelAlgorithm, callback: BaseCallback, world: int, per_call: int) -> None:
+        self.model = model
+        self.callback = callback
+        self.world = world
+        self.per_call = per_call
+        self.driven = model.num_timesteps  # global steps for which callbacks have run
+        #: by worker: the global step up to which its finished episodes have arrived (None: it has stopped)
+        self.reported: list[int | None] = [model.num_timesteps] * world
+        self.pending: list[tuple[int, dict[str, float]]] = []  # (global step at its end, episode)
+        self.running = True  # False once a callback asked to stop
+
+    def receive(self, rank: int, step: int, episodes: list[tuple[int, dict[str, float]]], final: bool) -> None:
+        """Take a worker's report (the queue keeps each worker's reports in order)."""
+        self.pending.extend(episodes)
+        self.reported[rank] = None if final else step
+
+    def advance(self, global_steps: int) -> bool:
+        """
+        Run the callbacks up to ``global_steps``, or less if a worker's episodes may still be on their way.
+
+        :param global_steps: The workers' global step count
+        :return: False once a callback has asked to stop
+        """
+        horizon = min([global_steps, *(step for step in self.reported if step is not None)])
+        self.pending.sort(key=lambda item: item[0])
+        while self.running and self.driven + self.per_call <= horizon:
+            self.driven += self.per_call
+            self.model.num_timesteps = self.driven
+            due = 0
+            while due < len(self.pending) and self.pending[due][0] <= self.driven:
+                due += 1
+            # the workers' finished episodes reach the callbacks as Monitor's info["episode"]
+            infos = [{"episode": episode} for _, episode in self.pending[:due]]
+            del self.pending[:due]
+            self.callback.update_locals({"infos": infos, "n_workers": self.world})
+            self.running = self.callback.on_step()
+        return self.running
 
 
 def _worker_main(
@@ -202,7 +272,7 @@ def _worker_main(
             tb_log_name="worker",
             reset_num_timesteps=False,
         )
-        hooks._on_rollout_start()  # the last update's statistics and episodes
+        hooks.report(final=True)  # the last update's statistics and episodes
     except BaseException as exc:
         report_failure(rank, error_queue, exc)
         raise SystemExit(1) from None
@@ -223,7 +293,6 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
     world = model.n_workers
     log_interval = args.log_interval
     env_payload = pickle_env(model.env)
-    # as in averaged mode: one on_step per step of every learner (K x n_envs global steps)
     callback = args.callback
     items: list[Any] = list(callback) if isinstance(callback, list) else ([] if callback is None else [callback])
     if args.progress_bar:
@@ -249,10 +318,9 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
     stop = context.RawValue("b", 0)
     report_queue, error_queue = context.Queue(), context.Queue()
     failures: dict[int, WorkerReport] = {}
-    per_call = model.n_envs * world
-    driven = model.num_timesteps  # global steps for which callbacks have run
+    # as in averaged mode: one on_step per step of every learner (K x n_envs global steps)
+    driver = _CallbackDriver(model, cb, world, model.n_envs * world)
     updates = 0
-    pending: list[dict[str, float]] = []
     cb.on_training_start(locals(), globals())
     payload = write_payload(job)
     processes = [
@@ -270,17 +338,9 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
         running = True
         while running:
             time.sleep(POLL_S)
-            new_updates, episodes = _collect_reports(model, report_queue, cb)
-            updates += new_updates
-            pending.extend(episodes)
+            updates += _collect_reports(model, report_queue, cb, driver)
             global_steps = counter.total()
-            while running and driven + per_call <= global_steps:
-                driven += per_call
-                model.num_timesteps = driven
-                # the workers' finished episodes reach the callbacks as Monitor's info["episode"]
-                cb.update_locals({"infos": [{"episode": ep} for ep in pending], "n_workers": world})
-                pending = []
-                running = cb.on_step()
+            running = driver.advance(global_steps)
             if log_interval is not None and updates >= log_interval:
                 model.dump_logs(model._n_updates)
                 updates = 0
@@ -295,14 +355,15 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
         # keep reading while the workers finish: a worker blocks on exit until its reports are read
         deadline = time.monotonic() + STOP_GRACE_S
         while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
-            _collect_reports(model, report_queue, cb)
+            _collect_reports(model, report_queue, cb, driver)
             time.sleep(POLL_S)
-        _collect_reports(model, report_queue, cb)
+        _collect_reports(model, report_queue, cb, driver)
         drain_reports(error_queue, failures)
         for rank, proc in enumerate(processes):
             reason = describe_exit(rank, proc, failures)
             if reason is not None:
                 raise WorkerError(f"asynchronous training failed: {reason}")
+        driver.advance(counter.total())  # the steps the workers took after the last poll, with their episodes
         late = [f"worker {rank} (pid {p.pid})" for rank, p in enumerate(processes) if p.is_alive()]
         if late:
             warnings.warn(f"{', '.join(late)} did not stop within {STOP_GRACE_S:.0f} s and were terminated", stacklevel=2)
@@ -317,34 +378,34 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
             q.cancel_join_thread()
 
 
-def _collect_reports(
-    model: ParallelAlgorithm, report_queue: Any, callback: BaseCallback
-) -> tuple[int, list[dict[str, float]]]:
+def _collect_reports(model: ParallelAlgorithm, report_queue: Any, callback: BaseCallback, driver: _CallbackDriver) -> int:
     """
-    Move the workers' finished episodes and training statistics into the main model's buffers and logger.
+    Move the workers' finished episodes into the main model's buffer and the callbacks' queue (the
+    driver's), and their training statistics into the logger.
 
-    :return: The number of updates reported and the finished episodes
+    :return: The number of updates reported
     """
     updates = 0
-    finished: list[dict[str, float]] = []
     stats: dict[str, list[float]] = {}
     while True:
         try:
-            _, episodes, train_stats = report_queue.get_nowait()
+            report: Report = report_queue.get_nowait()
         except (queue.Empty, OSError, ValueError):
             break
+        rank, step, episodes, train_stats, final = report
         assert model.ep_info_buffer is not None
-        model.ep_info_buffer.extend(episodes)
-        finished.extend(episodes)
+        model.ep_info_buffer.extend(episode for _, episode in episodes)
+        driver.receive(rank, step, episodes, final)
         if train_stats:
             updates += 1
             for key, value in train_stats.items():
                 stats.setdefault(key, []).append(value)
-        callback.on_rollout_end()
+        if train_stats or episodes:
+            callback.on_rollout_end()
     model._n_updates += updates
     for key, values in stats.items():
         if key != "train/n_updates":
             model.logger.record(key, float(np.mean(values)))
     if updates:
         model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
-    return updates, finished
+    return updates

@@ -39,7 +39,8 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
     Proximal Policy Optimization with NoisyNet exploration.
 
     The noise is drawn once per rollout and held fixed through every epoch of that rollout's
-    update, so the probability ratio compares the same perturbed network before and after.
+    update, so the probability ratio compares the same perturbed network before and after. With
+    ``noise_resample="step"`` every sample is evaluated under the draw of its own step, for the same reason.
 
     With ``n_workers=K > 1``, K learners (each with its own environments and noise sample) average the
     gradient of every minibatch of every epoch before clipping and stepping, as NoisyA3C's
@@ -65,6 +66,7 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
     #: Averaged with every minibatch's gradients, so that the ``target_kl`` early stop is decided
     #: identically by every learner (a learner leaving the epoch loop alone would deadlock the others)
     gradient_statistics: ClassVar[tuple[str, ...]] = ("approx_kl",)
+    learns_on_step_noise: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -112,7 +114,7 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         actions = data.actions
         if isinstance(self.action_space, spaces.Discrete):
             actions = data.actions.long().flatten()
-        # The noise drawn for this rollout is still in place: the ratio compares the same perturbed network
+        # The noise that chose the actions is in place: the ratio compares the same perturbed network
         values, log_prob, entropy = self.policy.evaluate_actions(data.observations, actions)
         values = values.flatten()
         advantages = data.advantages
@@ -170,8 +172,9 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         continue_training = True
         for epoch in range(self.n_epochs):
             approx_kl_divs: list[Any] = []
-            for rollout_data in self.rollout_buffer.get(self.batch_size):
-                loss, terms = self._compute_loss(rollout_data, clip_range, clip_range_vf)
+            for rollout_data, noise in self._rollout_batches(self.batch_size):
+                with noise:  # noise_resample="step": each sample under the draw that chose its action
+                    loss, terms = self._compute_loss(rollout_data, clip_range, clip_range_vf)
                 pg_losses.append(terms["policy_gradient_loss"].item())
                 clip_fractions.append(terms["clip_fraction"].item())
                 value_losses.append(terms["value_loss"].item())
