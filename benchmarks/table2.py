@@ -5,7 +5,13 @@ rendered and the pipeline run on the full frame; the "manual annotation" of the 
 simulator's ground truth projected into the image (the cup's centre and the image angle of its axis). The
 same scenes are run twice: on the clean rendered frames, and with the Kinect-like sensor noise model on.
 
-    python -m benchmarks.table2 --scenes 100
+    python -m benchmarks.table2 --scenes 100                 # both cameras, clean and noisy
+    python -m benchmarks.table2 --scenes 100 --cameras right
+
+Camera conditions: ``right`` is the default camera at the robot's right side, which sees the cup's front (Eq. 1's
+P); ``left`` its mirror at the robot's left side, which sees the cup's back; ``oblique`` looks down on the operator
+from above and in front, where Eq. (1)'s side-on view does not hold. The scenes are the same: the layout is the
+world's, and a seed gives the same cup pose whichever camera looks at it.
 
 Writes benchmarks/results/table2.{json,md}.
 """
@@ -21,14 +27,22 @@ from typing import Any
 
 import numpy as np
 
-from robot_envs import CupHandoverScene, SceneConfig
+from robot_envs import CameraConfig, CupHandoverScene, SceneConfig
 from robot_envs.perception import CupPose, SensorNoise, perceive
+from robot_envs.scene import LEFT_CAMERA
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 FIRST_SEED = 2000  # held out from the seeds the tests use
 #: the issue's targets: (mean centre px, max centre px, mean angle deg, mean world position mm)
 TARGETS = {"clean": (1.0, 3.0, 0.5, 5.0), "noisy": (2.0, 3.0, 1.0, 10.0)}
+#: the camera conditions, by name
+CAMERAS: dict[str, CameraConfig] = {
+    "right": CameraConfig(),
+    "left": LEFT_CAMERA,
+    # in front of the operator, above and to the right, looking down: Eq. (1)'s side-on view no longer holds
+    "oblique": CameraConfig(position=(1.0, -0.7, 1.5), look_at=(0.05, 0.0, 1.16)),
+}
 #: the paper's Table II (network output, manual annotation) for the black cup, full-HD Kinect V2 images
 PAPER_TABLE2 = [
     (573.53, 246.22, -2.23, 573.44, 245.12, -2.24),
@@ -94,38 +108,28 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def run(n_scenes: int, out_dir: Path) -> dict[str, Any]:
-    cfg = SceneConfig()
-    env = CupHandoverScene(cfg)
+def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CAMERAS)) -> dict[str, Any]:
+    """Each camera of ``cameras`` on the same ``n_scenes`` scenes, clean and with sensor noise."""
     seeds = list(range(FIRST_SEED, FIRST_SEED + n_scenes))
-    conditions = {"clean": SensorNoise(enabled=False), "noisy": SensorNoise(enabled=True)}
+    noises = {"clean": SensorNoise(enabled=False), "noisy": SensorNoise(enabled=True)}
     results: dict[str, Any] = {}
-    for name, noise in conditions.items():
-        rows = [measure_scene(env, s, noise) for s in seeds]
-        summary = summarise(rows)
-        t = TARGETS[name]
-        summary["targets"] = {"mean_center_px": t[0], "max_center_px": t[1], "mean_angle_deg": t[2], "mean_position_mm": t[3]}
-        summary["targets_met"] = bool(
-            summary["found"] == summary["scenes"]
-            and summary["center_err_px"]["mean"] <= t[0]
-            and summary["center_err_px"]["max"] <= t[1]
-            and summary["angle_err_deg"]["mean"] <= t[2]
-            and summary["position_err_mm"]["mean"] <= t[3]
-        )
-        results[name] = {"noise": noise.__dict__, "summary": summary, "rows": rows}
-        s = summary
-        print(
-            f"{name}: found {s['found']}/{s['scenes']}, "
-            f"centre {s['center_err_px']['mean']:.2f}/{s['center_err_px']['max']:.2f} px, "
-            f"angle {s['angle_err_deg']['mean']:.2f}/{s['angle_err_deg']['max']:.2f} deg, "
-            f"position {s['position_err_mm']['mean']:.2f}/{s['position_err_mm']['max']:.2f} mm",
-            flush=True,
-        )
+    for camera in cameras:
+        env = CupHandoverScene(SceneConfig(camera=CAMERAS[camera]))
+        try:
+            for noise_name, noise in noises.items():
+                # the default camera keeps the names of the earlier records
+                name = noise_name if camera == "right" else f"{camera}-{noise_name}"
+                results[name] = _condition(env, seeds, noise_name, noise)
+                results[name]["camera"] = camera
+        finally:
+            env.close()
+    cfg = SceneConfig()
     record: dict[str, Any] = {
         "provenance": provenance(),
         "scenes": n_scenes,
         "seeds": [seeds[0], seeds[-1]],
         "camera": {"width": cfg.camera.width, "height": cfg.camera.height, "fovy_deg": cfg.camera.fovy_deg},
+        "cameras": {c: {"position": CAMERAS[c].position, "look_at": CAMERAS[c].look_at} for c in cameras},
         "results": results,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -133,6 +137,30 @@ def run(n_scenes: int, out_dir: Path) -> dict[str, Any]:
     (out_dir / "table2.md").write_text(markdown(record))
     print(markdown(record))
     return record
+
+
+def _condition(env: CupHandoverScene, seeds: list[int], name: str, noise: SensorNoise) -> dict[str, Any]:
+    """The scenes of ``seeds`` with one camera and one noise model: rows, summary and targets."""
+    rows = [measure_scene(env, s, noise) for s in seeds]
+    summary = summarise(rows)
+    t = TARGETS[name]
+    summary["targets"] = {"mean_center_px": t[0], "max_center_px": t[1], "mean_angle_deg": t[2], "mean_position_mm": t[3]}
+    summary["targets_met"] = bool(
+        summary["found"] == summary["scenes"]
+        and summary["center_err_px"]["mean"] <= t[0]
+        and summary["center_err_px"]["max"] <= t[1]
+        and summary["angle_err_deg"]["mean"] <= t[2]
+        and summary["position_err_mm"]["mean"] <= t[3]
+    )
+    s = summary
+    print(
+        f"{env.config.camera.position} {name}: found {s['found']}/{s['scenes']}, "
+        f"centre {s['center_err_px']['mean']:.2f}/{s['center_err_px']['max']:.2f} px, "
+        f"angle {s['angle_err_deg']['mean']:.2f}/{s['angle_err_deg']['max']:.2f} deg, "
+        f"position {s['position_err_mm']['mean']:.2f}/{s['position_err_mm']['max']:.2f} mm",
+        flush=True,
+    )
+    return {"noise": noise.__dict__, "summary": summary, "rows": rows}
 
 
 def paper_errors() -> dict[str, float]:
@@ -160,18 +188,39 @@ def markdown(record: dict[str, Any]) -> str:
         "(pixel i spans [i, i + 1)), theta in degrees, positive counter-clockwise on screen.",
         "",
     ]
-    for name, res in record["results"].items():
+    cameras = record.get("cameras", {"right": {"position": CAMERAS["right"].position}})
+    lines += [
+        "Per condition (cameras: "
+        + "; ".join(f"{c} at {tuple(v['position'])}" for c, v in cameras.items())
+        + "; the same scenes for each):",
+        "",
+        "| camera | frames | found | centre px (mean / max) | angle deg (mean) | position mm (mean / max) | "
+        "axis deg (mean) | full orientation deg (mean) | targets met |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for res in record["results"].values():
+        s = res["summary"]
+        lines.append(
+            f"| {res.get('camera', 'right')} | {'noisy' if res['noise']['enabled'] else 'clean'} | "
+            f"{s['found']}/{s['scenes']} | {s['center_err_px']['mean']:.3f} / {s['center_err_px']['max']:.3f} | "
+            f"{s['angle_err_deg']['mean']:.3f} | {s['position_err_mm']['mean']:.2f} / {s['position_err_mm']['max']:.2f} | "
+            f"{s['axis_err_deg']['mean']:.2f} | {s['rotation_err_deg']['mean']:.2f} | "
+            f"{'yes' if s['targets_met'] else 'no'} |"
+        )
+    lines.append("")
+    for res in record["results"].values():
         noise = res["noise"]
+        clean = not noise["enabled"]
         title = (
             "clean rendered frames"
-            if name == "clean"
+            if clean
             else (
                 f"with sensor noise (depth sigma {1e3 * noise['depth_sigma_1m']:g} mm at 1 m growing with z^2, "
                 f"{1e3 * noise['depth_step']:g} mm steps, colour sigma {noise['rgb_sigma']:g})"
             )
         )
         lines += [
-            f"## {name.capitalize()}: {title}",
+            f"## {res.get('camera', 'right').capitalize()} camera, {'clean' if clean else 'noisy'}: {title}",
             "",
             "| scene | C_x (px) | C_y (px) | theta (deg) | C'_x (px) | C'_y (px) | theta' (deg) |",
         ]
@@ -196,7 +245,7 @@ def markdown(record: dict[str, Any]) -> str:
             "| error | mean | max | target |",
             "|---|---|---|---|",
             f"| centre (px) | {s['center_err_px']['mean']:.3f} | {s['center_err_px']['max']:.3f} | "
-            f"mean <= {t['mean_center_px']:g}" + (f", max <= {t['max_center_px']:g}" if name == "clean" else "") + " |",
+            f"mean <= {t['mean_center_px']:g}" + (f", max <= {t['max_center_px']:g}" if clean else "") + " |",
             f"| angle theta (deg) | {s['angle_err_deg']['mean']:.3f} | {s['angle_err_deg']['max']:.3f} | "
             f"mean <= {t['mean_angle_deg']:g} |",
             f"| world position of the centre (mm) | {s['position_err_mm']['mean']:.2f} | {s['position_err_mm']['max']:.2f} | "
@@ -208,7 +257,7 @@ def markdown(record: dict[str, Any]) -> str:
             f"Targets met: **{'yes' if s['targets_met'] else 'no'}**.",
             "",
         ]
-        if name != "clean":
+        if not clean:
             lines += [
                 "The colour noise leaves the box where it was: the cup renders at about 8/255 and its background at "
                 "100/255 or more, so noise of this size flips no pixel across the detector's threshold (60); "
@@ -236,10 +285,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenes", type=int, default=100, help="number of random scenes")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder")
+    parser.add_argument(
+        "--cameras", nargs="+", default=list(CAMERAS), help=f"camera conditions (accepted: {', '.join(CAMERAS)})"
+    )
     args = parser.parse_args()
     if args.scenes < 1:
         parser.error("--scenes must be >= 1")
-    run(args.scenes, args.out)
+    for camera in args.cameras:
+        if camera not in CAMERAS:
+            parser.error(f"unknown camera {camera!r}; accepted: {', '.join(CAMERAS)}")
+    run(args.scenes, args.out, tuple(args.cameras))
 
 
 if __name__ == "__main__":

@@ -27,13 +27,12 @@ from robosuite.utils.observables import Observable, sensor
 from robot_envs.hand import HandScript
 from robot_envs.perception.detector import CupDetector, NotFound
 from robot_envs.perception.geometry import (
-    UPRIGHT_OBJECT_IN_CAMERA,
     CameraIntrinsics,
     FloatArray,
     image_angle,
+    look_at_extrinsic,
     project,
     rot_y,
-    rot_z,
 )
 from robot_envs.perception.noise import SensorNoise
 from robot_envs.perception.pipeline import CupPose, PipelineConfig, perceive
@@ -41,6 +40,11 @@ from robot_envs.perception.renderer import RenderQuality, RgbdRenderer
 from robot_envs.validation import check_int, check_non_negative, check_positive
 
 Vec3 = tuple[float, float, float]
+#: The operator's cup held upright, world frame (columns: the object's X, Y, Z axes). The robot faces world +x
+#: from its base; the cup's axis (Y) points up, its handle (Z) away from the robot, and X along world +y. The
+#: default camera, at the robot's right side (-y), sees its front (Eq. 1's P): the layout is the world's, not the
+#: camera's.
+UPRIGHT_CUP_IN_WORLD: FloatArray = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 # robosuite 1.5.2 has no IK for the UR5e, and its JOINT_VELOCITY controller fails to build
 ARM_CONTROLLERS = ("OSC_POSE", "OSC_POSITION", "JOINT_POSITION")
 
@@ -78,6 +82,16 @@ class CameraConfig:
     def intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics.from_fovy(self.fovy_deg, self.width, self.height)
 
+    @property
+    def extrinsic(self) -> FloatArray:
+        """The camera-to-world matrix of Eq. (2) (OpenCV axes), as the scene places the camera."""
+        return look_at_extrinsic(self.position, self.look_at)
+
+
+#: The default camera's mirror image: at the robot's left side (+y), level, looking at the operator from behind
+#: the cup (it sees the cup's back, its handle on the other side of the axis)
+LEFT_CAMERA = CameraConfig(position=(0.05, 0.95, 1.30), look_at=(0.05, 0.0, 1.30))
+
 
 @dataclass(frozen=True)
 class CupConfig:
@@ -113,7 +127,8 @@ class HandConfig:
 
     :param region_low: lower corner of the box in which the cup's centre moves, world frame, metres
     :param region_high: upper corner of that box
-    :param tilt_range_deg: range of the cup's tilt about the camera's optical axis (the image angle theta)
+    :param tilt_range_deg: range of the cup's tilt about world y, towards (+) or away from the robot's base; seen
+        from the default camera, the image angle theta
     :param yaw_range_deg: range of the cup's turn about its own axis (object Y)
     :param n_moves: straight moves in an episode's path
     :param speed_range: (min, max) speed of a move, m/s
@@ -193,23 +208,34 @@ class SceneConfig:
             raise ValueError(f"control_freq must be 1..500 Hz, got {self.control_freq}")
         check_int("horizon", self.horizon, minimum=1)
         check_non_negative("robot_init_noise", self.robot_init_noise, "joint noise in radians")
+        self._check_camera_sees_the_operator()
+
+    def _check_camera_sees_the_operator(self, min_depth: float = 0.2) -> None:
+        # the camera only observes: any pose works from which the cup is in view wherever the operator holds it
+        cam, reach = self.camera, math.hypot(self.cup.radius, self.cup.half_height)
+        low, high = np.asarray(self.hand.region_low) - reach, np.asarray(self.hand.region_high) + reach
+        corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
+        uvz = project(corners, cam.intrinsics, cam.extrinsic)
+        for corner, (u, v, z) in zip(corners, uvz, strict=True):
+            if z <= 0.0:
+                where = f"{-z:.2f} m behind the camera"
+            elif z < min_depth:
+                where = f"only {z:.2f} m in front of the camera (nearer than {min_depth} m)"
+            elif not (0.0 <= u <= cam.width and 0.0 <= v <= cam.height):
+                where = f"at pixel ({u:.0f}, {v:.0f}), outside the {cam.width}x{cam.height} image"
+            else:
+                continue
+            raise ValueError(
+                f"the camera at {cam.position} looking at {cam.look_at} does not see the whole operator region: its "
+                f"corner {tuple(round(float(c), 3) for c in corner)} (hand.region_low/high widened by the cup's size) "
+                f"lies {where}. Move or turn the camera, widen fovy_deg, or shrink the region."
+            )
 
 
 def look_at_quat(position: FloatArray, target: FloatArray) -> FloatArray:
     """MuJoCo (w, x, y, z) quaternion of a camera at ``position`` looking at ``target`` with world +z up."""
-    forward = target - position
-    forward = forward / np.linalg.norm(forward)
-    up = np.array([0.0, 0.0, 1.0])
-    if abs(forward @ up) > 0.999:  # looking straight down or up: take world +x as "up" in the image
-        up = np.array([1.0, 0.0, 0.0])
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    true_up = np.cross(right, forward)
-    # MuJoCo's camera looks along its -z with +y up the image
-    mat = np.column_stack([right, true_up, -forward])
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, mat.reshape(-1))
-    return quat
+    # MuJoCo's camera looks along its -z with +y up the image: OpenCV's axes with y and z flipped
+    return mat_to_quat(look_at_extrinsic(position, target)[:3, :3] @ np.diag([1.0, -1.0, -1.0]))
 
 
 def mat_to_quat(mat: FloatArray) -> FloatArray:
@@ -479,9 +505,8 @@ class CupHandoverScene(ManipulationEnv):
             self._renderer.invalidate_roi()
 
     def _cup_rotation_for(self, tilt_deg: float, yaw_deg: float) -> FloatArray:
-        # the cup shows its front to the camera (Eq. 1's P), tilted by theta in the image plane, turned about its axis
-        r_wc = self.camera_to_world()[:3, :3]
-        return r_wc @ rot_z(-math.radians(tilt_deg)) @ UPRIGHT_OBJECT_IN_CAMERA @ rot_y(math.radians(yaw_deg))
+        # laid out in the world, whatever the camera: upright, tilted about world y, turned about its own axis
+        return rot_y(-math.radians(tilt_deg)) @ UPRIGHT_CUP_IN_WORLD @ rot_y(math.radians(yaw_deg))
 
     def _apply_hand(self) -> None:
         self.sim.data._data.mocap_pos[self._hand_mocap_id] = self._hand_script.position()
@@ -604,7 +629,7 @@ class CupHandoverScene(ManipulationEnv):
 
     @property
     def cup_tilt_deg(self) -> float:
-        """The sampled tilt of the cup about the camera's optical axis, degrees (Eq. 1's theta, before perspective)."""
+        """The sampled tilt of the cup about world y, degrees (from the default camera: Eq. 1's theta, before perspective)."""
         return self._tilt_deg
 
     @property

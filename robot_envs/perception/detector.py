@@ -39,10 +39,13 @@ class BoxDetection:
 
     :param corners: (4, 2) corners ``(u, v)`` in order around the box
     :param area: the number of pixels of the region the box was fitted to
+    :param handle_side: where the cup's handle shows, looking up the box's axis: +1 on its right, -1 on its
+        left, 0 not seen (a detector that does not look for it)
     """
 
     corners: FloatArray
     area: int
+    handle_side: int = 0
 
     @property
     def center(self) -> tuple[float, float]:
@@ -105,6 +108,8 @@ class DarkCupDetector:
     :param aspect_range: accepted (min, max) ratio of the box's long to short side (the cup's: 2 h / 2 r)
     :param min_fill: smallest accepted fraction of the box covered by the region
     :param max_candidates: dark regions examined, largest first
+    :param min_handle_pixels: pixels beyond the body's sides that show the handle, and so which side of the
+        cup faces the camera (fewer: ``handle_side`` 0)
     """
 
     max_value: int = 60
@@ -113,6 +118,7 @@ class DarkCupDetector:
     aspect_range: tuple[float, float] = (1.3, 2.1)
     min_fill: float = 0.8
     max_candidates: int = 20
+    min_handle_pixels: int = 8
 
     def __post_init__(self) -> None:
         if not (0 < self.max_value <= 255):
@@ -225,4 +231,14 @@ class DarkCupDetector:
             ]
         )
         shifted: FloatArray = corners.astype(np.float64) + np.asarray(offset, dtype=np.float64)
-        return BoxDetection(corners=shifted, area=area)
+        box = BoxDetection(corners=shifted, area=area)
+        # the handle: what the opening cut off beyond the body's sides (its rounded corners stay within them)
+        hv, hu = np.nonzero(region.astype(bool) & (sub != keep))
+        across_cut = (np.column_stack([hu + (x0 + 0.5), hv + (y0 + 0.5)]) - centre) @ minor
+        beyond = across_cut[np.abs(across_cut) > half_wid + 1.0]
+        if len(beyond) >= self.min_handle_pixels:
+            axis = box.axis
+            right = np.array([-axis[1], axis[0]])  # the image's right of the axis when it points up (v down)
+            side = float(np.sign(np.median(beyond))) * float(np.sign(minor @ right))
+            box = BoxDetection(corners=shifted, area=area, handle_side=int(side))
+        return box

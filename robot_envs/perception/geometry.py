@@ -114,6 +114,32 @@ def extrinsic_matrix(rotation: ArrayLike, position: ArrayLike) -> FloatArray:
     return check_extrinsic(t)
 
 
+def look_at_extrinsic(position: ArrayLike, target: ArrayLike) -> FloatArray:
+    """
+    The extrinsic matrix (Eq. 2, OpenCV axes: x right, y down, z along the optical axis) of a camera at
+    ``position`` whose optical axis passes through ``target``, with world +z up in the image (world +x when the
+    camera looks straight down or up).
+
+    :param position: the camera's centre, world frame, metres
+    :param target: a point on the optical axis, world frame, metres
+    """
+    eye = np.asarray(position, dtype=np.float64)
+    forward = np.asarray(target, dtype=np.float64) - eye
+    norm = float(np.linalg.norm(forward))
+    if norm < 1e-9:
+        raise ValueError("the camera's target must differ from its position")
+    forward /= norm
+    up = np.array([0.0, 0.0, 1.0])
+    if abs(forward @ up) > 0.999:
+        up = np.array([1.0, 0.0, 0.0])
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    t = np.eye(4)
+    t[:3, :3] = np.column_stack([right, np.cross(forward, right), forward])
+    t[:3, 3] = eye
+    return t
+
+
 def project(points_world: ArrayLike, intrinsics: CameraIntrinsics, camera_to_world: ArrayLike) -> FloatArray:
     """
     Project world points to continuous pixel coordinates and depth.

@@ -5,6 +5,7 @@ Paper: Sec. III-A, Fig. 1-2, Eq. (1)-(5).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -21,6 +22,7 @@ from robot_envs.perception.geometry import (
     check_extrinsic,
     object_rotation_in_world,
     ray_direction,
+    rot_y,
     rpy_from_matrix,
     silhouette_box_offset,
     surface_to_axis,
@@ -179,6 +181,10 @@ def estimate_pose(
     if rejected is not None:
         return NotFound(rejected)
     rotation = object_rotation_in_world(t, box.angle_deg)  # Eq. (1), (3)
+    if box.handle_side < 0:
+        # Eq. (1)'s P shows the cup's front, its handle (object Z) on the axis's right; on the left, the camera
+        # sees the cup's back (it observes from the operator's other side): the same axis, turned half a turn
+        rotation = rotation @ rot_y(math.pi)
     axis = rotation[:, 1]
     box_center = np.array(box.center)
     center = box_center
