@@ -5,13 +5,16 @@ rendered and the pipeline run on the full frame; the "manual annotation" of the 
 simulator's ground truth projected into the image (the cup's centre and the image angle of its axis). The
 same scenes are run twice: on the clean rendered frames, and with the Kinect-like sensor noise model on.
 
-    python -m benchmarks.table2 --scenes 100                 # both cameras, clean and noisy
-    python -m benchmarks.table2 --scenes 100 --cameras right
+    python -m benchmarks.table2 --scenes 100                 # every condition, clean and noisy
+    python -m benchmarks.table2 --scenes 100 --conditions right red-cup
 
 Camera conditions: ``right`` is the default camera at the robot's right side, which sees the cup's front (Eq. 1's
 P); ``left`` its mirror at the robot's left side, which sees the cup's back; ``oblique`` looks down on the operator
 from above and in front, where Eq. (1)'s side-on view does not hold. The scenes are the same: the layout is the
-world's, and a seed gives the same cup pose whichever camera looks at it.
+world's, and a seed gives the same cup pose whichever camera looks at it. Cup conditions, with the default camera:
+``red-cup`` and ``blue-cup`` (found by :class:`~robot_envs.perception.ColourCupDetector`), ``look-alikes`` (the
+black cup with :func:`~robot_envs.scene.look_alikes` in view: a cup-sized black cylinder nearer the camera, a box
+and a ball) and ``red-look-alikes`` (the red cup with red look-alikes).
 
 Writes benchmarks/results/table2.{json,md}.
 """
@@ -27,15 +30,16 @@ from typing import Any
 
 import numpy as np
 
-from robot_envs import CameraConfig, CupHandoverScene, SceneConfig
-from robot_envs.perception import CupPose, SensorNoise, perceive
-from robot_envs.scene import LEFT_CAMERA
+from robot_envs import CameraConfig, CupConfig, CupHandoverScene, SceneConfig
+from robot_envs.perception import CupPose, SensorNoise
+from robot_envs.scene import LEFT_CAMERA, look_alikes
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 FIRST_SEED = 2000  # held out from the seeds the tests use
 #: the issue's targets: (mean centre px, max centre px, mean angle deg, mean world position mm)
 TARGETS = {"clean": (1.0, 3.0, 0.5, 5.0), "noisy": (2.0, 3.0, 1.0, 10.0)}
+RED, BLUE = (0.75, 0.08, 0.06, 1.0), (0.10, 0.20, 0.80, 1.0)
 #: the camera conditions, by name
 CAMERAS: dict[str, CameraConfig] = {
     "right": CameraConfig(),
@@ -75,7 +79,7 @@ def measure_scene(env: CupHandoverScene, seed: int, noise: SensorNoise) -> dict[
     env.reset(seed=seed)
     gx, gy, gtheta = env.ground_truth_box()
     row: dict[str, Any] = {"seed": seed, "gt_cx": gx, "gt_cy": gy, "gt_theta": gtheta}
-    pose = perceive(env, noise=noise, rng=np.random.default_rng(seed), use_roi=False)
+    pose = env.perceive(noise=noise, rng=np.random.default_rng(seed), use_roi=False)  # the cup's detector
     if not isinstance(pose, CupPose):
         row.update(found=False, reason=pose.reason)
         return row
@@ -104,23 +108,35 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"scenes": len(rows), "found": len(found)}
     for key in ("center_err_px", "angle_err_deg", "position_err_mm", "axis_err_deg", "rotation_err_deg"):
         values = [r[key] for r in found]
-        out[key] = {"mean": statistics.fmean(values), "max": max(values)} if values else None
+        # nothing found: NaN, which prints as such and fails every target
+        out[key] = {"mean": statistics.fmean(values), "max": max(values)} if values else {"mean": math.nan, "max": math.nan}
     return out
 
 
-def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CAMERAS)) -> dict[str, Any]:
-    """Each camera of ``cameras`` on the same ``n_scenes`` scenes, clean and with sensor noise."""
+#: every condition: its scene (camera, cup, objects in view)
+CONDITIONS: dict[str, SceneConfig] = {
+    **{name: SceneConfig(camera=camera) for name, camera in CAMERAS.items()},
+    "red-cup": SceneConfig(cup=CupConfig(rgba=RED)),
+    "blue-cup": SceneConfig(cup=CupConfig(rgba=BLUE)),
+    "look-alikes": SceneConfig(distractors=look_alikes()),
+    "red-look-alikes": SceneConfig(cup=CupConfig(rgba=RED), distractors=look_alikes(RED)),
+}
+
+
+def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CONDITIONS)) -> dict[str, Any]:
+    """Each condition of ``cameras`` on the same ``n_scenes`` scenes, clean and with sensor noise."""
     seeds = list(range(FIRST_SEED, FIRST_SEED + n_scenes))
     noises = {"clean": SensorNoise(enabled=False), "noisy": SensorNoise(enabled=True)}
     results: dict[str, Any] = {}
     for camera in cameras:
-        env = CupHandoverScene(SceneConfig(camera=CAMERAS[camera]))
+        env = CupHandoverScene(CONDITIONS[camera])
         try:
             for noise_name, noise in noises.items():
                 # the default camera keeps the names of the earlier records
                 name = noise_name if camera == "right" else f"{camera}-{noise_name}"
                 results[name] = _condition(env, seeds, noise_name, noise)
                 results[name]["camera"] = camera
+                results[name]["cup_rgba"] = env.config.cup.rgba
         finally:
             env.close()
     cfg = SceneConfig()
@@ -129,7 +145,12 @@ def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CAMERAS))
         "scenes": n_scenes,
         "seeds": [seeds[0], seeds[-1]],
         "camera": {"width": cfg.camera.width, "height": cfg.camera.height, "fovy_deg": cfg.camera.fovy_deg},
-        "cameras": {c: {"position": CAMERAS[c].position, "look_at": CAMERAS[c].look_at} for c in cameras},
+        "cameras": {
+            c: {"position": CONDITIONS[c].camera.position, "look_at": CONDITIONS[c].camera.look_at}
+            for c in cameras
+            if c in CAMERAS
+        },
+        "conditions": {c: _describe(CONDITIONS[c]) for c in cameras},
         "results": results,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -137,6 +158,13 @@ def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CAMERAS))
     (out_dir / "table2.md").write_text(markdown(record))
     print(markdown(record))
     return record
+
+
+def _describe(cfg: SceneConfig) -> str:
+    """A condition in words: camera position, cup colour, objects in view."""
+    return f"camera at {cfg.camera.position}, cup rgba {cfg.cup.rgba}, " + (
+        f"{len(cfg.distractors)} other objects in view" if cfg.distractors else "no other object in view"
+    )
 
 
 def _condition(env: CupHandoverScene, seeds: list[int], name: str, noise: SensorNoise) -> dict[str, Any]:
@@ -188,13 +216,13 @@ def markdown(record: dict[str, Any]) -> str:
         "(pixel i spans [i, i + 1)), theta in degrees, positive counter-clockwise on screen.",
         "",
     ]
-    cameras = record.get("cameras", {"right": {"position": CAMERAS["right"].position}})
+    conditions = record.get("conditions", {"right": _describe(SceneConfig())})
     lines += [
-        "Per condition (cameras: "
-        + "; ".join(f"{c} at {tuple(v['position'])}" for c, v in cameras.items())
-        + "; the same scenes for each):",
+        "Per condition (the same scenes for each):",
         "",
-        "| camera | frames | found | centre px (mean / max) | angle deg (mean) | position mm (mean / max) | "
+        *(f"- `{name}`: {text}" for name, text in conditions.items()),
+        "",
+        "| condition | frames | found | centre px (mean / max) | angle deg (mean) | position mm (mean / max) | "
         "axis deg (mean) | full orientation deg (mean) | targets met |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
@@ -220,7 +248,7 @@ def markdown(record: dict[str, Any]) -> str:
             )
         )
         lines += [
-            f"## {res.get('camera', 'right').capitalize()} camera, {'clean' if clean else 'noisy'}: {title}",
+            f"## {res.get('camera', 'right').capitalize()}, {'clean' if clean else 'noisy'}: {title}",
             "",
             "| scene | C_x (px) | C_y (px) | theta (deg) | C'_x (px) | C'_y (px) | theta' (deg) |",
         ]
@@ -257,10 +285,10 @@ def markdown(record: dict[str, Any]) -> str:
             f"Targets met: **{'yes' if s['targets_met'] else 'no'}**.",
             "",
         ]
-        if not clean:
+        if not clean and max(res.get("cup_rgba", (0.0, 0.0, 0.0))[:3]) < 0.2:
             lines += [
-                "The colour noise leaves the box where it was: the cup renders at about 8/255 and its background at "
-                "100/255 or more, so noise of this size flips no pixel across the detector's threshold (60); "
+                "The colour noise leaves the black cup's box where it was: the cup renders at about 8/255 and its "
+                "background at 100/255 or more, so noise of this size flips no pixel across the detector's threshold (60); "
                 "the depth noise is what moves the world position.",
                 "",
             ]
@@ -286,15 +314,15 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=100, help="number of random scenes")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder")
     parser.add_argument(
-        "--cameras", nargs="+", default=list(CAMERAS), help=f"camera conditions (accepted: {', '.join(CAMERAS)})"
+        "--conditions", nargs="+", default=list(CONDITIONS), help=f"conditions (accepted: {', '.join(CONDITIONS)})"
     )
     args = parser.parse_args()
     if args.scenes < 1:
         parser.error("--scenes must be >= 1")
-    for camera in args.cameras:
-        if camera not in CAMERAS:
-            parser.error(f"unknown camera {camera!r}; accepted: {', '.join(CAMERAS)}")
-    run(args.scenes, args.out, tuple(args.cameras))
+    for name in args.conditions:
+        if name not in CONDITIONS:
+            parser.error(f"unknown condition {name!r}; accepted: {', '.join(CONDITIONS)}")
+    run(args.scenes, args.out, tuple(args.conditions))
 
 
 if __name__ == "__main__":

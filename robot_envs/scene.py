@@ -25,7 +25,7 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements
 from robosuite.utils.observables import Observable, sensor
 
 from robot_envs.hand import HandScript
-from robot_envs.perception.detector import CupDetector, NotFound
+from robot_envs.perception.detector import CupDetector, NotFound, detector_for_colour
 from robot_envs.perception.geometry import (
     CameraIntrinsics,
     FloatArray,
@@ -40,6 +40,8 @@ from robot_envs.perception.renderer import RenderQuality, RgbdRenderer
 from robot_envs.validation import check_int, check_non_negative, check_positive
 
 Vec3 = tuple[float, float, float]
+#: How far beyond the operator's region perception still takes an object for the cup, metres
+WORKSPACE_MARGIN = 0.12
 #: The operator's cup held upright, world frame (columns: the object's X, Y, Z axes). The robot faces world +x
 #: from its base; the cup's axis (Y) points up, its handle (Z) away from the robot, and X along world +y. The
 #: default camera, at the robot's right side (-y), sees its front (Eq. 1's P): the layout is the world's, not the
@@ -165,6 +167,46 @@ class HandConfig:
 
 
 @dataclass(frozen=True)
+class Distractor:
+    """
+    An object in view that is not the cup: seen by the camera, touched by nothing (no contacts).
+
+    :param shape: MuJoCo geom type: ``"box"``, ``"cylinder"`` or ``"sphere"``
+    :param size: MuJoCo's size of that shape: half sides (box), radius and half height (cylinder), radius (sphere)
+    :param position: its centre, world frame, metres
+    :param rgba: its colour, 0..1 per channel
+    """
+
+    shape: str
+    size: tuple[float, ...]
+    position: Vec3
+    rgba: tuple[float, float, float, float] = (0.03, 0.03, 0.03, 1.0)
+
+    def __post_init__(self) -> None:
+        sizes = {"box": 3, "cylinder": 2, "sphere": 1}
+        if self.shape not in sizes:
+            raise ValueError(f"unknown distractor shape {self.shape!r}; accepted: {', '.join(sizes)}")
+        if len(self.size) != sizes[self.shape] or min(self.size) <= 0:
+            raise ValueError(f"a {self.shape} takes {sizes[self.shape]} sizes > 0 (metres), got {self.size}")
+
+
+def look_alikes(rgba: tuple[float, float, float, float] = (0.03, 0.03, 0.03, 1.0)) -> tuple[Distractor, ...]:
+    """
+    Objects of the cup's colour in view, outside the operator's space: a cylinder of the cup's size on a shelf
+    nearer the camera than the operator (larger in the image than the cup), a box on the table, a ball behind
+    the operator's region.
+
+    :param rgba: their colour (the default cup's black)
+    """
+    return (
+        Distractor("cylinder", (0.035, 0.055), (0.45, -0.25, 1.20), rgba),
+        Distractor("box", (0.08, 0.08, 0.005), (0.45, -0.25, 1.14), (0.6, 0.6, 0.6, 1.0)),  # the shelf
+        Distractor("box", (0.06, 0.03, 0.03), (0.20, 0.10, 0.83), rgba),
+        Distractor("sphere", (0.035,), (0.30, 0.18, 1.30), rgba),
+    )
+
+
+@dataclass(frozen=True)
 class SceneConfig:
     """
     Everything that configures :class:`CupHandoverScene`.
@@ -184,6 +226,7 @@ class SceneConfig:
     :param noise: the sensor noise model of :meth:`CupHandoverScene.perceive` (off by default)
     :param render_quality: what the renderer draws (shadows, reflections, anti-aliasing)
     :param robot_init_noise: magnitude of the robot's initial joint noise, radians (0: the same start every time)
+    :param distractors: objects in view that are not the cup (:func:`look_alikes`, for example)
     """
 
     robot: str = "UR5e"
@@ -200,6 +243,7 @@ class SceneConfig:
     noise: SensorNoise = field(default_factory=SensorNoise)
     render_quality: RenderQuality = field(default_factory=RenderQuality)
     robot_init_noise: float = 0.0
+    distractors: tuple[Distractor, ...] = ()
 
     def __post_init__(self) -> None:
         if self.arm_controller not in ARM_CONTROLLERS:
@@ -318,6 +362,7 @@ class CupHandoverScene(ManipulationEnv):
         self._tilt_deg = 0.0
         self._yaw_deg = 0.0
         self._renderer: RgbdRenderer | None = None
+        self._cup_detector: CupDetector | None = None
         #: generator of the sensor noise of :meth:`perceive`, apart from ``rng`` so that perceiving does not change
         #: the next episode's scene; ``reset(seed=...)`` reseeds it too
         self.noise_rng = np.random.default_rng(None if seed is None else [seed, 1])
@@ -358,17 +403,18 @@ class CupHandoverScene(ManipulationEnv):
         self._add_cup_material()
         self._add_hand_and_weld()
         self._add_target_spot()
+        self._add_distractors()
 
     def _add_cup_material(self) -> None:
-        # a matt black: MuJoCo's default specular (0.5) would put white highlights on the cup
+        # matt: MuJoCo's default specular (0.5) would put white highlights on the cup
         rgba = array_to_string(self.config.cup.rgba)
         self.model.asset.append(
-            ET.Element("material", name="cup_black", rgba=rgba, specular="0", shininess="0", reflectance="0")
+            ET.Element("material", name="cup_matt", rgba=rgba, specular="0", shininess="0", reflectance="0")
         )
         for name in self.cup.visual_geoms:
             geom = find_elements(self.model.worldbody, tags="geom", attribs={"name": name}, return_first=True)
             if geom is not None:
-                geom.set("material", "cup_black")
+                geom.set("material", "cup_matt")
                 geom.attrib.pop("rgba", None)
 
     def _add_hand_and_weld(self) -> None:
@@ -399,6 +445,19 @@ class CupHandoverScene(ManipulationEnv):
         )
         # the weld holds the cup; palm and cup must not also push each other apart
         self.model.contact.append(ET.Element("exclude", body1="operator_hand", body2=self.cup.root_body))
+
+    def _add_distractors(self) -> None:
+        for i, obj in enumerate(self.config.distractors):
+            name = f"distractor{i}"
+            self.model.asset.append(
+                ET.Element("material", name=name, rgba=array_to_string(obj.rgba), specular="0", shininess="0")
+            )
+            # seen, never touched: they test what the camera finds, not the arm's path
+            geom = ET.Element(
+                "geom", name=name, type=obj.shape, pos=array_to_string(obj.position), size=array_to_string(obj.size)
+            )
+            geom.attrib.update(material=name, contype="0", conaffinity="0", group="1")
+            self.model.worldbody.append(geom)
 
     def _add_target_spot(self) -> None:
         cfg = self.config
@@ -725,6 +784,26 @@ class CupHandoverScene(ManipulationEnv):
         pts = project(np.stack([c, c + axis, c - axis]), self.intrinsics, t)
         return float(pts[0, 0]), float(pts[0, 1]), image_angle(pts[1, :2] - pts[2, :2])
 
+    @property
+    def workspace(self) -> tuple[Vec3, Vec3]:
+        """
+        Where perception looks for the cup: the operator's region widened by :data:`WORKSPACE_MARGIN` (the hand
+        pulls and moves the cup beyond its path's box, the cup tilts in the grip), world frame, metres.
+        """
+        low = np.asarray(self.config.hand.region_low) - WORKSPACE_MARGIN
+        high = np.asarray(self.config.hand.region_high) + WORKSPACE_MARGIN
+        return (float(low[0]), float(low[1]), float(low[2])), (float(high[0]), float(high[1]), float(high[2]))
+
+    @property
+    def cup_detector(self) -> CupDetector:
+        """
+        The detector of this scene's cup (:func:`~robot_envs.perception.detector.detector_for_colour` of its
+        colour); a ValueError says why for a cup of a colour it cannot tell from the scene.
+        """
+        if self._cup_detector is None:
+            self._cup_detector = detector_for_colour(self.config.cup.rgba)
+        return self._cup_detector
+
     def perceive(
         self,
         noise: SensorNoise | None = None,
@@ -739,7 +818,7 @@ class CupHandoverScene(ManipulationEnv):
 
         :param noise: sensor noise model; defaults to ``config.noise``
         :param rng: generator of the noise (default: ``self.noise_rng``)
-        :param detector: the detector (default: the pipeline's :class:`~robot_envs.perception.DarkCupDetector`)
+        :param detector: the detector (default: :attr:`cup_detector`, the detector of the cup's colour)
         :param use_roi: render a window around the last detection instead of the full frame
         """
         cup = self.config.cup
@@ -747,7 +826,7 @@ class CupHandoverScene(ManipulationEnv):
             self,
             noise=noise if noise is not None else self.config.noise,
             rng=rng if rng is not None else self.noise_rng,
-            detector=detector,
-            config=PipelineConfig(cup_radius=cup.radius, cup_half_height=cup.half_height),
+            detector=detector if detector is not None else self.cup_detector,
+            config=PipelineConfig(cup_radius=cup.radius, cup_half_height=cup.half_height, workspace=self.workspace),
             use_roi=use_roi,
         )

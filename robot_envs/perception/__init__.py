@@ -16,7 +16,15 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from robot_envs.perception.camera import Camera, Frame, FrameRenderer, Roi
-    from robot_envs.perception.detector import BoxDetection, CupDetector, DarkCupDetector, NotFound
+    from robot_envs.perception.detector import (
+        BoxDetection,
+        ColourCupDetector,
+        CupDetector,
+        DarkCupDetector,
+        NotFound,
+        RegionCupDetector,
+        detector_for_colour,
+    )
     from robot_envs.perception.geometry import (
         CameraIntrinsics,
         ToolOffset,
@@ -24,6 +32,7 @@ if TYPE_CHECKING:
         box_center_angle,
         extrinsic_matrix,
         image_angle,
+        look_at_extrinsic,
         matrix_from_rpy,
         object_rotation_in_camera,
         object_rotation_in_world,
@@ -41,7 +50,15 @@ if TYPE_CHECKING:
 #: The submodule of each name the package exports, imported on first access
 _MODULES: dict[str, tuple[str, ...]] = {
     "camera": ("Camera", "Frame", "FrameRenderer", "Roi"),
-    "detector": ("BoxDetection", "CupDetector", "DarkCupDetector", "NotFound"),
+    "detector": (
+        "BoxDetection",
+        "ColourCupDetector",
+        "CupDetector",
+        "DarkCupDetector",
+        "NotFound",
+        "RegionCupDetector",
+        "detector_for_colour",
+    ),
     "geometry": (
         "CameraIntrinsics",
         "ToolOffset",
@@ -49,6 +66,7 @@ _MODULES: dict[str, tuple[str, ...]] = {
         "box_center_angle",
         "extrinsic_matrix",
         "image_angle",
+        "look_at_extrinsic",
         "matrix_from_rpy",
         "object_rotation_in_camera",
         "object_rotation_in_world",
@@ -83,6 +101,7 @@ __all__ = [
     "BoxDetection",
     "Camera",
     "CameraIntrinsics",
+    "ColourCupDetector",
     "CupDetector",
     "CupPose",
     "DarkCupDetector",
@@ -90,6 +109,7 @@ __all__ = [
     "FrameRenderer",
     "NotFound",
     "PipelineConfig",
+    "RegionCupDetector",
     "RenderQuality",
     "RgbdRenderer",
     "Roi",
@@ -98,9 +118,11 @@ __all__ = [
     "back_project",
     "box_center_angle",
     "depth_at_center",
+    "detector_for_colour",
     "estimate_pose",
     "extrinsic_matrix",
     "image_angle",
+    "look_at_extrinsic",
     "matrix_from_rpy",
     "metric_depth",
     "object_rotation_in_camera",

@@ -1,12 +1,15 @@
 """Cup detectors: from an RGB image to the cup's rotated box (four corners).
 
-Paper: Sec. III-A, Fig. 2 (the network's rotated box). The default :class:`DarkCupDetector` is classical
-OpenCV; any object with a ``detect(rgb, offset)`` method returning a :class:`BoxDetection` or
-:class:`NotFound` (the :class:`CupDetector` protocol) can replace it, a learned detector included.
+Paper: Sec. III-A, Fig. 2 (the network's rotated box). The detectors here are classical OpenCV: they segment
+the cup's colour (:class:`DarkCupDetector` for the paper's black cup, :class:`ColourCupDetector` for a
+saturated colour; :func:`detector_for_colour` picks one) and fit the box to the region shaped like the cup.
+Any object with a ``detect(rgb, offset)`` method returning a :class:`BoxDetection` or :class:`NotFound` (the
+:class:`CupDetector` protocol) can replace them, a learned detector included.
 """
 
 from __future__ import annotations
 
+import colorsys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -94,25 +97,24 @@ class CupDetector(Protocol):
 
 
 @dataclass(frozen=True)
-class DarkCupDetector:
+class RegionCupDetector:
     """
-    Segment the dark pixels, keep the regions shaped like the cup's body, fit a rotated box.
+    Segment the pixels of the cup's colour (:meth:`mask`), keep the regions shaped like the cup's body, fit a
+    rotated box. Subclasses say which pixels are the cup's.
 
     The handle (thin, at the body's side) is cut off by a morphological opening whose size follows the
     region's own width, so the box is the body's. The box's axes are the region's principal axes (sub-pixel,
     where ``cv2.minAreaRect`` snaps to the pixel grid); its sides and centre are the region's extents along them.
 
-    :param max_value: a pixel is dark when all its channels are below this (0..255)
     :param min_area: smallest body region kept, pixels
     :param opening_ratio: diameter of the opening's disc as a fraction of the region's width
     :param aspect_range: accepted (min, max) ratio of the box's long to short side (the cup's: 2 h / 2 r)
     :param min_fill: smallest accepted fraction of the box covered by the region
-    :param max_candidates: dark regions examined, largest first
+    :param max_candidates: regions examined, largest first
     :param min_handle_pixels: pixels beyond the body's sides that show the handle, and so which side of the
         cup faces the camera (fewer: ``handle_side`` 0)
     """
 
-    max_value: int = 60
     min_area: int = 60
     opening_ratio: float = 0.6
     aspect_range: tuple[float, float] = (1.3, 2.1)
@@ -120,24 +122,29 @@ class DarkCupDetector:
     max_candidates: int = 20
     min_handle_pixels: int = 8
 
+    #: the pixels' description in the reasons of a NotFound
+    what = "cup-coloured"
+
     def __post_init__(self) -> None:
-        if not (0 < self.max_value <= 255):
-            raise ValueError(f"max_value must be 1..255, got {self.max_value}")
         if not (0.0 < self.opening_ratio < 1.0):
             raise ValueError(f"opening_ratio must lie in (0, 1), got {self.opening_ratio}")
         if not (1.0 <= self.aspect_range[0] < self.aspect_range[1]):
             raise ValueError(f"aspect_range must be (min, max) with 1 <= min < max, got {self.aspect_range}")
+
+    def mask(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """1 where a pixel of ``rgb`` may be the cup's, else 0."""
+        raise NotImplementedError
 
     def detect(
         self, rgb: NDArray[np.uint8], offset: tuple[int, int] = (0, 0), accept: Acceptor | None = None
     ) -> BoxDetection | NotFound:
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"rgb must be an (h, w, 3) uint8 image, got {rgb.shape} {rgb.dtype}")
-        dark = (rgb.max(axis=2) < self.max_value).astype(np.uint8)
-        _, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+        _, found, stats, _ = cv2.connectedComponentsWithStats(self.mask(rgb), connectivity=8)
+        labels = np.asarray(found, dtype=np.int32)
         order = [i for i in np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1 if stats[i, cv2.CC_STAT_AREA] >= self.min_area]
         if not order:
-            return NotFound("no dark region large enough in view")
+            return NotFound(f"no {self.what} region large enough in view")
         reasons = []
         for label in order[: self.max_candidates]:
             result = self._fit(labels, stats[label], label, rgb.shape[:2], offset)
@@ -151,7 +158,7 @@ class DarkCupDetector:
         for r in reasons:
             counts[r.split(" (")[0]] = counts.get(r.split(" (")[0], 0) + 1
         summary = "; ".join(f"{n} x {r}" for r, n in counts.items())
-        return NotFound(f"no cup-shaped dark region among {len(reasons)} candidates: {summary}")
+        return NotFound(f"no cup-shaped {self.what} region among {len(reasons)} candidates: {summary}")
 
     @staticmethod
     def _refine_axis(
@@ -186,7 +193,7 @@ class DarkCupDetector:
     ) -> BoxDetection | NotFound:
         x, y, w, h = (int(v) for v in stat[:4])
         if x <= 0 or y <= 0 or x + w >= shape[1] or y + h >= shape[0]:
-            return NotFound("a dark region touches the image border (partly out of view)")
+            return NotFound(f"a {self.what} region touches the image border (partly out of view)")
         pad = 2
         x0, y0 = max(0, x - pad), max(0, y - pad)
         x1, y1 = min(shape[1], x + w + pad), min(shape[0], y + h + pad)
@@ -242,3 +249,86 @@ class DarkCupDetector:
             side = float(np.sign(np.median(beyond))) * float(np.sign(minor @ right))
             box = BoxDetection(corners=shifted, area=area, handle_side=int(side))
         return box
+
+
+@dataclass(frozen=True)
+class DarkCupDetector(RegionCupDetector):
+    """
+    The black cup of the paper: a pixel is the cup's when all its channels are dark.
+
+    :param max_value: a pixel is dark when all its channels are below this (0..255)
+    """
+
+    max_value: int = 60
+    what = "dark"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (0 < self.max_value <= 255):
+            raise ValueError(f"max_value must be 1..255, got {self.max_value}")
+
+    def mask(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        return (rgb.max(axis=2) < self.max_value).astype(np.uint8)
+
+
+@dataclass(frozen=True)
+class ColourCupDetector(RegionCupDetector):
+    """
+    A cup of a saturated colour: a pixel is the cup's when its hue is near the cup's and it is saturated and
+    bright enough. Shading changes a matt surface's brightness, not its hue, so one hue holds over the lit and
+    the shaded side.
+
+    :param hue_deg: the cup's hue, degrees (0 red, 120 green, 240 blue)
+    :param hue_tolerance_deg: largest accepted hue difference, degrees
+    :param min_saturation: smallest accepted saturation, 0..1 (the grey table and background have little)
+    :param min_value: smallest accepted brightness, 0..1
+    """
+
+    hue_deg: float = 0.0
+    hue_tolerance_deg: float = 15.0
+    min_saturation: float = 0.4
+    min_value: float = 0.1
+    what = "cup-coloured"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (0.0 < self.hue_tolerance_deg < 90.0):
+            raise ValueError(f"hue_tolerance_deg must lie in (0, 90), got {self.hue_tolerance_deg}")
+        if not (0.0 < self.min_saturation < 1.0 and 0.0 <= self.min_value < 1.0):
+            raise ValueError(
+                f"min_saturation must lie in (0, 1) and min_value in [0, 1), got {self.min_saturation}, {self.min_value}"
+            )
+
+    def mask(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        hsv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV)  # OpenCV: H in 0..180, S and V in 0..255
+        hue = hsv[..., 0].astype(np.float32) * 2.0
+        diff = np.abs((hue - self.hue_deg + 180.0) % 360.0 - 180.0)
+        ok = (
+            (diff <= self.hue_tolerance_deg)
+            & (hsv[..., 1] >= 255 * self.min_saturation)
+            & (hsv[..., 2] >= 255 * self.min_value)
+        )
+        return ok.astype(np.uint8)
+
+
+def detector_for_colour(rgba: tuple[float, float, float, float]) -> RegionCupDetector:
+    """
+    The detector of a cup of this colour: :class:`DarkCupDetector` for a dark cup, :class:`ColourCupDetector` at
+    its hue for a saturated one.
+
+    :param rgba: the cup's colour, 0..1 per channel (``CupConfig.rgba``)
+    :raises ValueError: for a light, unsaturated cup (white, grey), which no colour rule tells from the scene's
+        light grey surroundings
+    """
+    r, g, b = (float(c) for c in rgba[:3])
+    high, low = max(r, g, b), min(r, g, b)
+    if high < 0.2:
+        return DarkCupDetector()
+    saturation = (high - low) / high
+    if saturation < 0.5:
+        raise ValueError(
+            f"no colour detector for a cup of rgb {(r, g, b)} (saturation {saturation:.2f}): a cup must be dark "
+            "(every channel below 0.2) or saturated (saturation >= 0.5); pass your own CupDetector to perceive()"
+        )
+    hue, _, _ = colorsys.rgb_to_hsv(r, g, b)
+    return ColourCupDetector(hue_deg=360.0 * hue)

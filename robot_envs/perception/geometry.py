@@ -134,10 +134,7 @@ def look_at_extrinsic(position: ArrayLike, target: ArrayLike) -> FloatArray:
         up = np.array([1.0, 0.0, 0.0])
     right = np.cross(forward, up)
     right /= np.linalg.norm(right)
-    t = np.eye(4)
-    t[:3, :3] = np.column_stack([right, np.cross(forward, right), forward])
-    t[:3, 3] = eye
-    return t
+    return extrinsic_matrix(np.column_stack([right, np.cross(forward, right), forward]), eye)
 
 
 def project(points_world: ArrayLike, intrinsics: CameraIntrinsics, camera_to_world: ArrayLike) -> FloatArray:

@@ -82,6 +82,8 @@ class PipelineConfig:
         projected at the measured depth (a larger one means an occluded or wrong region)
     :param max_depth: depths beyond this (metres) are the background, not the cup
     :param silhouette_iterations: rounds of the silhouette-shift correction of the centre (0: none)
+    :param workspace: ``(low, high)`` corners of the world box the cup's centre can be in, metres; a candidate
+        that back-projects outside it is another object of the cup's colour and size (None: anywhere)
     """
 
     cup_radius: float = 0.035
@@ -91,8 +93,11 @@ class PipelineConfig:
     size_tolerance: float = 0.25
     max_depth: float = 4.0
     silhouette_iterations: int = 2
+    workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
     def __post_init__(self) -> None:
+        if self.workspace is not None and np.any(np.asarray(self.workspace[0]) > np.asarray(self.workspace[1])):
+            raise ValueError(f"workspace must be (low, high) corners with low <= high, got {self.workspace}")
         if not (self.cup_radius > 0 and self.cup_half_height > 0):
             raise ValueError("cup_radius and cup_half_height must be > 0 metres")
         if not (0.0 < self.depth_band <= 1.0):
@@ -147,6 +152,23 @@ def size_check(box: BoxDetection, depth: float, intrinsics: CameraIntrinsics, co
     if abs(length_px - expected) > tol * expected:
         return f"box length {length_px:.1f} px does not match the cup's {expected:.1f} px at {depth:.3f} m (occluded?)"
     return None
+
+
+def workspace_check(
+    box: BoxDetection, depth: float, intrinsics: CameraIntrinsics, camera_to_world: NDArray[np.float64], config: PipelineConfig
+) -> str | None:
+    """
+    None if the box's centre, back-projected at ``depth``, lies in ``config.workspace`` (or there is none); else
+    why not (an object of the cup's look elsewhere in view).
+    """
+    if config.workspace is None:
+        return None
+    point = back_project(*box.center, depth + config.cup_radius, intrinsics, camera_to_world)
+    low, high = (np.asarray(c) for c in config.workspace)
+    if np.all(point >= low) and np.all(point <= high):
+        return None
+    where = ", ".join(f"{v:.3f}" for v in point)
+    return f"a cup-like object lies outside the workspace (not the offered cup, at ({where}) m)"
 
 
 def estimate_pose(
@@ -253,7 +275,9 @@ def perceive(
 
         def accept(candidate: BoxDetection, frame: Frame = frame) -> str | None:
             z = depth_at_center(frame, candidate, config.depth_band, config.max_depth)
-            return z.reason if isinstance(z, NotFound) else size_check(candidate, z, k, config)
+            if isinstance(z, NotFound):
+                return z.reason
+            return size_check(candidate, z, k, config) or workspace_check(candidate, z, k, camera.camera_to_world(), config)
 
         box = detector.detect(frame.rgb, offset=(frame.roi.u0, frame.roi.v0), accept=accept)
         t3 = time.perf_counter()

@@ -1,0 +1,92 @@
+"""Detectors of a cup of any offered colour, and objects in view that look like it."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("robosuite")
+pytest.importorskip("cv2")
+
+from robot_envs import CupConfig, CupHandoverScene, SceneConfig
+from robot_envs.perception import (
+    ColourCupDetector,
+    DarkCupDetector,
+    NotFound,
+    PipelineConfig,
+    detector_for_colour,
+    perceive,
+)
+from robot_envs.scene import Distractor, look_alikes
+
+RED = (0.75, 0.08, 0.06, 1.0)
+BLUE = (0.10, 0.20, 0.80, 1.0)
+SHELF_CUP = np.array([0.45, -0.25, 1.20])  # the look-alike nearest the camera
+
+
+def test_detector_for_colour_picks_by_the_cups_colour():
+    assert isinstance(detector_for_colour(CupConfig().rgba), DarkCupDetector)
+    red = detector_for_colour(RED)
+    assert isinstance(red, ColourCupDetector) and red.hue_deg == pytest.approx(1.5, abs=0.5)
+    assert detector_for_colour(BLUE).hue_deg == pytest.approx(231.4, abs=0.5)
+    with pytest.raises(ValueError, match=r"no colour detector for a cup of rgb \(0.8, 0.8, 0.8\).*own CupDetector"):
+        detector_for_colour((0.8, 0.8, 0.8, 1.0))
+
+
+def test_bad_detector_and_distractor_settings_are_refused():
+    with pytest.raises(ValueError, match="hue_tolerance_deg"):
+        ColourCupDetector(hue_tolerance_deg=120.0)
+    with pytest.raises(ValueError, match="unknown distractor shape 'cone'; accepted: box, cylinder, sphere"):
+        Distractor("cone", (0.1,), (0.0, 0.0, 1.0))
+    with pytest.raises(ValueError, match="a box takes 3 sizes"):
+        Distractor("box", (0.1, 0.1), (0.0, 0.0, 1.0))
+    with pytest.raises(ValueError, match="workspace must be"):
+        PipelineConfig(workspace=((0.0, 0.0, 1.0), (0.1, -0.1, 1.2)))
+
+
+@pytest.mark.parametrize("rgba", [RED, BLUE], ids=["red", "blue"])
+def test_a_cup_of_another_colour_is_found_by_its_colour(rgba):
+    scene = CupHandoverScene(SceneConfig(cup=CupConfig(rgba=rgba)))
+    try:
+        assert isinstance(scene.cup_detector, ColourCupDetector)
+        for seed in (2000, 2001, 2002):
+            scene.reset(seed=seed)
+            pose = scene.perceive(use_roi=False)
+            assert pose, pose.reason
+            assert np.linalg.norm(pose.position - scene.cup_position) < 0.003
+        # the paper's dark-pixel rule does not see it
+        missed = perceive(scene, detector=DarkCupDetector(), config=PipelineConfig(), use_roi=False)
+        assert isinstance(missed, NotFound) and "dark" in missed.reason
+    finally:
+        scene.close()
+
+
+def test_look_alikes_outside_the_operators_space_are_not_taken_for_the_cup():
+    scene = CupHandoverScene(SceneConfig(distractors=look_alikes()))
+    try:
+        for seed in (2000, 2001):
+            scene.reset(seed=seed)
+            # a cup-sized dark cylinder nearer the camera is the largest candidate: with no workspace, it is taken
+            fooled = perceive(scene, detector=scene.cup_detector, config=PipelineConfig(), use_roi=False)
+            assert fooled and np.linalg.norm(fooled.position - SHELF_CUP) < 0.01
+            pose = scene.perceive(use_roi=False)
+            assert pose and np.linalg.norm(pose.position - scene.cup_position) < 0.003
+        # the cup out of view: nothing is found, and the look-alike is named as what was refused
+        scene.set_hand_position((0.1, 0.0, 2.5))  # above the image
+        missing = scene.perceive(use_roi=False)
+        assert isinstance(missing, NotFound) and "outside the workspace" in missing.reason
+    finally:
+        scene.close()
+
+
+@pytest.mark.expensive
+def test_the_scripted_handover_succeeds_with_a_red_cup_among_look_alikes():
+    import dataclasses
+
+    from robot_envs.episode import EpisodeConfig, HandoverEpisode, Outcome
+
+    default = EpisodeConfig()
+    scene = dataclasses.replace(default.scene, cup=CupConfig(rgba=RED), distractors=look_alikes(RED))
+    episode = HandoverEpisode(dataclasses.replace(default, scene=scene))
+    try:
+        assert episode.run(seed=11) is Outcome.SUCCESS, episode.outcome_reason
+    finally:
+        episode.close()
