@@ -21,12 +21,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import time
 from pathlib import Path
 from typing import Any
 
-from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, Outcome, check_behaviour
+from benchmarks.handover_rl import metrics as handover_metrics
+from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, check_behaviour
 from robot_envs.scene import HandConfig, SceneConfig
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
@@ -94,36 +94,21 @@ def run_episode(ep: HandoverEpisode, seed: int, behaviour: str) -> dict[str, Any
 
 
 def metrics(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """HandoverSim's metrics plus time to grasp, peak force, the pull-back's opening delay and who holds the cup."""
-    n = len(rows)
-
-    def rate(outcome: Outcome) -> float:
-        return sum(r["outcome"] == outcome.value for r in rows) / n
-
-    ok = [r for r in rows if r["outcome"] == Outcome.SUCCESS.value]
-    grasps = [r["time_to_grasp"] for r in rows if r["time_to_grasp"] is not None]
+    """
+    HandoverSim's metrics, time to grasp and peak force (:func:`benchmarks.handover_rl.metrics`), plus any hand
+    contact, the pull-back's opening delay and who holds the cup at the end.
+    """
     delays = [r["open_delay"] for r in rows if r["open_delay"] is not None]
-    pulled = [r for r in rows if r["pull_t"] is not None]
     holders: dict[str, int] = {}
     for r in rows:
         holders[r["holder"]] = holders.get(r["holder"], 0) + 1
     return {
-        "episodes": n,
-        "success_rate": rate(Outcome.SUCCESS),
-        "mean_accumulated_time_s": statistics.fmean(r["t"] for r in ok) if ok else None,
-        "failure_hand_contact": rate(Outcome.HAND_CONTACT),
-        "failure_drop": rate(Outcome.DROP),
-        "failure_timeout": rate(Outcome.TIMEOUT),
-        "failure_safety_stop": rate(Outcome.SAFETY_STOP),
-        "hand_contact_any": sum(bool(r["hand_contact"]) for r in rows) / n,
-        "time_to_grasp_mean_s": statistics.fmean(grasps) if grasps else None,
-        "peak_force_mean_n": statistics.fmean(r["peak_force"] for r in rows),
-        "peak_force_max_n": max(r["peak_force"] for r in rows),
-        "pulls": len(pulled),
+        **handover_metrics(rows),
+        "hand_contact_any": sum(bool(r["hand_contact"]) for r in rows) / len(rows),
+        "pulls": sum(r["pull_t"] is not None for r in rows),
         "opened_after_pull": len(delays),
         "open_delay_max_s": max(delays) if delays else None,
         "holder_at_end": holders,
-        "wall_s": sum(r["wall_s"] for r in rows),
     }
 
 
