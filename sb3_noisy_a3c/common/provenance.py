@@ -34,6 +34,17 @@ def _command() -> str:
     return " ".join(["python", program, *sys.argv[1:]])
 
 
+def cpu_model() -> str:
+    """The processor's model name (``/proc/cpuinfo``; ``platform.processor()`` elsewhere), or ``unknown``."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def provenance() -> dict[str, Any]:
     """A record of the commit, command line, machine and library versions."""
     import gymnasium
@@ -49,6 +60,8 @@ def provenance() -> dict[str, Any]:
         "python": platform.python_version(),
         "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(),
+        # float results differ between CPUs (other kernels, other rounding): seeded runs repeat on the same one
+        "cpu": f"{cpu_model()}, torch kernels {torch.backends.cpu.get_cpu_capability()}",
         "stable_baselines3": stable_baselines3.__version__,
         "gymnasium": gymnasium.__version__,
     }
