@@ -19,6 +19,7 @@ from robot_envs.scene import Distractor, look_alikes
 
 RED = (0.75, 0.08, 0.06, 1.0)
 BLUE = (0.10, 0.20, 0.80, 1.0)
+ORANGE = (0.90, 0.45, 0.05, 1.0)  # near the operator's skin in hue (26 degrees), told apart by its saturation
 SHELF_CUP = np.array([0.45, -0.25, 1.20])  # the look-alike nearest the camera
 
 
@@ -42,7 +43,7 @@ def test_bad_detector_and_distractor_settings_are_refused():
         PipelineConfig(workspace=((0.0, 0.0, 1.0), (0.1, -0.1, 1.2)))
 
 
-@pytest.mark.parametrize("rgba", [RED, BLUE], ids=["red", "blue"])
+@pytest.mark.parametrize("rgba", [RED, BLUE, ORANGE], ids=["red", "blue", "orange"])
 def test_a_cup_of_another_colour_is_found_by_its_colour(rgba):
     scene = CupHandoverScene(SceneConfig(cup=CupConfig(rgba=rgba)))
     try:
