@@ -19,7 +19,7 @@ from robot_envs.scene import Distractor, look_alikes
 
 RED = (0.75, 0.08, 0.06, 1.0)
 BLUE = (0.10, 0.20, 0.80, 1.0)
-ORANGE = (0.90, 0.45, 0.05, 1.0)  # near the operator's skin in hue (26 degrees), told apart by its saturation
+ORANGE = (0.90, 0.45, 0.05, 1.0)  # near the operator's skin in hue (24 degrees), told apart by its saturation
 SHELF_CUP = np.array([0.45, -0.25, 1.20])  # the look-alike nearest the camera
 
 
