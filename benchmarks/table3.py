@@ -36,7 +36,7 @@ from sb3_noisy_a3c.common.envs import is_atari, reward_threshold
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import run_one
-from sb3_noisy_a3c.presets import PRESETS, get_preset
+from sb3_noisy_a3c.presets import ALL_PRESETS, LADDERS, PRESETS, get_preset
 from sb3_noisy_a3c.report import (
     PAPER_TABLE3,
     curve_band,
@@ -279,7 +279,7 @@ def ablation_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
         "|---|---|---|---|---|---|",
     ]
     for env_id in budget.envs:
-        for preset in PRESETS:
+        for preset in ALL_PRESETS:
             ok = [r for r in rows if r["env_id"] == env_id and r["preset"] == preset and r["status"] == "ok"]
             if not ok and not any(r["env_id"] == env_id and r["preset"] == preset for r in rows):
                 continue
@@ -297,7 +297,7 @@ def aggregate(rows: list[dict[str, Any]], budget: Budget) -> dict[str, Any]:
     from rliable import library as rly
     from rliable import metrics
 
-    presets = [p for p in PRESETS if any(r["preset"] == p and r["status"] == "ok" for r in rows)]
+    presets = [p for p in ALL_PRESETS if any(r["preset"] == p and r["status"] == "ok" for r in rows)]
     scores: dict[str, np.ndarray] = {}
     for p in presets:
         columns = []
@@ -404,7 +404,12 @@ def main(argv: list[str] | None = None) -> int:
         help=f"one of {', '.join(BUDGETS)}: "
         + "; ".join(f"{k}: {', '.join(b.envs)}, seeds {len(b.seeds)}, {b.expected}" for k, b in BUDGETS.items()),
     )
-    parser.add_argument("--presets", nargs="+", default=list(PRESETS), help=f"subset of {', '.join(PRESETS)}")
+    parser.add_argument(
+        "--presets",
+        nargs="+",
+        default=list(PRESETS),
+        help=f"the paper's six (default) or any of {', '.join(ALL_PRESETS)}; --presets ladder: the ablation ladders",
+    )
     parser.add_argument("--envs", nargs="+", default=None, help="subset of the budget's environments")
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="replace the budget's seeds")
     parser.add_argument("--timesteps", type=int, default=None, help="replace the budget's env steps per run")
@@ -415,9 +420,12 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.budget not in BUDGETS:
         parser.error(f"unknown budget {args.budget!r}; accepted: {', '.join(BUDGETS)}")
+    if "ladder" in args.presets:  # every rung of both ladders, bottom to top (the shared lower rungs once)
+        rungs = [p.name for ladder in LADDERS.values() for p in ladder]
+        args.presets = list(dict.fromkeys(n for name in args.presets for n in (rungs if name == "ladder" else [name])))
     for name in args.presets:
-        if name not in PRESETS:
-            parser.error(f"unknown preset {name!r}; accepted: {', '.join(PRESETS)}")
+        if name not in ALL_PRESETS:
+            parser.error(f"unknown preset {name!r}; accepted: ladder, {', '.join(ALL_PRESETS)}")
     budget = BUDGETS[args.budget]
     envs = tuple(args.envs) if args.envs else budget.envs
     for env_id in envs:

@@ -22,7 +22,7 @@ import yaml
 
 from sb3_noisy_a3c import __version__
 from sb3_noisy_a3c.common.envs import env_spec, is_atari, make_env
-from sb3_noisy_a3c.presets import PRESETS
+from sb3_noisy_a3c.presets import ALL_PRESETS
 from sb3_noisy_a3c.zoo import ZOO_ALIASES, ZOO_COMMANDS
 
 ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")
@@ -404,11 +404,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     compare = sub.add_parser("compare", help="train two presets over seeds, print Table III and write a plot")
     compare.add_argument("--env", default="CartPole-v0", help="Gymnasium id (default: CartPole-v0, the paper's)")
-    compare.add_argument("--baseline", default="a3c", choices=list(PRESETS), help="preset of the baseline (default: a3c)")
+    compare.add_argument("--baseline", default="a3c", choices=list(ALL_PRESETS), help="preset of the baseline (default: a3c)")
     compare.add_argument(
         "--candidate",
         default="improved-indep",
-        choices=list(PRESETS),
+        choices=list(ALL_PRESETS),
         help="preset of the candidate (default: improved-indep)",
     )
     compare.add_argument(
@@ -432,7 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     train = sub.add_parser("train", help="train one model and save it")
     train.add_argument("--env", required=True, help="Gymnasium id, e.g. CartPole-v0 or robot_envs/CupHandover-v0")
     train.add_argument("--algo", default="noisy_a3c", choices=list(ALGOS), help="algorithm (default: noisy_a3c)")
-    train.add_argument("--preset", default=None, choices=list(PRESETS), help="variant of the paper (noisy_a3c only)")
+    train.add_argument("--preset", default=None, choices=list(ALL_PRESETS), help="variant of the paper (noisy_a3c only)")
     train.add_argument(
         "-n",
         "--n-timesteps",

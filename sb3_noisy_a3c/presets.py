@@ -32,6 +32,9 @@ class Preset:
     :param update: How K > 1 learners combine gradients: ``"async"`` (the original A3C, Hogwild) or
         ``"averaged"`` (the paper's average-gradient parallelisation); with one learner both are the same
     :param policy_kwargs: Noise settings passed to the noisy policy
+    :param normalize_advantage: How GAE's advantages are scaled (``normalize_advantage`` of
+        :class:`~sb3_noisy_a3c.NoisyA3C`); None: the paper's standardisation by their running scale
+    :param change: For a rung of an ablation ladder (:data:`LADDERS`): the one thing it changes from the rung below
     """
 
     name: str
@@ -40,6 +43,8 @@ class Preset:
     advantage: str
     update: str
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    normalize_advantage: bool | str | None = None
+    change: str = ""
 
     def policy_name(self, kind: str = "Mlp") -> str:
         """
@@ -59,7 +64,8 @@ class Preset:
         """
         if self.advantage == "nstep":
             return {"advantage": "nstep", "gae_lambda": 1.0, "normalize_advantage": False, "update": self.update}
-        return {"advantage": "gae", "normalize_advantage": "running", "update": self.update}
+        scale = "running" if self.normalize_advantage is None else self.normalize_advantage
+        return {"advantage": "gae", "normalize_advantage": scale, "update": self.update}
 
     def apply(self, policy: str, kwargs: dict[str, Any]) -> tuple[str, dict[str, Any]]:
         """
@@ -139,13 +145,75 @@ PRESETS: dict[str, Preset] = {
 }
 
 
+def _ladder(noise_type: str) -> tuple[Preset, ...]:
+    """From standard A3C to the paper's improved A3C, one change a rung (the first three rungs have no noise)."""
+    suffix = "" if noise_type == "independent" else "-fact"
+    noise = {"noise_type": noise_type}
+    return (
+        Preset("ladder-a3c", "standard A3C (with one learner: A2C)", False, "nstep", "async", change="-"),
+        Preset(
+            "ladder-gae",
+            "+ GAE",
+            False,
+            "gae",
+            "async",
+            normalize_advantage=False,
+            change="advantage: GAE (lambda 0.95) instead of n-step returns, advantages as they are",
+        ),
+        Preset(
+            "ladder-std",
+            "+ standardised advantages",
+            False,
+            "gae",
+            "async",
+            change="advantages standardised by their running scale (Sec. III-B)",
+        ),
+        Preset(
+            f"ladder-noise{suffix}",
+            f"+ {noise_type} noise, DeepMind's initialisation",
+            True,
+            "gae",
+            "async",
+            {**noise, "noise_init": "deepmind"},
+            change=f"NoisyNet heads, {noise_type} Gaussian noise, DeepMind's initialisation",
+        ),
+        Preset(
+            f"ladder-kaiming{suffix}",
+            "+ the paper's Kaiming initialisation",
+            True,
+            "gae",
+            "async",
+            {**noise, "noise_init": "kaiming"},
+            change="noise initialisation: the paper's Kaiming variant (Eq. 9) instead of DeepMind's",
+        ),
+        Preset(
+            f"ladder-averaged{suffix}",
+            "+ averaged gradients: the paper's improved A3C",
+            True,
+            "gae",
+            "averaged",
+            {**noise, "noise_init": "kaiming"},
+            change="update: the paper's averaged gradients instead of Hogwild (the same with one learner)",
+        ),
+    )
+
+
+#: The one-change-a-rung ablation ladders, by noise type: standard A3C -> + GAE -> + standardisation -> + noise
+#: with DeepMind's initialisation -> + the paper's Kaiming initialisation -> + averaged gradients. The top rung
+#: is ``improved-indep`` (``improved-fact``), the bottom one ``a3c``, under the ladder's names.
+LADDERS: dict[str, tuple[Preset, ...]] = {"independent": _ladder("independent"), "factorized": _ladder("factorized")}
+
+#: Every named variant: the paper's six (:data:`PRESETS`) and the rungs of the ladders
+ALL_PRESETS: dict[str, Preset] = {**PRESETS, **{p.name: p for ladder in LADDERS.values() for p in ladder}}
+
+
 def get_preset(name: str) -> Preset:
     """
     Look a preset up by name.
 
-    :param name: One of :data:`PRESETS`
+    :param name: One of :data:`ALL_PRESETS` (the paper's six and the ladders' rungs)
     """
     try:
-        return PRESETS[name]
+        return ALL_PRESETS[name]
     except KeyError:
-        raise ValueError(f"Unknown preset {name!r}; accepted names: {', '.join(PRESETS)}") from None
+        raise ValueError(f"Unknown preset {name!r}; accepted names: {', '.join(ALL_PRESETS)}") from None

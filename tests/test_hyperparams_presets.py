@@ -5,7 +5,7 @@ from sb3_noisy_a3c import NoisyA3C
 from sb3_noisy_a3c.common.hyperparams import default_hyperparams_file, load_hyperparams, split_hyperparams
 from sb3_noisy_a3c.experiments import build_model
 from sb3_noisy_a3c.noisy import NoisyLinear
-from sb3_noisy_a3c.presets import PRESETS, get_preset
+from sb3_noisy_a3c.presets import LADDERS, PRESETS, get_preset
 
 
 @pytest.mark.parametrize("algo", ["noisy_a3c", "noisy_ppo"])
@@ -151,3 +151,40 @@ def test_registered_env_imports_the_entry_points_module():
         assert env.spec is not None and env.spec.id == "CartPole-v0"
     finally:
         env.close()
+
+
+def _variant(preset_name: str) -> dict:
+    """What a preset sets on the packaged CartPole-v0 block: policy, advantage, its scale, noise, update."""
+    from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
+
+    run, kwargs = split_hyperparams(load_hyperparams("CartPole-v0"))
+    policy, out = get_preset(preset_name).apply(run["policy"], kwargs)
+    noise = out["policy_kwargs"]
+    return {
+        "policy": policy,
+        "advantage": (out["advantage"], out["gae_lambda"]),
+        "scale": out["normalize_advantage"],
+        "noise": (noise.get("noise_type"), "noisy" in policy.lower()),
+        "init": noise.get("noise_init"),
+        "update": out["update"],
+    }
+
+
+@pytest.mark.parametrize("noise_type", list(LADDERS))
+def test_each_rung_of_a_ladder_changes_one_thing(noise_type):
+    ladder = LADDERS[noise_type]
+    # what each rung changes, by the name of the setting (the noise rung turns on noise and picks its init)
+    expected = [{"advantage"}, {"scale"}, {"policy", "noise", "init"}, {"init"}, {"update"}]
+    for below, rung, changed in zip(ladder[:-1], ladder[1:], expected, strict=True):
+        a, b = _variant(below.name), _variant(rung.name)
+        assert {k for k in a if a[k] != b[k]} == changed, (below.name, rung.name)
+        assert rung.change  # every table can say what the rung changes
+    # the ladder runs from the paper's standard A3C to its improved A3C
+    assert _variant(ladder[0].name) == _variant("a3c")
+    top = "improved-indep" if noise_type == "independent" else "improved-fact"
+    assert _variant(ladder[-1].name) == _variant(top)
+
+
+def test_unknown_presets_list_the_ladders_too():
+    with pytest.raises(ValueError, match=r"accepted names: a3c, .*ladder-averaged-fact"):
+        get_preset("ladder-best")

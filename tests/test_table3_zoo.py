@@ -92,7 +92,7 @@ def test_a_crashed_run_is_recorded_and_reported_missing(tmp_path, monkeypatch):
     ("argv", "message"),
     [
         (["--budget", "huge"], "unknown budget 'huge'; accepted: smoke, quick, paper"),
-        (["--presets", "best"], "unknown preset 'best'; accepted: a3c, a3c-gae"),
+        (["--presets", "best"], "unknown preset 'best'; accepted: ladder, a3c, a3c-gae"),
         (["--envs", "MountainCar-v0"], "unknown environment 'MountainCar-v0'; accepted: CartPole-v0"),
     ],
 )
