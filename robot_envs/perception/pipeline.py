@@ -264,6 +264,7 @@ def perceive(
     timings: dict[str, float] = {}
     roi = renderer.roi if use_roi else None
     result: CupPose | NotFound = NotFound("not run")
+    pose = camera.camera_to_world()  # one camera pose for every candidate and attempt of this call
     for attempt in (roi, None) if roi is not None else (None,):
         t0 = time.perf_counter()
         frame = renderer.render(attempt)
@@ -277,7 +278,7 @@ def perceive(
             z = depth_at_center(frame, candidate, config.depth_band, config.max_depth)
             if isinstance(z, NotFound):
                 return z.reason
-            return size_check(candidate, z, k, config) or workspace_check(candidate, z, k, camera.camera_to_world(), config)
+            return size_check(candidate, z, k, config) or workspace_check(candidate, z, k, pose, config)
 
         box = detector.detect(frame.rgb, offset=(frame.roi.u0, frame.roi.v0), accept=accept)
         t3 = time.perf_counter()
@@ -286,7 +287,7 @@ def perceive(
         if isinstance(box, NotFound):
             result = box
             continue
-        result = estimate_pose(frame, box, k, camera.camera_to_world(), config)
+        result = estimate_pose(frame, box, k, pose, config)
         timings["geometry"] = timings.get("geometry", 0.0) + 1e3 * (time.perf_counter() - t3)
         if isinstance(result, CupPose):
             break
