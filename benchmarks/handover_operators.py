@@ -10,24 +10,32 @@ for ``pull_back`` the delay from the pull to the opening.
 
     python -m benchmarks.handover_operators --episodes 8            # seeds 2000-2007 per behaviour
     python -m benchmarks.handover_operators --episodes 3 --behaviours never pull_back --moves 1
+    python -m benchmarks.handover_operators --behaviours on_cue --grasp fixed --tilt -35 35 --jobs 2 \
+        --out benchmarks/results/handover_tilt/fixed   # the fixed side grasp on the scene's full tilt range
 
 Each episode is the full handover (:class:`~robot_envs.episode.EpisodeConfig`'s defaults: perception every 2
 ticks, a 120 s limit, success once the cup stands on the target) with ``--moves`` moves of the hand before the
-offer (default 0: the hand pauses at a random start, then offers). Writes
-benchmarks/results/handover_operators/{operators.json,operators.md}, the JSON after every episode.
+offer (default 0: the hand pauses at a random start, then offers). ``--grasp fixed`` drives the fixed side grasp
+along world +x instead of orienting the gripper to the perceived cup (``EpisodeConfig.orient_to_cup``), ``--tilt``
+sets the cup's tilt range (default: the episode's, the scene's +-35 degrees). ``--jobs`` runs that many episodes at
+once in worker processes. Writes ``OUT/{operators.json,operators.md}`` (default
+benchmarks/results/handover_operators), the JSON after every seed.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
+import os
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from benchmarks.handover_rl import metrics as handover_metrics
 from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, check_behaviour
-from robot_envs.scene import HandConfig, SceneConfig
+from robot_envs.scene import SceneConfig
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS = Path(__file__).resolve().parent / "results" / "handover_operators"
@@ -44,15 +52,24 @@ TARGETS: dict[str, str] = {
 PEAK_LIMIT_N = 30.0
 
 
-def episode_config(moves: int) -> EpisodeConfig:
+def episode_config(moves: int, grasp: str = "oriented", tilt_range_deg: tuple[float, float] | None = None) -> EpisodeConfig:
     """
     The episode's defaults with ``moves`` moves of the hand.
 
     :param moves: Straight moves of the hand's path before the offer
+    :param grasp: ``"oriented"`` (the gripper orients to the perceived cup, the default) or ``"fixed"`` (the fixed
+        side grasp along world +x)
+    :param tilt_range_deg: The cup's tilt range (degrees); ``None`` for the episode's default
     """
+    if grasp not in GRASPS:
+        raise ValueError(f"unknown grasp {grasp!r}; accepted: {', '.join(GRASPS)}")
     default = EpisodeConfig()
-    hand = HandConfig(n_moves=moves, tilt_range_deg=default.scene.hand.tilt_range_deg)
-    return EpisodeConfig(scene=SceneConfig(horizon=default.scene.horizon, hand=hand))
+    tilt = default.scene.hand.tilt_range_deg if tilt_range_deg is None else (tilt_range_deg[0], tilt_range_deg[1])
+    hand = replace(default.scene.hand, n_moves=moves, tilt_range_deg=tilt)
+    return EpisodeConfig(scene=SceneConfig(horizon=default.scene.horizon, hand=hand), orient_to_cup=grasp == "oriented")
+
+
+GRASPS = ("oriented", "fixed")
 
 
 def holder(ep: HandoverEpisode) -> str:
@@ -140,8 +157,32 @@ def target_met(behaviour: str, m: dict[str, Any]) -> bool:
     raise ValueError(f"no target for {behaviour!r}")
 
 
+_WORKER: HandoverEpisode | None = None
+
+
+def _work(job: tuple[EpisodeConfig, int, str]) -> dict[str, Any]:
+    # one episode in a worker process; the worker keeps its scene between episodes
+    global _WORKER
+    config, seed, behaviour = job
+    if _WORKER is None:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        _WORKER = HandoverEpisode(config)
+    return run_episode(_WORKER, seed, behaviour)
+
+
 def _fmt(value: Any, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
+
+
+def _tilt(result: dict[str, Any]) -> str:
+    lo, hi = result.get("tilt_range_deg", (-20.0, 20.0))  # runs written before the field had the old default
+    return f"{lo:g} to {hi:g}"
+
+
+def _grasp_words(grasp: str) -> str:
+    if grasp == "oriented":
+        return "the gripper oriented to the perceived cup, approaching perpendicular to its axis"
+    return "the fixed side grasp along world +x"
 
 
 def write_report(result: dict[str, Any], out: Path) -> None:
@@ -159,7 +200,8 @@ def write_report(result: dict[str, Any], out: Path) -> None:
         "",
         f"N = {n} seeded episodes per behaviour (seeds {seeds[0]}-{seeds[-1]}, the same for every behaviour), "
         f"the full handover (`EpisodeConfig` defaults, {result['moves']} moves of the hand before the offer, a "
-        f"{result['time_limit_s']:g} s limit). Success: the cup stands on the target.",
+        f"{result['time_limit_s']:g} s limit, the cup tilted within {_tilt(result)} degrees, "
+        f"{_grasp_words(result.get('grasp', 'fixed'))}). Success: the cup stands on the target.",
         "",
         "| operator | success | mean accumulated time (s) | hand contact | drop | timeout | safety stop "
         "| time to grasp (s) | peak force, mean / max (N) | pull -> open, max (s) | cup at the end | target met |",
@@ -193,17 +235,25 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=8, help="seeded episodes per behaviour")
     parser.add_argument("--behaviours", nargs="+", default=list(OPERATOR_BEHAVIOURS), help="operator behaviours")
     parser.add_argument("--moves", type=int, default=0, help="moves of the hand's path before the offer")
+    parser.add_argument("--grasp", choices=GRASPS, default="oriented", help="orient the gripper to the cup, or not")
+    parser.add_argument("--tilt", type=float, nargs=2, metavar=("MIN", "MAX"), help="the cup's tilt range, degrees")
+    parser.add_argument("--jobs", type=int, default=1, help="episodes run at once, in worker processes")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     if args.episodes < 1:
         parser.error(f"--episodes must be an integer >= 1, got {args.episodes}")
+    if args.jobs < 1:
+        parser.error(f"--jobs must be an integer >= 1, got {args.jobs}")
     for name in args.behaviours:
         try:
             check_behaviour(name)
         except ValueError as err:
             parser.error(str(err))
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
-    config = episode_config(args.moves)
+    try:
+        config = episode_config(args.moves, args.grasp, None if args.tilt is None else (args.tilt[0], args.tilt[1]))
+    except ValueError as err:
+        parser.error(str(err))
     seeds = list(range(SEED, SEED + args.episodes))
     rows: dict[str, list[dict[str, Any]]] = {name: [] for name in args.behaviours}
     result: dict[str, Any] = {
@@ -211,23 +261,41 @@ def main() -> None:
         "seeds": seeds,
         "moves": args.moves,
         "time_limit_s": config.scene.horizon / config.scene.control_freq,
+        "grasp": args.grasp,
+        "tilt_range_deg": list(config.scene.hand.tilt_range_deg),
         "behaviours": {},
         "per_episode": rows,
         "provenance": record,
     }
-    ep = HandoverEpisode(config)
-    try:
-        for k, seed in enumerate(seeds):  # seed by seed, so that an interrupted run has every behaviour
-            for name in args.behaviours:
-                row = run_episode(ep, seed, name)
-                rows[name].append(row)
-                print(json.dumps({key: row[key] for key in ("behaviour", "seed", "outcome", "peak_force", "wall_s")}))
-            result["episodes_per_behaviour"] = k + 1
-            result["seeds"] = seeds[: k + 1]
+    # seed by seed (in order, whatever finishes first), so that an interrupted run has every behaviour
+    jobs = [(config, seed, name) for seed in seeds for name in args.behaviours]
+    pending: dict[int, list[dict[str, Any]]] = {}
+    done_seeds = 0
+
+    def collect(row: dict[str, Any]) -> None:
+        nonlocal done_seeds
+        print(json.dumps({key: row[key] for key in ("behaviour", "seed", "outcome", "peak_force", "wall_s")}), flush=True)
+        pending.setdefault(row["seed"], []).append(row)
+        while done_seeds < len(seeds) and len(pending.get(seeds[done_seeds], [])) == len(args.behaviours):
+            for r in sorted(pending.pop(seeds[done_seeds]), key=lambda r: args.behaviours.index(r["behaviour"])):
+                rows[r["behaviour"]].append(r)
+            done_seeds += 1
+            result["episodes_per_behaviour"] = done_seeds
+            result["seeds"] = seeds[:done_seeds]
             result["behaviours"] = {name: metrics(r) for name, r in rows.items()}
             write_report(result, args.out)
-    finally:
-        ep.close()
+
+    if args.jobs == 1:
+        ep = HandoverEpisode(config)
+        try:
+            for _, seed, name in jobs:
+                collect(run_episode(ep, seed, name))
+        finally:
+            ep.close()
+    else:
+        with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
+            for row in pool.imap_unordered(_work, jobs):
+                collect(row)
     print((args.out / "operators.md").read_text())
 
 

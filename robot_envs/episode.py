@@ -12,15 +12,19 @@ component of the wrist force.
 
 Each control tick (``dt = 1 / control_freq``):
 
-1. perception (every ``perceive_every`` ticks before the grip): the cup's centre from the camera, moved
-   ``grasp_depth`` along the approach so that the cup sits in the fingers, is the servo's object position; a
-   missing estimate is kept while the gripper is within ``keep_estimate_radius`` of it (the gripper hides the cup
-   at the grasp), otherwise it is ``None`` and the arm holds;
+1. perception (every ``perceive_every`` ticks before the grip): the cup's centre and axis from the camera
+   (Eq. 1-3). The gripper orients to the cup (``orient_to_cup``): it approaches perpendicular to the perceived
+   axis, on the perpendicular nearest world +x (the side grasp), its fingers closing on the cup's sides
+   (:func:`~robot_envs.control.grasp.grasp_frame`, Eq. 4), and the servo's axes turn with it (the approach axis
+   along the gripper's Z). The tracking point D of Eq. 5, ``grasp_depth`` past the cup's centre along that
+   approach so that the cup sits in the fingers, is the servo's object position; a missing estimate is kept
+   while the gripper is within ``keep_estimate_radius`` of it (the gripper hides the cup at the grasp),
+   otherwise it is ``None`` and the arm holds;
 2. the wrist force, negated into the force the environment exerts on the gripper (MuJoCo reports the reaction);
 3. the :class:`~robot_envs.control.handover.HandoverController` tick on the measured grip site; its displacement moves
    the arm's set-point (``x_G^{k+1} = x_G^k + flag * S`` of Eq. 7, integrated, so that a hold holds against a
-   push and the OSC's steady error under gravity is taken out); ``OSC_POSE`` tracks the set-point in a fixed
-   side-grasp orientation.
+   push and the OSC's steady error under gravity is taken out); ``OSC_POSE`` tracks the set-point and the grasp
+   orientation.
    The carry aims below the cup's standing height on the target; the gripper opens when the wrist feels the
    touch-down (``HandoverConfig.place_force``). The two finger pads hold the cup like a hinge about their closing
    axis, so a tilted cup touches down rim first and swings upright on the table;
@@ -43,9 +47,10 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from robot_envs.control.grasp import approach_direction, grasp_frame, servo_frame
 from robot_envs.control.handover import GripperCommand, HandoverConfig, HandoverController, Phase
 from robot_envs.control.servo import ServoConfig
-from robot_envs.perception.geometry import FloatArray, rot_y
+from robot_envs.perception.geometry import FloatArray, ToolOffset, rot_y, tracking_point
 from robot_envs.perception.pipeline import CupPose
 from robot_envs.scene import CupHandoverScene, HandConfig, SceneConfig
 from robot_envs.validation import check_int, check_non_negative, check_positive
@@ -87,7 +92,7 @@ class OperatorConfig:
 
     :param offer_distance: The operator starts pushing the cup into the gripper once the grip site is within this
         distance of the cup's centre (m) and the hand's path has ended
-    :param offer_speed: Speed of that push along the approach, toward the robot (m/s)
+    :param offer_speed: Speed of that push into the fingers, against the gripper's approach (m/s)
     :param offer_depth: How far the operator pushes at most (m)
     :param release_delay: (min, max) of the uniform delay between the fingers closing on the cup and the operator
         letting go (s) when the operator lets go on cue; below the controller's 2 s let-go wait
@@ -144,6 +149,7 @@ def _handover_defaults() -> HandoverConfig:
     # 0.3 s after the close command: the closing fingers squeeze the cup against the operator's grip, and holding
     # the arm still for 0.6 s let that squeeze pass the 30 N limit in 4 of 100 episodes
     # let-go: the cup's weight (1.5 N) on the wrist and a free 5 mm lift, besides the paper's 2 s of quiet Fz
+    # press: an operator whose push ended before the grip threshold gets the cup pressed on by up to 15 mm
     return HandoverConfig(
         grasp_tolerance=0.025,
         close_time=0.3,
@@ -153,6 +159,7 @@ def _handover_defaults() -> HandoverConfig:
         place_force=4.0,
         load_force=1.0,
         probe_distance=0.005,
+        press_distance=0.015,
     )
 
 
@@ -162,9 +169,8 @@ class EpisodeConfig:
     Everything that configures :class:`HandoverEpisode`.
 
     :param scene: The scene (robot, camera, cup, the hand's random path, time limit). Default: the scene's defaults
-        with a 120 s time limit (the carry at 2 cm/s alone takes about 20 s, an operator may hold for 15 s) and the
-        cup tilted by at most 20 degrees (beyond, the operator's palm under the tilted cup comes into the side grasp's
-        path)
+        (the cup tilted by up to 35 degrees) with a 120 s time limit (the carry at 2 cm/s alone takes about 20 s, an
+        operator may hold for 15 s)
     :param servo: The stepped servo (Table I, Eq. 6-8); its ``dt`` must be ``1 / scene.control_freq``, its
         ``approach_axis`` 0 (world x, the paper's Y: see the module docstring)
     :param handover: The handover state machine (grip at 3 N, impedance, let-go after 2 s of quiet Fz with the cup's
@@ -172,7 +178,18 @@ class EpisodeConfig:
     :param operator: The operator's push, let-go and behaviour
     :param perceive_every: Run the camera pipeline every this many control ticks (1: every tick); the estimate is
         held in between. Perception is the costly part of a tick (13-42 ms)
-    :param grasp_depth: How far past the cup's estimated centre, along the approach, the grip site is servoed (m)
+    :param grasp_depth: How far past the cup's estimated centre, along the approach, the grip site is servoed (m):
+        the tracking point D of Eq. 5 with the grip site as the gripper frame
+    :param orient_to_cup: Orient the gripper to the perceived cup and turn the servo's axes with it (the approach
+        perpendicular to the cup's axis); ``False``: the fixed side grasp along world +x, whatever the tilt (with
+        it, tilts beyond about 20 degrees bring the operator's palm into the grasp's path)
+    :param max_approach_tilt_deg: The approach deviates from world +x by at most this much (degrees), within the
+        wrist's reach; a cup tilted further is grasped at this angle
+    :param axis_gain: Weight of a new detection in the running estimate of the cup's axis (0-1; 1: the latest
+        detection alone): the gripper's orientation follows the axis without the frame-to-frame noise
+    :param carry_turn_rate: During the carry, the gripper turns from the grasp orientation back to the level side
+        grasp at this rate (rad/s), so that the cup, turning with the fingers, arrives upright and the wrist stays
+        clear of the table
     :param keep_estimate_radius: A missing estimate is replaced by the last one while the gripper is within this
         distance of it (m): the fingers hide the cup at the grasp
     :param arm_init_qpos: The arm's joint positions at reset (rad), ``None`` for robosuite's rest pose. The default
@@ -192,14 +209,16 @@ class EpisodeConfig:
         this from the grip site before the gripper opens (m)
     """
 
-    scene: SceneConfig = field(
-        default_factory=lambda: SceneConfig(horizon=2400, hand=HandConfig(tilt_range_deg=(-20.0, 20.0)))
-    )
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(horizon=2400))
     servo: ServoConfig = field(default_factory=lambda: ServoConfig(approach_axis=0, still_tolerance=0.01))
     handover: HandoverConfig = field(default_factory=_handover_defaults)
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     perceive_every: int = 2
     grasp_depth: float = 0.01
+    orient_to_cup: bool = True
+    max_approach_tilt_deg: float = 45.0
+    axis_gain: float = 0.5
+    carry_turn_rate: float = 0.35
     keep_estimate_radius: float = 0.06
     jump_gate: float = 0.05
     arm_init_qpos: tuple[float, ...] | None = (-0.486, -0.842, 2.556, -1.68, 1.103, 1.596)
@@ -224,10 +243,17 @@ class EpisodeConfig:
             )
         check_int("perceive_every", self.perceive_every, minimum=1)
         check_int("settle_ticks", self.settle_ticks, minimum=0)
+        check_positive("carry_turn_rate", self.carry_turn_rate, "rate in rad/s")
         for name in ("keep_estimate_radius", "drop_distance", "jump_gate"):
             check_positive(name, getattr(self, name), "distance in metres")
         for name in ("grasp_depth", "place_depth"):
             check_non_negative(name, getattr(self, name), "distance in metres")
+        if not isinstance(self.orient_to_cup, bool):
+            raise ValueError(f"orient_to_cup must be True or False, got {self.orient_to_cup!r}")
+        if not (0.0 <= self.max_approach_tilt_deg <= 90.0):
+            raise ValueError(f"max_approach_tilt_deg must be within 0-90 degrees, got {self.max_approach_tilt_deg}")
+        if not (0.0 < self.axis_gain <= 1.0):
+            raise ValueError(f"axis_gain must be in (0, 1], got {self.axis_gain}")
         if self.end_at not in ("place", "handover"):
             raise ValueError(f"end_at must be 'place' or 'handover', got {self.end_at!r}")
 
@@ -260,7 +286,8 @@ class Tick:
     :param phase: Controller phase after the tick
     :param gripper_pos: Measured grip-site position (m), world
     :param setpoint: The arm's position set-point after the tick (m), world
-    :param estimate: The servo's object position (cup estimate + ``grasp_depth``) (m); NaN when none
+    :param estimate: The servo's object position, the tracking point D (cup estimate + ``grasp_depth`` along the
+        approach) (m), world; NaN when none
     :param found: Whether perception found the cup on this tick's (or the last) frame
     :param cup_pos: Ground truth cup centre (m), for plots and metrics only
     :param force: Force the environment exerts on the gripper minus the unloaded baseline (N), world; NaN while
@@ -294,8 +321,9 @@ class HandoverEpisode:
     The scene, the camera pipeline, the handover controller and the operator, ticked together.
 
     ``tick(flags=None)`` runs one control tick: ``None`` lets the stepped servo choose its directions (Eq. 7),
-    a 3-vector in {-1, 0, +1} is an agent's choice per world axis (the servo sets the step magnitude); after
-    the grip the state machine acts alone.
+    a 3-vector in {-1, 0, +1} is an agent's choice per servo axis (the servo sets the step magnitude; the servo's
+    axes are the world's with ``orient_to_cup=False``, otherwise the approach, the closing axis and the third of
+    the grasp frame: :attr:`servo_frame`); after the grip the state machine acts alone.
 
     :param config: The episode's settings; ``None`` for the defaults
     :param seed: Seed of the first episode
@@ -343,9 +371,17 @@ class HandoverEpisode:
         self.outcome_reason = ""
         self._side = rot_y(-math.pi / 2) @ self._initial_rotation()  # approach (grip-site Z) along world +x
         self._ori = self._side.copy()
+        forward = np.zeros(3)
+        forward[self.config.servo.approach_axis] = 1.0
+        self._forward = forward  # the side grasp's approach: world +x
+        # the fixed side grasp's frame for Eq. 5: Z exactly along the approach
+        self._fixed_grasp = grasp_frame(forward, np.array([0.0, 0.0, 1.0]), self._side[:, 0])
         self._setpoint = self.scene.eef_position
         self._estimate: FloatArray | None = None
+        self._centre_estimate: FloatArray | None = None  # the cup's centre behind the tracking point
         self._rotation_estimate: FloatArray | None = None
+        self._axis: FloatArray | None = None  # running estimate of the cup's axis (world, pointing up)
+        self._servo_frame = np.eye(3)
         self._found = False
         self._cup_offset: FloatArray | None = None  # estimated cup centre minus grip site when the fingers closed
         self._operator = _Operator.PATH
@@ -386,6 +422,21 @@ class HandoverEpisode:
         return self._setpoint.copy()
 
     @property
+    def grasp_orientation(self) -> FloatArray:
+        """The orientation the gripper is driven to (columns: the grip site's axes in the world)."""
+        return self._ori.copy()
+
+    @property
+    def servo_frame(self) -> FloatArray:
+        """The servo's axes in the world (columns: x, y, z; the approach is x): what an agent's flags move along."""
+        return self._servo_frame.copy()
+
+    @property
+    def cup_axis_estimate(self) -> FloatArray | None:
+        """The running estimate of the cup's axis (unit, world, upward), or ``None`` before the first detection."""
+        return None if self._axis is None else self._axis.copy()
+
+    @property
     def found(self) -> bool:
         """Whether the current estimate comes from a detection (fresh or kept at the grasp)."""
         return self._found
@@ -394,7 +445,8 @@ class HandoverEpisode:
         """
         One control tick.
 
-        :param flags: ``None`` (the servo's own directions) or the agent's direction per world axis, each -1, 0, +1
+        :param flags: ``None`` (the servo's own directions) or the agent's direction per servo axis
+            (:attr:`servo_frame`), each -1, 0, +1
         :return: The tick's :class:`Tick`
         """
         if self.done:
@@ -413,6 +465,8 @@ class HandoverEpisode:
         self._finger = 1.0 if out.gripper is GripperCommand.CLOSE else -1.0
         if out.transitioned:
             self._on_transition(out.phase)
+        if ctl.phase in (Phase.CARRY, Phase.PLACE, Phase.DONE):
+            self._turn_level(cfg.carry_turn_rate * cfg.servo.dt)
         self._operate()
         self._drive(self._setpoint, self._finger)
         self.t = round(self.t + cfg.servo.dt, 9)
@@ -459,24 +513,51 @@ class HandoverEpisode:
         pose = self.scene.perceive()
         self.n_perceived += 1
         grip = self.scene.eef_position
-        approach = np.zeros(3)
-        approach[cfg.servo.approach_axis] = 1.0
         detected = pose if isinstance(pose, CupPose) and bool(np.all(np.isfinite(pose.position))) else None
-        if detected is not None and self._estimate is not None:
+        centre = None if detected is None else np.asarray(detected.position, dtype=np.float64)
+        if centre is not None and self._estimate is not None:
             # validation gate: the cup moves a few cm/s; a detection that jumps further is something else (a dark
             # part of the robot next to a cup the fingers hide)
-            jump = float(np.linalg.norm(np.asarray(detected.position) + cfg.grasp_depth * approach - self._estimate))
+            jump = float(np.linalg.norm(self._tracking_point(centre) - self._estimate))
             if not jump <= cfg.jump_gate:
-                detected = None
+                detected = centre = None
         if detected is None:
             near = self._estimate is not None and float(np.linalg.norm(self._estimate - grip)) <= cfg.keep_estimate_radius
             if not near:  # too far to be the gripper hiding it: hold still (the controller's "not found")
                 self._estimate = None
                 self._found = False
             return
-        self._estimate = np.asarray(detected.position, dtype=np.float64) + cfg.grasp_depth * approach
+        assert centre is not None
         self._rotation_estimate = np.asarray(detected.rotation, dtype=np.float64)
+        if cfg.orient_to_cup:
+            self._update_grasp(self._rotation_estimate[:, 1])
+        self._centre_estimate = centre
+        self._estimate = self._tracking_point(centre)
         self._found = True
+
+    def _update_grasp(self, axis: FloatArray) -> None:
+        # the running axis estimate (pointing up, so that the axis' sign does not flip the average), the grasp
+        # orientation perpendicular to it (Eq. 4: the gripper frame takes the grasp frame), the servo's axes with it
+        cfg = self.config
+        up = axis / np.linalg.norm(axis) * (1.0 if axis[2] >= 0.0 else -1.0)
+        if self._axis is None:
+            self._axis = up
+        else:
+            mixed = (1.0 - cfg.axis_gain) * self._axis + cfg.axis_gain * up
+            self._axis = mixed / np.linalg.norm(mixed)
+        approach = approach_direction(self._axis, self._forward, cfg.max_approach_tilt_deg)
+        self._ori = grasp_frame(approach, self._axis, self._side[:, 0])
+        self._servo_frame = servo_frame(self._ori, cfg.servo.approach_axis)
+        # about the middle of the cup's region: turning the frame about the world's origin, a metre away, would move
+        # a still cup's servo coordinates by centimetres per degree, and the servo would pause for the "move"
+        hand = self.config.scene.hand
+        middle = 0.5 * (np.asarray(hand.region_low, dtype=np.float64) + np.asarray(hand.region_high, dtype=np.float64))
+        self.controller.set_frame(self._servo_frame, middle)
+
+    def _tracking_point(self, centre: FloatArray) -> FloatArray:
+        # Eq. 5 with the grip site as the gripper frame: D lies grasp_depth past the cup's centre along the approach
+        tool = ToolOffset(flange_to_gripper=0.0, gripper_to_object=-self.config.grasp_depth)
+        return tracking_point(centre, self._ori if self.config.orient_to_cup else self._fixed_grasp, tool)[0]
 
     def _on_transition(self, phase: Phase) -> None:
         cfg = self.config
@@ -491,20 +572,32 @@ class HandoverEpisode:
             self._cup_offset = None
         if phase is Phase.IMPEDANCE and self._cup_offset is None:  # from GRIP, not back from a held carry
             # carry target: the cup's centre below the target spot's standing height; the grip site keeps its offset
-            assert self._estimate is not None
-            approach = np.zeros(3)
-            approach[cfg.servo.approach_axis] = 1.0
-            self._cup_offset = self._estimate - cfg.grasp_depth * approach - self.scene.eef_position
+            assert self._centre_estimate is not None
+            self._cup_offset = self._centre_estimate - self.scene.eef_position
             # the cup swings about the pads' line; standing upright, its centre is the offset turned upright
             upright_offset = self._upright_rotation() @ self._cup_offset
             goal = self.scene.target_position - np.array([0.0, 0.0, cfg.place_depth])
             self.controller.target = goal - upright_offset
 
+    def _turn_level(self, max_angle: float) -> None:
+        # turn the commanded orientation toward the level side grasp by at most max_angle (rad)
+        rel = _rotvec(self._side @ self._ori.T)
+        angle = float(np.linalg.norm(rel))
+        if angle <= max_angle:
+            self._ori = self._side.copy()
+        else:
+            step = Rotation.from_rotvec(rel * (max_angle / angle)).as_matrix()
+            self._ori = np.asarray(step, dtype=np.float64) @ self._ori
+
     def _upright_rotation(self) -> FloatArray:
-        # the smallest rotation that turns the estimated cup axis (object Y) onto world +z
-        if self._rotation_estimate is None:
+        # the smallest rotation that turns the estimated cup axis (object Y; the running estimate if the gripper
+        # oriented to it, which is the turn the carry makes) onto world +z
+        if self._axis is not None:
+            axis = self._axis
+        elif self._rotation_estimate is None:
             return np.eye(3)
-        axis = self._rotation_estimate[:, 1] / np.linalg.norm(self._rotation_estimate[:, 1])
+        else:
+            axis = self._rotation_estimate[:, 1] / np.linalg.norm(self._rotation_estimate[:, 1])
         up = np.array([0.0, 0.0, 1.0])
         cross = np.cross(axis, up)
         s, c = float(np.linalg.norm(cross)), float(axis @ up)
@@ -530,8 +623,7 @@ class HandoverEpisode:
                 shift[ax] = abs(shift[ax])  # never toward the gripper
                 scene.hand.move_to(scene.hand.position() + shift, cfg.move_again_speed)
             elif ended and gap <= cfg.offer_distance:
-                push = np.zeros(3)
-                push[ax] = -cfg.offer_depth  # toward the robot
+                push = -cfg.offer_depth * self._servo_frame[:, ax]  # into the fingers, against the gripper's approach
                 scene.hand.move_to(scene.hand.position() + push, cfg.offer_speed)
                 self._operator = _Operator.OFFER
         elif self._operator is _Operator.OFFER:

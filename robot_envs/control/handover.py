@@ -121,6 +121,11 @@ class HandoverConfig:
     :param carry_resist: Before the touch-down is expected, a contact force change of this much (N) against the
         carry's motion means something holds the cup back (an operator who has not let go): the carry stops and
         the controller goes back to impedance, without opening; ``None`` disables it
+    :param press_after: In CONTACT, once the force has stayed below the grip threshold this long (s), the gripper
+        presses on along the approach (an operator who holds the cup still and does not push it in)
+    :param press_speed: Speed of that press (m/s)
+    :param press_distance: How far it presses at most (m); 0 (default): no press, the arm holds for the operator's
+        push as in the paper
     :param touch_zone: The touch-down is expected on the last leg, or once the gripper is within
         ``place_height + touch_zone`` of the target (m): a cup gripped lower than estimated meets the table
         before the last leg
@@ -157,6 +162,9 @@ class HandoverConfig:
     place_force: float | None = None
     carry_resist: float | None = 2.0
     touch_zone: float = 0.03
+    press_after: float = 1.0
+    press_speed: float = 0.005
+    press_distance: float = 0.0
 
     def __post_init__(self) -> None:
         check_int("baseline_ticks", self.baseline_ticks, minimum=1)
@@ -172,6 +180,9 @@ class HandoverConfig:
         for name in positive:
             check_positive(name, getattr(self, name))
         for name in ("close_time", "open_time", "stiffness", "release_time", "place_height"):
+            check_non_negative(name, getattr(self, name))
+        check_positive("press_speed", self.press_speed)
+        for name in ("press_after", "press_distance"):
             check_non_negative(name, getattr(self, name))
         for name in ("load_time", "probe_distance", "pull_time", "retreat_distance", "touch_zone"):
             check_non_negative(name, getattr(self, name))
@@ -243,7 +254,8 @@ class HandoverController:
     - CALIBRATE: hold still for ``baseline_ticks`` ticks and average the wrist force: the unloaded baseline.
     - TRACK / APPROACH / SEEK_CONTACT follow the :class:`SteppedServo` (X and Z first, then Y, paused while the
       cup moves); SEEK_CONTACT is the approach with |e_y| in Area1. A missing estimate holds still.
-    - CONTACT: the contact force (reading - baseline) exceeded ``touch_force``: the arm holds. Once it exceeds
+    - CONTACT: the contact force (reading - baseline) exceeded ``touch_force``: the arm holds (after
+      ``press_after`` without the grip threshold, it presses on by up to ``press_distance``). Once it exceeds
       ``grip_force`` (3 N) and the gripper is within ``grasp_tolerance`` of the cup, GRIP closes the gripper.
     - IMPEDANCE: admittance along the approach axis, v = (Fz - K * offset) / B (Fz inside ``release_band`` counts
       as 0), zeroes Fz while the operator still holds the cup; |Fz| <= ``release_band`` for ``release_time`` (2 s)
@@ -307,6 +319,53 @@ class HandoverController:
         self._probe_lift = 0.0  # how far the probe has lifted the set-point (m)
         self._probe_evidence = ""  # what the let-go test had seen when the probe began
         self._retreat = 0.0  # how far HAND_BACK has backed off (m)
+        self._pressed = 0.0  # how far CONTACT has pressed on (m)
+        self._frame = np.eye(3)  # the servo's axes in the world (columns)
+        self._origin = np.zeros(3)  # and its origin
+
+    def set_frame(
+        self,
+        rotation: Sequence[Sequence[float]] | np.ndarray,
+        origin: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
+    ) -> None:
+        """
+        Turn the servo's axes in the world, e.g. to approach a tilted cup perpendicular to its axis: positions go
+        into the servo in this frame and its displacements (and an agent's flags) come out of it. After the grip,
+        Fz, the admittance and the yield act along the approach's horizontal part, so that the cup's weight on a
+        tilted approach is not taken for the operator's push (an approach straight up or down keeps its own
+        direction); the let-go's weight test and probe stay along gravity. :meth:`reset` sets the identity.
+
+        :param rotation: A rotation matrix whose columns are the servo's x, y, z axes in the world
+        :param origin: The frame's origin in the world (m). Turning the frame moves a still object's coordinates by
+            its distance from the origin times the angle, which the servo would take for a move: put the origin
+            where the object is (e.g. the middle of the region it moves in), and keep it fixed while the object moves
+        """
+        r = np.asarray(rotation, dtype=float)
+        if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+            raise ValueError(f"the servo frame must be a finite 3x3 rotation matrix, got shape {r.shape}")
+        if not np.allclose(r.T @ r, np.eye(3), atol=1e-6) or float(np.linalg.det(r)) < 0.0:
+            raise ValueError("the servo frame must be a rotation: orthonormal columns, determinant +1")
+        self._frame = r.copy()
+        self._origin = as_vec3(origin, "origin")
+
+    @property
+    def frame(self) -> np.ndarray:
+        """The servo's axes in the world (columns); the identity unless :meth:`set_frame` turned them."""
+        return self._frame.copy()
+
+    @property
+    def approach_direction(self) -> np.ndarray:
+        """The servo's approach axis in the world (unit)."""
+        return self._frame[:, self.servo.config.approach_axis].copy()
+
+    @property
+    def fz_direction(self) -> np.ndarray:
+        """The direction of Fz in the world: the approach's horizontal part (the approach itself if it is vertical)."""
+        a = self._frame[:, self.servo.config.approach_axis]
+        h = a.copy()
+        h[UP_AXIS] = 0.0
+        n = float(np.linalg.norm(h))
+        return a.copy() if n < 1e-6 else h / n
 
     @property
     def baseline(self) -> np.ndarray | None:
@@ -353,15 +412,15 @@ class HandoverController:
                 self._stop(t, f"wrist force {np.linalg.norm(raw):.1f} N above the {self.config.force_limit:g} N limit")
 
         contact = None if self._baseline is None or not np.all(np.isfinite(raw)) else raw - self._baseline
-        ax = self.servo.config.approach_axis
-        fz = None if contact is None else float(contact[ax])
+        fz_dir = self.fz_direction
+        fz = None if contact is None else float(contact @ fz_dir)
 
         if self.phase is Phase.SAFETY_STOP:
             note = self.safety_reason or ""
         elif self.phase is Phase.CALIBRATE:
             note = self._calibrate(t, raw)
             contact = None if self._baseline is None else raw - self._baseline
-            fz = None if contact is None else float(contact[ax])
+            fz = None if contact is None else float(contact @ fz_dir)
         elif self.phase in _PRE_GRIP:
             assert contact is not None and fz is not None
             delta, note, servo_out = self._pre_grip(t, object_pos, gripper, contact, flags)
@@ -480,16 +539,26 @@ class HandoverController:
         if self.phase is Phase.CONTACT:
             if force < 0.5 * cfg.touch_force:  # hysteresis against a force hovering at touch_force
                 self._go(t, Phase.SEEK_CONTACT, f"contact force fell to {force:.2f} N: seeking contact again")
+            elif t - self._since >= cfg.press_after - 1e-9 and self._pressed < cfg.press_distance - 1e-12:
+                # the operator does not push the cup in: press on gently toward the grip threshold
+                step = min(cfg.press_speed * self.servo.config.dt, cfg.press_distance - self._pressed)
+                self._pressed += step
+                return step * self.approach_direction, "in contact: pressing on toward the grip threshold", None
             return np.zeros(3), "in contact: holding for the grip threshold", None
         if force >= cfg.touch_force:
             if self.phase is Phase.SEEK_CONTACT:
+                self._pressed = 0.0
                 self._go(t, Phase.CONTACT, f"first contact: force {force:.2f} N over the baseline and rising")
                 return np.zeros(3), "", None
             return np.zeros(3), f"contact force {force:.2f} N away from the cup: holding", None
 
-        out = self.servo.step(t, obj if found else None, gripper, flags)
+        # the servo works in its own axes (set_frame): positions in, displacement out
+        frame, origin = self._frame, self._origin
+        obj_s = frame.T @ (obj - origin) if found and obj is not None else None
+        out = self.servo.step(t, obj_s, frame.T @ (gripper - origin), flags)
+        delta = frame @ out.delta
         if out.status is ServoStatus.NOT_FOUND:
-            return out.delta, "object not found: holding", out
+            return delta, "object not found: holding", out
         e_app = abs(float(out.error[scfg.approach_axis]))
         if out.status is ServoStatus.APPROACHING:
             wanted = Phase.SEEK_CONTACT if e_app < scfg.area_bounds[0] else Phase.APPROACH
@@ -510,7 +579,7 @@ class HandoverController:
             }
             self._go(t, wanted, reasons[wanted])
         note = "" if out.status is ServoStatus.APPROACHING else out.status.value
-        return out.delta, note, out
+        return delta, note, out
 
     def _enter_impedance(self, t: float, gripper: np.ndarray, reason: str) -> None:
         self._grip_pos = gripper.copy()
@@ -520,7 +589,7 @@ class HandoverController:
 
     def _impedance(self, t: float, gripper: np.ndarray, contact: np.ndarray, fz: float) -> tuple[np.ndarray, str]:
         cfg = self.config
-        ax = self.servo.config.approach_axis
+        fz_dir = self.fz_direction
         dt = self.servo.config.dt
         # the operator pulls the cup away along the approach: give it back rather than pull against them
         if cfg.pull_force is not None and fz >= cfg.pull_force:
@@ -560,15 +629,13 @@ class HandoverController:
             self._probe_evidence = evidence
             return self._probe(t, contact)
         assert self._grip_pos is not None
-        offset = float(gripper[ax] - self._grip_pos[ax])
+        offset = float((gripper - self._grip_pos) @ fz_dir)
         # admittance: yield along the force until it is zero; the set-point speed is proportional to the force error.
         # Inside the band Fz counts as zero (Sec. IV): no creep on a small bias during a long hold
         push = 0.0 if abs(fz) <= cfg.release_band else fz
         speed = (push - cfg.stiffness * offset) / cfg.damping
         speed = max(-cfg.impedance_max_speed, min(cfg.impedance_max_speed, speed))
-        delta = np.zeros(3)
-        delta[ax] = speed * dt
-        return delta, ""
+        return fz_dir * (speed * dt), ""
 
     def _probe(self, t: float, contact: np.ndarray) -> tuple[np.ndarray, str]:
         # lift the cup a little: a released cup follows at no extra force, a holding hand pulls back
@@ -609,11 +676,11 @@ class HandoverController:
         delta = np.zeros(3)
         if t - self._since < cfg.open_time - 1e-9:
             speed = max(-cfg.yield_max_speed, min(cfg.yield_max_speed, fz / cfg.yield_damping))
-            delta[scfg.approach_axis] = speed * scfg.dt
+            delta = self.fz_direction * (speed * scfg.dt)
         elif self._retreat < cfg.retreat_distance - 1e-12:
             step = min(cfg.retreat_speed * scfg.dt, cfg.retreat_distance - self._retreat)
             self._retreat += step
-            delta[scfg.approach_axis] = -step
+            delta = -step * self.approach_direction
         else:
             self.servo.reset()
             self._grip_pos = None
@@ -634,9 +701,7 @@ class HandoverController:
     def _force_vector(self, force: Sequence[float] | np.ndarray | float) -> np.ndarray:
         arr = np.asarray(force, dtype=float)
         if arr.shape == ():
-            vec = np.zeros(3)
-            vec[self.servo.config.approach_axis] = float(arr)  # a scalar is Fz, along the approach axis
-            return vec
+            return self.fz_direction * float(arr)  # a scalar is Fz, along the approach
         if arr.shape != (3,):
             raise ValueError(f"force must be a 3-vector (N) or a scalar Fz, got shape {arr.shape}")
         return arr
