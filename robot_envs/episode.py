@@ -150,6 +150,7 @@ def _handover_defaults() -> HandoverConfig:
     # the arm still for 0.6 s let that squeeze pass the 30 N limit in 4 of 100 episodes
     # let-go: the cup's weight (1.5 N) on the wrist and a free 5 mm lift, besides the paper's 2 s of quiet Fz
     # press: an operator whose push ended before the grip threshold gets the cup pressed on by up to 15 mm
+    # slack: the operator's push (up to 4 cm) moves the hidden cup toward the palm, ahead of the kept estimate
     return HandoverConfig(
         grasp_tolerance=0.025,
         close_time=0.3,
@@ -160,6 +161,7 @@ def _handover_defaults() -> HandoverConfig:
         load_force=1.0,
         probe_distance=0.005,
         press_distance=0.015,
+        grasp_slack=0.02,
     )
 
 

@@ -223,3 +223,19 @@ def test_a_cup_tilted_35_degrees_is_handed_over(tilt: float) -> None:
             assert ep.scene.cup_placed
     finally:
         ep.close()
+
+
+def test_grasp_slack_accepts_an_estimate_ahead_along_the_approach_only() -> None:
+    def grips(slack: float, error: np.ndarray) -> bool:
+        ctl = _controller(grasp_tolerance=0.025, grasp_slack=slack)
+        gripper = np.array([0.0, 0.0, 1.0])
+        t = _seek_contact(ctl, gripper + np.array([0.01, 0.0, 0.0]), gripper)
+        ctl.step(t, gripper + error, gripper, np.array([-3.5, 0.0, 0.0]))  # 3.5 N along the approach
+        return ctl.phase is Phase.GRIP
+
+    ahead = np.array([0.04, 0.0, 0.0])  # the kept estimate 4 cm ahead: the operator pushed the hidden cup in
+    assert not grips(0.0, ahead)
+    assert grips(0.02, ahead)
+    assert not grips(0.02, np.array([-0.04, 0.0, 0.0]))  # behind the gripper: no slack
+    assert not grips(0.02, np.array([0.0, 0.04, 0.0]))  # beside it: no slack either
+    assert not grips(0.02, np.array([0.07, 0.0, 0.0]))  # beyond tolerance + slack

@@ -80,6 +80,10 @@ class HandoverConfig:
     :param force_limit: Wrist force magnitude (N, raw reading) that stops the arm (latched SAFETY_STOP)
     :param grasp_tolerance: Largest distance (m) between the gripper and the cup's tracking point at which the
         gripper may close, so that it never closes on the operator's hand
+    :param grasp_slack: An estimate up to this much further along the approach than ``grasp_tolerance`` (m) still
+        counts as in the grasp zone: a force along the approach means the cup is at the palm, and an estimate ahead
+        of it is one the camera could not update while the operator pushed the cup into the hidden fingers. 0
+        (default): a sphere of ``grasp_tolerance``
     :param close_time: Time (s) to wait for the fingers to close when the gripper does not report its state
     :param open_time: Time (s) to wait for the fingers to open when the gripper does not report its state
     :param stiffness: K of the admittance law (N/m); 0 (default) leaves the set-point wherever the force is
@@ -138,6 +142,7 @@ class HandoverConfig:
     grip_force: float = 3.0
     force_limit: float = 30.0
     grasp_tolerance: float = 0.015
+    grasp_slack: float = 0.0
     close_time: float = 0.5
     open_time: float = 0.5
     stiffness: float = 0.0
@@ -179,7 +184,7 @@ class HandoverConfig:
         )
         for name in positive:
             check_positive(name, getattr(self, name))
-        for name in ("close_time", "open_time", "stiffness", "release_time", "place_height"):
+        for name in ("close_time", "open_time", "stiffness", "release_time", "place_height", "grasp_slack"):
             check_non_negative(name, getattr(self, name))
         check_positive("press_speed", self.press_speed)
         for name in ("press_after", "press_distance"):
@@ -524,7 +529,7 @@ class HandoverController:
         force = float(np.linalg.norm(contact))
         obj = None if object_pos is None else np.asarray(object_pos, dtype=float)
         found = obj is not None and obj.shape == (3,) and bool(np.all(np.isfinite(obj)))
-        in_zone = found and obj is not None and float(np.linalg.norm(obj - gripper)) <= cfg.grasp_tolerance
+        in_zone = found and obj is not None and self._in_grasp_zone(obj - gripper)
 
         if force >= cfg.touch_force:
             self.servo.hold()
@@ -580,6 +585,13 @@ class HandoverController:
             self._go(t, wanted, reasons[wanted])
         note = "" if out.status is ServoStatus.APPROACHING else out.status.value
         return delta, note, out
+
+    def _in_grasp_zone(self, error: np.ndarray) -> bool:
+        # within grasp_tolerance of the tracking point; an estimate up to grasp_slack ahead along the approach counts
+        # as reached: the operator pushed the cup in while the fingers hid it from the camera
+        along = float(error @ self.approach_direction)
+        shifted = error - self.approach_direction * min(max(along, 0.0), self.config.grasp_slack)
+        return float(np.linalg.norm(shifted)) <= self.config.grasp_tolerance
 
     def _enter_impedance(self, t: float, gripper: np.ndarray, reason: str) -> None:
         self._grip_pos = gripper.copy()
