@@ -1,13 +1,15 @@
-"""Control logic of the cup handover: the stepped servo and the handover state machine that drives it.
+"""Control logic of the cup handover: the stepped servo, the handover state machine that drives it, and the grasp
+frame that turns both toward the perceived cup.
 
-Paper: Sec. III-A, Eq. (6)-(8) and Table I (:mod:`robot_envs.control.servo`) and Sec. IV, Fig. 9-10
-(:mod:`robot_envs.control.handover`).
+Paper: Sec. III-A, Eq. (6)-(8) and Table I (:mod:`robot_envs.control.servo`), Sec. IV, Fig. 9-10
+(:mod:`robot_envs.control.handover`) and Eq. (3)-(5) (:mod:`robot_envs.control.grasp`).
 
 Pure logic on plain Python and numpy: this package imports neither robosuite, nor mujoco, nor OpenCV, so that
 the controllers run and are tested without a simulator. The scene's episode (:mod:`robot_envs.episode`) feeds
 them its measurements.
 """
 
+from robot_envs.control.grasp import approach_direction, grasp_frame, servo_frame
 from robot_envs.control.handover import (
     GripperCommand,
     HandoverConfig,
@@ -47,7 +49,10 @@ __all__ = [
     "SteppedServo",
     "Transition",
     "TransitionLog",
+    "approach_direction",
     "area_of",
     "direction_flag",
+    "grasp_frame",
     "ramp_step",
+    "servo_frame",
 ]
