@@ -183,8 +183,7 @@ class EpisodeConfig:
     :param grasp_depth: How far past the cup's estimated centre, along the approach, the grip site is servoed (m):
         the tracking point D of Eq. 5 with the grip site as the gripper frame
     :param orient_to_cup: Orient the gripper to the perceived cup and turn the servo's axes with it (the approach
-        perpendicular to the cup's axis); ``False``: the fixed side grasp along world +x, whatever the tilt (with
-        it, tilts beyond about 20 degrees bring the operator's palm into the grasp's path)
+        perpendicular to the cup's axis); ``False``: the fixed side grasp along world +x, whatever the tilt
     :param max_approach_tilt_deg: The approach deviates from world +x by at most this much (degrees), within the
         wrist's reach; a cup tilted further is grasped at this angle
     :param axis_gain: Weight of a new detection in the running estimate of the cup's axis (0-1; 1: the latest
