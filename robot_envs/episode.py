@@ -150,6 +150,7 @@ def _handover_defaults() -> HandoverConfig:
     # the arm still for 0.6 s let that squeeze pass the 30 N limit in 4 of 100 episodes
     # let-go: the cup's weight (1.5 N) on the wrist and a free 5 mm lift, besides the paper's 2 s of quiet Fz
     # press: an operator whose push ended before the grip threshold gets the cup pressed on by up to 15 mm
+    # slack: the operator's push (up to 4 cm) moves the hidden cup toward the palm, ahead of the kept estimate
     return HandoverConfig(
         grasp_tolerance=0.025,
         close_time=0.3,
@@ -160,6 +161,7 @@ def _handover_defaults() -> HandoverConfig:
         load_force=1.0,
         probe_distance=0.005,
         press_distance=0.015,
+        grasp_slack=0.02,
     )
 
 
@@ -181,8 +183,7 @@ class EpisodeConfig:
     :param grasp_depth: How far past the cup's estimated centre, along the approach, the grip site is servoed (m):
         the tracking point D of Eq. 5 with the grip site as the gripper frame
     :param orient_to_cup: Orient the gripper to the perceived cup and turn the servo's axes with it (the approach
-        perpendicular to the cup's axis); ``False``: the fixed side grasp along world +x, whatever the tilt (with
-        it, tilts beyond about 20 degrees bring the operator's palm into the grasp's path)
+        perpendicular to the cup's axis); ``False``: the fixed side grasp along world +x, whatever the tilt
     :param max_approach_tilt_deg: The approach deviates from world +x by at most this much (degrees), within the
         wrist's reach; a cup tilted further is grasped at this angle
     :param axis_gain: Weight of a new detection in the running estimate of the cup's axis (0-1; 1: the latest
