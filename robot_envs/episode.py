@@ -375,6 +375,12 @@ class HandoverEpisode:
         forward = np.zeros(3)
         forward[self.config.servo.approach_axis] = 1.0
         self._forward = forward  # the side grasp's approach: world +x
+        # the servo frame turns about the middle of the cup's region: about the world's origin, a metre away, turning
+        # it would move a still cup's servo coordinates by centimetres per degree, and the servo would pause for the "move"
+        hand = self.config.scene.hand
+        self._frame_origin = 0.5 * (
+            np.asarray(hand.region_low, dtype=np.float64) + np.asarray(hand.region_high, dtype=np.float64)
+        )
         # the fixed side grasp's frame for Eq. 5: Z exactly along the approach
         self._fixed_grasp = grasp_frame(forward, np.array([0.0, 0.0, 1.0]), self._side[:, 0])
         self._setpoint = self.scene.eef_position
@@ -549,11 +555,7 @@ class HandoverEpisode:
         approach = approach_direction(self._axis, self._forward, cfg.max_approach_tilt_deg)
         self._ori = grasp_frame(approach, self._axis, self._side[:, 0])
         self._servo_frame = servo_frame(self._ori, cfg.servo.approach_axis)
-        # about the middle of the cup's region: turning the frame about the world's origin, a metre away, would move
-        # a still cup's servo coordinates by centimetres per degree, and the servo would pause for the "move"
-        hand = self.config.scene.hand
-        middle = 0.5 * (np.asarray(hand.region_low, dtype=np.float64) + np.asarray(hand.region_high, dtype=np.float64))
-        self.controller.set_frame(self._servo_frame, middle)
+        self.controller.set_frame(self._servo_frame, self._frame_origin)
 
     def _tracking_point(self, centre: FloatArray) -> FloatArray:
         # Eq. 5 with the grip site as the gripper frame: D lies grasp_depth past the cup's centre along the approach
