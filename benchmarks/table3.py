@@ -1,7 +1,14 @@
 """Table III and the ablations of Fig. 7 and 8: presets x environments x seeds, with honest statistics.
 
     python -m benchmarks.table3 --budget quick      # CartPole-v0, all six presets, 5 seeds (minutes)
+    python -m benchmarks.table3 --budget medium     # the suite: classic control and MinAtar, with SB3 peers (hours)
     python -m benchmarks.table3 --budget paper      # + Pong and Breakout at 10M steps (days, see --help)
+
+The suite (``medium``) is where the variants separate and nothing saturates: CartPole-v1, LunarLander-v3 and
+MountainCar-v0 (the exploration test NoisyNet exists for), and MinAtar's five games (10x10 grids, the package's
+:class:`~sb3_noisy_a3c.common.torch_layers.MinAtarCNN`); beside the presets run SB3's A2C and PPO
+(``sb3-a2c``, ``sb3-ppo``: rl-zoo's hyperparameters where rl-zoo has them, see ``benchmarks/peers.py``) on the
+same budget and evaluation.
 
 Every run writes its own JSON (result, provenance) and CSV (its training episodes) under
 ``OUT/runs/ENV/PRESET/seedN.*``; finished runs are skipped when the command is run again, and a run that
@@ -10,29 +17,33 @@ writes ``OUT/runs.csv``, then, reading that CSV back, ``OUT/table3.md`` (Table I
 claims, improvement with a 95 % bootstrap interval, steps to the reward threshold), ``OUT/aggregate.json``
 (rliable: IQM, mean and median with stratified bootstrap intervals, probability of improvement) and the
 Fig. 7 / Fig. 8 style plots ``OUT/fig7.png`` and ``OUT/fig8.png`` (smoothed return against env steps and
-against wall-clock, mean over seeds with a 95 % bootstrap band, one column per environment).
+against wall-clock, mean over seeds with a 95 % bootstrap band, one column per environment), and with more than
+one environment rliable's performance profiles (``OUT/profiles.png``) and sample-efficiency curves (IQM of the
+normalised training return against env steps, ``OUT/sample_efficiency.png``).
 
 The presets run as the paper has them: ``a3c``, ``a3c-gae`` and the DeepMind NoisyNet variants with
 asynchronous Hogwild learners, the improved ones with averaged gradients, K = ``--workers`` learners each
 (default 2). Every learner gets ``n_envs / K`` of the environments of the packaged hyperparameters, so
-that an update sees the same number of samples whatever K.
+that an update sees the same number of samples whatever K. The peers run as one process with all the envs.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import json
 import time
 import traceback
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_noisy_a3c.common.envs import is_atari, reward_threshold
+from benchmarks.peers import PEERS, is_minatar, peer_settings, run_peer
+from sb3_noisy_a3c.common.envs import is_atari, make_env, reward_threshold
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import run_one
@@ -56,13 +67,37 @@ FIGURES = {
     "fig7": ("a3c", "noisynet-indep", "improved-indep"),
     "fig8": ("a3c", "a3c-gae", "noisynet-fact", "improved-fact"),
 }
-#: Score normalisation for the aggregate statistics: (random, reference) per environment. CartPole-v0:
-#: (0, 200), its maximum; Atari: random and human scores of Badia et al. 2020 (Agent57), Table H.4.
+#: The suite's classic-control tasks and MinAtar's games (minimal action sets)
+CLASSIC: tuple[str, ...] = ("CartPole-v1", "LunarLander-v3", "MountainCar-v0")
+MINATAR: tuple[str, ...] = tuple(f"MinAtar/{g}-v1" for g in ("Breakout", "SpaceInvaders", "Asterix", "Freeway", "Seaquest"))
+ATARI: tuple[str, ...] = ("PongNoFrameskip-v4", "BreakoutNoFrameskip-v4")
+ENVIRONMENTS: tuple[str, ...] = ("CartPole-v0", *CLASSIC, *MINATAR, *ATARI)
+#: Fixed score normalisation (random, reference): CartPole-v0: (0, 200), its maximum; Atari: random and human
+#: scores of Badia et al. 2020 (Agent57), Table H.4. The other environments are normalised by
+#: :func:`normalisation` from a random policy measured here.
 NORMALISATION = {
     "CartPole-v0": (0.0, 200.0),
     "PongNoFrameskip-v4": (-20.7, 14.6),
     "BreakoutNoFrameskip-v4": (1.7, 30.5),
 }
+#: MinAtar's games end only when the agent loses: an agent good enough could play one forever
+MINATAR_MAX_EPISODE_STEPS = 10_000
+#: Evaluation episodes where 20 are too few: LunarLander-v3's returns spread by ~100 between episodes
+EVAL_EPISODES: dict[str, int] = {"LunarLander-v3": 100}
+#: Episodes of the uniform random policy of :func:`random_score`
+RANDOM_EPISODES = 100
+#: A final score below this fraction of the way from random to the reference counts as a collapse
+COLLAPSE_FRACTION = 0.1
+
+
+def env_kwargs(env_id: str) -> dict[str, Any] | None:
+    """``gym.make`` keyword arguments of the suite's envs: a time limit for MinAtar's games."""
+    return {"max_episode_steps": MINATAR_MAX_EPISODE_STEPS} if is_minatar(env_id) else None
+
+
+def eval_episodes(env_id: str) -> int:
+    """Evaluation episodes of a run's final greedy policy."""
+    return EVAL_EPISODES.get(env_id, 20)
 
 
 @dataclass(frozen=True)
@@ -75,6 +110,8 @@ class Budget:
     :param timesteps: Env steps per run, by environment
     :param expected: What it costs on this machine (2 cores)
     :param bootstrap_reps: Bootstrap resamples of rliable's confidence intervals
+    :param env_seeds: Seeds of environments that run other seeds than ``seeds``
+    :param presets: The presets (and peers) run when ``--presets`` is not given
     """
 
     envs: tuple[str, ...]
@@ -82,6 +119,12 @@ class Budget:
     timesteps: dict[str, int]
     expected: str
     bootstrap_reps: int = 5000
+    env_seeds: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    presets: tuple[str, ...] = tuple(PRESETS)
+
+    def seeds_for(self, env_id: str) -> tuple[int, ...]:
+        """The seeds of one environment."""
+        return self.env_seeds.get(env_id, self.seeds)
 
 
 BUDGETS: dict[str, Budget] = {
@@ -94,6 +137,16 @@ BUDGETS: dict[str, Budget] = {
         {"CartPole-v0": 100_000},
         "about 5 minutes on 2 cores (30 runs of 100k steps)",
     ),
+    "medium": Budget(
+        (*CLASSIC, *MINATAR),
+        (100, 101, 102, 103, 104),
+        {"CartPole-v1": 100_000, "LunarLander-v3": 200_000, "MountainCar-v0": 200_000, **{e: 200_000 for e in MINATAR}},
+        "about 3 hours on 2 cores: the ladder's ends (a3c, improved-indep) and the SB3 peers, 5 seeds on classic "
+        "control and 3 on MinAtar (--presets ladder sb3-a2c sb3-ppo for every rung, about 3x longer)",
+        bootstrap_reps=2000,
+        env_seeds={e: (100, 101, 102) for e in MINATAR},
+        presets=("a3c", "improved-indep", *PEERS),
+    ),
     "paper": Budget(
         ("CartPole-v0", "PongNoFrameskip-v4", "BreakoutNoFrameskip-v4"),
         (100, 101, 102),
@@ -102,6 +155,62 @@ BUDGETS: dict[str, Budget] = {
         "on this machine), about 4.6 h each; on a 16-core or GPU machine, run seeds in parallel",
     ),
 }
+
+
+def random_score(env_id: str, episodes: int = RANDOM_EPISODES, seed: int = 0) -> float:
+    """
+    Mean return of the uniform random policy (the low end of the score normalisation).
+
+    :param env_id: Gymnasium environment id (not an ALE game: they have published random scores)
+    :param episodes: Episodes
+    :param seed: Seed of the env and of the actions
+    """
+    env = make_env(env_id, 1, seed, evaluation=True, env_kwargs=env_kwargs(env_id))
+    env.action_space.seed(seed)
+    returns: list[float] = []
+    env.reset()
+    while len(returns) < episodes:
+        _, _, _, infos = env.step(np.array([env.action_space.sample()]))
+        returns += [float(info["episode"]["r"]) for info in infos if "episode" in info]
+    env.close()
+    return float(np.mean(returns))
+
+
+def random_scores(out: Path, envs: tuple[str, ...]) -> dict[str, dict[str, Any]]:
+    """
+    The random policy's score of every environment without a fixed normalisation, measured once and kept in
+    ``OUT/random_scores.json`` (with its provenance).
+    """
+    path = out / "random_scores.json"
+    known: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
+    missing = [e for e in envs if e not in NORMALISATION and e not in known]
+    for env_id in missing:
+        known[env_id] = {"score": random_score(env_id), "episodes": RANDOM_EPISODES, "seed": 0, "provenance": provenance()}
+    if missing:
+        path.write_text(json.dumps(known, indent=1))
+    return known
+
+
+def normalisation(env_id: str, rows: list[dict[str, Any]], randoms: dict[str, dict[str, Any]]) -> tuple[float, float, str]:
+    """
+    (random, reference) of an environment's score normalisation, and where they come from: :data:`NORMALISATION`'s
+    fixed pair; else the random policy measured here and the env's reward threshold; else, for envs without one
+    (MinAtar), the best final score of any run of the suite on it (so normalised scores compare the suite's
+    algorithms with each other, not with an outside reference).
+
+    :param env_id: Environment id
+    :param rows: The runs (``runs.csv``)
+    :param randoms: :func:`random_scores`
+    """
+    if env_id in NORMALISATION:
+        low, high = NORMALISATION[env_id]
+        return low, high, "fixed"
+    low = float(randoms[env_id]["score"])
+    threshold = reward_threshold(env_id)
+    if threshold is not None:
+        return low, threshold, "random policy (measured) to the reward threshold"
+    best = max((r["eval_mean"] for r in rows if r["env_id"] == env_id and r["status"] == "ok"), default=low + 1.0)
+    return low, max(best, low + 1e-6), "random policy (measured) to the best final score of the suite's runs"
 
 
 def run_path(out: Path, env_id: str, preset: str, seed: int) -> Path:
@@ -121,20 +230,39 @@ def do_run(out: Path, env_id: str, preset: str, seed: int, timesteps: int, worke
         if previous.get("status") == "ok" and previous.get("timesteps_budget") == timesteps:
             return previous
     base.parent.mkdir(parents=True, exist_ok=True)
-    run, _ = split_hyperparams(load_hyperparams(env_id, atari=is_atari(env_id)))
-    n_envs = max(1, int(run.get("n_envs", 1)) // workers)
+    peer = preset in PEERS
+    if peer:  # one process with all the envs
+        built = peer_settings(preset, env_id)
+        n_envs, workers, update, settings = built.n_envs, 1, "sb3", built.source
+    else:
+        run, _ = split_hyperparams(load_hyperparams(env_id, atari=is_atari(env_id)))
+        n_envs, update, settings = max(1, int(run.get("n_envs", 1)) // workers), get_preset(preset).update, ""
     record: dict[str, Any] = {
         "env_id": env_id,
         "preset": preset,
         "seed": seed,
         "timesteps_budget": timesteps,
         "workers": workers,
-        "update": get_preset(preset).update,
+        "update": update,
         "n_envs_per_learner": n_envs,
+        "settings": settings,
+        "env_kwargs": env_kwargs(env_id),
         "provenance": provenance(),
     }
     try:
-        result = run_one(env_id, preset, seed, timesteps, n_eval_episodes=20, overrides={"n_workers": workers}, n_envs=n_envs)
+        if peer:
+            result, _ = run_peer(env_id, preset, seed, timesteps, eval_episodes(env_id), env_kwargs(env_id))
+        else:
+            result = run_one(
+                env_id,
+                preset,
+                seed,
+                timesteps,
+                n_eval_episodes=eval_episodes(env_id),
+                overrides={"n_workers": workers},
+                n_envs=n_envs,
+                env_kwargs=env_kwargs(env_id),
+            )
     except Exception as exc:  # recorded, reported as missing, retried on the next invocation
         record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
         record_file.write_text(json.dumps(record, indent=1))
@@ -224,7 +352,7 @@ def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
             p: [r for r in rows if r["env_id"] == env_id and r["preset"] == p and r["status"] == "ok"]
             for p in (BASELINE, CANDIDATE)
         }
-        missing = 2 * len(budget.seeds) - len(ok[BASELINE]) - len(ok[CANDIDATE])  # crashed or not run
+        missing = 2 * len(budget.seeds_for(env_id)) - len(ok[BASELINE]) - len(ok[CANDIDATE])  # crashed or not run
         scores = {p: [r["eval_mean"] for r in ok[p]] for p in ok}
 
         def fmt(values: list[float]) -> str:
@@ -262,8 +390,8 @@ def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
         f"Standard A3C = preset `{BASELINE}` (asynchronous updates, no noise, n-step returns); improved = "
         f"`{CANDIDATE}` (Kaiming independent noise, standardised GAE, averaged gradients).",
         "Score: mean ± std over seeds of the final greedy policy's mean return over 20 evaluation episodes "
-        "(mean weights). Improvement: relative difference of the mean scores, with a 95 % percentile bootstrap "
-        "interval over seeds.",
+        "(100 on LunarLander-v3; mean weights). Improvement: relative difference of the mean scores, with a 95 % "
+        "percentile bootstrap interval over seeds.",
         "Steps to threshold: median global env steps until the mean of the last 100 training episodes of the "
         f"main learner reached {boundary} (runs that reached it / runs). The paper's -14.4 % is its claim for this "
         "column (abstract).",
@@ -279,81 +407,285 @@ def ablation_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
         "|---|---|---|---|---|---|",
     ]
     for env_id in budget.envs:
-        for preset in ALL_PRESETS:
+        for preset in (*ALL_PRESETS, *PEERS):
             ok = [r for r in rows if r["env_id"] == env_id and r["preset"] == preset and r["status"] == "ok"]
             if not ok and not any(r["env_id"] == env_id and r["preset"] == preset for r in rows):
                 continue
             scores = [r["eval_mean"] for r in ok]
             score = "{:.1f} ± {:.1f}".format(*mean_std(scores)) if scores else "missing"
             steps = _steps(ok) if reward_threshold(env_id) is not None else ""
-            lines.append(
-                f"| {env_id} | {preset} | {get_preset(preset).update} | {score} | {steps} | {len(budget.seeds) - len(ok)} |"
-            )
+            update = "SB3, 1 process" if preset in PEERS else get_preset(preset).update
+            missing = len(budget.seeds_for(env_id)) - len(ok)
+            lines.append(f"| {env_id} | {preset} | {update} | {score} | {steps} | {missing} |")
     return "\n".join(lines) + "\n"
 
 
-def aggregate(rows: list[dict[str, Any]], budget: Budget) -> dict[str, Any]:
-    """rliable's IQM, mean and median (stratified bootstrap CIs) and probabilities of improvement."""
+#: The groups of environments over which the suite's statistics aggregate
+GROUPS: dict[str, tuple[str, ...]] = {"classic control": ("CartPole-v0", *CLASSIC), "MinAtar": MINATAR, "Atari": ATARI}
+
+
+def _groups(envs: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
+    """The budget's environments by group, and all of them together when they span more than one group."""
+    groups = {name: tuple(e for e in envs if e in members) for name, members in GROUPS.items()}
+    groups = {name: members for name, members in groups.items() if members}
+    return {"all": envs, **groups} if len(groups) > 1 else {"all": envs}
+
+
+def _algorithms(rows: list[dict[str, Any]]) -> list[str]:
+    return [p for p in (*ALL_PRESETS, *PEERS) if any(r["preset"] == p and r["status"] == "ok" for r in rows)]
+
+
+def normalised_scores(
+    rows: list[dict[str, Any]], envs: tuple[str, ...], randoms: dict[str, dict[str, Any]]
+) -> dict[str, np.ndarray]:
+    """
+    Every algorithm's normalised final scores, shape (runs, tasks), for those that have runs on every env. rliable
+    needs as many runs per task: with fewer seeds on some envs (MinAtar's 3 against 5), every task keeps its
+    first ``n`` seeds, ``n`` the fewest.
+    """
+    scores: dict[str, np.ndarray] = {}
+    for p in _algorithms(rows):
+        columns = []
+        for env_id in envs:
+            low, high, _ = normalisation(env_id, rows, randoms)
+            ok = sorted(
+                (r for r in rows if r["env_id"] == env_id and r["preset"] == p and r["status"] == "ok"),
+                key=lambda r: r["seed"],
+            )
+            columns.append([(r["eval_mean"] - low) / (high - low) for r in ok])
+        n = min(len(c) for c in columns)
+        if n:
+            scores[p] = np.array([c[:n] for c in columns]).T
+    return scores
+
+
+def improvement_pairs(algorithms: list[str], best: str | None) -> list[tuple[str, str, str]]:
+    """
+    (X, Y, why) for the probabilities of improvement P(X > Y) the report gives: every preset over ``a3c``, every
+    rung of a ladder over the rung below it, and the best preset over each SB3 peer.
+    """
+    pairs: list[tuple[str, str, str]] = []
+    for p in algorithms:
+        if p != BASELINE and p not in PEERS and BASELINE in algorithms:
+            pairs.append((p, BASELINE, "over standard A3C"))
+    for ladder in LADDERS.values():
+        for below, rung in itertools.pairwise(ladder):
+            if below.name in algorithms and rung.name in algorithms:
+                pairs.append((rung.name, below.name, f"rung: {rung.change}"))
+    if best is not None:
+        pairs += [(best, peer, "best preset over a peer") for peer in PEERS if peer in algorithms]
+    return list(dict.fromkeys(pairs))
+
+
+def aggregate(rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+    """
+    rliable's IQM, mean, median and optimality gap (stratified bootstrap CIs) of the normalised scores, and
+    probabilities of improvement (:func:`improvement_pairs`), for every group of environments (:data:`GROUPS`).
+    """
     from rliable import library as rly
     from rliable import metrics
 
-    presets = [p for p in ALL_PRESETS if any(r["preset"] == p and r["status"] == "ok" for r in rows)]
-    scores: dict[str, np.ndarray] = {}
-    for p in presets:
-        columns = []
-        for env_id in budget.envs:
-            low, high = NORMALISATION[env_id]
-            values = [
-                (r["eval_mean"] - low) / (high - low)
-                for r in rows
-                if r["env_id"] == env_id and r["preset"] == p and r["status"] == "ok"
-            ]
-            columns.append(values)
-        n = min(len(c) for c in columns)
-        if n == 0:
-            continue
-        scores[p] = np.array([c[:n] for c in columns]).T  # (runs, tasks)
-    out: dict[str, Any] = {"normalisation": NORMALISATION, "presets": {}, "probability_of_improvement": {}}
-    if not scores:
-        return out
+    randoms = randoms or {}
+    out: dict[str, Any] = {
+        "normalisation": {e: normalisation(e, rows, randoms) for e in budget.envs if e in NORMALISATION or e in randoms},
+        "groups": {},
+    }
 
     def agg(x: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x), metrics.aggregate_median(x)])
+        return np.array(
+            [
+                metrics.aggregate_iqm(x),
+                metrics.aggregate_mean(x),
+                metrics.aggregate_median(x),
+                metrics.aggregate_optimality_gap(x),
+            ]
+        )
 
-    point, interval = rly.get_interval_estimates(scores, agg, reps=budget.bootstrap_reps)
-    for p in scores:
-        out["presets"][p] = {
-            name: {"point": float(point[p][i]), "ci95": [float(interval[p][0][i]), float(interval[p][1][i])]}
-            for i, name in enumerate(("iqm", "mean", "median"))
-        }
-    for p in scores:
-        if p != BASELINE and BASELINE in scores:
-            key = f"{p},{BASELINE}"
+    for group, envs in _groups(budget.envs).items():
+        scores = normalised_scores(rows, envs, randoms)
+        entry: dict[str, Any] = {"envs": list(envs), "runs_per_task": {}, "presets": {}, "probability_of_improvement": {}}
+        if not scores:
+            out["groups"][group] = entry
+            continue
+        point, interval = rly.get_interval_estimates(scores, agg, reps=budget.bootstrap_reps)
+        for p in scores:
+            entry["runs_per_task"][p] = int(scores[p].shape[0])
+            entry["presets"][p] = {
+                name: {"point": float(point[p][i]), "ci95": [float(interval[p][0][i]), float(interval[p][1][i])]}
+                for i, name in enumerate(("iqm", "mean", "median", "optimality_gap"))
+            }
+        ours = [p for p in scores if p not in PEERS]
+        best = max(ours, key=lambda p: entry["presets"][p]["iqm"]["point"]) if ours else None
+        entry["best_preset"] = best
+        for x, y, why in improvement_pairs(list(scores), best):
+            n = min(len(scores[x]), len(scores[y]))
+            key = f"{x},{y}"
             prob, prob_ci = rly.get_interval_estimates(
-                {key: (scores[p], scores[BASELINE])}, metrics.probability_of_improvement, reps=budget.bootstrap_reps
+                {key: (scores[x][:n], scores[y][:n])}, metrics.probability_of_improvement, reps=budget.bootstrap_reps
             )
-            out["probability_of_improvement"][key] = {
+            entry["probability_of_improvement"][key] = {
                 "point": float(prob[key]),
                 "ci95": [float(prob_ci[key][0][0]), float(prob_ci[key][1][0])],
+                "why": why,
             }
+        out["groups"][group] = entry
+    # the top-level figures of the first group, as before the suite (the tests and older readers use them)
+    first: dict[str, Any] = next(iter(out["groups"].values()), {})
+    out["presets"] = first.get("presets", {})
+    out["probability_of_improvement"] = first.get("probability_of_improvement", {})
     return out
 
 
-def aggregate_markdown(agg: dict[str, Any]) -> str:
-    lines = [
-        "| preset | IQM (95 % CI) | mean (95 % CI) | median (95 % CI) | P(preset > a3c) (95 % CI) |",
-        "|---|---|---|---|---|",
-    ]
-    for p, m in agg["presets"].items():
-        poi = agg["probability_of_improvement"].get(f"{p},{BASELINE}")
-        cells = [f"{m[k]['point']:.3f} ({m[k]['ci95'][0]:.3f} to {m[k]['ci95'][1]:.3f})" for k in ("iqm", "mean", "median")]
-        poi_cell = f"{poi['point']:.2f} ({poi['ci95'][0]:.2f} to {poi['ci95'][1]:.2f})" if poi else ""
-        lines.append(f"| {p} | {' | '.join(cells)} | {poi_cell} |")
-    return "\n".join(lines) + (
-        "\n\nScores normalised per environment as (score - random) / (reference - random): "
-        "CartPole-v0 (0, 200); Atari random and human scores (Agent57, Badia et al. 2020). "
-        "rliable stratified bootstrap, 5,000 resamples.\n"
+def aggregate_markdown(agg: dict[str, Any], budget: Budget | None = None) -> str:
+    lines: list[str] = []
+    for group, entry in agg.get("groups", {}).items():
+        if not entry["presets"]:
+            continue
+        lines += [
+            f"### {'All environments' if group == 'all' else group}: {', '.join(entry['envs'])}",
+            "",
+            "| algorithm | runs per task | IQM (95 % CI) | mean (95 % CI) | median (95 % CI) | optimality gap (95 % CI) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for p, m in entry["presets"].items():
+            cells = [
+                f"{m[k]['point']:.3f} ({m[k]['ci95'][0]:.3f} to {m[k]['ci95'][1]:.3f})"
+                for k in ("iqm", "mean", "median", "optimality_gap")
+            ]
+            lines.append(f"| {p} | {entry['runs_per_task'][p]} | {' | '.join(cells)} |")
+        if entry["probability_of_improvement"]:
+            lines += ["", "| P(X > Y) | X | Y | 95 % CI | what X changes |", "|---|---|---|---|---|"]
+            for key, v in entry["probability_of_improvement"].items():
+                x, y = key.split(",")
+                lines.append(f"| {v['point']:.2f} | {x} | {y} | {v['ci95'][0]:.2f} to {v['ci95'][1]:.2f} | {v['why']} |")
+        if entry.get("best_preset"):
+            lines.append(f"\nBest preset by IQM: `{entry['best_preset']}`.")
+        lines.append("")
+    norms = agg.get("normalisation", {})
+    described = "; ".join(f"{e} ({lo:.1f}, {hi:.1f}: {how})" for e, (lo, hi, how) in norms.items())
+    reps = budget.bootstrap_reps if budget is not None else 5000
+    lines.append(
+        "Scores normalised per environment as (score - random) / (reference - random): "
+        f"{described or 'none'}. Fixed: CartPole-v0 (0, 200); Atari random and human scores (Agent57, Badia et al. 2020). "
+        f"rliable stratified bootstrap, {reps:,} resamples. Optimality gap: the mean shortfall below a normalised "
+        "score of 1 (lower is better)."
     )
+    return "\n".join(lines) + "\n"
+
+
+def collapse_markdown(rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dict[str, Any]]) -> str:
+    """Runs whose final greedy score ends below :data:`COLLAPSE_FRACTION` of the way from random to the reference."""
+    lines = [
+        f"| algorithm | runs below {COLLAPSE_FRACTION:.0%} of the way from random to the reference | which |",
+        "|---|---|---|",
+    ]
+    for p in _algorithms(rows):
+        bad, total = [], 0
+        for env_id in budget.envs:
+            low, high, _ = normalisation(env_id, rows, randoms)
+            for r in rows:
+                if r["env_id"] == env_id and r["preset"] == p and r["status"] == "ok":
+                    total += 1
+                    if (r["eval_mean"] - low) / (high - low) < COLLAPSE_FRACTION:
+                        bad.append(f"{env_id} seed {r['seed']} ({r['eval_mean']:.1f})")
+        lines.append(f"| {p} | {len(bad)} of {total} | {', '.join(bad) or '-'} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_profiles(out: Path, rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dict[str, Any]]) -> Path | None:
+    """rliable's performance profiles (fraction of runs above each normalised score), one panel per group."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import library as rly
+
+    groups = {g: envs for g, envs in _groups(budget.envs).items() if normalised_scores(rows, envs, randoms)}
+    if not groups:
+        return None
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 4.2), dpi=110, squeeze=False)
+    taus = np.linspace(-0.25, 1.25, 61)
+    for ax, (group, envs) in zip(axes[0], groups.items(), strict=True):
+        scores = normalised_scores(rows, envs, randoms)
+        profiles, cis = rly.create_performance_profile(scores, taus, reps=min(budget.bootstrap_reps, 1000))
+        for p in scores:
+            (line,) = ax.plot(taus, profiles[p], label=p)
+            ax.fill_between(taus, cis[p][0], cis[p][1], color=line.get_color(), alpha=0.15)
+        ax.set_title(f"{'all environments' if group == 'all' else group} ({len(envs)} tasks)")
+        ax.set_xlabel("normalised score τ")
+        ax.set_ylabel("fraction of runs with score > τ")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Performance profiles (rliable), 95 % stratified bootstrap bands")
+    fig.tight_layout()
+    path = out / "profiles.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def plot_sample_efficiency(
+    out: Path, rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dict[str, Any]], points: int = 20
+) -> Path | None:
+    """
+    IQM over runs and tasks of the normalised training return (mean of the last 20 episodes) against the fraction
+    of each task's budget, with rliable's stratified bootstrap band; one panel per group.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import library as rly
+    from rliable import metrics
+
+    fractions = np.linspace(0.05, 1.0, points)
+    groups = _groups(budget.envs)
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 4.2), dpi=110, squeeze=False)
+    drawn = False
+    for ax, (group, envs) in zip(axes[0], groups.items(), strict=True):
+        curves: dict[str, np.ndarray] = {}
+        for p in _algorithms(rows):
+            per_task = []
+            for env_id in envs:
+                low, high, _ = normalisation(env_id, rows, randoms)
+                grid = fractions * budget.timesteps[env_id]
+                runs = []
+                for seed in budget.seeds_for(env_id):
+                    csv_file = run_path(out, env_id, p, seed).with_suffix(".csv")
+                    if csv_file.exists() and (episodes := read_episodes(csv_file)):
+                        runs.append((smoothed_curve(episodes, grid) - low) / (high - low))
+                per_task.append(runs)
+            n = min(len(r) for r in per_task)
+            if n:
+                curves[p] = np.nan_to_num(
+                    np.array([r[:n] for r in per_task]).transpose(1, 0, 2), nan=0.0
+                )  # (runs, tasks, points)
+        if not curves:
+            continue
+        drawn = True
+
+        def iqm_curve(x: np.ndarray) -> np.ndarray:
+            return np.array([metrics.aggregate_iqm(x[..., i]) for i in range(x.shape[-1])])
+
+        point, interval = rly.get_interval_estimates(curves, iqm_curve, reps=min(budget.bootstrap_reps, 500))
+        for p in curves:
+            (line,) = ax.plot(fractions, point[p], label=f"{p} ({curves[p].shape[0]} runs/task)")
+            ax.fill_between(fractions, interval[p][0], interval[p][1], color=line.get_color(), alpha=0.15)
+        budgets = sorted({budget.timesteps[e] for e in envs})
+        ax.set_xlabel("fraction of the budget (" + ", ".join(f"{b:,}" for b in budgets) + " env steps)")
+        ax.set_ylabel("IQM of the normalised training return")
+        ax.set_title(f"{'all environments' if group == 'all' else group}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    if not drawn:
+        plt.close(fig)
+        return None
+    fig.suptitle("Sample efficiency: IQM over runs and tasks, 95 % stratified bootstrap band")
+    fig.tight_layout()
+    path = out / "sample_efficiency.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
 
 
 def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) -> Path:
@@ -370,13 +702,13 @@ def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) 
             ax = axes[row][col]
             for preset in presets:
                 runs = []
-                for seed in budget.seeds:
+                for seed in budget.seeds_for(env_id):
                     csv_file = run_path(out, env_id, preset, seed).with_suffix(".csv")
-                    if csv_file.exists():
-                        runs.append(read_episodes(csv_file))
+                    if csv_file.exists() and (episodes := read_episodes(csv_file)):  # a run may end no episode
+                        runs.append(episodes)
                 if not runs:
                     continue
-                horizon = max(max(e[axis] for e in r) for r in runs if r)
+                horizon = max(max(e[axis] for e in r) for r in runs)
                 grid = np.linspace(0, horizon, 200)
                 curves = np.array([smoothed_curve(r, grid, axis=axis) for r in runs])
                 mean, low, high = curve_band(curves, rng)
@@ -388,7 +720,8 @@ def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) 
             ax.set_ylabel("training return (rolling mean of 20 episodes)")
             ax.grid(alpha=0.3)
             ax.legend(loc="lower right", fontsize=8)
-    fig.suptitle(f"{'Fig. 7' if name == 'fig7' else 'Fig. 8'} style: mean over seeds, 95 % bootstrap band")
+    title = {"fig7": "Fig. 7 style", "fig8": "Fig. 8 style"}.get(name, "Training curves")
+    fig.suptitle(f"{title}: mean over seeds, 95 % bootstrap band")
     fig.tight_layout()
     path = out / f"{name}.png"
     fig.savefig(path)
@@ -407,41 +740,61 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--presets",
         nargs="+",
-        default=list(PRESETS),
-        help=f"the paper's six (default) or any of {', '.join(ALL_PRESETS)}; --presets ladder: the ablation ladders",
+        default=None,
+        help=f"the budget's (the paper's six; medium: a3c, improved-indep and the peers) or any of "
+        f"{', '.join(ALL_PRESETS)}, and SB3's {', '.join(PEERS)}; --presets ladder: the ablation ladders",
     )
     parser.add_argument("--envs", nargs="+", default=None, help="subset of the budget's environments")
-    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="replace the budget's seeds")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="replace the budget's seeds (every env)")
     parser.add_argument("--timesteps", type=int, default=None, help="replace the budget's env steps per run")
-    parser.add_argument("--workers", type=int, default=2, help="learner processes per run (K)")
-    parser.add_argument("--out", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--workers", type=int, default=2, help="learner processes per run of a preset (K)")
+    parser.add_argument("--out", type=Path, default=None, help="results folder (default: benchmarks/results/table3[_BUDGET])")
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", message=".*CartPole-v0 is out of date.*")
 
     if args.budget not in BUDGETS:
         parser.error(f"unknown budget {args.budget!r}; accepted: {', '.join(BUDGETS)}")
-    if "ladder" in args.presets:  # every rung of both ladders, bottom to top (the shared lower rungs once)
-        rungs = [p.name for ladder in LADDERS.values() for p in ladder]
-        args.presets = list(dict.fromkeys(n for name in args.presets for n in (rungs if name == "ladder" else [name])))
-    for name in args.presets:
-        if name not in ALL_PRESETS:
-            parser.error(f"unknown preset {name!r}; accepted: ladder, {', '.join(ALL_PRESETS)}")
     budget = BUDGETS[args.budget]
+    presets = list(args.presets or budget.presets)
+    if "ladder" in presets:  # every rung of both ladders, bottom to top (the shared lower rungs once)
+        rungs = [p.name for ladder in LADDERS.values() for p in ladder]
+        presets = list(dict.fromkeys(n for name in presets for n in (rungs if name == "ladder" else [name])))
+    for name in presets:
+        if name not in ALL_PRESETS and name not in PEERS:
+            parser.error(f"unknown preset {name!r}; accepted: ladder, {', '.join(ALL_PRESETS)}, {', '.join(PEERS)}")
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
     envs = tuple(args.envs) if args.envs else budget.envs
     for env_id in envs:
-        if env_id not in NORMALISATION:
-            parser.error(f"unknown environment {env_id!r}; accepted: {', '.join(NORMALISATION)}")
-    seeds = tuple(args.seeds) if args.seeds else budget.seeds
+        if env_id not in ENVIRONMENTS:
+            parser.error(f"unknown environment {env_id!r}; accepted: {', '.join(ENVIRONMENTS)}")
+    missing_steps = [e for e in envs if args.timesteps is None and e not in budget.timesteps]
+    if missing_steps:
+        parser.error(f"budget {args.budget!r} has no env steps for {', '.join(missing_steps)}; pass --timesteps")
+    seeds = {e: tuple(args.seeds) if args.seeds else budget.seeds_for(e) for e in envs}
     timesteps = {e: args.timesteps or budget.timesteps[e] for e in envs}
-    budget = Budget(envs, seeds, timesteps, budget.expected, budget.bootstrap_reps)
-    args.out.mkdir(parents=True, exist_ok=True)
+    first = seeds[envs[0]]
+    budget = Budget(
+        envs,
+        first,
+        timesteps,
+        budget.expected,
+        budget.bootstrap_reps,
+        {e: s for e, s in seeds.items() if s != first},
+        tuple(presets),
+    )
+    out = args.out or (
+        RESULTS_DIR if args.budget in ("smoke", "quick", "paper") else RESULTS_DIR.with_name(f"table3_{args.budget}")
+    )
+    out.mkdir(parents=True, exist_ok=True)
 
     start = time.perf_counter()
+    randoms = random_scores(out, envs)
     records = []
     for env_id in envs:
-        for preset in args.presets:
-            for seed in seeds:
-                record = do_run(args.out, env_id, preset, seed, timesteps[env_id], args.workers)
+        for preset in presets:
+            for seed in seeds[env_id]:
+                record = do_run(out, env_id, preset, seed, timesteps[env_id], args.workers)
                 records.append(record)
                 if record["status"] == "ok":
                     print(
@@ -449,19 +802,25 @@ def main(argv: list[str] | None = None) -> int:
                         f"{record['steps_to_threshold']}, {record['wall_s']:.1f} s",
                         flush=True,
                     )
-    write_runs_csv(records, args.out / "runs.csv")
-    rows = read_runs_csv(args.out / "runs.csv")  # the tables come from the CSV, not from memory
+    write_runs_csv(records, out / "runs.csv")
+    rows = read_runs_csv(out / "runs.csv")  # the tables come from the CSV, not from memory
     table = table3_markdown(rows, budget)
-    agg = aggregate(rows, budget)
-    (args.out / "aggregate.json").write_text(json.dumps(agg, indent=1))
-    figures = [
-        plot_figure(args.out, name, tuple(p for p in presets if p in args.presets), budget)
-        for name, presets in FIGURES.items()
-    ]
+    agg = aggregate(rows, budget, randoms)
+    (out / "aggregate.json").write_text(json.dumps(agg, indent=1))
+    figures = [plot_figure(out, name, tuple(p for p in members if p in presets), budget) for name, members in FIGURES.items()]
+    if len(envs) > 1:
+        figures += [plot_figure(out, "curves", tuple(presets), budget)]
+        figures += [
+            f for f in (plot_profiles(out, rows, budget, randoms), plot_sample_efficiency(out, rows, budget, randoms)) if f
+        ]
+    peers_used = sorted({(r["preset"], r["env_id"], r.get("settings", "")) for r in records if r["preset"] in PEERS})
     info = provenance()
     report = "\n".join(
         [
             f"# Table III, budget `{args.budget}`",
+            "",
+            "With one learner, standard A3C is A2C (synchronous n-step actor-critic); "
+            f"these runs use {args.workers} learner process(es) per preset run.",
             "",
             table,
             "## Every preset (Fig. 7 and 8 ablations)",
@@ -469,12 +828,23 @@ def main(argv: list[str] | None = None) -> int:
             ablation_markdown(rows, budget),
             "## Aggregate statistics (rliable)",
             "",
-            aggregate_markdown(agg),
+            aggregate_markdown(agg, budget),
+            "## Collapsed runs",
+            "",
+            collapse_markdown(rows, budget, randoms),
+            *(
+                ["## How the peers were built", "", *(f"- {p} on {e}: {how}" for p, e, how in peers_used), ""]
+                if peers_used
+                else []
+            ),
             "## Runs",
             "",
-            f"Presets {', '.join(args.presets)}; environments {', '.join(envs)}; seeds {', '.join(map(str, seeds))}; "
-            "env steps "
-            f"per run {', '.join(f'{e}: {n:,}' for e, n in timesteps.items())}; {args.workers} learner processes per run. "
+            f"Presets {', '.join(presets)}; environments {', '.join(envs)}; seeds "
+            + "; ".join(f"{e}: {', '.join(map(str, seeds[e]))}" for e in envs)
+            + "; env steps per run "
+            f"{', '.join(f'{e}: {n:,}' for e, n in timesteps.items())}; {args.workers} learner processes per preset run "
+            "(the peers: one). MinAtar's episodes are cut at "
+            f"{MINATAR_MAX_EPISODE_STEPS:,} steps. "
             f"Per-run records: `runs/ENV/PRESET/seedN.json` and `.csv`; all runs: `runs.csv`. This invocation took "
             f"{time.perf_counter() - start:.0f} s (finished runs are skipped).",
             "",
@@ -483,7 +853,7 @@ def main(argv: list[str] | None = None) -> int:
             provenance_markdown(info),
         ]
     )
-    (args.out / "table3.md").write_text(report)
+    (out / "table3.md").write_text(report)
     print(report)
     print("figures:", ", ".join(str(f) for f in figures))
     return 0 if all(r["status"] == "ok" for r in records) else 1

@@ -37,6 +37,7 @@ def build_model(
     vec_env: str = "dummy",
     monitor_dir: str | Path | None = None,
     monitor_kwargs: dict[str, Any] | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> tuple[NoisyA3C, dict[str, Any]]:
     """
     A NoisyA3C model for ``env_id`` from the packaged rl-zoo hyperparameters and a preset.
@@ -53,6 +54,7 @@ def build_model(
     :param vec_env: ``"dummy"`` or ``"subproc"`` (see :func:`~sb3_noisy_a3c.common.envs.make_env`)
     :param monitor_dir: Folder of SB3's Monitor CSVs of the training envs (None: no file)
     :param monitor_kwargs: Further arguments of SB3's ``Monitor`` (see :func:`~sb3_noisy_a3c.common.envs.make_env`)
+    :param env_kwargs: Keyword arguments of ``gym.make`` (e.g. ``max_episode_steps``); not for ALE games
     :return: The model and the run settings (``n_envs``, ``n_timesteps``, ``policy``)
     """
     preset = get_preset(preset) if isinstance(preset, str) else preset
@@ -63,12 +65,16 @@ def build_model(
     policy, kwargs = preset.apply(str(run.get("policy", "NoisyMlpPolicy")), kwargs)
     kwargs.update(overrides)  # the caller's explicit choices win over the YAML and the preset
     n = n_envs or int(run.get("n_envs", 1))
-    env = make_env(env_id, n, seed, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs)
+    env = make_env(
+        env_id, n, seed, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs, env_kwargs=env_kwargs
+    )
     model = NoisyA3C(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, **kwargs)
     return model, run
 
 
-def evaluate(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int) -> tuple[float, float]:
+def evaluate(
+    model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None
+) -> tuple[float, float]:
     """
     Mean and std of the return of the greedy policy on the mean weights.
 
@@ -76,8 +82,9 @@ def evaluate(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int) -> t
     :param env_id: Environment id
     :param n_episodes: Number of evaluation episodes
     :param seed: Seed of the evaluation environment (distinct from training)
+    :param env_kwargs: Keyword arguments of ``gym.make``, as in training
     """
-    eval_env = make_env(env_id, 1, seed, evaluation=True)
+    eval_env = make_env(env_id, 1, seed, evaluation=True, env_kwargs=env_kwargs)
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_episodes, deterministic=True)
     eval_env.close()
     return float(mean), float(std)  # type: ignore[arg-type]  # floats unless return_episode_rewards
@@ -94,6 +101,7 @@ def run_one(
     progress_bar: bool = False,
     overrides: dict[str, Any] | None = None,
     n_envs: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> RunResult:
     """
     Train one preset with one seed, record its learning curve and evaluate it.
@@ -108,15 +116,16 @@ def run_one(
     :param progress_bar: Show SB3's progress bar
     :param overrides: Constructor arguments replacing the YAML's (e.g. ``n_workers``)
     :param n_envs: Environments per learner (default: the YAML's)
+    :param env_kwargs: Keyword arguments of ``gym.make`` of the training and evaluation envs
     """
-    model, run = build_model(env_id, preset, seed, hyperparams_file, overrides=overrides, n_envs=n_envs)
+    model, run = build_model(env_id, preset, seed, hyperparams_file, overrides=overrides, n_envs=n_envs, env_kwargs=env_kwargs)
     budget = int(timesteps if timesteps is not None else run.get("n_timesteps", 100_000))
     threshold = reward_threshold(env_id)
     recorder = EpisodeRecorder(threshold, stop=stop_at_threshold)
     start = time.perf_counter()
     model.learn(budget, callback=recorder, progress_bar=progress_bar)
     wall = time.perf_counter() - start
-    eval_mean, eval_std = evaluate(model, env_id, n_eval_episodes, seed + 10_000)
+    eval_mean, eval_std = evaluate(model, env_id, n_eval_episodes, seed + 10_000, env_kwargs)
     train_env = model.get_env()
     if train_env is not None:
         train_env.close()

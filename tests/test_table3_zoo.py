@@ -91,9 +91,9 @@ def test_a_crashed_run_is_recorded_and_reported_missing(tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--budget", "huge"], "unknown budget 'huge'; accepted: smoke, quick, paper"),
+        (["--budget", "huge"], "unknown budget 'huge'; accepted: smoke, quick, medium, paper"),
         (["--presets", "best"], "unknown preset 'best'; accepted: ladder, a3c, a3c-gae"),
-        (["--envs", "MountainCar-v0"], "unknown environment 'MountainCar-v0'; accepted: CartPole-v0"),
+        (["--envs", "Acrobot-v1"], "unknown environment 'Acrobot-v1'; accepted: CartPole-v0"),
     ],
 )
 def test_bad_names_list_the_accepted_ones(argv, message, capsys, tmp_path):

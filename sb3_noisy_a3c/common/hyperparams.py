@@ -40,7 +40,7 @@ def parse_value(key: str, value: Any) -> Any:
     Turn rl-zoo's string notations into Python values.
 
     ``"lin_0.001"`` becomes a linear schedule; ``policy_kwargs: "dict(net_arch=[64], activation_fn=nn.ReLU)"``
-    is evaluated with only ``dict``, ``nn``, ``th`` and ``RMSpropTFLike`` in scope.
+    is evaluated with only ``dict``, ``nn``, ``th``, ``RMSpropTFLike`` and ``MinAtarCNN`` in scope.
 
     :param key: The hyperparameter's name (for error messages)
     :param value: The value read from YAML
@@ -57,8 +57,10 @@ def parse_value(key: str, value: Any) -> Any:
             raise ValueError(f"policy_kwargs: cannot parse {value!r}: {exc.msg}") from None
         from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
 
-        # the names rl-zoo's own files use
-        names = {"dict": dict, "nn": nn, "th": th, "RMSpropTFLike": RMSpropTFLike}
+        from sb3_noisy_a3c.common.torch_layers import MinAtarCNN
+
+        # the names rl-zoo's own files use, and the package's features extractor for MinAtar's grids
+        names = {"dict": dict, "nn": nn, "th": th, "RMSpropTFLike": RMSpropTFLike, "MinAtarCNN": MinAtarCNN}
         allowed = (
             ast.Expression,
             ast.Call,

@@ -50,6 +50,42 @@ CartPole-v1:
   <<: *cartpole
   n_timesteps: !!float 3e5
 
+# The rest of the benchmark suite (benchmarks/table3.py --budget medium): rl-zoo's A2C blocks with noisy heads,
+# not tuned. LunarLander-v3: 8 envs, gamma 0.995, n_steps 5, linear learning rate from 8.3e-4, entropy 1e-5.
+LunarLander-v3:
+  n_envs: 8
+  n_timesteps: !!float 2e5
+  policy: 'NoisyMlpPolicy'
+  gamma: 0.995
+  n_steps: 5
+  learning_rate: lin_0.00083
+  ent_coef: 0.00001
+
+# rl-zoo's A2C block without its `normalize: true` (rl_zoo3's VecNormalize, which noisy-a3c train does not build):
+# the exploration test, where the reward is -1 a step until the car reaches the flag
+MountainCar-v0:
+  n_envs: 16
+  n_timesteps: !!float 1e6
+  policy: 'NoisyMlpPolicy'
+  ent_coef: 0.0
+
+# MinAtar (the `minatar` package, `pip install "sb3-noisy-a3c[bench]"`): 10x10 grids of C boolean channels.
+# rl-zoo's A2C Atari settings, as the `atari` block (16 envs, n_steps 5, ent 0.01, vf 0.25, RMSpropTFLike), with
+# MinAtar's small CNN (one 3x3 convolution, 16 filters, 128 units) as the features extractor; 5M steps is the
+# MinAtar paper's budget. Not tuned.
+minatar: &minatar
+  n_envs: 16
+  n_timesteps: !!float 5e6
+  policy: 'NoisyCnnPolicy'
+  ent_coef: 0.01
+  vf_coef: 0.25
+  policy_kwargs: "dict(features_extractor_class=MinAtarCNN, optimizer_class=RMSpropTFLike, optimizer_kwargs=dict(eps=1e-5))"
+MinAtar/Asterix-v1: *minatar
+MinAtar/Breakout-v1: *minatar
+MinAtar/Freeway-v1: *minatar
+MinAtar/Seaquest-v1: *minatar
+MinAtar/SpaceInvaders-v1: *minatar
+
 PongNoFrameskip-v4: *atari
 BreakoutNoFrameskip-v4: *atari
 

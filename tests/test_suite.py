@@ -1,0 +1,171 @@
+"""The benchmark suite: MinAtar's CNN, the YAML blocks of the suite's tasks, the SB3 peers, the suite's statistics."""
+
+import json
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecNormalize
+
+from benchmarks import peers, table3
+from sb3_noisy_a3c import NoisyA3C
+from sb3_noisy_a3c.common.envs import make_env
+from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
+from sb3_noisy_a3c.common.torch_layers import MinAtarCNN
+from sb3_noisy_a3c.noisy import NoisyLinear
+from sb3_noisy_a3c.presets import LADDERS
+
+
+def test_minatar_cnn_takes_channels_last_grids():
+    space = spaces.Box(0.0, 1.0, (10, 10, 4), dtype=bool)
+    net = MinAtarCNN(space)
+    x = th.rand(3, 10, 10, 4)
+    out = net(x)
+    assert out.shape == (3, 128) and net.features_dim == 128
+    # the same weights on the channels-first layout give the same features
+    first = MinAtarCNN(spaces.Box(0.0, 1.0, (4, 10, 10)), channels_last=False)
+    first.load_state_dict(net.state_dict())
+    assert th.allclose(first(x.permute(0, 3, 1, 2)), out, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("space", "message"),
+    [
+        (spaces.Box(0.0, 1.0, (100,)), "needs a 3-D Box observation space"),
+        (spaces.Discrete(3), "needs a 3-D Box observation space"),
+        (spaces.Box(0.0, 1.0, (2, 2, 4)), "needs a grid of at least 3x3"),
+    ],
+)
+def test_minatar_cnn_refuses_other_spaces(space, message):
+    with pytest.raises(ValueError, match=message):
+        MinAtarCNN(space)
+
+
+def test_minatar_blocks_build_a_noisy_cnn_policy():
+    run, kwargs = split_hyperparams(load_hyperparams("MinAtar/Breakout-v1"))
+    assert run["policy"] == "NoisyCnnPolicy" and kwargs["policy_kwargs"]["features_extractor_class"] is MinAtarCNN
+    env = make_env("MinAtar/Breakout-v1", 2, seed=0)
+    model = NoisyA3C(run["policy"], env, seed=0, **kwargs)
+    assert isinstance(model.policy.features_extractor, MinAtarCNN)
+    assert isinstance(model.policy.action_net, NoisyLinear)
+    model.learn(40)
+    assert model.num_timesteps >= 40
+    env.close()
+    for game in ("Asterix", "Freeway", "Seaquest", "SpaceInvaders"):
+        assert load_hyperparams(f"MinAtar/{game}-v1")["policy_kwargs"]["features_extractor_class"] is MinAtarCNN
+
+
+def test_suite_blocks_follow_rl_zoos_a2c():
+    lunar = load_hyperparams("LunarLander-v3")
+    assert (lunar["n_envs"], lunar["gamma"], lunar["n_steps"], lunar["ent_coef"]) == (8, 0.995, 5, 1e-5)
+    assert lunar["learning_rate"](1.0) == pytest.approx(8.3e-4)
+    assert load_hyperparams("MountainCar-v0")["n_envs"] == 16
+
+
+def test_peers_read_rl_zoos_blocks():
+    a2c = peers.peer_settings("sb3-a2c", "LunarLander-v3")
+    assert a2c.n_envs == 8 and a2c.kwargs["gamma"] == 0.995 and "rl-zoo's a2c.yml `LunarLander-v3` block" in a2c.source
+    mc = peers.peer_settings("sb3-ppo", "MountainCar-v0")
+    assert mc.normalize == {"gamma": 0.99} and "VecNormalize" in mc.source
+    minatar = peers.peer_settings("sb3-ppo", "MinAtar/Breakout-v1")
+    assert minatar.policy == "CnnPolicy" and minatar.kwargs["policy_kwargs"]["features_extractor_class"] is MinAtarCNN
+    assert "`atari` block (rl-zoo has no MinAtar/Breakout-v1 block)" in minatar.source
+    none = peers.peer_settings("sb3-ppo", "CartPole-v0")  # rl-zoo has no CartPole-v0 block
+    assert none.kwargs == {} and none.n_envs == 16 and "SB3's defaults (rl-zoo has no ppo.yml block)" in none.source
+    with pytest.raises(ValueError, match="Unknown peer 'sb3-dqn'; accepted: sb3-a2c, sb3-ppo"):
+        peers.peer_settings("sb3-dqn", "CartPole-v1")
+
+
+def test_normalize_accepts_rl_zoos_forms():
+    assert peers._normalize_kwargs(True) == {}
+    assert peers._normalize_kwargs(False) is None
+    assert peers._normalize_kwargs("{'norm_obs': True, 'norm_reward': False}") == {"norm_obs": True, "norm_reward": False}
+    with pytest.raises(ValueError, match="bool or a dict"):
+        peers._normalize_kwargs(3)
+
+
+def test_a_normalised_peer_is_evaluated_on_the_training_statistics(monkeypatch):
+    seen = {}
+    real = peers.evaluate_policy
+
+    def spy(model, env, **kwargs):
+        seen["env"] = env
+        return real(model, env, **kwargs)
+
+    monkeypatch.setattr(peers, "evaluate_policy", spy)
+    result, settings = peers.run_peer("MountainCar-v0", "sb3-a2c", 0, 400, n_eval_episodes=1)
+    assert settings.normalize is not None and result.timesteps >= 400
+    env = seen["env"]
+    assert isinstance(env, VecNormalize) and not env.training and not env.norm_reward
+    assert np.all(env.obs_rms.count > 1)  # the training envs' statistics, not a fresh VecNormalize's
+
+
+def test_improvement_pairs_name_every_rung_and_the_peers():
+    ladder = [p.name for p in LADDERS["independent"]]
+    pairs = table3.improvement_pairs([*ladder, "a3c", "sb3-a2c", "sb3-ppo"], best="ladder-averaged")
+    rungs = [(x, y) for x, y, why in pairs if why.startswith("rung")]
+    assert rungs == list(zip(ladder[1:], ladder[:-1], strict=True))
+    assert ("ladder-averaged", "sb3-a2c", "best preset over a peer") in pairs
+    assert ("ladder-averaged", "sb3-ppo", "best preset over a peer") in pairs
+    assert all(y != x for x, y, _ in pairs)
+
+
+def test_normalisation_sources():
+    rows = [{"env_id": "MinAtar/Breakout-v1", "status": "ok", "eval_mean": v} for v in (3.0, 7.5)]
+    randoms = {"MinAtar/Breakout-v1": {"score": 0.5}, "CartPole-v1": {"score": 22.0}}
+    assert table3.normalisation("CartPole-v0", rows, randoms)[:2] == (0.0, 200.0)
+    assert table3.normalisation("CartPole-v1", rows, randoms)[:2] == (22.0, 475.0)
+    low, high, how = table3.normalisation("MinAtar/Breakout-v1", rows, randoms)
+    assert (low, high) == (0.5, 7.5) and "best final score" in how
+
+
+def test_suite_smoke_writes_the_statistics_and_figures(tmp_path):
+    argv = [
+        "--budget",
+        "medium",
+        "--envs",
+        "CartPole-v1",
+        "MinAtar/Breakout-v1",
+        "--presets",
+        "a3c",
+        "sb3-a2c",
+        "--timesteps",
+        "400",
+        "--seeds",
+        "100",
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path),
+    ]
+    assert table3.main(argv) == 0
+    for name in ("table3.md", "aggregate.json", "curves.png", "profiles.png", "sample_efficiency.png", "random_scores.json"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    record = json.loads((tmp_path / "runs" / "MinAtar" / "Breakout-v1" / "sb3-a2c" / "seed100.json").read_text())
+    assert record["status"] == "ok" and record["update"] == "sb3" and "`atari` block" in record["settings"]
+    assert record["env_kwargs"] == {"max_episode_steps": table3.MINATAR_MAX_EPISODE_STEPS}
+    agg = json.loads((tmp_path / "aggregate.json").read_text())
+    assert set(agg["groups"]) == {"all", "classic control", "MinAtar"}
+    assert set(agg["groups"]["all"]["presets"]) == {"a3c", "sb3-a2c"}
+    assert "a3c,sb3-a2c" in agg["groups"]["all"]["probability_of_improvement"]
+    report = (tmp_path / "table3.md").read_text()
+    assert "## Collapsed runs" in report and "## How the peers were built" in report
+    assert "With one learner, standard A3C is A2C" in report
+    randoms = json.loads((tmp_path / "random_scores.json").read_text())
+    assert 10 < randoms["CartPole-v1"]["score"] < 40  # a uniform random policy balances ~22 steps
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--presets", "sb3-dqn"], "unknown preset 'sb3-dqn'; accepted: ladder, a3c"),
+        (["--envs", "Acrobot-v1"], "unknown environment 'Acrobot-v1'; accepted: CartPole-v0, CartPole-v1"),
+        (["--workers", "0"], "--workers must be >= 1, got 0"),
+        (["--budget", "quick", "--envs", "LunarLander-v3"], "budget 'quick' has no env steps for LunarLander-v3"),
+    ],
+)
+def test_suite_refuses_bad_input(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit):
+        table3.main([*argv, "--out", str(tmp_path)])
+    assert message in capsys.readouterr().err
