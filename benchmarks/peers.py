@@ -143,6 +143,7 @@ def run_peer(
     timesteps: int,
     n_eval_episodes: int = 20,
     env_kwargs: dict[str, Any] | None = None,
+    n_eval_envs: int = 1,
 ) -> tuple[RunResult, PeerSettings]:
     """
     Train a peer with one seed, record its training episodes and evaluate its greedy policy.
@@ -153,6 +154,7 @@ def run_peer(
     :param timesteps: Env steps
     :param n_eval_episodes: Evaluation episodes of the final policy
     :param env_kwargs: Keyword arguments of ``gym.make`` of the training and evaluation envs
+    :param n_eval_envs: Evaluation envs stepped together (as :func:`sb3_noisy_a3c.experiments.evaluate`)
     :return: The run and the settings it used
     """
     settings = peer_settings(peer, env_id)
@@ -166,7 +168,7 @@ def run_peer(
     start = time.perf_counter()
     model.learn(timesteps, callback=recorder)
     wall = time.perf_counter() - start
-    eval_env = make_env(env_id, 1, seed + 10_000, evaluation=True, env_kwargs=env_kwargs)
+    eval_env = make_env(env_id, n_eval_envs, seed + 10_000, evaluation=True, env_kwargs=env_kwargs)
     if isinstance(env, VecNormalize):  # the training statistics, frozen; the true rewards
         eval_env = VecNormalize(
             eval_env, training=False, norm_obs=env.norm_obs, norm_reward=False, clip_obs=env.clip_obs, epsilon=env.epsilon

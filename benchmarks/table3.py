@@ -100,6 +100,14 @@ def eval_episodes(env_id: str) -> int:
     return EVAL_EPISODES.get(env_id, 20)
 
 
+def eval_envs(env_id: str) -> int:
+    """
+    Evaluation envs stepped together: 10 on the suite's tasks, whose greedy episodes can last 1,000 steps
+    (a lander that hovers) or more; 1 on CartPole-v0 and Atari, as the paper's runs were evaluated.
+    """
+    return 10 if env_id in CLASSIC or env_id in MINATAR else 1
+
+
 @dataclass(frozen=True)
 class Budget:
     """
@@ -140,9 +148,10 @@ BUDGETS: dict[str, Budget] = {
     "medium": Budget(
         (*CLASSIC, *MINATAR),
         (100, 101, 102, 103, 104),
-        {"CartPole-v1": 100_000, "LunarLander-v3": 200_000, "MountainCar-v0": 200_000, **{e: 200_000 for e in MINATAR}},
-        "about 3 hours on 2 cores: the ladder's ends (a3c, improved-indep) and the SB3 peers, 5 seeds on classic "
-        "control and 3 on MinAtar (--presets ladder sb3-a2c sb3-ppo for every rung, about 3x longer)",
+        {e: 100_000 for e in (*CLASSIC, *MINATAR)},
+        "about 3 hours on 2 cores: 120 runs of 100k steps, a3c and improved-indep (2 learners each) and the SB3 "
+        "peers, 5 seeds on classic control and 3 on MinAtar (a training run takes 25-250 s here: SB3 PPO on MinAtar "
+        "the longest); --presets ladder sb3-a2c sb3-ppo, every rung, takes about 2.5x that",
         bootstrap_reps=2000,
         env_seeds={e: (100, 101, 102) for e in MINATAR},
         presets=("a3c", "improved-indep", *PEERS),
@@ -157,20 +166,25 @@ BUDGETS: dict[str, Budget] = {
 }
 
 
-def random_score(env_id: str, episodes: int = RANDOM_EPISODES, seed: int = 0) -> float:
+def random_score(env_id: str, episodes: int = RANDOM_EPISODES, seed: int = 0, max_steps: int = 100_000) -> float:
     """
-    Mean return of the uniform random policy (the low end of the score normalisation).
+    Mean return of the uniform random policy (the low end of the score normalisation), over ``episodes`` episodes
+    or, for games whose random episodes are long (Freeway: 2,500 steps), those finished within ``max_steps`` env
+    steps (at least 10).
 
     :param env_id: Gymnasium environment id (not an ALE game: they have published random scores)
     :param episodes: Episodes
-    :param seed: Seed of the env and of the actions
+    :param seed: Seed of the envs (10 of them, seeds ``seed`` to ``seed + 9``) and of the actions
+    :param max_steps: Env steps after which the episodes finished so far are enough
     """
-    env = make_env(env_id, 1, seed, evaluation=True, env_kwargs=env_kwargs(env_id))
+    env = make_env(env_id, 10, seed, evaluation=True, env_kwargs=env_kwargs(env_id))
     env.action_space.seed(seed)
     returns: list[float] = []
     env.reset()
-    while len(returns) < episodes:
-        _, _, _, infos = env.step(np.array([env.action_space.sample()]))
+    steps = 0
+    while len(returns) < episodes and not (steps >= max_steps and len(returns) >= 10):
+        _, _, _, infos = env.step(np.array([env.action_space.sample() for _ in range(env.num_envs)]))
+        steps += env.num_envs
         returns += [float(info["episode"]["r"]) for info in infos if "episode" in info]
     env.close()
     return float(np.mean(returns))
@@ -185,7 +199,7 @@ def random_scores(out: Path, envs: tuple[str, ...]) -> dict[str, dict[str, Any]]
     known: dict[str, dict[str, Any]] = json.loads(path.read_text()) if path.exists() else {}
     missing = [e for e in envs if e not in NORMALISATION and e not in known]
     for env_id in missing:
-        known[env_id] = {"score": random_score(env_id), "episodes": RANDOM_EPISODES, "seed": 0, "provenance": provenance()}
+        known[env_id] = {"score": random_score(env_id), "seed": 0, "provenance": provenance()}
     if missing:
         path.write_text(json.dumps(known, indent=1))
     return known
@@ -247,11 +261,13 @@ def do_run(out: Path, env_id: str, preset: str, seed: int, timesteps: int, worke
         "n_envs_per_learner": n_envs,
         "settings": settings,
         "env_kwargs": env_kwargs(env_id),
+        "eval_episodes": eval_episodes(env_id),
+        "eval_envs": eval_envs(env_id),
         "provenance": provenance(),
     }
     try:
         if peer:
-            result, _ = run_peer(env_id, preset, seed, timesteps, eval_episodes(env_id), env_kwargs(env_id))
+            result, _ = run_peer(env_id, preset, seed, timesteps, eval_episodes(env_id), env_kwargs(env_id), eval_envs(env_id))
         else:
             result = run_one(
                 env_id,
@@ -262,6 +278,7 @@ def do_run(out: Path, env_id: str, preset: str, seed: int, timesteps: int, worke
                 overrides={"n_workers": workers},
                 n_envs=n_envs,
                 env_kwargs=env_kwargs(env_id),
+                n_eval_envs=eval_envs(env_id),
             )
     except Exception as exc:  # recorded, reported as missing, retried on the next invocation
         record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
@@ -459,22 +476,45 @@ def normalised_scores(
     return scores
 
 
+#: Rungs of the ladders that are presets of the paper (the same settings): the harness runs them once, under the
+#: paper's names
+RUNG_ALIASES: dict[str, str] = {
+    "ladder-a3c": "a3c",
+    "ladder-std": "a3c-gae",
+    "ladder-averaged": "improved-indep",
+    "ladder-averaged-fact": "improved-fact",
+}
+
+
+def expand_presets(names: list[str] | tuple[str, ...]) -> list[str]:
+    """
+    The presets to run: ``ladder`` stands for every rung of both ladders, bottom to top (the shared lower rungs
+    once), and an end rung runs under its paper name (:data:`RUNG_ALIASES`); each name once, in order.
+    """
+    rungs = [p.name for ladder in LADDERS.values() for p in ladder]
+    expanded = [n for name in names for n in (rungs if name == "ladder" else [name])]
+    return list(dict.fromkeys(RUNG_ALIASES.get(n, n) for n in expanded))
+
+
 def improvement_pairs(algorithms: list[str], best: str | None) -> list[tuple[str, str, str]]:
     """
-    (X, Y, why) for the probabilities of improvement P(X > Y) the report gives: every preset over ``a3c``, every
-    rung of a ladder over the rung below it, and the best preset over each SB3 peer.
+    (X, Y, why) for the probabilities of improvement P(X > Y) the report gives: every rung of a ladder over the
+    rung below it, every preset over ``a3c``, and the best preset over each SB3 peer (each pair once).
     """
-    pairs: list[tuple[str, str, str]] = []
-    for p in algorithms:
-        if p != BASELINE and p not in PEERS and BASELINE in algorithms:
-            pairs.append((p, BASELINE, "over standard A3C"))
+    pairs: dict[tuple[str, str], str] = {}
     for ladder in LADDERS.values():
         for below, rung in itertools.pairwise(ladder):
-            if below.name in algorithms and rung.name in algorithms:
-                pairs.append((rung.name, below.name, f"rung: {rung.change}"))
+            x, y = RUNG_ALIASES.get(rung.name, rung.name), RUNG_ALIASES.get(below.name, below.name)
+            if x in algorithms and y in algorithms:
+                pairs.setdefault((x, y), f"rung: {rung.change}")
+    for p in algorithms:
+        if p != BASELINE and p not in PEERS and BASELINE in algorithms:
+            pairs.setdefault((p, BASELINE), "over standard A3C")
     if best is not None:
-        pairs += [(best, peer, "best preset over a peer") for peer in PEERS if peer in algorithms]
-    return list(dict.fromkeys(pairs))
+        for peer in PEERS:
+            if peer in algorithms and peer != best:
+                pairs.setdefault((best, peer), "best preset over a peer")
+    return [(x, y, why) for (x, y), why in pairs.items()]
 
 
 def aggregate(rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
@@ -755,10 +795,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.budget not in BUDGETS:
         parser.error(f"unknown budget {args.budget!r}; accepted: {', '.join(BUDGETS)}")
     budget = BUDGETS[args.budget]
-    presets = list(args.presets or budget.presets)
-    if "ladder" in presets:  # every rung of both ladders, bottom to top (the shared lower rungs once)
-        rungs = [p.name for ladder in LADDERS.values() for p in ladder]
-        presets = list(dict.fromkeys(n for name in presets for n in (rungs if name == "ladder" else [name])))
+    presets = expand_presets(args.presets or budget.presets)
     for name in presets:
         if name not in ALL_PRESETS and name not in PEERS:
             parser.error(f"unknown preset {name!r}; accepted: ladder, {', '.join(ALL_PRESETS)}, {', '.join(PEERS)}")

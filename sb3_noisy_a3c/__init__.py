@@ -2,6 +2,7 @@
 
 from sb3_noisy_a3c.a3c import NoisyA3C, NonFiniteLossError
 from sb3_noisy_a3c.common.atari import AtariVecEnv, make_atari_vec_env
+from sb3_noisy_a3c.common.torch_layers import MinAtarCNN
 from sb3_noisy_a3c.noisy import NoiseConfig, NoisyLinear
 from sb3_noisy_a3c.policies import (
     NoisyActorCriticCnnPolicy,
@@ -17,6 +18,7 @@ from sb3_noisy_a3c.version import __version__
 
 __all__ = [
     "AtariVecEnv",
+    "MinAtarCNN",
     "NoiseConfig",
     "NoisyA3C",
     "NoisyActorCriticCnnPolicy",

@@ -73,7 +73,12 @@ def build_model(
 
 
 def evaluate(
-    model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None
+    model: BaseAlgorithm,
+    env_id: str,
+    n_episodes: int,
+    seed: int,
+    env_kwargs: dict[str, Any] | None = None,
+    n_envs: int = 1,
 ) -> tuple[float, float]:
     """
     Mean and std of the return of the greedy policy on the mean weights.
@@ -81,10 +86,12 @@ def evaluate(
     :param model: Trained model
     :param env_id: Environment id
     :param n_episodes: Number of evaluation episodes
-    :param seed: Seed of the evaluation environment (distinct from training)
+    :param seed: Seed of the evaluation environment (distinct from training); copy i gets ``seed + i``
     :param env_kwargs: Keyword arguments of ``gym.make``, as in training
+    :param n_envs: Evaluation envs stepped together (one batched forward pass a step; SB3's ``evaluate_policy``
+        shares the episodes among them), for tasks whose episodes are long
     """
-    eval_env = make_env(env_id, 1, seed, evaluation=True, env_kwargs=env_kwargs)
+    eval_env = make_env(env_id, n_envs, seed, evaluation=True, env_kwargs=env_kwargs)
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_episodes, deterministic=True)
     eval_env.close()
     return float(mean), float(std)  # type: ignore[arg-type]  # floats unless return_episode_rewards
@@ -102,6 +109,7 @@ def run_one(
     overrides: dict[str, Any] | None = None,
     n_envs: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
+    n_eval_envs: int = 1,
 ) -> RunResult:
     """
     Train one preset with one seed, record its learning curve and evaluate it.
@@ -117,6 +125,7 @@ def run_one(
     :param overrides: Constructor arguments replacing the YAML's (e.g. ``n_workers``)
     :param n_envs: Environments per learner (default: the YAML's)
     :param env_kwargs: Keyword arguments of ``gym.make`` of the training and evaluation envs
+    :param n_eval_envs: Evaluation envs stepped together (see :func:`evaluate`)
     """
     model, run = build_model(env_id, preset, seed, hyperparams_file, overrides=overrides, n_envs=n_envs, env_kwargs=env_kwargs)
     budget = int(timesteps if timesteps is not None else run.get("n_timesteps", 100_000))
@@ -125,7 +134,7 @@ def run_one(
     start = time.perf_counter()
     model.learn(budget, callback=recorder, progress_bar=progress_bar)
     wall = time.perf_counter() - start
-    eval_mean, eval_std = evaluate(model, env_id, n_eval_episodes, seed + 10_000, env_kwargs)
+    eval_mean, eval_std = evaluate(model, env_id, n_eval_episodes, seed + 10_000, env_kwargs, n_eval_envs)
     train_env = model.get_env()
     if train_env is not None:
         train_env.close()

@@ -523,6 +523,19 @@ def test_hogwild_shares_adam_statistics_too():
     assert min(float(s["step"]) for s in states) >= 512 // (4 * 8) - 2  # both workers advanced the shared count
 
 
+@pytest.mark.parametrize("update", ["async", "averaged"])
+def test_optimizers_from_outside_torch_train_in_parallel(update):
+    # the Atari and MinAtar blocks' optimizer; a worker's loaded optimizer carries torch's own flags in `defaults`
+    from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
+
+    env = make_vec_env("CartPole-v1", n_envs=4, seed=0)
+    kwargs = {**TINY, "optimizer_class": RMSpropTFLike, "optimizer_kwargs": dict(eps=1e-5)}
+    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, update=update, n_steps=8, seed=0, policy_kwargs=kwargs)
+    model.learn(512)
+    assert model.num_timesteps >= 512
+    assert isinstance(model.policy.optimizer, RMSpropTFLike)
+
+
 def test_cli_trains_with_two_workers(tmp_path, capsys):
     from sb3_noisy_a3c.cli import main
 

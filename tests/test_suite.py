@@ -102,13 +102,21 @@ def test_a_normalised_peer_is_evaluated_on_the_training_statistics(monkeypatch):
 
 
 def test_improvement_pairs_name_every_rung_and_the_peers():
-    ladder = [p.name for p in LADDERS["independent"]]
-    pairs = table3.improvement_pairs([*ladder, "a3c", "sb3-a2c", "sb3-ppo"], best="ladder-averaged")
+    ladder = [table3.RUNG_ALIASES.get(p.name, p.name) for p in LADDERS["independent"]]
+    assert ladder[0] == "a3c" and ladder[-1] == "improved-indep"  # the ends are the paper's presets
+    pairs = table3.improvement_pairs([*ladder, "sb3-a2c", "sb3-ppo"], best="improved-indep")
     rungs = [(x, y) for x, y, why in pairs if why.startswith("rung")]
     assert rungs == list(zip(ladder[1:], ladder[:-1], strict=True))
-    assert ("ladder-averaged", "sb3-a2c", "best preset over a peer") in pairs
-    assert ("ladder-averaged", "sb3-ppo", "best preset over a peer") in pairs
-    assert all(y != x for x, y, _ in pairs)
+    assert ("improved-indep", "sb3-a2c", "best preset over a peer") in pairs
+    assert ("improved-indep", "sb3-ppo", "best preset over a peer") in pairs
+    assert len({(x, y) for x, y, _ in pairs}) == len(pairs) and all(y != x for x, y, _ in pairs)
+
+
+def test_the_ladders_end_rungs_run_as_the_papers_presets():
+    ran = table3.expand_presets(["ladder", "ladder-a3c", "sb3-a2c"])
+    assert ran[0] == "a3c" and "ladder-a3c" not in ran and "ladder-averaged" not in ran
+    assert ran.count("a3c") == 1 and {"a3c-gae", "improved-indep", "improved-fact"} <= set(ran)
+    assert len(ran) == 10 and ran[-1] == "sb3-a2c"  # 6 rungs of independent noise, 3 more of factorised, a peer
 
 
 def test_normalisation_sources():

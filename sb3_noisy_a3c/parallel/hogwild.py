@@ -19,6 +19,7 @@ after its end (as in one process), not at whichever step the main process happen
 from __future__ import annotations
 
 import contextlib
+import inspect
 import queue
 import time
 import warnings
@@ -95,6 +96,18 @@ def share_optimizer_state(optimizer: th.optim.Optimizer) -> list[dict[str, Any]]
     return states
 
 
+def _constructor_defaults(optimizer: th.optim.Optimizer) -> dict[str, Any]:
+    """
+    The optimizer's ``defaults`` that its class's constructor accepts. ``load_state_dict`` (a worker loads the
+    model's) adds torch's own flags, such as ``differentiable``, to ``defaults``, which optimizers written outside
+    torch (SB3's ``RMSpropTFLike``, rl-zoo's Atari optimizer) do not take.
+    """
+    parameters = inspect.signature(type(optimizer).__init__).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
+        return dict(optimizer.defaults)
+    return {k: v for k, v in optimizer.defaults.items() if k in parameters}
+
+
 class _HogwildStep:
     """A worker's optimizer step: its gradients go to the shared weights, through the shared optimizer
     (a :class:`~sb3_noisy_a3c.parallel.protocol.ParallelContext` that reduces nothing).
@@ -109,7 +122,7 @@ class _HogwildStep:
     ) -> None:
         self.local_optimizer = local_optimizer
         self.shared_params = shared_params
-        self.optimizer = type(local_optimizer)(shared_params, **local_optimizer.defaults)
+        self.optimizer = type(local_optimizer)(shared_params, **_constructor_defaults(local_optimizer))
         for param, state in zip(shared_params, shared_states, strict=True):
             self.optimizer.state[param] = state
 
