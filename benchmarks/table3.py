@@ -224,7 +224,8 @@ def normalisation(env_id: str, rows: list[dict[str, Any]], randoms: dict[str, di
     if threshold is not None:
         return low, threshold, "random policy (measured) to the reward threshold"
     best = max((r["eval_mean"] for r in rows if r["env_id"] == env_id and r["status"] == "ok"), default=low + 1.0)
-    return low, max(best, low + 1e-6), "random policy (measured) to the best final score of the suite's runs"
+    # a game where no run beats the random policy yet would divide by ~0: one point is MinAtar's scoring unit
+    return low, max(best, low + 1.0), "random policy (measured) to the best final score of the suite's runs (>= random + 1)"
 
 
 def run_path(out: Path, env_id: str, preset: str, seed: int) -> Path:
@@ -664,12 +665,25 @@ def plot_profiles(out: Path, rows: list[dict[str, Any]], budget: Budget, randoms
     return path
 
 
+def _held(curve: np.ndarray) -> np.ndarray:
+    """A curve whose gaps (NaN) hold the last value before them, and 0 (the random policy) before the first one."""
+    held = curve.copy()
+    last = 0.0
+    for i, value in enumerate(held):
+        if np.isnan(value):
+            held[i] = last
+        else:
+            last = value
+    return held
+
+
 def plot_sample_efficiency(
     out: Path, rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dict[str, Any]], points: int = 20
 ) -> Path | None:
     """
     IQM over runs and tasks of the normalised training return (mean of the last 20 episodes) against the fraction
-    of each task's budget, with rliable's stratified bootstrap band; one panel per group.
+    of each task's budget, with rliable's stratified bootstrap band; one panel per group. Between episodes a run's
+    curve holds its last value, and before its first episode it counts as the random policy (0).
     """
     import matplotlib
 
@@ -692,14 +706,14 @@ def plot_sample_efficiency(
                 runs = []
                 for seed in budget.seeds_for(env_id):
                     csv_file = run_path(out, env_id, p, seed).with_suffix(".csv")
-                    if csv_file.exists() and (episodes := read_episodes(csv_file)):
-                        runs.append((smoothed_curve(episodes, grid) - low) / (high - low))
+                    if csv_file.exists():  # a finished run (its CSV may hold no episode: Freeway's last 2,500 steps)
+                        episodes = read_episodes(csv_file)
+                        curve = smoothed_curve(episodes, grid) if episodes else np.full(len(grid), np.nan)
+                        runs.append(_held((curve - low) / (high - low)))
                 per_task.append(runs)
             n = min(len(r) for r in per_task)
             if n:
-                curves[p] = np.nan_to_num(
-                    np.array([r[:n] for r in per_task]).transpose(1, 0, 2), nan=0.0
-                )  # (runs, tasks, points)
+                curves[p] = np.array([r[:n] for r in per_task]).transpose(1, 0, 2)  # (runs, tasks, points)
         if not curves:
             continue
         drawn = True

@@ -126,6 +126,8 @@ def test_normalisation_sources():
     assert table3.normalisation("CartPole-v1", rows, randoms)[:2] == (22.0, 475.0)
     low, high, how = table3.normalisation("MinAtar/Breakout-v1", rows, randoms)
     assert (low, high) == (0.5, 7.5) and "best final score" in how
+    worse = [{"env_id": "MinAtar/Breakout-v1", "status": "ok", "eval_mean": 0.2}]  # no run beats random yet
+    assert table3.normalisation("MinAtar/Breakout-v1", worse, randoms)[:2] == (0.5, 1.5)
 
 
 def test_suite_smoke_writes_the_statistics_and_figures(tmp_path):
@@ -177,3 +179,8 @@ def test_suite_refuses_bad_input(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit):
         table3.main([*argv, "--out", str(tmp_path)])
     assert message in capsys.readouterr().err
+
+
+def test_sample_efficiency_curves_hold_their_last_value():
+    held = table3._held(np.array([np.nan, 0.5, np.nan, 0.7, np.nan]))
+    assert held.tolist() == [0.0, 0.5, 0.5, 0.7, 0.7]  # before the first episode: the random policy's 0
