@@ -31,6 +31,7 @@ NOT_IMPORTED = {
     "h5py": "robosuite imports it without declaring it",
     "box2d": "LunarLander, built by gymnasium (benchmarks/defaults.py)",
     "pygame": "LunarLander's rendering, imported by gymnasium's Box2D envs",
+    "minatar": "MinAtar's games (benchmarks/table3.py --budget medium), registered through its gymnasium entry point",
     "moviepy": "rl_zoo3's record_video (noisy-a3c zoo record-video) writes its MP4 through gymnasium's RecordVideo",
     "imageio-ffmpeg": "the ffmpeg binary behind moviepy's MP4 writer and imageio's MP4 reader",
 }
