@@ -179,6 +179,14 @@ def ablation_ladder() -> list[Rung]:
     rungs.append(
         _step(
             defaults,
+            "defaults+fact",
+            "from deepmind-init: factorised noise (NoisyNet-A3C's choice, sigma 0.5 / sqrt(inputs)) instead of independent",
+            policy_kwargs={"noise_type": "factorized"},
+        )
+    )
+    rungs.append(
+        _step(
+            defaults,
             "defaults+sb3-mu",
             "from deepmind-init: the heads' mean weights from SB3's orthogonal init (action gain 0.01, value 1)",
             policy_kwargs={"mu_init": "sb3"},
