@@ -2,6 +2,7 @@
 
     python -m benchmarks.table3 --budget quick      # CartPole-v0, all six presets, 5 seeds (minutes)
     python -m benchmarks.table3 --budget medium     # the suite: classic control and MinAtar, with SB3 peers (hours)
+    python -m benchmarks.table3 --budget medium --report   # its tables and figures from the runs on disk so far
     python -m benchmarks.table3 --budget paper      # + Pong and Breakout at 10M steps (days, see --help)
 
 The suite (``medium``) is where the variants separate and nothing saturates: CartPole-v1, LunarLander-v3 and
@@ -803,6 +804,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timesteps", type=int, default=None, help="replace the budget's env steps per run")
     parser.add_argument("--workers", type=int, default=2, help="learner processes per run of a preset (K)")
     parser.add_argument("--out", type=Path, default=None, help="results folder (default: benchmarks/results/table3[_BUDGET])")
+    parser.add_argument(
+        "--report",
+        action="store_true",
+        help="write the tables and figures from the runs on disk; run nothing (the rest count as missing)",
+    )
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", message=".*CartPole-v0 is out of date.*")
 
@@ -845,6 +851,12 @@ def main(argv: list[str] | None = None) -> int:
     for env_id in envs:
         for preset in presets:
             for seed in seeds[env_id]:
+                if args.report:
+                    record_file = run_path(out, env_id, preset, seed).with_suffix(".json")
+                    missing = {"env_id": env_id, "preset": preset, "seed": seed, "status": "missing"}
+                    record = json.loads(record_file.read_text()) if record_file.exists() else missing
+                    records.append(record)
+                    continue
                 record = do_run(out, env_id, preset, seed, timesteps[env_id], args.workers)
                 records.append(record)
                 if record["status"] == "ok":
@@ -907,7 +919,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "table3.md").write_text(report)
     print(report)
     print("figures:", ", ".join(str(f) for f in figures))
-    return 0 if all(r["status"] == "ok" for r in records) else 1
+    return 0 if args.report or all(r["status"] == "ok" for r in records) else 1
 
 
 if __name__ == "__main__":

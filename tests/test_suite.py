@@ -184,3 +184,16 @@ def test_suite_refuses_bad_input(argv, message, capsys, tmp_path):
 def test_sample_efficiency_curves_hold_their_last_value():
     held = table3._held(np.array([np.nan, 0.5, np.nan, 0.7, np.nan]))
     assert held.tolist() == [0.0, 0.5, 0.5, 0.7, 0.7]  # before the first episode: the random policy's 0
+
+
+def test_report_writes_the_tables_from_the_runs_on_disk_and_runs_nothing(tmp_path, monkeypatch):
+    monkeypatch.setattr(table3, "do_run", lambda *a: pytest.fail("--report must not train"))
+    monkeypatch.setattr(table3, "random_scores", lambda out, envs: {"CartPole-v1": {"score": 22.0}})
+    run = tmp_path / "runs" / "CartPole-v1" / "a3c" / "seed100.json"
+    run.parent.mkdir(parents=True)
+    fields = dict(env_id="CartPole-v1", preset="a3c", seed=100, status="ok", eval_mean=321.0, eval_std=0.0)
+    run.write_text(json.dumps({**fields, "steps_to_threshold": None, "timesteps": 400, "wall_s": 1.0}))
+    argv = ["--budget", "medium", "--envs", "CartPole-v1", "--presets", "a3c", "improved-indep", "--seeds", "100"]
+    assert table3.main([*argv, "--report", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "table3.md").read_text()
+    assert "| 321.0 ± 0.0 (n=1) | missing |" in report  # improved-indep has no run: missing, not trained
