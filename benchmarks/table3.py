@@ -774,7 +774,8 @@ def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) 
             ax.set_xlabel("environment steps" if axis == 0 else "wall-clock seconds")
             ax.set_ylabel("training return (rolling mean of 20 episodes)")
             ax.grid(alpha=0.3)
-            ax.legend(loc="lower right", fontsize=8)
+            if ax.get_legend_handles_labels()[0]:  # a preset of the figure may have no run here
+                ax.legend(loc="lower right", fontsize=8)
     title = {"fig7": "Fig. 7 style", "fig8": "Fig. 8 style"}.get(name, "Training curves")
     fig.suptitle(f"{title}: mean over seeds, 95 % bootstrap band")
     fig.tight_layout()
@@ -804,6 +805,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timesteps", type=int, default=None, help="replace the budget's env steps per run")
     parser.add_argument("--workers", type=int, default=2, help="learner processes per run of a preset (K)")
     parser.add_argument("--out", type=Path, default=None, help="results folder (default: benchmarks/results/table3[_BUDGET])")
+    parser.add_argument("--reps", type=int, default=None, help="bootstrap resamples of the statistics (default: the budget's)")
     parser.add_argument(
         "--report",
         action="store_true",
@@ -821,6 +823,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"unknown preset {name!r}; accepted: ladder, {', '.join(ALL_PRESETS)}, {', '.join(PEERS)}")
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.reps is not None and args.reps < 10:
+        parser.error(f"--reps must be >= 10, got {args.reps}")
     envs = tuple(args.envs) if args.envs else budget.envs
     for env_id in envs:
         if env_id not in ENVIRONMENTS:
@@ -836,7 +840,7 @@ def main(argv: list[str] | None = None) -> int:
         first,
         timesteps,
         budget.expected,
-        budget.bootstrap_reps,
+        args.reps or budget.bootstrap_reps,
         {e: s for e, s in seeds.items() if s != first},
         tuple(presets),
     )

@@ -146,6 +146,8 @@ def test_suite_smoke_writes_the_statistics_and_figures(tmp_path):
         "100",
         "--workers",
         "1",
+        "--reps",
+        "100",
         "--out",
         str(tmp_path),
     ]
@@ -172,6 +174,7 @@ def test_suite_smoke_writes_the_statistics_and_figures(tmp_path):
         (["--presets", "sb3-dqn"], "unknown preset 'sb3-dqn'; accepted: ladder, a3c"),
         (["--envs", "Acrobot-v1"], "unknown environment 'Acrobot-v1'; accepted: CartPole-v0, CartPole-v1"),
         (["--workers", "0"], "--workers must be >= 1, got 0"),
+        (["--reps", "3"], "--reps must be >= 10, got 3"),
         (["--budget", "quick", "--envs", "LunarLander-v3"], "budget 'quick' has no env steps for LunarLander-v3"),
     ],
 )
