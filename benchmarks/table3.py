@@ -2,6 +2,7 @@
 
     python -m benchmarks.table3 --budget quick      # CartPole-v0, all six presets, 5 seeds (minutes)
     python -m benchmarks.table3 --budget medium     # the suite: classic control and MinAtar, with SB3 peers (hours)
+    python -m benchmarks.table3 --budget medium --report   # its tables and figures from the runs on disk so far
     python -m benchmarks.table3 --budget paper      # + Pong and Breakout at 10M steps (days, see --help)
 
 The suite (``medium``) is where the variants separate and nothing saturates: CartPole-v1, LunarLander-v3 and
@@ -773,7 +774,8 @@ def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) 
             ax.set_xlabel("environment steps" if axis == 0 else "wall-clock seconds")
             ax.set_ylabel("training return (rolling mean of 20 episodes)")
             ax.grid(alpha=0.3)
-            ax.legend(loc="lower right", fontsize=8)
+            if ax.get_legend_handles_labels()[0]:  # a preset of the figure may have no run here
+                ax.legend(loc="lower right", fontsize=8)
     title = {"fig7": "Fig. 7 style", "fig8": "Fig. 8 style"}.get(name, "Training curves")
     fig.suptitle(f"{title}: mean over seeds, 95 % bootstrap band")
     fig.tight_layout()
@@ -803,6 +805,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timesteps", type=int, default=None, help="replace the budget's env steps per run")
     parser.add_argument("--workers", type=int, default=2, help="learner processes per run of a preset (K)")
     parser.add_argument("--out", type=Path, default=None, help="results folder (default: benchmarks/results/table3[_BUDGET])")
+    parser.add_argument("--reps", type=int, default=None, help="bootstrap resamples of the statistics (default: the budget's)")
+    parser.add_argument(
+        "--report",
+        action="store_true",
+        help="write the tables and figures from the runs on disk; run nothing (the rest count as missing)",
+    )
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", message=".*CartPole-v0 is out of date.*")
 
@@ -815,6 +823,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"unknown preset {name!r}; accepted: ladder, {', '.join(ALL_PRESETS)}, {', '.join(PEERS)}")
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.reps is not None and args.reps < 10:
+        parser.error(f"--reps must be >= 10, got {args.reps}")
     envs = tuple(args.envs) if args.envs else budget.envs
     for env_id in envs:
         if env_id not in ENVIRONMENTS:
@@ -830,7 +840,7 @@ def main(argv: list[str] | None = None) -> int:
         first,
         timesteps,
         budget.expected,
-        budget.bootstrap_reps,
+        args.reps or budget.bootstrap_reps,
         {e: s for e, s in seeds.items() if s != first},
         tuple(presets),
     )
@@ -845,6 +855,12 @@ def main(argv: list[str] | None = None) -> int:
     for env_id in envs:
         for preset in presets:
             for seed in seeds[env_id]:
+                if args.report:
+                    record_file = run_path(out, env_id, preset, seed).with_suffix(".json")
+                    missing = {"env_id": env_id, "preset": preset, "seed": seed, "status": "missing"}
+                    record = json.loads(record_file.read_text()) if record_file.exists() else missing
+                    records.append(record)
+                    continue
                 record = do_run(out, env_id, preset, seed, timesteps[env_id], args.workers)
                 records.append(record)
                 if record["status"] == "ok":
@@ -907,7 +923,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "table3.md").write_text(report)
     print(report)
     print("figures:", ", ".join(str(f) for f in figures))
-    return 0 if all(r["status"] == "ok" for r in records) else 1
+    return 0 if args.report or all(r["status"] == "ok" for r in records) else 1
 
 
 if __name__ == "__main__":
