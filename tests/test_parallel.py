@@ -86,18 +86,21 @@ def test_averaged_gradient_is_the_mean_of_the_workers_gradients(tmp_path):
             assert th.equal(r["avg"][i], results[0]["avg"][i])  # bitwise the same on every rank
 
 
-def test_averaged_replicas_stay_bitwise_identical():
-    model = _model("averaged")
-    model.learn(1024)  # 1024 / (2 learners x 4 envs x 8 steps) = 16 averaged updates
+@pytest.mark.parametrize(("worker_envs", "updates"), [("split", 32), ("copy", 16)])
+def test_averaged_replicas_stay_bitwise_identical(worker_envs, updates):
+    model = _model("averaged", worker_envs=worker_envs)
+    # split: 1024 / (4 envs x 8 steps) = 32 averaged updates (one learner's count); copy: 1024 / (2 x 4 x 8) = 16
+    model.learn(1024)
     assert model.num_timesteps == 1024
-    assert model._n_updates == 16
+    assert model._n_updates == updates
     assert len(model.replica_checksums) == 2
     assert len(set(model.replica_checksums)) == 1
     assert model.replica_checksums[0] == weights_checksum(model.policy)
 
 
+@pytest.mark.parametrize("worker_envs", ["split", "copy"])
 @pytest.mark.parametrize("update", ["averaged", "async"])
-def test_total_timesteps_is_global_and_callbacks_fire(update, tmp_path):
+def test_total_timesteps_is_global_and_callbacks_fire(update, worker_envs, tmp_path):
     class Counter(BaseCallback):
         def __init__(self):
             super().__init__()
@@ -125,11 +128,14 @@ def test_total_timesteps_is_global_and_callbacks_fire(update, tmp_path):
         log_path=str(tmp_path / "eval"),
         verbose=0,
     )
-    model = _model(update, tensorboard_log=str(tmp_path / "tb"))
+    model = _model(update, tensorboard_log=str(tmp_path / "tb"), worker_envs=worker_envs)
     model.learn(2048, callback=[counter, checkpoints, evaluation], progress_bar=True, log_interval=4)
     assert 2048 <= model.num_timesteps < 2048 + 2 * 4 * 8 + 2 * 4
     assert counter.events["start"] == counter.events["end"] == 1
-    assert 2048 // (2 * 4) - 2 <= counter.events["step"] <= 2048 // (2 * 4) + 10  # one per K x n_envs global steps
+    # one per step of every learner: K x (its envs) global steps, 4 (split: 2 envs each) or 8 (copy: 4 each)
+    per_step = 4 if worker_envs == "split" else 8
+    assert 2048 // per_step - 2 <= counter.events["step"] <= 2048 // per_step + 10
+    assert model.n_envs == 4 and model.rollout_buffer.n_envs == 4  # the model's own envs, after a split too
     assert counter.events["rollout_end"] > 0
     assert list((tmp_path / "ckpt").glob("m_*_steps.zip"))
     assert len(evaluation.evaluations_timesteps) >= 2

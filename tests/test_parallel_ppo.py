@@ -32,12 +32,14 @@ def _ppo(n_workers=2, cls=NoisyPPO, seed=0, **kwargs):
     return cls("NoisyMlpPolicy", env, n_workers=n_workers, update="averaged", seed=seed, **options)
 
 
-def test_averaged_ppo_replicas_agree():
-    model = _ppo()
+@pytest.mark.parametrize(("worker_envs", "rollouts"), [("split", 8), ("copy", 4)])
+def test_averaged_ppo_replicas_agree(worker_envs, rollouts):
+    model = _ppo(worker_envs=worker_envs)
     before = weights_checksum(model.policy)
-    model.learn(1024)  # 1024 / (2 learners x 4 envs x 32 steps) = 4 rollouts, 3 epochs each
+    # split: 1024 / (4 envs x 32 steps) = 8 rollouts (2 envs per learner); copy: 1024 / (2 x 4 x 32) = 4; 3 epochs each
+    model.learn(1024)
     assert model.num_timesteps == 1024
-    assert model._n_updates == 4 * 3
+    assert model._n_updates == rollouts * 3
     assert len(model.replica_checksums) == 2 and len(set(model.replica_checksums)) == 1
     assert model.replica_checksums[0] == weights_checksum(model.policy) != before
     assert not multiprocessing.active_children()
@@ -48,7 +50,7 @@ def test_the_target_kl_early_stop_is_decided_by_all_learners_together():
     # estimates: decided apart, one learner would leave the loop while the other waits in an all-reduce
     model = _ppo(target_kl=1e-4, n_epochs=10, batch_size=16)
     model.learn(1024)
-    assert model._n_updates < 4 * 10  # the early stop happened
+    assert model._n_updates < 8 * 10  # the early stop happened (8 rollouts: the learners split the envs)
     assert len(set(model.replica_checksums)) == 1
 
 

@@ -28,6 +28,7 @@ from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.noisy_algorithm import NoisyAlgorithmMixin
 from sb3_noisy_a3c.parallel import LearnArgs, ParallelContext, check_parallel_options, learn_parallel, wants_parallel
 from sb3_noisy_a3c.parallel.common import deferred_sigint, pickle_env
+from sb3_noisy_a3c.parallel.split import WORKER_ENVS, split_plan
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
 
 SelfNoisyA3C = TypeVar("SelfNoisyA3C", bound="NoisyA3C")
@@ -91,6 +92,12 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         mean gradient, the weights stay identical) or ``"async"`` (the original A3C: Hogwild updates
         of a model in shared memory, CPU only)
     :param worker_threads: Torch threads per learner process (default: the cores divided by K)
+    :param worker_envs: How K > 1 learners get their environments: ``"split"`` (the model's
+        ``n_envs`` envs are shared out, ``n_envs / K`` per learner, so an update averages the same
+        ``n_steps * n_envs`` samples as one learner's and K learners need no more env steps),
+        ``"copy"`` (every learner steps a copy of all of them: the global batch is K times one
+        learner's) or ``"auto"`` (split when the envs can be split evenly, else copy: a single env is
+        copied). See docs/parallel.md, "Splitting the envs"
     :param pipeline: Overlap env stepping with the forward passes when the env steps in two groups
         (:func:`~sb3_noisy_a3c.make_atari_vec_env`'s default), acting for one group while the other
         steps; the rollout then uses half the torch threads (see :mod:`sb3_noisy_a3c.a3c.pipeline`)
@@ -143,6 +150,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         n_workers: int = 1,
         update: str = "averaged",
         worker_threads: int | None = None,
+        worker_envs: str = "auto",
         pipeline: bool = True,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
@@ -193,6 +201,8 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         self.n_workers = n_workers
         self.update = update
         self.worker_threads = worker_threads
+        check_choice("worker_envs", worker_envs, WORKER_ENVS)
+        self.worker_envs = worker_envs
         self.pipeline = pipeline
         self._parallel: ParallelContext | None = None  # the running parallel mechanism, if any (never saved)
         #: After averaged training: the weights checksum of every replica, by rank (all equal)
@@ -234,8 +244,13 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
             )
         if n_workers > 1 and self.env is not None:
             pickle_env(self.env)  # an env that cannot reach the workers fails here, not in a worker
+            split_plan(self)  # so does an impossible worker_envs="split"
         if _init_setup_model:
             self._setup_model()
+
+    def _learner_overrides(self, n_workers: int) -> tuple[dict[str, Any], str | None]:
+        """Nothing to share out but the envs: one update per rollout, of the whole rollout."""
+        return {}, None
 
     # --- one update, as the paper writes it --------------------------------------------
     def _compute_loss(self, data: RolloutBufferSamples) -> tuple[th.Tensor, dict[str, th.Tensor]]:

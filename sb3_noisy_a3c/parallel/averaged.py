@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from datetime import timedelta
 from typing import Any
 
+import cloudpickle
 import torch as th
 import torch.distributed as dist
 import torch.multiprocessing as mp
@@ -52,6 +53,7 @@ from sb3_noisy_a3c.parallel.common import (
     write_payload,
 )
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
+from sb3_noisy_a3c.parallel.split import env_shares, learner_share, split_plan
 
 #: Seconds a collective may wait for a peer (a peer that dies closes its socket sooner)
 COLLECTIVE_TIMEOUT_S = 120.0
@@ -305,9 +307,12 @@ def learn_averaged(model: ParallelAlgorithm, args: LearnArgs) -> None:
         return
     world = model.n_workers
     seed = base_seed(model)
+    overrides = split_plan(model)
+    shares = None if overrides is None else env_shares(model.env, world)
     job = {
         "algorithm": type(model),  # the workers run the caller's class, subclasses included
-        "env": pickle_env(model.env),
+        "env": pickle_env(model.env) if shares is None else shares,
+        "overrides": overrides or {},
         "model": model_bytes(model),
         "device": str(model.device),
         "seed": seed,
@@ -339,7 +344,13 @@ def learn_averaged(model: ParallelAlgorithm, args: LearnArgs) -> None:
         th.set_num_threads(threads_per_worker(world, model.worker_threads))
         _join_group(model.device, port, 0, world, JOIN_TIMEOUT_S)  # the others are waiting in theirs
         initialised = True
-        _run_rank(model, _context(model, 0, world), args)
+        if shares is None:
+            _run_rank(model, _context(model, 0, world), args)
+        else:
+            own = cloudpickle.loads(shares[0])  # a copy: the caller's envs stay as they were
+            own.seed(seed)
+            with learner_share(model, own, overrides or {}):
+                _run_rank(model, _context(model, 0, world), args)
     except (RuntimeError, ConnectionError) as exc:
         if isinstance(exc, WorkerError):
             raise

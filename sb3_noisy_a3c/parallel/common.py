@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import inspect
 import io
 import os
 import signal
@@ -21,6 +22,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.type_aliases import MaybeCallback
+from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from sb3_noisy_a3c.common.validation import check_choice, check_int
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm
@@ -103,6 +105,36 @@ def free_port() -> int:
         return int(sock.getsockname()[1])
 
 
+def _rebuild_wrapper(cls: type[VecEnvWrapper], state: dict[str, Any]) -> VecEnvWrapper:
+    """A VecEnv wrapper from its attributes, less the class members that SB3 caches on it."""
+    wrapper = cls.__new__(cls)
+    wrapper.__dict__.update(state)
+    wrapper.class_attributes = dict(inspect.getmembers(cls))
+    return wrapper
+
+
+class _EnvPickler(cloudpickle.CloudPickler):
+    """cloudpickle, plus SB3's VecEnv wrappers: they cache their class's members (an ABC's, which do
+    not pickle), and VecNormalize pickles itself without the VecEnv it wraps (SB3 saves only its statistics)."""
+
+    def reducer_override(self, obj: Any) -> Any:
+        if isinstance(obj, VecEnvWrapper):
+            state = {k: v for k, v in obj.__dict__.items() if k != "class_attributes"}
+            return _rebuild_wrapper, (type(obj), state)
+        return super().reducer_override(obj)
+
+
+def dumps_env(env: Any) -> bytes:
+    """
+    A VecEnv as bytes, wrappers included (see :class:`_EnvPickler`).
+
+    :param env: The VecEnv
+    """
+    buffer = io.BytesIO()
+    _EnvPickler(buffer).dump(env)
+    return buffer.getvalue()
+
+
 def pickle_env(env: Any) -> bytes:
     """
     The training environment as bytes for the worker processes, or a ValueError before any starts.
@@ -110,7 +142,7 @@ def pickle_env(env: Any) -> bytes:
     :param env: The model's VecEnv
     """
     try:
-        return cloudpickle.dumps(env)
+        return dumps_env(env)
     except Exception as exc:
         raise ValueError(
             f"The environment cannot be pickled to a worker process ({type(exc).__name__}: {exc}). "
@@ -191,13 +223,18 @@ def build_replica(job: dict[str, Any], rank: int, device: str) -> ParallelAlgori
     caller's class (``job["algorithm"]``, so a subclass runs in every learner), on its own copy of the
     environments, with its own seeds (environments and noise) and no logging.
 
-    :param job: What the main process sent: ``algorithm``, ``model``, ``env`` (bytes), ``seed``, ``threads``
+    :param job: What the main process sent: ``algorithm``, ``model``, ``env`` (bytes: a copy of the
+        model's envs; or a list of bytes: each learner's share of them, by rank), ``overrides`` (the
+        attributes of one learner of a split, see :mod:`~sb3_noisy_a3c.parallel.split`), ``seed``, ``threads``
     :param rank: The learner's rank (its seeds are ``seed + rank * SEED_STRIDE``)
     :param device: Torch device of the replica
     """
     set_worker_threads(job["threads"])
-    env = cloudpickle.loads(job["env"])
+    env_bytes = job["env"][rank] if isinstance(job["env"], list) else job["env"]
+    env = cloudpickle.loads(env_bytes)
     model: ParallelAlgorithm = job["algorithm"].load(io.BytesIO(job["model"]), env=env, device=device)
+    for name, value in job.get("overrides", {}).items():
+        setattr(model, name, value)
     model._last_obs = None  # this learner's own environments start fresh
     model.set_random_seed(job["seed"] + rank * SEED_STRIDE)
     model.set_logger(null_logger())
@@ -262,6 +299,7 @@ def stop_processes(processes: list[Any], grace_s: float = STOP_GRACE_S) -> None:
     :param processes: multiprocessing Processes
     :param grace_s: Seconds to wait before terminating
     """
+    processes = [proc for proc in processes if proc.pid is not None]  # one that never started has nothing to stop
     deadline = time.monotonic() + grace_s
     for proc in processes:
         proc.join(timeout=max(0.0, deadline - time.monotonic()))
@@ -367,7 +405,8 @@ class GlobalSteps(BaseCallback):
 class GlobalProgressBar(ProgressBarCallback):
     """SB3's progress bar, advancing by the steps of all learners.
 
-    :param n_workers: Number of learners in lockstep
+    :param n_workers: Global env steps per step of the callback's ``training_env``: the number of
+        learners in lockstep, each stepping that many envs (1 where ``training_env`` holds them all)
     """
 
     def __init__(self, n_workers: int) -> None:

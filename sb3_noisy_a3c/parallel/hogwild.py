@@ -52,6 +52,7 @@ from sb3_noisy_a3c.parallel.common import (
     write_payload,
 )
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
+from sb3_noisy_a3c.parallel.split import env_shares, split_plan
 
 #: Seconds between two looks of the main process at the workers
 POLL_S = 0.05
@@ -305,11 +306,14 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
     """
     world = model.n_workers
     log_interval = args.log_interval
-    env_payload = pickle_env(model.env)
+    overrides = split_plan(model)
+    env_payload: bytes | list[bytes] = pickle_env(model.env) if overrides is None else env_shares(model.env, world)
+    # global env steps per step of every learner: each steps a copy of the model's envs, or its share of them
+    per_call = model.n_envs * world if overrides is None else model.n_envs
     callback = args.callback
     items: list[Any] = list(callback) if isinstance(callback, list) else ([] if callback is None else [callback])
     if args.progress_bar:
-        items.append(GlobalProgressBar(world))
+        items.append(GlobalProgressBar(world if overrides is None else 1))  # on_step: per_call steps
     total_timesteps, cb = model._setup_learn(
         args.total_timesteps, items or None, args.reset_num_timesteps, args.tb_log_name, False
     )
@@ -321,6 +325,7 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
     job = {
         "algorithm": type(model),  # the workers run the caller's class, subclasses included
         "env": env_payload,
+        "overrides": overrides or {},
         "model": model_bytes(model),
         "seed": seed,
         "threads": threads_per_worker(world, model.worker_threads),
@@ -332,7 +337,7 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
     report_queue, error_queue = context.Queue(), context.Queue()
     failures: dict[int, WorkerReport] = {}
     # as in averaged mode: one on_step per step of every learner (K x n_envs global steps)
-    driver = _CallbackDriver(model, cb, world, model.n_envs * world)
+    driver = _CallbackDriver(model, cb, world, per_call)
     updates = 0
     cb.on_training_start(locals(), globals())
     payload = write_payload(job)

@@ -74,6 +74,7 @@ class ParallelAlgorithm(Protocol):
     n_workers: int
     update: str
     worker_threads: int | None
+    worker_envs: str
     num_timesteps: int
     replica_checksums: list[str]
     _parallel: ParallelContext | None
@@ -118,6 +119,13 @@ class ParallelAlgorithm(Protocol):
         tb_log_name: str = "run",
         progress_bar: bool = False,
     ) -> tuple[int, BaseCallback]: ...
+
+    def _learner_overrides(self, n_workers: int) -> tuple[dict[str, Any], str | None]:
+        """
+        The attributes of one of ``n_workers`` learners that split the envs (e.g. PPO's minibatch
+        size, shared out like the envs), and why they cannot be shared out, if they cannot.
+        """
+        ...
 
     def _learn_in_process(
         self,

@@ -13,10 +13,12 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Rollout
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
+from sb3_noisy_a3c.common.validation import check_choice
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.noisy_algorithm import NoisyAlgorithmMixin
 from sb3_noisy_a3c.parallel import LearnArgs, ParallelContext, check_parallel_options, learn_parallel, wants_parallel
 from sb3_noisy_a3c.parallel.common import pickle_env
+from sb3_noisy_a3c.parallel.split import WORKER_ENVS, split_plan
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
 
 SelfNoisyPPO = TypeVar("SelfNoisyPPO", bound="NoisyPPO")
@@ -54,6 +56,9 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
     :param n_workers: Number of learner processes K; 1 is SB3's single-process learner
     :param update: ``"averaged"`` (the only mode: ``"async"`` is refused, see the error's text)
     :param worker_threads: Torch threads per learner process (default: the cores divided by K)
+    :param worker_envs: ``"split"``, ``"copy"`` or ``"auto"``, as for :class:`~sb3_noisy_a3c.NoisyA3C`.
+        A split shares out the minibatches too (``batch_size / K`` per learner, so each averaged
+        minibatch gradient is over ``batch_size`` samples), which needs ``batch_size`` to be a multiple of K
     :param kwargs: PPO's keyword arguments (``learning_rate``, ``n_steps``, ``policy_kwargs`` ...)
     """
 
@@ -77,6 +82,7 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         n_workers: int = 1,
         update: str = "averaged",
         worker_threads: int | None = None,
+        worker_envs: str = "auto",
         **kwargs: Any,
     ) -> None:
         policy_kwargs = kwargs["policy_kwargs"] = dict(kwargs.get("policy_kwargs") or {})  # not the caller's dict
@@ -87,6 +93,8 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         self.n_workers = n_workers
         self.update = update
         self.worker_threads = worker_threads
+        check_choice("worker_envs", worker_envs, WORKER_ENVS)
+        self.worker_envs = worker_envs
         self._parallel: ParallelContext | None = None  # the running parallel mechanism, if any (never saved)
         #: After parallel training: the weights checksum of every replica, by rank (all equal)
         self.replica_checksums: list[str] = []
@@ -96,8 +104,15 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         self._check_policy_for_space(policy)
         if n_workers > 1 and self.env is not None:
             pickle_env(self.env)  # an env that cannot reach the workers fails here, not in a worker
+            split_plan(self)  # so does an impossible worker_envs="split"
         if setup:
             self._setup_model()
+
+    def _learner_overrides(self, n_workers: int) -> tuple[dict[str, Any], str | None]:
+        """Each learner of a split takes ``batch_size / K`` of every minibatch."""
+        if self.batch_size % n_workers != 0:
+            return {}, f"batch_size={self.batch_size} is not a multiple of n_workers={n_workers}"
+        return {"batch_size": self.batch_size // n_workers}, None
 
     def _compute_loss(
         self, data: RolloutBufferSamples, clip_range: float, clip_range_vf: float | None
