@@ -1,15 +1,29 @@
-"""Parallel learners on CartPole-v0: agent steps/s and wall-clock to the reward threshold.
+"""Parallel learners: env steps/s, and env steps and wall-clock to the reward threshold, K = 1 and 2.
 
-K = 1 (one process), K = 2 averaged gradients (the paper's), K = 2 asynchronous Hogwild (the original
-A3C), each with the packaged CartPole-v0 hyperparameters (16 envs x 8 steps per learner), in one run:
+Each task runs with its packaged YAML block and the ``improved-indep`` preset (the averaged-gradient
+variant of the paper), once per learner layout, in one run:
 
-    python -m benchmarks.scaling --seeds 100 101 102
+    python -m benchmarks.scaling                                   # CartPole-v1, seeds 100-104
+    python -m benchmarks.scaling --tasks CartPole-v1 LunarLander-v3 --threshold LunarLander-v3=0
 
-- throughput: env steps per second of wall-clock over a fixed budget, no evaluation;
-- time to threshold: wall-clock (and global env steps) until the greedy policy's mean return over 10
-  evaluation episodes reaches 195, evaluated every 4,096 global steps (evaluation time included).
+Layouts (one change a row from K=1):
 
-Writes benchmarks/results/scaling.{json,md}.
+- ``K=1``: one learner on the block's ``n_envs`` envs;
+- ``K=2 averaged, split``: two learners, each on half of those envs, averaging their gradients (the
+  package's default, ``worker_envs="split"``): an update sees the same batch as K=1's;
+- ``K=2 averaged, copy``: two learners, each on a copy of all the envs (the paper's layout: the global
+  batch doubles, the hyperparameters stay those of one learner);
+- ``K=2 async, split`` / ``K=2 async, copy``: the same with Hogwild updates (the original A3C).
+
+Measured:
+
+- throughput: global env steps per second of wall-clock over a fixed budget, no evaluation, start-up excluded;
+- time to threshold: wall-clock (start-up and evaluation included) and global env steps until the
+  greedy policy's mean return over 10 evaluation episodes (10 envs stepped together) reaches the
+  threshold (the env's registered one unless ``--threshold`` says otherwise), evaluated every
+  ``--eval-every`` global steps.
+
+Writes benchmarks/results/scaling.{json,md}; ``--report`` rewrites them from the JSON, training nothing.
 """
 
 from __future__ import annotations
@@ -30,19 +44,34 @@ from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import build_model
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
-ENV_ID = "CartPole-v0"
-#: The reward boundary: the env's registered ``reward_threshold`` (195)
-THRESHOLD = required_reward_threshold(ENV_ID)
-EVAL_EVERY = 4096  # global env steps between evaluations
+PRESET = "improved-indep"
 CONFIGS: dict[str, dict[str, Any]] = {
     "K=1": {"n_workers": 1},
-    "K=2 averaged": {"n_workers": 2, "update": "averaged"},
-    "K=2 async": {"n_workers": 2, "update": "async"},
+    "K=2 averaged, split": {"n_workers": 2, "update": "averaged", "worker_envs": "split"},
+    "K=2 averaged, copy": {"n_workers": 2, "update": "averaged", "worker_envs": "copy"},
+    # copies, each learner running 1/K of the rollout's steps: the global batch of K=1 again, in fewer
+    # vectorised steps per learner, with a shorter n-step horizon (n_steps // 2)
+    "K=2 averaged, copy, n_steps/2": {"n_workers": 2, "update": "averaged", "worker_envs": "copy", "n_steps": 0.5},
+    "K=2 async, split": {"n_workers": 2, "update": "async", "worker_envs": "split"},
+    "K=2 async, copy": {"n_workers": 2, "update": "async", "worker_envs": "copy"},
+}
+#: What each layout changes from the row above it
+CHANGES: dict[str, str] = {
+    "K=1": "one learner (with one learner, A3C is A2C)",
+    "K=2 averaged, split": "two learners averaging gradients, each on half of the envs",
+    "K=2 averaged, copy": "each learner on a copy of all the envs (global batch x2)",
+    "K=2 averaged, copy, n_steps/2": "copies, each learner running half the block's n_steps (global batch of K=1)",
+    "K=2 async, split": "Hogwild updates instead of averaged ones, each learner on half of the envs",
+    "K=2 async, copy": "each Hogwild learner on a copy of all the envs",
 }
 
 
-def _model(config: dict[str, Any], seed: int) -> Any:
-    model, _ = build_model(ENV_ID, "improved-indep", seed, overrides=config)
+def _model(task: str, config: dict[str, Any], seed: int) -> Any:
+    config = dict(config)
+    if isinstance(config.get("n_steps"), float):  # a fraction of the block's n_steps
+        block, _ = build_model(task, PRESET, seed)
+        config["n_steps"] = max(1, round(block.n_steps * config["n_steps"]))
+    model, _ = build_model(task, PRESET, seed, overrides=config)
     return model
 
 
@@ -62,8 +91,9 @@ class _Clock(BaseCallback):
         return True
 
 
-def throughput(config: dict[str, Any], seed: int, steps: int) -> dict[str, float]:
-    model = _model(config, seed)
+def throughput(task: str, config: dict[str, Any], seed: int, steps: int) -> dict[str, float]:
+    """Global env steps per second once the learners run (no evaluation)."""
+    model = _model(task, config, seed)
     clock = _Clock()
     start = time.perf_counter()
     model.learn(steps, callback=clock)
@@ -72,91 +102,171 @@ def throughput(config: dict[str, Any], seed: int, steps: int) -> dict[str, float
     return {"steady_steps_per_s": (n1 - n0) / (t1 - t0), "wall_s": wall, "steps": model.num_timesteps}
 
 
-def time_to_threshold(config: dict[str, Any], seed: int, budget: int) -> dict[str, Any]:
-    model = _model(config, seed)
-    per_call = model.n_envs * config["n_workers"]  # global steps per callback step, in every mode
-    evaluation = EvalCallback(
-        make_vec_env(ENV_ID, n_envs=1, seed=seed + 5000),
-        callback_on_new_best=StopTrainingOnRewardThreshold(THRESHOLD),
-        eval_freq=max(1, EVAL_EVERY // per_call),
+class _GlobalStepEval(EvalCallback):
+    """SB3's EvalCallback, evaluating every ``every`` global env steps whatever a callback step is worth."""
+
+    def __init__(self, every: int, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, eval_freq=1, **kwargs)
+        self.every = every
+        self.next_eval = every
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps < self.next_eval:
+            return True
+        self.next_eval += self.every
+        return super()._on_step()
+
+
+def time_to_threshold(
+    task: str, config: dict[str, Any], seed: int, budget: int, threshold: float, every: int
+) -> dict[str, Any]:
+    """Wall-clock and global env steps until the greedy policy's evaluation reaches ``threshold``."""
+    start = time.perf_counter()  # building the model and starting the learners count
+    model = _model(task, config, seed)
+    evaluation = _GlobalStepEval(
+        every,
+        make_vec_env(task, n_envs=10, seed=seed + 5000),
+        callback_on_new_best=StopTrainingOnRewardThreshold(threshold),
         n_eval_episodes=10,
         verbose=0,
     )
-    start = time.perf_counter()
     model.learn(budget, callback=evaluation)
     wall = time.perf_counter() - start
-    reached = evaluation.best_mean_reward >= THRESHOLD
+    reached = evaluation.best_mean_reward >= threshold
     return {
         "seed": seed,
         "reached": reached,
         "seconds": wall if reached else None,
-        "steps": model.num_timesteps,
+        "steps": model.num_timesteps if reached else None,
         "best_eval": float(evaluation.best_mean_reward),
+        "wall_s": wall,
     }
 
 
-def main() -> None:
+def _fmt(value: float | None, spec: str) -> str:
+    return "not reached" if value is None else format(value, spec)
+
+
+def _ratio(row: dict[str, Any], base: dict[str, Any], key: str) -> str:
+    if row[key] is None or base[key] is None:
+        return "-"
+    return f"{row[key] / base[key]:.2f}"
+
+
+def report(record: dict[str, Any]) -> str:
+    """The Markdown tables of a run (``record`` as written to scaling.json)."""
+    lines = ["# Parallel learners: throughput and time to threshold", ""]
+    lines += [
+        f"Preset `{record['preset']}` with each task's packaged YAML block. Throughput: global env steps per "
+        f"second over {record['throughput_steps']:,} steps (seed {record['seeds'][0]}, no evaluation, start-up "
+        "excluded). Time to threshold: wall-clock from building the model (start-up and evaluation included) "
+        "and global env steps until the greedy policy's mean return over 10 evaluation episodes reaches "
+        f"the threshold, evaluated every {record['eval_every']:,} global steps; medians over the seeds that "
+        f"reached it, seeds {', '.join(map(str, record['seeds']))}, at most {record['budget']:,} steps a run.",
+        "",
+    ]
+    for task, entry in record["tasks"].items():
+        results = entry["results"]
+        base = results["K=1"]
+        lines += [
+            f"## {task} (threshold {entry['threshold']:g}; {entry['n_envs']} envs x {entry['n_steps']} steps in all)",
+            "",
+            "| layout | what it changes | env steps/s | ratio to K=1 | reached | median env steps to threshold | "
+            "ratio to K=1 | median seconds to threshold | ratio to K=1 |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for name, r in results.items():
+            lines.append(
+                f"| {name} | {CHANGES[name]} | {r['steps_per_s']:,.0f} | {r['steps_per_s'] / base['steps_per_s']:.2f} | "
+                f"{r['reached']}/{len(r['runs'])} | {_fmt(r['median_steps'], ',.0f')} | {_ratio(r, base, 'median_steps')} | "
+                f"{_fmt(r['median_seconds'], '.1f')} | {_ratio(r, base, 'median_seconds')} |"
+            )
+        lines += ["", "Per seed (env steps / seconds to threshold, or the best evaluation when not reached):", ""]
+        lines += ["| layout | " + " | ".join(f"seed {s}" for s in record["seeds"]) + " |"]
+        lines += ["|---|" + "---|" * len(record["seeds"])]
+        for name, r in results.items():
+            cells = [
+                f"{run['steps']:,} / {run['seconds']:.1f} s" if run["reached"] else f"best {run['best_eval']:.1f}"
+                for run in r["runs"]
+            ]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += ["## How it was run", "", f"`{record['command']}`", "", provenance_markdown(record["provenance"])]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102])
+    parser.add_argument("--tasks", nargs="+", default=["CartPole-v1"], help="env ids with a packaged YAML block")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102, 103, 104])
+    parser.add_argument("--layouts", nargs="+", default=list(CONFIGS), choices=list(CONFIGS), metavar="LAYOUT")
     parser.add_argument("--throughput-steps", type=int, default=100_000)
     parser.add_argument("--budget", type=int, default=300_000, help="max global env steps per threshold run")
+    parser.add_argument("--eval-every", type=int, default=8192, help="global env steps between evaluations")
+    parser.add_argument(
+        "--threshold", nargs="+", default=[], metavar="TASK=VALUE", help="replace a task's registered reward threshold"
+    )
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)
-    args = parser.parse_args()
-    warnings.filterwarnings("ignore", message=".*CartPole-v0 is out of date.*")
+    parser.add_argument("--report", action="store_true", help="rewrite scaling.md from scaling.json; train nothing")
+    args = parser.parse_args(argv)
+    if "K=1" not in args.layouts:
+        parser.error("--layouts must include K=1 (every ratio is to it)")
+    thresholds: dict[str, float] = {}
+    for item in args.threshold:
+        task, sep, value = item.partition("=")
+        try:
+            thresholds[task] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or task not in args.tasks:
+            parser.error(f"--threshold takes TASK=VALUE with TASK one of --tasks ({', '.join(args.tasks)}), got {item!r}")
+    if args.report:
+        record = json.loads((args.out / "scaling.json").read_text())
+        (args.out / "scaling.md").write_text(report(record))
+        print(report(record))
+        return
+    warnings.filterwarnings("ignore", message=".*is out of date.*")
 
-    results: dict[str, Any] = {}
-    for name, config in CONFIGS.items():
-        speed = throughput(config, args.seeds[0], args.throughput_steps)
-        runs = [time_to_threshold(config, seed, args.budget) for seed in args.seeds]
-        seconds = [r["seconds"] for r in runs if r["reached"]]
-        steps = [r["steps"] for r in runs if r["reached"]]
-        results[name] = {
-            "config": config,
-            "steps_per_s": speed["steady_steps_per_s"],
-            "wall_s_with_startup": speed["wall_s"],
-            "runs": runs,
-            "reached": len(seconds),
-            "median_seconds": statistics.median(seconds) if seconds else None,
-            "median_steps": statistics.median(steps) if steps else None,
-        }
-        print(
-            f"{name:>13}: {speed['steady_steps_per_s']:,.0f} steps/s; threshold reached {len(seconds)}/{len(runs)}, "
-            f"median {results[name]['median_seconds']} s, {results[name]['median_steps']} steps",
-            flush=True,
-        )
-    base = results["K=1"]
-    lines = [
-        f"# Parallel learners on {ENV_ID}",
-        "",
-        f"Packaged hyperparameters (16 envs x 8 steps per learner), preset improved-indep. Steady-state throughput over "
-        f"{args.throughput_steps:,} env steps (seed {args.seeds[0]}, no evaluation, start-up excluded); "
-        f"time to threshold: wall-clock until "
-        f"the greedy policy's mean return over 10 evaluation episodes reaches {THRESHOLD:g}, evaluated every "
-        f"{EVAL_EVERY:,} global steps (evaluation included), seeds {', '.join(map(str, args.seeds))}.",
-        "",
-        "| learners | env steps/s (steady) | ratio to K=1 | wall-clock of the budget, start-up included | reached | "
-        "median seconds to threshold | median env steps to threshold |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for name, r in results.items():
-        med_s = f"{r['median_seconds']:.1f}" if r["median_seconds"] is not None else "not reached"
-        med_n = f"{r['median_steps']:,.0f}" if r["median_steps"] is not None else "not reached"
-        lines.append(
-            f"| {name} | {r['steps_per_s']:,.0f} | {r['steps_per_s'] / base['steps_per_s']:.2f} | "
-            f"{r['wall_s_with_startup']:.1f} s | {r['reached']}/{len(r['runs'])} | {med_s} | {med_n} |"
-        )
-    lines += ["", "## How it was run", "", provenance_markdown(provenance())]
-    record = {
+    record: dict[str, Any] = {
         "provenance": provenance(),
-        "env_id": ENV_ID,
-        "threshold": THRESHOLD,
-        "eval_every": EVAL_EVERY,
-        "results": results,
+        "command": "python -m benchmarks.scaling " + " ".join(argv if argv is not None else __import__("sys").argv[1:]),
+        "preset": PRESET,
+        "seeds": args.seeds,
+        "budget": args.budget,
+        "eval_every": args.eval_every,
+        "throughput_steps": args.throughput_steps,
+        "tasks": {},
     }
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "scaling.json").write_text(json.dumps(record, indent=1))
-    (args.out / "scaling.md").write_text("\n".join(lines))
-    print("\n".join(lines))
+    for task in args.tasks:
+        threshold = thresholds.get(task, required_reward_threshold(task))
+        probe = _model(task, {"n_workers": 1}, args.seeds[0])
+        entry: dict[str, Any] = {"threshold": threshold, "n_envs": probe.n_envs, "n_steps": probe.n_steps, "results": {}}
+        for name in args.layouts:
+            config = CONFIGS[name]
+            speed = throughput(task, config, args.seeds[0], args.throughput_steps)
+            runs = [time_to_threshold(task, config, seed, args.budget, threshold, args.eval_every) for seed in args.seeds]
+            seconds = [r["seconds"] for r in runs if r["reached"]]
+            steps = [r["steps"] for r in runs if r["reached"]]
+            entry["results"][name] = {
+                "config": config,
+                "steps_per_s": speed["steady_steps_per_s"],
+                "wall_s_with_startup": speed["wall_s"],
+                "runs": runs,
+                "reached": len(seconds),
+                "median_seconds": statistics.median(seconds) if seconds else None,
+                "median_steps": statistics.median(steps) if steps else None,
+            }
+            r = entry["results"][name]
+            print(
+                f"{task} {name:>20}: {speed['steady_steps_per_s']:,.0f} steps/s; reached {len(seconds)}/{len(runs)}, "
+                f"median {r['median_seconds']} s, {r['median_steps']} steps",
+                flush=True,
+            )
+        record["tasks"][task] = entry
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "scaling.json").write_text(json.dumps(record, indent=1))  # each finished task is kept
+    (args.out / "scaling.md").write_text(report(record))
+    print(report(record))
 
 
 if __name__ == "__main__":

@@ -166,3 +166,27 @@ def test_wrapped_envs_reach_the_learners(worker_envs):
     model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, n_steps=8, seed=0, worker_envs=worker_envs, policy_kwargs=TINY)
     model.learn(512)
     assert model.num_timesteps >= 512 and len(set(model.replica_checksums)) == 1
+
+
+@pytest.mark.parametrize("info_keywords", [(), ("length",)])
+def test_every_learners_episodes_reach_the_main_learner(info_keywords):
+    """Episodes travel inside the gradient messages (r, l, t), or by all_gather_object with other keys."""
+    from parallel_child import FixedLength
+
+    class WithLength(FixedLength):
+        def step(self, action):
+            obs, reward, terminated, truncated, info = super().step(action)
+            return obs, reward, terminated, truncated, {**info, "length": self.t}
+
+    env = make_vec_env(
+        WithLength, n_envs=4, seed=0, env_kwargs=dict(length=10), monitor_kwargs=dict(info_keywords=info_keywords)
+    )
+    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, n_steps=8, seed=0, stats_window_size=1000, policy_kwargs=TINY)
+    model.learn(2048)
+    episodes = list(model.ep_info_buffer)
+    # 2048 steps of 10-step episodes: 4 envs each end 51, less those cut by the last rollout
+    assert 200 - 8 <= len(episodes) <= 204
+    assert all(ep["l"] == 10 and 0 <= ep["r"] <= 10 for ep in episodes), episodes[:3]
+    assert (
+        all(ep.get("length") == 10 for ep in episodes) if info_keywords else all(set(ep) == {"r", "l", "t"} for ep in episodes)
+    )

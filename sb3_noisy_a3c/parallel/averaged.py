@@ -55,6 +55,8 @@ from sb3_noisy_a3c.parallel.common import (
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
 from sb3_noisy_a3c.parallel.split import env_shares, learner_share, split_plan
 
+#: The keys of a finished episode (SB3's Monitor) that travel inside the gradient messages
+EPISODE_KEYS: tuple[str, ...] = ("r", "l", "t")
 #: Seconds a collective may wait for a peer (a peer that dies closes its socket sooner)
 COLLECTIVE_TIMEOUT_S = 120.0
 #: Seconds the spawned workers may take to start (import torch, build envs and the replica)
@@ -94,26 +96,57 @@ class AveragedContext:
     :param n_statistics: Scalars averaged with every gradient message (the algorithm's ``gradient_statistics``)
     """
 
-    def __init__(self, rank: int, world: int, n_statistics: int = 0) -> None:
+    def __init__(self, rank: int, world: int, n_statistics: int = 0, episode_slots: int = 0) -> None:
         self.rank = rank
         self.world = world
         self.n_statistics = n_statistics
+        #: Finished episodes (``r``, ``l``, ``t``) each learner sends inside every gradient message;
+        #: more wait for the next message, and episodes with other keys go by ``all_gather_object``
+        self.episode_slots = episode_slots
         #: Set when some learner has announced the end of training (rank 0's callbacks stopped it)
         self.peers_stopped = False
         #: The step counter of this learner, which also carries episodes between learners
         self.steps: GlobalSteps | None = None
+        self._sent = 0  # episodes of the outbox in the message being reduced
+
+    @property
+    def _region(self) -> int:
+        """Floats of one learner's episode region: a count, then ``r, l, t`` per slot."""
+        return 1 + len(EPISODE_KEYS) * self.episode_slots
+
+    def _episode_block(self) -> tuple[list[float], float]:
+        """The episode part of this learner's message (zeros in the other learners' regions), and
+        1.0 if some episode needs ``all_gather_object`` (keys other than ``r``, ``l``, ``t``)."""
+        block = [0.0] * (self.world * self._region)
+        outbox = self.steps.outbox if self.steps is not None else []
+        if any(set(ep) - set(EPISODE_KEYS) for ep in outbox):
+            self._sent = 0
+            return block, 1.0
+        sent = outbox[: self.episode_slots]
+        self._sent = len(sent)
+        offset = self.rank * self._region
+        block[offset] = float(len(sent))
+        for i, ep in enumerate(sent):
+            start = offset + 1 + len(EPISODE_KEYS) * i
+            block[start : start + len(EPISODE_KEYS)] = [float(ep[k]) for k in EPISODE_KEYS]
+        return block, 0.0
 
     def _flat(self, params: Sequence[th.Tensor], statistics: Sequence[float], flag: float) -> th.Tensor:
         if len(statistics) != self.n_statistics:
             raise ValueError(f"expected {self.n_statistics} statistics to average, got {len(statistics)}")
         grads = [p.grad if p.grad is not None else th.zeros_like(p) for p in params]
         device, dtype = params[0].device, params[0].dtype
-        tail = th.tensor([*statistics, flag], device=device, dtype=dtype)
+        block, by_object = self._episode_block()
+        tail = th.tensor([*statistics, *block, by_object, flag], device=device, dtype=dtype)
         return th.cat([g.detach().reshape(-1) for g in grads] + [tail])
+
+    def _tail_size(self) -> int:
+        return self.n_statistics + self.world * self._region + 2
 
     def reduce_gradients(self, params: Sequence[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
         """
-        Replace every gradient by its mean over the learners (Fig. 5).
+        Replace every gradient by its mean over the learners (Fig. 5); the same message carries
+        every learner's finished episodes to rank 0.
 
         :param params: The policy's parameters, in the same order on every learner
         :param statistics: Scalars to average too (``n_statistics`` of them)
@@ -125,9 +158,10 @@ class AveragedContext:
         if flat[-1].item() > 0:
             self.peers_stopped = True
             return Reduced(stopped=True)
-        self._exchange_episodes()
-        n_grads = flat.numel() - 1 - self.n_statistics
-        means = tuple((flat[n_grads:-1] / self.world).tolist())
+        n_grads = flat.numel() - self._tail_size()
+        tail = flat[n_grads:].tolist()
+        means = tuple(v / self.world for v in tail[: self.n_statistics])
+        self._receive_episodes(tail[self.n_statistics : -2], by_object=tail[-2] > 0)
         flat = flat[:n_grads] / self.world
         offset = 0
         for p in params:
@@ -148,8 +182,23 @@ class AveragedContext:
         with deferred_sigint():  # a Ctrl-C never leaves half-updated weights
             optimizer.step()
 
+    def _receive_episodes(self, block: list[float], by_object: bool) -> None:
+        """Rank 0 takes the other learners' episodes from the reduced message; every learner drops what it sent."""
+        if self.steps is None:
+            return
+        self.steps.outbox = self.steps.outbox[self._sent :]
+        if self.rank == 0:
+            for rank in range(1, self.world):
+                offset = rank * self._region
+                for i in range(round(block[offset])):
+                    start = offset + 1 + len(EPISODE_KEYS) * i
+                    values = block[start : start + len(EPISODE_KEYS)]
+                    self.steps.inbox.append({"r": values[0], "l": round(values[1]), "t": values[2]})
+        if by_object:
+            self._exchange_episodes()
+
     def _exchange_episodes(self) -> None:
-        """Send this learner's finished episodes to rank 0, which shows them to its callbacks."""
+        """Send this learner's finished episodes to rank 0 with ``all_gather_object`` (any keys)."""
         if self.steps is None:
             return
         gathered: list[Any] = [None] * self.world
@@ -185,7 +234,11 @@ def _callbacks(ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool
 
 
 def _context(model: ParallelAlgorithm, rank: int, world: int) -> AveragedContext:
-    return AveragedContext(rank, world, len(model.gradient_statistics))
+    # one rollout ends at most one episode per env and step; the learners agree on the largest count
+    # (under torchrun each process built its own model), so that every message has the same size
+    slots = th.tensor([model.n_steps * model.n_envs], dtype=th.int64)
+    dist.all_reduce(slots, op=dist.ReduceOp.MAX)
+    return AveragedContext(rank, world, len(model.gradient_statistics), int(slots.item()))
 
 
 def _run_rank(model: ParallelAlgorithm, ctx: AveragedContext, args: LearnArgs) -> None:
