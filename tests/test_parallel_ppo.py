@@ -50,7 +50,7 @@ def test_the_target_kl_early_stop_is_decided_by_all_learners_together():
     # estimates: decided apart, one learner would leave the loop while the other waits in an all-reduce
     model = _ppo(target_kl=1e-4, n_epochs=10, batch_size=16)
     model.learn(1024)
-    assert model._n_updates < 8 * 10  # the early stop happened (8 rollouts: the learners split the envs)
+    assert model._n_updates < 4 * 10  # the early stop happened
     assert len(set(model.replica_checksums)) == 1
 
 

@@ -89,10 +89,12 @@ def test_constructor_refuses_an_impossible_split_and_unknown_modes():
     with pytest.raises(ValueError, match="batch_size=48 is not a multiple of n_workers=5"):
         env = make_vec_env("CartPole-v1", n_envs=5)
         NoisyPPO("NoisyMlpPolicy", env, n_workers=5, n_steps=48, batch_size=48, worker_envs="split")
-    # the defaults: one env is copied, an even VecEnv is split, and PPO shares out its minibatches
-    assert split_plan(NoisyA3C("NoisyMlpPolicy", "CartPole-v1", n_workers=2)) is None
-    assert split_plan(NoisyA3C("NoisyMlpPolicy", make_vec_env("CartPole-v1", n_envs=4), n_workers=2)) == {}
-    ppo = NoisyPPO("NoisyMlpPolicy", make_vec_env("CartPole-v1", n_envs=4), n_workers=2, n_steps=32, batch_size=64)
+    # the default copies; "auto" copies one env, splits an even VecEnv, and PPO shares out its minibatches
+    assert split_plan(NoisyA3C("NoisyMlpPolicy", make_vec_env("CartPole-v1", n_envs=4), n_workers=2)) is None
+    assert split_plan(NoisyA3C("NoisyMlpPolicy", "CartPole-v1", n_workers=2, worker_envs="auto")) is None
+    four = make_vec_env("CartPole-v1", n_envs=4)
+    assert split_plan(NoisyA3C("NoisyMlpPolicy", four, n_workers=2, worker_envs="auto")) == {}
+    ppo = NoisyPPO("NoisyMlpPolicy", four, n_workers=2, n_steps=32, batch_size=64, worker_envs="auto")
     assert split_plan(ppo) == {"batch_size": 32}
 
 
@@ -138,7 +140,9 @@ def test_the_average_of_the_shares_gradients_is_one_learners_gradient():
 @pytest.mark.parametrize("update", ["averaged", "async"])
 def test_split_learners_train_with_one_learners_batch(update):
     env = make_vec_env("CartPole-v1", n_envs=4, seed=0)
-    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, update=update, n_steps=8, seed=0, policy_kwargs=TINY)
+    model = NoisyA3C(
+        "NoisyMlpPolicy", env, n_workers=2, update=update, n_steps=8, seed=0, worker_envs="split", policy_kwargs=TINY
+    )
     model.learn(1024)
     assert 1024 <= model.num_timesteps <= 1024 + 2 * 2 * 8
     # split: every update is one of 2 x 2 envs x 8 steps = 32 samples, so 1024 / 32 = 32 updates
@@ -153,9 +157,10 @@ def test_split_learners_train_with_one_learners_batch(update):
 
 def test_split_ppo_learners_share_the_minibatches():
     env = make_vec_env("CartPole-v1", n_envs=4, seed=0)
-    model = NoisyPPO("NoisyMlpPolicy", env, n_workers=2, n_steps=32, batch_size=64, n_epochs=2, seed=0, policy_kwargs=TINY)
+    model = NoisyPPO("NoisyMlpPolicy", env, n_workers=2, n_steps=32, batch_size=64, n_epochs=2, seed=0, worker_envs="split")
     model.learn(256)
     assert model.num_timesteps == 256 and model.batch_size == 64
+    assert model._n_updates == 2 * 2  # 256 / (4 envs x 32 steps) = 2 rollouts (one learner's count), 2 epochs
     assert len(set(model.replica_checksums)) == 1
 
 
@@ -168,8 +173,9 @@ def test_wrapped_envs_reach_the_learners(worker_envs):
     assert model.num_timesteps >= 512 and len(set(model.replica_checksums)) == 1
 
 
+@pytest.mark.parametrize("worker_envs", ["split", "copy"])
 @pytest.mark.parametrize("info_keywords", [(), ("length",)])
-def test_every_learners_episodes_reach_the_main_learner(info_keywords):
+def test_every_learners_episodes_reach_the_main_learner(info_keywords, worker_envs):
     """Episodes travel inside the gradient messages (r, l, t), or by all_gather_object with other keys."""
     from parallel_child import FixedLength
 
@@ -181,10 +187,10 @@ def test_every_learners_episodes_reach_the_main_learner(info_keywords):
     env = make_vec_env(
         WithLength, n_envs=4, seed=0, env_kwargs=dict(length=10), monitor_kwargs=dict(info_keywords=info_keywords)
     )
-    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, n_steps=8, seed=0, stats_window_size=1000, policy_kwargs=TINY)
+    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, n_steps=8, seed=0, stats_window_size=1000, worker_envs=worker_envs)
     model.learn(2048)
     episodes = list(model.ep_info_buffer)
-    # 2048 steps of 10-step episodes: 4 envs each end 51, less those cut by the last rollout
+    # 2048 global steps of 10-step episodes: 204 episodes in all, less those cut by the last rollouts
     assert 200 - 8 <= len(episodes) <= 204
     assert all(ep["l"] == 10 and 0 <= ep["r"] <= 10 for ep in episodes), episodes[:3]
     assert (

@@ -92,12 +92,12 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         mean gradient, the weights stay identical) or ``"async"`` (the original A3C: Hogwild updates
         of a model in shared memory, CPU only)
     :param worker_threads: Torch threads per learner process (default: the cores divided by K)
-    :param worker_envs: How K > 1 learners get their environments: ``"split"`` (the model's
-        ``n_envs`` envs are shared out, ``n_envs / K`` per learner, so an update averages the same
-        ``n_steps * n_envs`` samples as one learner's and K learners need no more env steps),
-        ``"copy"`` (every learner steps a copy of all of them: the global batch is K times one
-        learner's) or ``"auto"`` (split when the envs can be split evenly, else copy: a single env is
-        copied). See docs/parallel.md, "Splitting the envs"
+    :param worker_envs: How K > 1 learners get their environments: ``"copy"`` (the default, the
+        paper's layout: every learner steps a copy of all ``n_envs`` envs, so the global batch is K times
+        one learner's), ``"split"`` (the model's envs are shared out, ``n_envs / K`` per learner, so an
+        averaged update sees the same ``n_steps * n_envs`` samples as one learner's) or ``"auto"``
+        (split when the envs can be split evenly, else copy). On CartPole-v1 here neither made two
+        learners reach the threshold sooner than one (docs/modules/parallel.md, "Splitting the envs")
     :param pipeline: Overlap env stepping with the forward passes when the env steps in two groups
         (:func:`~sb3_noisy_a3c.make_atari_vec_env`'s default), acting for one group while the other
         steps; the rollout then uses half the torch threads (see :mod:`sb3_noisy_a3c.a3c.pipeline`)
@@ -150,7 +150,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         n_workers: int = 1,
         update: str = "averaged",
         worker_threads: int | None = None,
-        worker_envs: str = "auto",
+        worker_envs: str = "copy",
         pipeline: bool = True,
         use_sde: bool = False,
         sde_sample_freq: int = -1,

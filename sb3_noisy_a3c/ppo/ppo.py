@@ -82,7 +82,7 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         n_workers: int = 1,
         update: str = "averaged",
         worker_threads: int | None = None,
-        worker_envs: str = "auto",
+        worker_envs: str = "copy",
         **kwargs: Any,
     ) -> None:
         policy_kwargs = kwargs["policy_kwargs"] = dict(kwargs.get("policy_kwargs") or {})  # not the caller's dict
