@@ -105,8 +105,8 @@ def throughput(task: str, config: dict[str, Any], seed: int, steps: int) -> dict
 class _GlobalStepEval(EvalCallback):
     """SB3's EvalCallback, evaluating every ``every`` global env steps whatever a callback step is worth."""
 
-    def __init__(self, every: int, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, eval_freq=1, **kwargs)
+    def __init__(self, every: int, eval_env: Any, **kwargs: Any) -> None:
+        super().__init__(eval_env, eval_freq=1, **kwargs)
         self.every = every
         self.next_eval = every
 
@@ -221,9 +221,9 @@ def main(argv: list[str] | None = None) -> None:
         if not sep or task not in args.tasks:
             parser.error(f"--threshold takes TASK=VALUE with TASK one of --tasks ({', '.join(args.tasks)}), got {item!r}")
     if args.report:
-        record = json.loads((args.out / "scaling.json").read_text())
-        (args.out / "scaling.md").write_text(report(record))
-        print(report(record))
+        stored: dict[str, Any] = json.loads((args.out / "scaling.json").read_text())
+        (args.out / "scaling.md").write_text(report(stored))
+        print(report(stored))
         return
     warnings.filterwarnings("ignore", message=".*is out of date.*")
 
