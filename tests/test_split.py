@@ -196,3 +196,20 @@ def test_every_learners_episodes_reach_the_main_learner(info_keywords, worker_en
     assert (
         all(ep.get("length") == 10 for ep in episodes) if info_keywords else all(set(ep) == {"r", "l", "t"} for ep in episodes)
     )
+
+
+def test_atari_vec_env_shares_start_their_own_games():
+    from sb3_noisy_a3c import make_atari_vec_env
+
+    env = make_atari_vec_env("BreakoutNoFrameskip-v4", n_envs=4, seed=0, n_groups=2)
+    try:
+        shares = [cloudpickle.loads(b) for b in env_shares(env, 2)]
+        for share in shares:
+            assert share.num_envs == 2 and len(share.groups) == 2
+            assert share.observation_space == env.observation_space and share.action_space == env.action_space
+            share.seed(1)
+            assert share.reset().shape == (2, 4, 84, 84)
+            share.close()
+        assert unsplittable_reason(env, 3) is not None
+    finally:
+        env.close()
