@@ -344,12 +344,16 @@ def bootstrap_gain(base: list[float], cand: list[float], reps: int = 10_000, see
     """
     rng = np.random.default_rng(seed)
     b, c = np.asarray(base), np.asarray(cand)
+    if b.mean() == 0:  # no relative change from a mean score of 0 (e.g. every seed of a game at 0)
+        return float("nan"), float("nan"), float("nan")
     point = 100 * (c.mean() - b.mean()) / abs(b.mean())
     bs = rng.choice(b, size=(reps, len(b))).mean(1)
     cs = rng.choice(c, size=(reps, len(c))).mean(1)
     with np.errstate(divide="ignore", invalid="ignore"):
         gains = 100 * (cs - bs) / np.abs(bs)
     gains = gains[np.isfinite(gains)]
+    if gains.size == 0:
+        return float(point), float("nan"), float("nan")
     low, high = np.percentile(gains, [2.5, 97.5])
     return float(point), float(low), float(high)
 
@@ -383,7 +387,10 @@ def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
         gain = "n/a"
         if len(scores[BASELINE]) >= 2 and len(scores[CANDIDATE]) >= 2:
             g, lo, hi = bootstrap_gain(scores[BASELINE], scores[CANDIDATE])
-            gain = f"{g:+.1f} % ({lo:+.1f} to {hi:+.1f})"
+            if not np.isfinite(g):
+                gain = "n/a (standard A3C's mean score is 0)"
+            else:
+                gain = f"{g:+.1f} %" + (f" ({lo:+.1f} to {hi:+.1f})" if np.isfinite(lo) else "")
 
         has_threshold = reward_threshold(env_id) is not None  # CartPole's; the Atari games have none
         steps = {p: _steps(ok[p]) if has_threshold else "" for p in ok}

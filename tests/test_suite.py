@@ -200,3 +200,12 @@ def test_report_writes_the_tables_from_the_runs_on_disk_and_runs_nothing(tmp_pat
     assert table3.main([*argv, "--report", "--out", str(tmp_path)]) == 0
     report = (tmp_path / "table3.md").read_text()
     assert "| 321.0 ± 0.0 (n=1) | missing |" in report  # improved-indep has no run: missing, not trained
+
+
+def test_the_relative_gain_from_a_zero_score_is_not_a_number():
+    from benchmarks.table3 import bootstrap_gain
+
+    gain, low, high = bootstrap_gain([0.0, 0.0, 0.0], [0.7, 0.0, 0.0], reps=200)
+    assert np.isnan(gain) and np.isnan(low) and np.isnan(high)
+    gain, low, high = bootstrap_gain([1.0, 2.0, 3.0], [2.0, 4.0, 6.0], reps=200)
+    assert gain == pytest.approx(100.0) and low <= gain <= high
