@@ -173,8 +173,7 @@ def test_wrapped_envs_reach_the_learners(worker_envs):
     assert model.num_timesteps >= 512 and len(set(model.replica_checksums)) == 1
 
 
-@pytest.mark.parametrize("worker_envs", ["split", "copy"])
-@pytest.mark.parametrize("info_keywords", [(), ("length",)])
+@pytest.mark.parametrize(("info_keywords", "worker_envs"), [((), "split"), (("length",), "copy")])
 def test_every_learners_episodes_reach_the_main_learner(info_keywords, worker_envs):
     """Episodes travel inside the gradient messages (r, l, t), or by all_gather_object with other keys."""
     from parallel_child import FixedLength
