@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -229,7 +230,7 @@ def main(argv: list[str] | None = None) -> None:
 
     record: dict[str, Any] = {
         "provenance": provenance(),
-        "command": "python -m benchmarks.scaling " + " ".join(argv if argv is not None else __import__("sys").argv[1:]),
+        "command": "python -m benchmarks.scaling " + " ".join(argv if argv is not None else sys.argv[1:]),
         "preset": PRESET,
         "seeds": args.seeds,
         "budget": args.budget,
