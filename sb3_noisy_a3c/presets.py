@@ -203,15 +203,43 @@ def _ladder(noise_type: str) -> tuple[Preset, ...]:
 #: is ``improved-indep`` (``improved-fact``), the bottom one ``a3c``, under the ladder's names.
 LADDERS: dict[str, tuple[Preset, ...]] = {"independent": _ladder("independent"), "factorized": _ladder("factorized")}
 
-#: Every named variant: the paper's six (:data:`PRESETS`) and the rungs of the ladders
-ALL_PRESETS: dict[str, Preset] = {**PRESETS, **{p.name: p for ladder in LADDERS.values() for p in ladder}}
+#: Variants of the package's own, measured beside the paper's on the suite (``benchmarks/table3.py --budget
+#: medium``, docs/benchmarks.md): ``noisy-gae-async`` is the ladder's ``ladder-kaiming`` rung with GAE's advantages
+#: as they are. The ladder showed the running scale hurting on LunarLander-v3 and the averaged update (one step per
+#: global batch where Hogwild's K learners take K) collapsing LunarLander-v3 and Freeway at 100k steps
+PACKAGE_PRESETS: dict[str, Preset] = {
+    p.name: p
+    for p in (
+        Preset(
+            "noisy-gae-async",
+            "NoisyNet heads (independent, the paper's Kaiming initialisation), GAE with advantages as they are, "
+            "asynchronous learners",
+            True,
+            "gae",
+            "async",
+            {"noise_type": "independent", "noise_init": "kaiming"},
+            normalize_advantage=False,
+        ),
+    )
+}
+
+#: The package's recommended preset (the CLI's default candidate); its figures on the suite: docs/benchmarks.md
+RECOMMENDED_PRESET = "noisy-gae-async"
+
+#: Every named variant: the paper's six (:data:`PRESETS`), the package's (:data:`PACKAGE_PRESETS`) and the rungs
+#: of the ladders
+ALL_PRESETS: dict[str, Preset] = {
+    **PRESETS,
+    **PACKAGE_PRESETS,
+    **{p.name: p for ladder in LADDERS.values() for p in ladder},
+}
 
 
 def get_preset(name: str) -> Preset:
     """
     Look a preset up by name.
 
-    :param name: One of :data:`ALL_PRESETS` (the paper's six and the ladders' rungs)
+    :param name: One of :data:`ALL_PRESETS` (the paper's six, the package's and the ladders' rungs)
     """
     try:
         return ALL_PRESETS[name]
