@@ -1,6 +1,6 @@
 """Command line: ``noisy-a3c`` (or ``python -m sb3_noisy_a3c``).
 
-``noisy-a3c`` alone runs the main job: the improved variant against standard A3C on CartPole-v0,
+``noisy-a3c`` alone runs the main job: the package's recommended preset against standard A3C on CartPole-v0,
 printing a Table III-style comparison and writing a plot.
 """
 
@@ -22,7 +22,7 @@ import yaml
 
 from sb3_noisy_a3c import __version__
 from sb3_noisy_a3c.common.envs import env_spec, is_atari, make_env
-from sb3_noisy_a3c.presets import ALL_PRESETS
+from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET
 from sb3_noisy_a3c.zoo import ZOO_ALIASES, ZOO_COMMANDS
 
 ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")
@@ -396,8 +396,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``noisy-a3c`` argument parser (its options follow rl_zoo3's ``train.py`` where they do the same job)."""
     parser = _Parser(
         prog="noisy-a3c",
-        description="NoisyA3C for Stable-Baselines3. Without a command: compare the improved variant with "
-        "standard A3C on CartPole-v0 (Table III).",
+        description="NoisyA3C for Stable-Baselines3. Without a command: compare the recommended preset "
+        f"({RECOMMENDED_PRESET}) with standard A3C on CartPole-v0 (Table III).",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="{compare,train,eval,zoo}")
@@ -407,9 +407,9 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--baseline", default="a3c", choices=list(ALL_PRESETS), help="preset of the baseline (default: a3c)")
     compare.add_argument(
         "--candidate",
-        default="improved-indep",
+        default=RECOMMENDED_PRESET,
         choices=list(ALL_PRESETS),
-        help="preset of the candidate (default: improved-indep)",
+        help=f"preset of the candidate (default: {RECOMMENDED_PRESET}, the recommended one; the paper's: improved-indep)",
     )
     compare.add_argument(
         "--seeds",

@@ -19,7 +19,7 @@ from sb3_noisy_a3c.a3c import NoisyA3C
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
 from sb3_noisy_a3c.common.envs import is_atari, make_env, reward_threshold
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
-from sb3_noisy_a3c.presets import Preset, get_preset
+from sb3_noisy_a3c.presets import RECOMMENDED_PRESET, Preset, get_preset
 from sb3_noisy_a3c.report import RunResult, format_table, plot_curves, summarise, write_results
 
 __all__ = ["RunResult", "build_model", "compare", "evaluate", "run_one"]
@@ -156,7 +156,7 @@ def run_one(
 def compare(
     env_id: str = "CartPole-v0",
     baseline: str = "a3c",
-    candidate: str = "improved-indep",
+    candidate: str = RECOMMENDED_PRESET,
     seeds: Sequence[int] = (100, 101, 102, 103, 104),
     timesteps: int | None = None,
     out_dir: str | Path = "noisy_a3c_results",
@@ -165,11 +165,11 @@ def compare(
     log: Any = print,
 ) -> tuple[list[RunResult], dict[str, Any], str, dict[str, Path]]:
     """
-    Train the standard and the improved variant over seeds, print Table III and write a plot.
+    Train a standard and an improved variant over seeds, print Table III and write a plot.
 
     :param env_id: Environment id
     :param baseline: Standard preset
-    :param candidate: Improved preset
+    :param candidate: Improved preset (default: the recommended one, :data:`~sb3_noisy_a3c.presets.RECOMMENDED_PRESET`)
     :param seeds: Seeds (each preset runs every seed)
     :param timesteps: Env steps per run (default: the YAML's ``n_timesteps``)
     :param out_dir: Folder for CSV, JSON, Markdown and PNG

@@ -6,6 +6,7 @@ import zipfile
 import pytest
 
 from sb3_noisy_a3c.cli import build_parser, main
+from sb3_noisy_a3c.presets import RECOMMENDED_PRESET
 
 
 def test_train_then_eval(tmp_path, capsys):
@@ -228,7 +229,7 @@ def test_compare_writes_table_and_plot(tmp_path, capsys):
     assert "| Environment | Task | Standard A3C score | Improved A3C score |" in printed
     assert (tmp_path / "CartPole-v1_reward_vs_steps.png").stat().st_size > 10_000
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert {r["preset"] for r in summary["runs"]} == {"a3c", "improved-indep"}
+    assert {r["preset"] for r in summary["runs"]} == {"a3c", RECOMMENDED_PRESET}
     table = (tmp_path / "table3.md").read_text()
     assert table.split("\n## How it was run")[0].strip() in printed
     assert "- commit: `" in table and "- command: `" in table

@@ -188,3 +188,25 @@ def test_each_rung_of_a_ladder_changes_one_thing(noise_type):
 def test_unknown_presets_list_the_ladders_too():
     with pytest.raises(ValueError, match=r"accepted names: a3c, .*ladder-averaged-fact"):
         get_preset("ladder-best")
+
+
+def test_the_recommended_preset_is_the_clis_default_candidate():
+    from sb3_noisy_a3c.cli import build_parser
+    from sb3_noisy_a3c.presets import ALL_PRESETS, PACKAGE_PRESETS, RECOMMENDED_PRESET
+
+    assert RECOMMENDED_PRESET in PACKAGE_PRESETS and RECOMMENDED_PRESET in ALL_PRESETS
+    assert RECOMMENDED_PRESET not in PRESETS  # the paper's six stay six
+    assert build_parser().parse_args(["compare"]).candidate == RECOMMENDED_PRESET
+    model, _ = build_model("CartPole-v0", RECOMMENDED_PRESET, seed=0)
+    # the ladder's ladder-kaiming rung with GAE's advantages as they are (docs/modules/presets.md)
+    assert model.advantage == "gae" and model.normalize_advantage is False and model.update == "async"
+    assert model.policy.noise_config.noise_type == "independent"
+    assert model.policy.noise_config.noise_init == "kaiming"
+    rung = get_preset("ladder-kaiming")
+    preset = get_preset(RECOMMENDED_PRESET)
+    assert (preset.noisy, preset.advantage, preset.update, preset.policy_kwargs) == (
+        rung.noisy,
+        rung.advantage,
+        rung.update,
+        rung.policy_kwargs,
+    )
