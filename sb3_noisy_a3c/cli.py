@@ -432,7 +432,12 @@ def build_parser() -> argparse.ArgumentParser:
     train = sub.add_parser("train", help="train one model and save it")
     train.add_argument("--env", required=True, help="Gymnasium id, e.g. CartPole-v0 or robot_envs/CupHandover-v0")
     train.add_argument("--algo", default="noisy_a3c", choices=list(ALGOS), help="algorithm (default: noisy_a3c)")
-    train.add_argument("--preset", default=None, choices=list(ALL_PRESETS), help="variant of the paper (noisy_a3c only)")
+    train.add_argument(
+        "--preset",
+        default=None,
+        choices=list(ALL_PRESETS),
+        help=f"variant (noisy_a3c only; default: none, the YAML block as it is; recommended: {RECOMMENDED_PRESET})",
+    )
     train.add_argument(
         "-n",
         "--n-timesteps",

@@ -34,6 +34,9 @@ class Preset:
     :param policy_kwargs: Noise settings passed to the noisy policy
     :param normalize_advantage: How GAE's advantages are scaled (``normalize_advantage`` of
         :class:`~sb3_noisy_a3c.NoisyA3C`); None: the paper's standardisation by their running scale
+    :param tuned_scale: Whether the advantage scale is the hyperparameters' (a YAML block's
+        ``normalize_advantage``, tuned with the rest of the block) and ``normalize_advantage`` only the scale
+        where they are silent; False: the preset's scale wins, as it defines the variant
     :param change: For a rung of an ablation ladder (:data:`LADDERS`): the one thing it changes from the rung below
     """
 
@@ -44,6 +47,7 @@ class Preset:
     update: str
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     normalize_advantage: bool | str | None = None
+    tuned_scale: bool = False
     change: str = ""
 
     def policy_name(self, kind: str = "Mlp") -> str:
@@ -64,8 +68,12 @@ class Preset:
         """
         if self.advantage == "nstep":
             return {"advantage": "nstep", "gae_lambda": 1.0, "normalize_advantage": False, "update": self.update}
-        scale = "running" if self.normalize_advantage is None else self.normalize_advantage
-        return {"advantage": "gae", "normalize_advantage": scale, "update": self.update}
+        if self.tuned_scale:  # the scale comes with the hyperparameters' tuning (paper_defaults: where silent)
+            return {"advantage": "gae", "update": self.update}
+        return {"advantage": "gae", "normalize_advantage": self._scale(), "update": self.update}
+
+    def _scale(self) -> bool | str:
+        return "running" if self.normalize_advantage is None else self.normalize_advantage
 
     def apply(self, policy: str, kwargs: dict[str, Any]) -> tuple[str, dict[str, Any]]:
         """
@@ -101,6 +109,8 @@ class Preset:
         """
         if self.advantage == "nstep":
             return {"ent_coef": 0.01}
+        if self.tuned_scale:
+            return {"ent_coef": 0.01, "gae_lambda": 0.95, "normalize_advantage": self._scale()}
         return {"ent_coef": 0.01, "gae_lambda": 0.95}
 
 
@@ -205,8 +215,9 @@ LADDERS: dict[str, tuple[Preset, ...]] = {"independent": _ladder("independent"),
 
 #: Variants of the package's own, measured beside the paper's on the suite (``benchmarks/table3.py --budget
 #: medium``, docs/benchmarks.md): ``noisy-gae-async`` is the ladder's ``ladder-kaiming`` rung with GAE's advantages
-#: as they are. The ladder showed the running scale hurting on LunarLander-v3 and the averaged update (one step per
-#: global batch where Hogwild's K learners take K) collapsing LunarLander-v3 and Freeway at 100k steps
+#: as they are unless the hyperparameters set their scale (the CartPole blocks were tuned with the running scale,
+#: and collapsed without it). The ladder showed the running scale hurting on LunarLander-v3 and the averaged update
+#: (one step per global batch where Hogwild's K learners take K) collapsing LunarLander-v3 and Freeway at 100k steps
 PACKAGE_PRESETS: dict[str, Preset] = {
     p.name: p
     for p in (
@@ -219,6 +230,7 @@ PACKAGE_PRESETS: dict[str, Preset] = {
             "async",
             {"noise_type": "independent", "noise_init": "kaiming"},
             normalize_advantage=False,
+            tuned_scale=True,
         ),
     )
 }

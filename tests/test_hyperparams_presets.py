@@ -197,9 +197,15 @@ def test_the_recommended_preset_is_the_clis_default_candidate():
     assert RECOMMENDED_PRESET in PACKAGE_PRESETS and RECOMMENDED_PRESET in ALL_PRESETS
     assert RECOMMENDED_PRESET not in PRESETS  # the paper's six stay six
     assert build_parser().parse_args(["compare"]).candidate == RECOMMENDED_PRESET
-    model, _ = build_model("CartPole-v0", RECOMMENDED_PRESET, seed=0)
-    # the ladder's ladder-kaiming rung with GAE's advantages as they are (docs/modules/presets.md)
+    model, _ = build_model("LunarLander-v3", RECOMMENDED_PRESET, seed=0)
+    # the ladder's ladder-kaiming rung with GAE's advantages as they are (docs/modules/presets.md) ...
     assert model.advantage == "gae" and model.normalize_advantage is False and model.update == "async"
+    # ... unless a block was tuned with a scale: the CartPole blocks' running scale stays
+    assert build_model("CartPole-v0", RECOMMENDED_PRESET, seed=0)[0].normalize_advantage == "running"
+    _, kwargs = get_preset(RECOMMENDED_PRESET).apply("NoisyMlpPolicy", {"normalize_advantage": "batch"})
+    assert kwargs["normalize_advantage"] == "batch"
+    _, kwargs = get_preset("improved-indep").apply("NoisyMlpPolicy", {"normalize_advantage": "batch"})
+    assert kwargs["normalize_advantage"] == "running"  # a paper preset's scale defines its variant
     assert model.policy.noise_config.noise_type == "independent"
     assert model.policy.noise_config.noise_init == "kaiming"
     rung = get_preset("ladder-kaiming")

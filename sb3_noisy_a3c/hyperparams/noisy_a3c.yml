@@ -1,5 +1,8 @@
 # NoisyA3C hyperparameters in rl-baselines3-zoo's format: blocks `default`, `atari`, then one per
 # environment id. Used by `noisy-a3c train|compare` and, through `--conf-file`, by rl_zoo3.
+# A block is the env's tuning; the variant comes from a preset (`--preset`, sb3_noisy_a3c/presets.py), which wins
+# over a block's advantage, noise and update. The recommended preset is `noisy-gae-async` (the default candidate of
+# `noisy-a3c compare`; docs/modules/presets.md); without `--preset`, `train` uses the block as it is.
 default:
   n_envs: 8
   n_timesteps: !!float 1e6
