@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from sb3_noisy_a3c.cli import MAIN_JOB_HINT
+from sb3_noisy_a3c.presets import RECOMMENDED_PRESET
 
 NOISY_A3C = str(Path(sys.executable).with_name("noisy-a3c"))
 
@@ -50,7 +51,7 @@ def test_bare_command_names_the_others_first():
     assert first == MAIN_JOB_HINT
     for name in ("train", "eval", "compare", "zoo", "--help"):
         assert name in first
-    assert second.startswith("Training improved-indep and a3c on CartPole-v0")
+    assert second.startswith(f"Training {RECOMMENDED_PRESET} and a3c on CartPole-v0")
 
 
 @pytest.mark.expensive
