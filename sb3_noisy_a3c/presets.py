@@ -64,7 +64,8 @@ class Preset:
         """
         Keyword arguments of :class:`~sb3_noisy_a3c.NoisyA3C` that define this variant, whatever the
         hyperparameters say: the advantage (n-step returns, which are GAE with lambda 1 and raw
-        advantages; or GAE with advantages standardised by their running scale, Sec. III-B) and the update.
+        advantages; or GAE with the preset's scale, the paper's running one by default, Sec. III-B, which a
+        ``tuned_scale`` preset leaves to :meth:`paper_defaults`) and the update.
         """
         if self.advantage == "nstep":
             return {"advantage": "nstep", "gae_lambda": 1.0, "normalize_advantage": False, "update": self.update}
@@ -105,13 +106,15 @@ class Preset:
         """
         The paper's settings where they differ from the constructor's defaults, used unless the
         hyperparameters set them (they tune the variant, they do not define it): the entropy weight of
-        A3C (0.01, Eq. 14) and, with GAE, lambda 0.95 (Sec. III-B).
+        A3C (0.01, Eq. 14) and, with GAE, lambda 0.95 (Sec. III-B); with ``tuned_scale``, also the
+        preset's advantage scale.
         """
         if self.advantage == "nstep":
             return {"ent_coef": 0.01}
+        defaults: dict[str, Any] = {"ent_coef": 0.01, "gae_lambda": 0.95}
         if self.tuned_scale:
-            return {"ent_coef": 0.01, "gae_lambda": 0.95, "normalize_advantage": self._scale()}
-        return {"ent_coef": 0.01, "gae_lambda": 0.95}
+            defaults["normalize_advantage"] = self._scale()
+        return defaults
 
 
 PRESETS: dict[str, Preset] = {
