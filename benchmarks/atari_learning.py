@@ -1,55 +1,132 @@
-"""One Atari learning run of NoisyA3C, with its learning curve and the mean score of the last 100 games.
+"""Atari learning runs: NoisyA3C and SB3 A2C on the same games and budget, their curves and a table over seeds.
 
-Trains a preset (default: the improved NoisyA3C, ``improved-indep``) with the packaged ``atari``
-hyperparameters on the C++ vector env, and records every finished game's true (unclipped) score::
+Three commands::
 
-    python -m benchmarks.atari_learning --env BreakoutNoFrameskip-v4 --timesteps 2000000 --seed 0
+    # one run: a NoisyA3C preset (default: the recommended one) on the package's C++ vector env and ``atari``
+    # block, or the peer ``sb3-a2c`` (SB3's A2C with rl-zoo's ``atari`` block on SB3's make_atari_env pipeline)
+    python -m benchmarks.atari_learning run --env PongNoFrameskip-v4 --candidate noisy-gae-async --seed 0
+    # a queue of runs, each in its own process, each resumed from its latest checkpoint, finished ones skipped
+    python -m benchmarks.atari_learning campaign --envs PongNoFrameskip-v4 BreakoutNoFrameskip-v4 \\
+        --candidates noisy-gae-async sb3-a2c --seeds 0 1 2
+    # the table and the curves of every run on disk
+    python -m benchmarks.atari_learning report
 
-Partial results and a checkpoint of the model are written every ``--save-every`` steps: a run cut short
-keeps its curve, and ``--resume`` continues it from the latest checkpoint. Writes
-``benchmarks/results/atari_<game>_<preset>_s<seed>.{json,md,png}``; the games go to the SB3 Monitor CSV
-``atari_<game>_<preset>_s<seed>/monitor.csv`` (true scores, with an ``env_steps`` column; read it with
-``stable_baselines3.common.results_plotter.load_results``) and the checkpoints to ``.../checkpoints/``.
-Runs made before kept their games in ``atari_<game>_<preset>_s<seed>.csv``. The reference points on the
-plot are SB3 A2C with rl-zoo's Atari hyperparameters (16 envs, seed 0), measured on this project's
-machine kind (see ``docs/benchmarks.md``).
+Every finished game's true (unclipped, whole-game) score goes to an SB3 Monitor CSV,
+``benchmarks/results/atari/<game>_<candidate>_s<seed>/monitor.csv`` (with an ``env_steps`` column; read it with
+``stable_baselines3.common.results_plotter.load_results``). Every ``--save-every`` steps the run writes its summary
+(``<game>_<candidate>_s<seed>.{json,md,png}``) and a checkpoint (``.../checkpoints/``, not committed: the latest two
+are kept), so a run cut short keeps its curve and ``--resume`` (which ``campaign`` always passes) goes on from
+the latest checkpoint: the games start anew from the seed, and the CSV's games that ended after the checkpoint
+are dropped. ``report`` writes ``benchmarks/results/atari/atari_learning.{md,json,png}``: per game and candidate
+the mean of the last 100 games at each checkpoint step (median over seeds, and each seed's), and the curves of
+the mean of the last 100 games against agent steps (median over seeds, the seeds' range shaded).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import gymnasium
 import numpy as np
 import pandas
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3 import A2C
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_atari_env
+from stable_baselines3.common.vec_env import VecFrameStack
 
-from sb3_noisy_a3c import NoisyA3C
 from sb3_noisy_a3c.common.callbacks import MonitorWriter, latest_checkpoint
+from sb3_noisy_a3c.common.envs import is_atari
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import build_model
+from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
-#: SB3 A2C, rl-zoo Atari hyperparameters, seed 0, mean of the last 100 games (measured here)
-REFERENCE: dict[str, dict[int, float]] = {"BreakoutNoFrameskip-v4": {100_000: 1.38, 1_000_000: 2.25, 2_000_000: 2.95}}
-RANDOM_PLAY: dict[str, float] = {"BreakoutNoFrameskip-v4": 1.4, "PongNoFrameskip-v4": -20.7}
+ATARI_DIR = RESULTS_DIR / "atari"
+#: The peer this script trains itself (SB3's A2C on SB3's Atari pipeline); every other candidate is a preset
+PEER = "sb3-a2c"
+#: Mean score of a uniformly random policy over whole games, for the plots (Mnih et al. 2015, Extended Data)
+RANDOM_PLAY: dict[str, float] = {"BreakoutNoFrameskip-v4": 1.7, "PongNoFrameskip-v4": -20.7}
+#: The report's table columns (agent steps); the budget is added
+REPORT_STEPS = (500_000, 1_000_000)
+#: Checkpoints kept per run (the newest), so that a run's folder stays a few tens of MB
+KEEP_CHECKPOINTS = 2
+
+
+def game_name(env_id: str) -> str:
+    """``PongNoFrameskip-v4`` -> ``pong``."""
+    return env_id.split("/")[-1].split("NoFrameskip")[0].split("-")[0].lower()
+
+
+def run_path(env_id: str, candidate: str, seed: int, root: Path = ATARI_DIR) -> Path:
+    """The run's folder (also its summary files' path without suffix)."""
+    return root / f"{game_name(env_id)}_{candidate}_s{seed}"
+
+
+def check_candidate(candidate: str) -> None:
+    """Refuse a candidate that is neither the peer nor a preset, naming what is accepted."""
+    if candidate != PEER and candidate not in ALL_PRESETS:
+        raise SystemExit(f"unknown candidate {candidate!r}; accepted: {PEER} or a preset ({', '.join(ALL_PRESETS)})")
+
+
+def check_env(env_id: str) -> None:
+    """Refuse an env id that is not an ALE game."""
+    try:
+        atari = is_atari(env_id)
+    except gymnasium.error.Error:  # an id gymnasium does not know
+        atari = False
+    if not atari:
+        raise SystemExit(f"{env_id!r} is not an ALE game; accepted: ids such as PongNoFrameskip-v4 or ALE/Pong-v5")
+
+
+def build_peer(env_id: str, seed: int, n_envs: int | None = None) -> tuple[A2C, str]:
+    """
+    SB3's A2C with rl-zoo's ``atari`` block (read from the installed ``rl_zoo3``) on SB3's own Atari pipeline,
+    ``VecFrameStack(make_atari_env(...), 4)``, whose Monitor sits under the AtariWrapper and so reports whole
+    games' unclipped scores.
+
+    :param env_id: ALE game id
+    :param seed: Seed of the envs and the model
+    :param n_envs: Envs (default: the block's)
+    :return: The model and where its settings come from, in words
+    """
+    from benchmarks.peers import peer_settings
+
+    settings = peer_settings(PEER, env_id)
+    env = VecFrameStack(make_atari_env(env_id, n_envs=n_envs or settings.n_envs, seed=seed), n_stack=4)
+    return A2C(settings.policy, env, seed=seed, **settings.kwargs), settings.source + ", make_atari_env + VecFrameStack(4)"
 
 
 class _Saver(BaseCallback):
-    """Write the results so far every ``every`` env steps."""
+    """Every ``every`` env steps: save a checkpoint (keeping the newest :data:`KEEP_CHECKPOINTS`), then the results."""
 
-    def __init__(self, every: int, save: Any, start: int = 0) -> None:
+    def __init__(self, every: int, folder: Path, save: Any, start: int = 0) -> None:
         super().__init__()
-        self.every, self.save, self.next = every, save, (start // every + 1) * every
+        self.every, self.folder, self.save = every, folder, save
+        self.next = (start // every + 1) * every
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next:
-            self.next += self.every
+            self.next = (self.num_timesteps // self.every + 1) * self.every
+            self.folder.mkdir(parents=True, exist_ok=True)
+            self.model.save(self.folder / f"model_{self.num_timesteps}_steps.zip")
+            prune_checkpoints(self.folder)
             self.save(self.num_timesteps)
         return True
+
+
+def prune_checkpoints(folder: Path, keep: int = KEEP_CHECKPOINTS) -> None:
+    """Delete all but the newest ``keep`` checkpoints of ``folder``."""
+    found = sorted((int(p.stem.split("_")[1]), p) for p in folder.glob("model_*_steps.zip") if p.stem.split("_")[1].isdigit())
+    for _, path in found[:-keep]:
+        path.unlink()
 
 
 def last_mean(episodes: list[tuple[int, float, float, int]], upto: int | None = None, n: int = 100) -> float | None:
@@ -76,51 +153,55 @@ def read_games(run: Path) -> list[tuple[int, float, float, int]]:
     ]
 
 
-def write(
-    out: Path,
-    env_id: str,
-    preset: str,
-    seed: int,
-    budget: int,
-    steps: int,
-    wall: float,
-    info: dict[str, Any],
-    first_step: int = 0,
-) -> None:
+def write(out: Path, summary: dict[str, Any]) -> None:
+    """The run's summary (json, md) and its curve (png), from its Monitor CSV."""
     episodes = read_games(out)
-    checkpoints = {n: last_mean(episodes, n) for n in sorted({*REFERENCE.get(env_id, {}), steps}) if n <= steps}
-    summary: dict[str, Any] = {
-        "env_id": env_id,
-        "preset": preset,
-        "seed": seed,
-        "budget": budget,
-        "steps": steps,
-        "wall_s": wall,
-        "steps_per_s": (steps - first_step) / wall if wall > 0 else None,
+    steps = summary["steps"]
+    marks = sorted({n for n in (*REPORT_STEPS, summary["budget"]) if n <= steps} | {steps})
+    summary = {
+        **summary,
         "games": len(episodes),
         "mean_last_100": last_mean(episodes),
-        "mean_last_100_at": checkpoints,
-        "reference_sb3_a2c": REFERENCE.get(env_id),
-        "provenance": info,
+        "mean_last_100_at": {n: last_mean(episodes, n) for n in marks},
     }
     out.with_suffix(".json").write_text(json.dumps(summary, indent=2))
+    rate = summary["steps_per_s"]
     lines = [
-        f"# {preset} on {env_id}, seed {seed}: {steps:,} of {budget:,} agent steps",
+        f"# {summary['candidate']} on {summary['env_id']}, seed {summary['seed']}: "
+        f"{steps:,} of {summary['budget']:,} agent steps",
+        "",
+        f"{summary['settings']}.",
         "",
         f"Mean score of the last 100 games: **{summary['mean_last_100']}** ({len(episodes)} games, "
-        f"{wall / 3600:.2f} h, {summary['steps_per_s'] or 0:.0f} agent steps/s).",
+        f"{summary['wall_s'] / 3600:.2f} h of training, {rate or 0:.0f} agent steps/s; the wall-clock is that of "
+        "a learning run on a machine that may have been doing other work, not a speed figure).",
         "",
-        "| agent steps | NoisyA3C, mean of last 100 games | SB3 A2C reference (seed 0) |",
-        "|---|---|---|",
+        "| agent steps | mean of the last 100 games |",
+        "|---|---|",
     ]
-    for n, value in checkpoints.items():
-        ref = REFERENCE.get(env_id, {}).get(n)
-        lines.append(f"| {n:,} | {'-' if value is None else f'{value:.2f}'} | {'-' if ref is None else ref} |")
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n\n## How it was run\n\n" + provenance_markdown(info))
-    plot(out.with_suffix(".png"), env_id, preset, seed, episodes)
+    for n, value in summary["mean_last_100_at"].items():
+        lines.append(f"| {n:,} | {'-' if value is None else f'{value:.2f}'} |")
+    info = summary["provenance"]
+    text = "\n".join(lines) + "\n\n## How it was run\n\n" + provenance_markdown(info)
+    if summary.get("segments", 1) > 1:
+        text += f"\nTrained in {summary['segments']} segments (resumed from checkpoints); the provenance is the last one's.\n"
+    out.with_suffix(".md").write_text(text)
+    plot_run(out.with_suffix(".png"), summary, episodes)
 
 
-def plot(path: Path, env_id: str, preset: str, seed: int, episodes: list[tuple[int, float, float, int]]) -> None:
+def rolling_last_100(episodes: list[tuple[int, float, float, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Agent steps at each game's end and the mean of the last 100 games there."""
+    x = np.array([e[0] for e in episodes], dtype=float)
+    r = np.array([e[2] for e in episodes], dtype=float)
+    if not len(r):
+        return x, r
+    cumulative = np.concatenate([[0.0], np.cumsum(r)])
+    index = np.arange(1, len(r) + 1)
+    start = np.maximum(0, index - 100)
+    return x, (cumulative[index] - cumulative[start]) / (index - start)
+
+
+def plot_run(path: Path, summary: dict[str, Any], episodes: list[tuple[int, float, float, int]]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -128,29 +209,27 @@ def plot(path: Path, env_id: str, preset: str, seed: int, episodes: list[tuple[i
 
     fig, ax = plt.subplots(figsize=(7, 4))
     if episodes:
-        x = np.array([e[0] for e in episodes], dtype=float)
-        r = np.array([e[2] for e in episodes], dtype=float)
-        mean100 = np.array([r[max(0, i - 99) : i + 1].mean() for i in range(len(r))])
-        ax.plot(x, r, ".", ms=2, alpha=0.25, color="tab:blue", label="game score")
-        ax.plot(x, mean100, color="tab:blue", label=f"NoisyA3C ({preset}), mean of last 100")
-    ref = REFERENCE.get(env_id)
-    if ref:
-        ax.plot(list(ref), list(ref.values()), "s--", color="tab:orange", label="SB3 A2C (rl-zoo), seed 0")
-    if env_id in RANDOM_PLAY:
-        ax.axhline(RANDOM_PLAY[env_id], color="grey", lw=0.8, ls=":", label="random play")
+        x, mean100 = rolling_last_100(episodes)
+        ax.plot(x, [e[2] for e in episodes], ".", ms=2, alpha=0.25, color="tab:blue", label="game score")
+        ax.plot(x, mean100, color="tab:blue", label=f"{summary['candidate']}, mean of the last 100 games")
+    if summary["env_id"] in RANDOM_PLAY:
+        ax.axhline(RANDOM_PLAY[summary["env_id"]], color="grey", lw=0.8, ls=":", label="random play")
     ax.set_xlabel("agent steps (4 frames each)")
     ax.set_ylabel("game score (unclipped)")
-    ax.set_title(f"{env_id}, seed {seed}")
+    ax.set_title(f"{summary['env_id']}, {summary['candidate']}, seed {summary['seed']}")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def run(argv: Sequence[str] | None = None) -> None:
+    """Train one candidate on one game with one seed (``run``'s command line)."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.atari_learning run", description=run.__doc__)
     parser.add_argument("--env", default="BreakoutNoFrameskip-v4")
-    parser.add_argument("--preset", default="improved-indep")
+    parser.add_argument(
+        "--candidate", "--preset", dest="candidate", default=RECOMMENDED_PRESET, help=f"a preset, or {PEER} (the peer)"
+    )
     parser.add_argument("--timesteps", type=int, default=2_000_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--save-every", type=int, default=100_000)
@@ -158,32 +237,221 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--resume", action="store_true", help="continue from the latest checkpoint in OUT/checkpoints up to --timesteps"
     )
-    parser.add_argument("--n-envs", type=int, default=None, help="games per learner (default: the YAML's)")
+    parser.add_argument("--n-envs", type=int, default=None, help="games (per learner; default: the block's)")
     args = parser.parse_args(argv)
-    game = args.env.split("/")[-1].split("NoFrameskip")[0].split("-")[0].lower()
-    out = args.out or RESULTS_DIR / f"atari_{game}_{args.preset}_s{args.seed}"
+    check_env(args.env)
+    check_candidate(args.candidate)
+    if args.timesteps <= 0 or args.save_every <= 0:
+        parser.error(f"--timesteps and --save-every must be positive, got {args.timesteps} and {args.save_every}")
+    out = args.out or run_path(args.env, args.candidate, args.seed)
     out.mkdir(parents=True, exist_ok=True)
-    latest = latest_checkpoint(out / "checkpoints", "model") if args.resume else None
-    model, _ = build_model(args.env, args.preset, args.seed, n_envs=args.n_envs)
+    folder = out / "checkpoints"
+    latest = latest_checkpoint(folder, "model") if args.resume else None
+    model: BaseAlgorithm
+    if args.candidate == PEER:
+        model, settings = build_peer(args.env, args.seed, args.n_envs)
+    else:
+        model, _ = build_model(args.env, args.candidate, args.seed, n_envs=args.n_envs)
+        settings = f"NoisyA3C, preset {args.candidate}, the package's `atari` block, {model.n_envs} envs"
+    earlier: dict[str, Any] = {}
     if latest is not None:  # the games start anew from the seed; the model goes on where it was saved
-        model = NoisyA3C.load(latest, env=model.get_env(), device=model.device)
+        model = type(model).load(latest, env=model.get_env(), device=model.device)
+        summary_file = out.with_suffix(".json")
+        earlier = json.loads(summary_file.read_text()) if summary_file.exists() else {}
+        if earlier.get("steps") != model.num_timesteps:  # written after the checkpoint: its wall-clock is not this one's
+            earlier = {}
         print(f"continuing from {latest} ({model.num_timesteps:,} steps)", flush=True)
     first_step = int(model.num_timesteps)
+    if first_step >= args.timesteps:
+        print(f"{out} has {first_step:,} of {args.timesteps:,} steps already", flush=True)
+        return
     info = provenance()  # of the code as it starts: later edits of the checkout do not change this run
+    wall_before = float(earlier.get("wall_s", 0.0))
+    steps_before = first_step if earlier else 0
+    segments = int(earlier.get("segments", 0)) + 1
     start = time.perf_counter()
 
     def save(steps: int) -> None:
-        wall = time.perf_counter() - start
-        write(out, args.env, args.preset, args.seed, args.timesteps, steps, wall, info, first_step)
+        wall = wall_before + time.perf_counter() - start
+        timed = steps - (first_step - steps_before)  # the steps that the summed wall-clock covers
+        summary = {
+            "env_id": args.env,
+            "candidate": args.candidate,
+            "seed": args.seed,
+            "budget": args.timesteps,
+            "steps": steps,
+            "wall_s": wall,
+            "steps_per_s": timed / wall if wall > 0 else None,
+            "segments": segments,
+            "settings": settings,
+            "provenance": info,
+        }
+        write(out, summary)
 
     callbacks = [
-        MonitorWriter(out / "monitor.csv", override_existing=latest is None),
-        CheckpointCallback(max(1, args.save_every // model.n_envs), str(out / "checkpoints"), name_prefix="model"),
-        _Saver(args.save_every, save, first_step),
+        MonitorWriter(out / "monitor.csv", override_existing=latest is None, resume_at=first_step),
+        _Saver(args.save_every, folder, save, first_step),
     ]
     model.learn(args.timesteps - first_step, callback=callbacks, reset_num_timesteps=latest is None)
+    if not (folder / f"model_{model.num_timesteps}_steps.zip").exists():
+        model.save(folder / f"model_{model.num_timesteps}_steps.zip")
+        prune_checkpoints(folder)
     save(model.num_timesteps)
-    print(out.with_suffix(".md").read_text())
+    print(out.with_suffix(".md").read_text(), flush=True)
+
+
+def finished(out: Path, budget: int) -> bool:
+    """Whether the run at ``out`` has reached ``budget`` steps."""
+    summary = out.with_suffix(".json")
+    return summary.exists() and json.loads(summary.read_text()).get("steps", 0) >= budget
+
+
+def campaign(argv: Sequence[str] | None = None) -> None:
+    """Run a queue of runs one after the other, each resumed from its latest checkpoint (``campaign``'s command line)."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.atari_learning campaign", description=campaign.__doc__)
+    parser.add_argument("--envs", nargs="+", default=["PongNoFrameskip-v4", "BreakoutNoFrameskip-v4"])
+    parser.add_argument("--candidates", nargs="+", default=[RECOMMENDED_PRESET, PEER])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--timesteps", type=int, default=2_000_000)
+    parser.add_argument("--save-every", type=int, default=100_000)
+    parser.add_argument("--n-envs", type=int, default=None, help="games per learner (default: each block's)")
+    parser.add_argument("--root", type=Path, default=ATARI_DIR)
+    args = parser.parse_args(argv)
+    for env_id in args.envs:
+        check_env(env_id)
+    for candidate in args.candidates:
+        check_candidate(candidate)
+    # seed by seed, so that every game and candidate has a first seed before any has a second
+    queue = [(seed, env_id, c) for seed in args.seeds for env_id in args.envs for c in args.candidates]
+    for seed, env_id, candidate in queue:
+        out = run_path(env_id, candidate, seed, args.root)
+        if finished(out, args.timesteps):
+            continue
+        command = [sys.executable, "-m", "benchmarks.atari_learning", "run", "--env", env_id, "--candidate", candidate]
+        command += ["--seed", str(seed), "--timesteps", str(args.timesteps), "--save-every", str(args.save_every)]
+        command += ["--out", str(out), "--resume"] + ([] if args.n_envs is None else ["--n-envs", str(args.n_envs)])
+        print(" ".join(command), flush=True)
+        code = subprocess.call(command)
+        if code != 0:
+            raise SystemExit(f"{' '.join(command)} exited with {code}; the queue stops here (its runs resume)")
+    report(["--root", str(args.root)])
+
+
+def load_runs(root: Path) -> list[dict[str, Any]]:
+    """Every run's summary under ``root``, with its games."""
+    runs = []
+    for path in sorted(root.glob("*_s*.json")):
+        summary = json.loads(path.read_text())
+        if "candidate" in summary:
+            runs.append({**summary, "episodes": read_games(path.with_suffix(""))})
+    return runs
+
+
+def report(argv: Sequence[str] | None = None) -> None:
+    """The table and the curves of every run under the results folder (``report``'s command line)."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.atari_learning report", description=report.__doc__)
+    parser.add_argument("--root", type=Path, default=ATARI_DIR)
+    args = parser.parse_args(argv)
+    runs = load_runs(args.root)
+    if not runs:
+        raise SystemExit(f"no runs in {args.root}; start some with `python -m benchmarks.atari_learning run`")
+    games = sorted({r["env_id"] for r in runs})
+    candidates = sorted({r["candidate"] for r in runs}, key=lambda c: (c == PEER, c))
+    budget = max(r["budget"] for r in runs)
+    marks = sorted({*REPORT_STEPS, budget})
+    table: dict[str, dict[str, Any]] = {}
+    lines = [
+        "# Atari learning runs: mean score of the last 100 games",
+        "",
+        "Median over seeds (each seed's in brackets) of the mean true score of the last 100 games finished by each",
+        "budget; a run still under way counts at the steps it has reached. Written by",
+        "`python -m benchmarks.atari_learning report` from the runs in this folder.",
+        "",
+        "| game | candidate | seeds (steps reached) | " + " | ".join(f"{n / 1e6:g}M" for n in marks) + " |",
+        "|---|---|---|" + "---|" * len(marks),
+    ]
+    for env_id in games:
+        for candidate in candidates:
+            mine = sorted((r for r in runs if r["env_id"] == env_id and r["candidate"] == candidate), key=lambda r: r["seed"])
+            if not mine:
+                continue
+            cells = []
+            row: dict[str, Any] = {"seeds": {r["seed"]: r["steps"] for r in mine}, "at": {}}
+            for n in marks:
+                means = [last_mean(r["episodes"], n) for r in mine if r["steps"] >= n]
+                values = [v for v in means if v is not None]
+                row["at"][n] = {"median": float(np.median(values)) if values else None, "seeds": values}
+                cells.append(f"{np.median(values):.2f} [{', '.join(f'{v:.1f}' for v in values)}]" if values else "-")
+            table[f"{env_id}/{candidate}"] = row
+            reached = ", ".join(f"{r['seed']} ({r['steps'] / 1e6:.2g}M)" for r in mine)
+            lines.append(f"| {game_name(env_id)} | {candidate} | {reached} | " + " | ".join(cells) + " |")
+    lines += ["", "Settings of each candidate:", ""]
+    for candidate in candidates:
+        first = next(r for r in runs if r["candidate"] == candidate)
+        lines.append(f"- `{candidate}`: {first['settings']}")
+    lines += ["", "Commits of the runs (the provenance of each run's last segment):", ""]
+    for r in runs:
+        lines.append(
+            f"- {game_name(r['env_id'])} {r['candidate']} seed {r['seed']}: `{r['provenance']['commit']}`, "
+            f"{r['segments']} segment(s), {r['wall_s'] / 3600:.2f} h"
+        )
+    lines += ["", f"Machine: {runs[0]['provenance']['machine']}, {runs[0]['provenance'].get('cpu', '')}", ""]
+    (args.root / "atari_learning.md").write_text("\n".join(lines))
+    (args.root / "atari_learning.json").write_text(json.dumps(table, indent=2))
+    plot_report(args.root / "atari_learning.png", runs, games, candidates)
+    print("\n".join(lines), flush=True)
+
+
+def plot_report(path: Path, runs: list[dict[str, Any]], games: list[str], candidates: list[str]) -> None:
+    """One panel per game: per candidate the median over seeds of the mean of the last 100 games, seeds' range shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(games), figsize=(6 * len(games), 4), squeeze=False)
+    for ax, env_id in zip(axes[0], games, strict=True):
+        for colour, candidate in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], candidates, strict=False):
+            mine = [r for r in runs if r["env_id"] == env_id and r["candidate"] == candidate and r["episodes"]]
+            if not mine:
+                continue
+            end = min(r["steps"] for r in mine)
+            grid = np.linspace(0, end, 200)
+            # each seed's mean of the last 100 games at each grid step (from its first game on)
+            curves = []
+            for r in mine:
+                x, y = rolling_last_100(r["episodes"])
+                curves.append(np.where(grid >= x[0], np.interp(grid, x, y), np.nan))
+            stacked = np.array(curves)
+            with np.errstate(all="ignore"):
+                low, mid, high = np.nanmin(stacked, 0), np.nanmedian(stacked, 0), np.nanmax(stacked, 0)
+            ax.plot(grid, mid, color=colour, label=f"{candidate} ({len(mine)} seed{'s' * (len(mine) > 1)})")
+            if len(mine) > 1:
+                ax.fill_between(grid, low, high, color=colour, alpha=0.2)
+        if env_id in RANDOM_PLAY:
+            ax.axhline(RANDOM_PLAY[env_id], color="grey", lw=0.8, ls=":", label="random play")
+        ax.set_title(env_id)
+        ax.set_xlabel("agent steps (4 frames each)")
+        ax.set_ylabel("mean score of the last 100 games")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+COMMANDS = {"run": run, "campaign": campaign, "report": report}
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in COMMANDS:
+        COMMANDS[argv[0]](argv[1:])
+    elif argv and argv[0] in ("-h", "--help"):
+        print(__doc__)
+    elif argv and not argv[0].startswith("-"):
+        raise SystemExit(f"unknown command {argv[0]!r}; accepted: {', '.join(COMMANDS)} (run's options alone mean run)")
+    else:  # the options of one run without the command, as before the commands existed
+        run(argv)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -208,3 +209,37 @@ def test_atari_learning_writes_a_monitor_csv_of_true_scores_and_resumes(tmp_path
     more = load_results(str(out))
     assert len(more) > len(df) and more["env_steps"].is_monotonic_increasing and more["env_steps"].iloc[-1] <= 1600
     assert latest_checkpoint(out / "checkpoints", "model") == out / "checkpoints" / "model_1600_steps.zip"
+    assert len(list((out / "checkpoints").glob("*.zip"))) == atari_learning.KEEP_CHECKPOINTS
+
+
+def test_a_resumed_monitor_csv_drops_the_games_after_its_checkpoint(tmp_path):
+    from sb3_noisy_a3c.common.callbacks import truncate_monitor
+
+    path = tmp_path / "monitor.csv"
+    path.write_text('#{"t_start": 1.0}\nr,l,t,env_steps\n1.0,10,0.5,100\n2.0,10,0.6,200\n3.0,10,0.7,201\n')
+    assert truncate_monitor(path, 200) == 1
+    df = load_results(str(tmp_path))
+    assert list(df["env_steps"]) == [100, 200] and list(df["r"]) == [1.0, 2.0]
+
+
+def test_atari_learning_trains_the_sb3_peer_on_sb3s_pipeline_and_reports_over_seeds(tmp_path, capsys):
+    pytest.importorskip("ale_py")
+    from benchmarks import atari_learning
+
+    argv = ["--envs", "BreakoutNoFrameskip-v4", "--candidates", "sb3-a2c", "--timesteps", "1200", "--save-every", "600"]
+    argv += ["--n-envs", "2"]  # a few whole games in 1200 steps
+    atari_learning.campaign([*argv, "--seeds", "0", "--root", str(tmp_path)])
+    run = atari_learning.run_path("BreakoutNoFrameskip-v4", "sb3-a2c", 0, tmp_path)
+    summary = json.loads(run.with_suffix(".json").read_text())
+    assert summary["steps"] >= 1200 and "make_atari_env" in summary["settings"] and summary["games"] >= 1
+    df = load_results(str(run))
+    assert all(float(s).is_integer() and s >= 0 for s in df["r"])  # Monitor under the AtariWrapper: true scores
+    assert atari_learning.finished(run, 1200)
+    atari_learning.campaign([*argv, "--seeds", "0", "--root", str(tmp_path)])  # nothing left to run
+    assert load_results(str(run)).equals(df)
+    table = (tmp_path / "atari_learning.md").read_text()
+    assert "| breakout | sb3-a2c | 0 (" in table and (tmp_path / "atari_learning.png").stat().st_size > 0
+    with pytest.raises(SystemExit, match="unknown candidate 'nope'; accepted: sb3-a2c or a preset"):
+        atari_learning.main(["run", "--candidate", "nope"])
+    with pytest.raises(SystemExit, match="not an ALE game"):
+        atari_learning.main(["run", "--env", "CartPole-v1"])

@@ -81,6 +81,26 @@ def latest_checkpoint(folder: str | Path, name_prefix: str = "rl_model") -> Path
     return max(found)[1] if found else None
 
 
+def truncate_monitor(path: str | Path, steps: int) -> int:
+    """
+    Drop the rows of a :class:`MonitorWriter` CSV whose games ended after ``steps`` env steps (its
+    ``env_steps`` column), keeping the header: what a run resumed from the checkpoint at ``steps`` replays.
+
+    :param path: The CSV
+    :param steps: Env steps of the checkpoint
+    :return: The number of rows dropped
+    """
+    path = Path(path)
+    lines = path.read_text().splitlines(keepends=True)
+    if len(lines) < 2:
+        return 0
+    comment, columns, rows = lines[0], lines[1], lines[2:]
+    index = columns.strip().split(",").index("env_steps")
+    kept = [row for row in rows if row.strip() and int(float(row.strip().split(",")[index])) <= steps]
+    path.write_text(comment + columns + "".join(kept))
+    return len(rows) - len(kept)
+
+
 class MonitorWriter(BaseCallback):
     """
     Write every finished training episode (``info["episode"]``) to a CSV in SB3's Monitor format, with the
@@ -94,19 +114,26 @@ class MonitorWriter(BaseCallback):
     :param filename: The CSV (SB3 adds ``.monitor.csv`` unless the name ends with ``monitor.csv``)
     :param override_existing: Start the file anew (True) or append to it (False: a resumed run; the rows keep
         the file's clock, as ``load_results`` orders them by time)
+    :param resume_at: With ``override_existing=False``, the env steps of the checkpoint the run resumes from: the
+        rows of games that ended after it are dropped, since the resumed run plays those steps again
     :param verbose: Verbosity level
     """
 
-    def __init__(self, filename: str | Path, override_existing: bool = True, verbose: int = 0) -> None:
+    def __init__(
+        self, filename: str | Path, override_existing: bool = True, resume_at: int | None = None, verbose: int = 0
+    ) -> None:
         super().__init__(verbose)
         self.filename = str(filename)
         self.override_existing = override_existing
+        self.resume_at = resume_at
         self.writer: ResultsWriter | None = None
         self.t_start = time.time()
 
     def _init_callback(self) -> None:
         path = self.filename if self.filename.endswith(Monitor.EXT) else f"{self.filename}.{Monitor.EXT}"
         previous = None if self.override_existing else monitor_t_start(path)
+        if previous is not None and self.resume_at is not None:
+            truncate_monitor(path, self.resume_at)
         self.t_start = time.time() if previous is None else previous
         header: dict[str, float | str] = {"t_start": self.t_start, "env_id": "see the run's summary"}
         self.writer = ResultsWriter(path, header=header, extra_keys=("env_steps",), override_existing=previous is None)
