@@ -1,19 +1,27 @@
-"""Atari training throughput: NoisyA3C on the C++ vector env against SB3 A2C on SB3's pipeline.
+"""Atari training throughput: NoisyA3C on the C++ vector env against SB3 A2C on SB3's pipeline, and the ceiling.
 
-Both train the same game with the same number of envs and rollout length, back to back in one run,
-each in a fresh child process (so that peak memory and torch state are its own):
+Both train the same game with the same number of envs and rollout length, in one run, each in a fresh child
+process (so that peak memory and torch state are its own), in ``--rounds`` interleaved rounds (A, B, A, B, ...:
+this machine's speed drifts by about 10 % between minutes, so one window each would compare the drift):
 
 - ``sb3-a2c``: SB3 ``A2C("CnnPolicy")`` on ``VecFrameStack(make_atari_env(...), 4)``, rl-zoo's Atari
   settings (RMSpropTFLike, ent 0.01, vf 0.25);
-- ``noisy-a3c``: ``NoisyA3C("NoisyCnnPolicy")`` (the ``improved-indep`` preset) on
+- ``noisy-a3c``: ``NoisyA3C("NoisyCnnPolicy")`` (the recommended preset, one learner) on
   :func:`sb3_noisy_a3c.make_atari_vec_env` with the packaged ``atari`` hyperparameters.
 
 Each trains for ``--warmup`` seconds, then is measured for ``--seconds``: agent steps/s, the share of the
 wall-clock spent waiting on the envs, in the rollout's network and bookkeeping ("inference"), and in the
-gradient step ("update"), and the peak resident memory of the process::
+gradient step ("update"), and the peak resident memory of the process.
 
-    python -m benchmarks.throughput                       # Pong, 16 envs, n_steps 5, 30 s each
-    python -m benchmarks.throughput --env BreakoutNoFrameskip-v4 --seconds 60
+Each round also measures the **ceiling** of one update cycle (``n_envs x n_steps`` agent steps) in another child:
+the network's compute alone (NoisyA3C's policy: ``n_steps`` forward passes of ``n_envs`` observations, then the
+forward-backward pass of the update's loss on all of them and the optimizer step, at the thread count used), the
+same with the rollout's forward passes as the overlapped rollout runs them (two groups of ``n_envs / 2`` at half
+the threads), and the emulators' own time (``n_steps`` steps of the ``n_envs`` games, alone). The report gives the
+fraction of each bound that NoisyA3C's training reaches::
+
+    python -m benchmarks.throughput                       # Pong, 16 envs, n_steps 5, 3 rounds of 30 s each
+    python -m benchmarks.throughput --env BreakoutNoFrameskip-v4 --seconds 60 --rounds 5
 
 Writes benchmarks/results/throughput.{json,md}.
 """
@@ -37,6 +45,8 @@ from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 CANDIDATES = ("sb3-a2c", "noisy-a3c")
+#: The child that measures the ceiling of one update cycle (not a candidate)
+CEILING = "ceiling"
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -99,11 +109,11 @@ def _build(candidate: str, env_id: str, n_envs: int, n_steps: int, seed: int) ->
         from sb3_noisy_a3c import NoisyA3C
         from sb3_noisy_a3c.common.atari import make_atari_vec_env
         from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
-        from sb3_noisy_a3c.presets import get_preset
+        from sb3_noisy_a3c.presets import RECOMMENDED_PRESET, get_preset
 
         _, kwargs = split_hyperparams(load_hyperparams(env_id, atari=True))
         kwargs["n_steps"] = n_steps
-        policy, kwargs = get_preset("improved-indep").apply("NoisyCnnPolicy", kwargs)
+        policy, kwargs = get_preset(RECOMMENDED_PRESET).apply("NoisyCnnPolicy", kwargs)
         # not wrapped: the pipelined rollout needs the env itself; it counts its own waiting time
         env = make_atari_vec_env(env_id, n_envs=n_envs, seed=seed)
         return NoisyA3C(policy, env, seed=seed, **kwargs)
@@ -171,6 +181,99 @@ def measure(
     }
 
 
+def _timed_ms(fn: Any, repeats: int) -> float:
+    """Mean wall-clock of ``fn()`` in ms, after two calls that let oneDNN pick its kernels."""
+    fn()
+    fn()
+    start = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return (time.perf_counter() - start) / repeats * 1000
+
+
+def measure_ceiling(env_id: str, n_envs: int, n_steps: int, seed: int, repeats: int = 20) -> dict[str, Any]:
+    """
+    The compute of one update cycle of NoisyA3C's training, part by part, on a rollout of real frames.
+
+    :param env_id: ALE game id
+    :param n_envs: Games stepped together
+    :param n_steps: Steps per game per update
+    :param seed: Seed of the model and the games
+    :param repeats: Timed repetitions of each part
+    :return: ms per cycle of each part and the thread count
+    """
+    import numpy as np
+    import torch
+    import torch.nn.functional as F
+
+    model = _build("noisy-a3c", env_id, n_envs, n_steps, seed)
+    policy, env = model.policy, model.get_env()
+    rng = np.random.default_rng(seed)
+    n_actions = int(env.action_space.n)
+    obs, frames, actions = env.reset(), [], []
+    for _ in range(n_steps):  # a rollout's observations, from random play
+        frames.append(obs)
+        actions.append(rng.integers(n_actions, size=n_envs))
+        obs = env.step(actions[-1])[0]
+    batch = torch.as_tensor(np.concatenate(frames))
+    taken = torch.as_tensor(np.concatenate(actions)).long()
+    advantages, returns = torch.randn(len(batch)), torch.randn(len(batch))
+    threads = torch.get_num_threads()
+    half = n_envs // 2
+
+    def rollout_forwards() -> None:
+        policy.set_training_mode(False)  # as the rollout acts
+        with torch.no_grad():
+            for f in frames:
+                policy(torch.as_tensor(f))
+
+    def rollout_forwards_overlapped() -> None:  # as the overlapped rollout runs them (a3c/pipeline.py)
+        policy.set_training_mode(False)
+        torch.set_num_threads(max(1, threads // 2))
+        try:
+            with torch.no_grad():
+                for f in frames:
+                    policy(torch.as_tensor(f[:half]))
+                    policy(torch.as_tensor(f[half:]))
+        finally:
+            torch.set_num_threads(threads)
+
+    def update() -> None:  # Eq. (15)'s terms, the backward pass and the optimizer's step
+        policy.set_training_mode(True)
+        values, log_prob, entropy = policy.evaluate_actions(batch, taken)
+        loss = -(advantages * log_prob).mean() - model.ent_coef * entropy.mean()
+        loss = loss + model.vf_coef * F.mse_loss(returns, values.flatten())
+        policy.optimizer.zero_grad()
+        loss.backward()
+        policy.optimizer.step()
+
+    def emulators() -> None:
+        for a in actions:
+            env.step(a)
+
+    result = {
+        "candidate": CEILING,
+        "rollout_forwards_ms": _timed_ms(rollout_forwards, repeats),
+        "rollout_forwards_overlapped_ms": _timed_ms(rollout_forwards_overlapped, repeats),
+        "update_ms": _timed_ms(update, repeats),
+        "emulators_ms": _timed_ms(emulators, repeats),
+        "agent_steps_per_cycle": n_envs * n_steps,
+        "torch_threads": threads,
+    }
+    env.close()
+    return result
+
+
+def bounds(ceiling: dict[str, Any]) -> dict[str, float]:
+    """Agent steps/s of each bound of a :func:`measure_ceiling` record."""
+    steps, update = ceiling["agent_steps_per_cycle"], ceiling["update_ms"]
+    return {
+        "network": 1000 * steps / (ceiling["rollout_forwards_ms"] + update),
+        "network_overlapped": 1000 * steps / (ceiling["rollout_forwards_overlapped_ms"] + update),
+        "network_and_emulators": 1000 * steps / (ceiling["rollout_forwards_ms"] + update + ceiling["emulators_ms"]),
+    }
+
+
 def _child(candidate: str, args: argparse.Namespace) -> dict[str, Any]:
     command = [sys.executable, "-m", "benchmarks.throughput", "--child", candidate, "--env", args.env]
     command += ["--n-envs", str(args.n_envs), "--n-steps", str(args.n_steps), "--seed", str(args.seed)]
@@ -181,18 +284,46 @@ def _child(candidate: str, args: argparse.Namespace) -> dict[str, Any]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def format_table(results: list[dict[str, Any]], env_id: str, n_envs: int, n_steps: int) -> str:
-    base = results[0]["steps_per_s"]
+def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per candidate the median (and range) over rounds; the ceiling's median parts and bounds."""
+    import numpy as np
+
+    out: dict[str, Any] = {}
+    for name in dict.fromkeys(r["candidate"] for r in results if r["candidate"] != CEILING):
+        rows = [r for r in results if r["candidate"] == name]
+        rates = [r["steps_per_s"] for r in rows]
+        out[name] = {
+            "steps_per_s": float(np.median(rates)),
+            "range": [min(rates), max(rates)],
+            "rounds": len(rows),
+            **{k: float(np.median([r[k] for r in rows])) for k in ("share_env", "share_inference", "share_update")},
+            "peak_rss_mib": max(r["peak_rss_mib"] for r in rows),
+        }
+    ceilings = [r for r in results if r["candidate"] == CEILING]
+    if ceilings:
+        parts = ("rollout_forwards_ms", "rollout_forwards_overlapped_ms", "update_ms", "emulators_ms")
+        median = {k: float(np.median([c[k] for c in ceilings])) for k in parts}
+        out[CEILING] = {**ceilings[0], **median, "bounds": bounds({**ceilings[0], **median})}
+    return out
+
+
+def format_table(summary: dict[str, Any], env_id: str, n_envs: int, n_steps: int, rounds: int) -> str:
+    names = [n for n in summary if n != CEILING]
+    base = summary[names[0]]["steps_per_s"]
     lines = [
-        f"Training throughput on {env_id}, {n_envs} envs x {n_steps} steps per update",
+        f"Training throughput on {env_id}, {n_envs} envs x {n_steps} steps per update, median of {rounds} "
+        "interleaved rounds (range in brackets)",
         "",
         "| candidate | agent steps/s | ratio vs SB3 A2C | env frames/s | env | inference | update | peak RSS |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for r in results:
+    for name in names:
+        r = summary[name]
+        low, high = r["range"]
         lines.append(
-            f"| {r['candidate']} | {r['steps_per_s']:.0f} | {r['steps_per_s'] / base:.2f} | {4 * r['steps_per_s']:.0f} | "
-            f"{r['share_env']:.0%} | {r['share_inference']:.0%} | {r['share_update']:.0%} | {r['peak_rss_mib']:.0f} MiB |"
+            f"| {name} | {r['steps_per_s']:.0f} [{low:.0f}, {high:.0f}] | {r['steps_per_s'] / base:.2f} | "
+            f"{4 * r['steps_per_s']:.0f} | {r['share_env']:.0%} | {r['share_inference']:.0%} | {r['share_update']:.0%} | "
+            f"{r['peak_rss_mib']:.0f} MiB |"
         )
     lines += [
         "",
@@ -200,6 +331,38 @@ def format_table(results: list[dict[str, Any]], env_id: str, n_envs: int, n_step
         "rollout's forward passes and bookkeeping, and in the gradient step. Env frames/s counts 4 emulator",
         "frames per agent step (frame skip).",
     ]
+    if CEILING in summary and "noisy-a3c" in summary:
+        c, trained = summary[CEILING], summary["noisy-a3c"]["steps_per_s"]
+        b, t = c["bounds"], c["torch_threads"]
+        rollout, overlapped = c["rollout_forwards_ms"], c["rollout_forwards_overlapped_ms"]
+        rows = [
+            (
+                f"network alone: {n_steps} forward passes of {n_envs} ({t} threads) + update",
+                rollout + c["update_ms"],
+                b["network"],
+            ),
+            (
+                f"network as the overlapped rollout runs it: {2 * n_steps} forward passes of {n_envs // 2} "
+                f"({max(1, t // 2)} thread(s)) + update",
+                overlapped + c["update_ms"],
+                b["network_overlapped"],
+            ),
+            (
+                "network alone + the emulators alone, one after the other",
+                rollout + c["update_ms"] + c["emulators_ms"],
+                b["network_and_emulators"],
+            ),
+        ]
+        lines += [
+            "",
+            f"Ceiling of one update cycle ({c['agent_steps_per_cycle']} agent steps), median of the rounds: rollout "
+            f"forward passes {rollout:.1f} ms ({overlapped:.1f} ms overlapped), update (forward-backward and "
+            f"optimizer step) {c['update_ms']:.1f} ms, the emulators' {n_steps} steps {c['emulators_ms']:.1f} ms.",
+            "",
+            "| bound | ms per cycle | agent steps/s | NoisyA3C's training reaches |",
+            "|---|---|---|---|",
+        ]
+        lines += [f"| {name} | {ms:.1f} | {rate:.0f} | {trained / rate:.0%} |" for name, ms, rate in rows]
     return "\n".join(lines)
 
 
@@ -208,27 +371,40 @@ def main() -> None:
     parser.add_argument("--env", default="PongNoFrameskip-v4")
     parser.add_argument("--n-envs", type=int, default=16)
     parser.add_argument("--n-steps", type=int, default=5)
-    parser.add_argument("--seconds", type=float, default=30.0, help="measured window per candidate")
+    parser.add_argument("--seconds", type=float, default=30.0, help="measured window per candidate and round")
     parser.add_argument("--warmup", type=float, default=10.0, help="seconds of training before the window")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of every candidate and the ceiling")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--candidates", nargs="+", default=list(CANDIDATES), choices=CANDIDATES)
+    parser.add_argument("--no-ceiling", action="store_true", help="skip the ceiling's measurement")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR / "throughput")
-    parser.add_argument("--child", choices=CANDIDATES, help=argparse.SUPPRESS)
+    parser.add_argument("--child", choices=(*CANDIDATES, CEILING), help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.n_envs < 2 or args.n_envs % 2 or args.n_steps < 1 or args.rounds < 1:
+        parser.error(
+            f"--n-envs must be even and at least 2 (the rollout steps two groups), --n-steps and --rounds at least 1; "
+            f"got {args.n_envs}, {args.n_steps}, {args.rounds}"
+        )
+    if args.child == CEILING:
+        print(json.dumps(measure_ceiling(args.env, args.n_envs, args.n_steps, args.seed)))
+        return
     if args.child:
         result = measure(args.child, args.env, args.n_envs, args.n_steps, args.warmup, args.seconds, args.seed)
         print(json.dumps(result))
         return
     results = []
-    for candidate in args.candidates:
-        results.append(_child(candidate, args))
-        print(json.dumps(results[-1]), flush=True)
-    table = format_table(results, args.env, args.n_envs, args.n_steps)
+    children = [*args.candidates, *([] if args.no_ceiling else [CEILING])]
+    for round_ in range(args.rounds):
+        for candidate in children:
+            results.append({**_child(candidate, args), "round": round_})
+            print(json.dumps(results[-1]), flush=True)
+    summary = summarise(results)
+    table = format_table(summary, args.env, args.n_envs, args.n_steps, args.rounds)
     info = provenance()
-    settings = {k: getattr(args, k) for k in ("env", "n_envs", "n_steps", "seconds", "warmup", "seed")}
+    settings = {k: getattr(args, k) for k in ("env", "n_envs", "n_steps", "seconds", "warmup", "rounds", "seed")}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".json").write_text(
-        json.dumps({"provenance": info, "settings": settings, "results": results}, indent=2)
+        json.dumps({"provenance": info, "settings": settings, "summary": summary, "results": results}, indent=2)
     )
     args.out.with_suffix(".md").write_text(f"{table}\n\n## How it was run\n\n{provenance_markdown(info)}")
     print(table)

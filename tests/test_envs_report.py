@@ -243,3 +243,27 @@ def test_atari_learning_trains_the_sb3_peer_on_sb3s_pipeline_and_reports_over_se
         atari_learning.main(["run", "--candidate", "nope"])
     with pytest.raises(SystemExit, match="not an ALE game"):
         atari_learning.main(["run", "--env", "CartPole-v1"])
+
+
+def test_throughputs_ceiling_times_each_part_of_an_update_cycle_and_the_report_names_the_fraction_reached():
+    pytest.importorskip("ale_py")
+    from benchmarks import throughput
+
+    ceiling = throughput.measure_ceiling("PongNoFrameskip-v4", n_envs=2, n_steps=2, seed=0, repeats=1)
+    parts = ("rollout_forwards_ms", "rollout_forwards_overlapped_ms", "update_ms", "emulators_ms")
+    assert all(ceiling[k] > 0 for k in parts) and ceiling["agent_steps_per_cycle"] == 4
+    rounds = [
+        {"candidate": "sb3-a2c", "steps_per_s": s, "share_env": 0.4, "share_inference": 0.2, "share_update": 0.4}
+        for s in (100.0, 120.0, 110.0)
+    ] + [
+        {"candidate": "noisy-a3c", "steps_per_s": s, "share_env": 0.1, "share_inference": 0.5, "share_update": 0.4}
+        for s in (200.0, 150.0, 160.0)
+    ]
+    fake = {**ceiling, "rollout_forwards_ms": 10.0, "rollout_forwards_overlapped_ms": 15.0, "update_ms": 10.0}
+    fake["emulators_ms"] = 20.0
+    summary = throughput.summarise([{**r, "peak_rss_mib": 400.0} for r in rounds] + [fake])
+    assert summary["noisy-a3c"]["steps_per_s"] == 160.0 and summary["noisy-a3c"]["range"] == [150.0, 200.0]
+    assert summary["ceiling"]["bounds"]["network"] == pytest.approx(1000 * 4 / 20)  # 200 steps/s
+    assert summary["ceiling"]["bounds"]["network_and_emulators"] == pytest.approx(1000 * 4 / 40)
+    table = throughput.format_table(summary, "PongNoFrameskip-v4", 2, 2, 3)
+    assert "| noisy-a3c | 160 [150, 200] | 1.45 |" in table and "| 20.0 | 200 | 80% |" in table
