@@ -267,3 +267,11 @@ def test_throughputs_ceiling_times_each_part_of_an_update_cycle_and_the_report_n
     assert summary["ceiling"]["bounds"]["network_and_emulators"] == pytest.approx(1000 * 4 / 40)
     table = throughput.format_table(summary, "PongNoFrameskip-v4", 2, 2, 3)
     assert "| noisy-a3c | 160 [150, 200] | 1.45 |" in table and "| 20.0 | 200 | 80% |" in table
+
+
+def test_the_foreach_rmsprop_of_the_atari_ablation_is_sb3s_step_exactly():
+    pytest.importorskip("ale_py")
+    from benchmarks import atari_ablation
+
+    result = atari_ablation.measure_optimizer(repeats=2)
+    assert result["equal_after_3_steps"] is True and result["loop_ms"] > 0 and result["foreach_ms"] > 0
