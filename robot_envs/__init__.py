@@ -14,7 +14,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from robot_envs.logs import quiet_robosuite_notices
-from robot_envs.registration import ENV_ID, register_envs
+from robot_envs.registration import ENV_ID, VELOCITY_ENV_ID, register_envs
 
 if TYPE_CHECKING:
     from robot_envs.hand import HandScript
@@ -48,4 +48,13 @@ def __dir__() -> list[str]:
     return sorted({*globals(), *_LAZY})
 
 
-__all__ = ["ENV_ID", "CameraConfig", "CupConfig", "CupHandoverScene", "HandConfig", "HandScript", "SceneConfig"]
+__all__ = [
+    "ENV_ID",
+    "VELOCITY_ENV_ID",
+    "CameraConfig",
+    "CupConfig",
+    "CupHandoverScene",
+    "HandConfig",
+    "HandScript",
+    "SceneConfig",
+]

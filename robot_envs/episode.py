@@ -448,12 +448,14 @@ class HandoverEpisode:
         """Whether the current estimate comes from a detection (fresh or kept at the grasp)."""
         return self._found
 
-    def tick(self, flags: np.ndarray | tuple[int, int, int] | None = None) -> Tick:
+    def tick(self, flags: np.ndarray | tuple[int, int, int] | None = None, displacement: np.ndarray | None = None) -> Tick:
         """
         One control tick.
 
         :param flags: ``None`` (the servo's own directions) or the agent's direction per servo axis
             (:attr:`servo_frame`), each -1, 0, +1
+        :param displacement: Velocity mode (not with ``flags``): the agent's set-point displacement for this tick
+            per servo axis (:attr:`servo_frame`), m, used before contact (see ``HandoverController.step``)
         :return: The tick's :class:`Tick`
         """
         if self.done:
@@ -467,7 +469,9 @@ class HandoverEpisode:
         raw = -scene.wrist_force("world")  # the force on the gripper: MuJoCo's sensor reports the reaction
         # the controller measures the grip site; its displacements move the set-point, which the arm's OSC tracks
         # with a steady sag of 1-2 cm under gravity: integrating the displacements takes that error out
-        out = ctl.step(self.t, self._estimate, scene.eef_position, raw, gripper_closed=None, flags=flags)
+        out = ctl.step(
+            self.t, self._estimate, scene.eef_position, raw, gripper_closed=None, flags=flags, displacement=displacement
+        )
         self._setpoint = self._setpoint + out.delta
         self._finger = 1.0 if out.gripper is GripperCommand.CLOSE else -1.0
         if out.transitioned:

@@ -105,73 +105,30 @@ class CupHandoverEnvConfig:
             check_positive(name, getattr(self, name))
 
 
-class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
+class HandoverEnvBase(gym.Env[np.ndarray, np.ndarray]):
     """
-    Human-to-robot cup handover with the camera pipeline in the loop.
+    What the handover envs share: the episode, its reset (seed, operator behaviour), the info dict, rendering.
 
-    - Action: ``MultiDiscrete([3, 3, 3])``: the servo's direction flag per world axis (x, y, z), 0 -> -1,
-      1 -> 0, 2 -> +1 (Eq. 7); the stepped servo sets the step magnitude (Table I, Eq. 8). The servo's gate
-      (``ServoConfig.gate_agent``) holds the approach axis (world x) until y and z are aligned and the cup has
-      stayed still for 2 s. Flags act in TRACK, APPROACH and SEEK_CONTACT; from first contact on, the state
-      machine grips, complies, waits for the let-go and carries on its own.
-    - Observation (float32, ``OBS_LAYOUT``): ``found`` (1 if the pipeline has a cup estimate), ``error``
-      (estimated grasp point minus the measured grip site, world, in units of ``error_scale``, 0 when not found),
-      ``error_fine`` (``tanh(error / fine_scale)``), ``gripper`` (measured grip site, m), ``force`` (wrist force
-      on the gripper minus the unloaded baseline, N / ``force_scale``), ``phase``
-      (one-hot over :data:`PHASES`). Nothing comes from privileged simulator state.
-    - Reward: :class:`RewardConfig`.
-    - ``terminated``: success, hand contact, drop or safety stop; ``truncated``: the scene's time limit.
-      ``info``: ``phase``, ``outcome``, ``time_to_grasp`` (s), ``peak_force`` (N), ``t`` (s), ``operator``.
-    - ``reset(options={"operator": name})`` picks the operator's behaviour (:data:`~robot_envs.episode.OPERATOR_BEHAVIOURS`).
-
-    :param config: Settings; ``None`` for the defaults
     :param render_mode: ``"rgb_array"`` renders the scene camera's colour image
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, config: CupHandoverEnvConfig | None = None, render_mode: str | None = None) -> None:
+    def __init__(self, render_mode: str | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.config = config if config is not None else CupHandoverEnvConfig()
         self.render_mode = render_mode
-        self.action_space = spaces.MultiDiscrete([3, 3, 3])
-        clip, big = self.config.error_clip / self.config.error_scale, 100.0
-        low = np.zeros(OBS_DIM, dtype=np.float32)
-        high = np.ones(OBS_DIM, dtype=np.float32)
-        for name, bound in (("error", clip), ("error_fine", 1.0), ("gripper", 3.0), ("force", big)):
-            start, stop = OBS_LAYOUT[name]
-            low[start:stop], high[start:stop] = -bound, bound
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.episode: HandoverEpisode | None = None
 
-    def _true_error(self) -> np.ndarray:
-        # ground truth: the cup's grasp point minus the grip site (a training signal only)
-        assert self.episode is not None
-        scene = self.episode.scene
-        approach = np.zeros(3)
-        approach[self.episode.config.servo.approach_axis] = 1.0
-        return np.asarray(scene.cup_position + self.episode.config.grasp_depth * approach - scene.eef_position)
+    def _episode_config(self) -> EpisodeConfig:
+        """The episode the env runs."""
+        raise NotImplementedError
 
     def _obs(self) -> np.ndarray:
-        assert self.episode is not None
-        ep = self.episode
-        cfg = self.config
-        lay = OBS_LAYOUT
-        obs = np.zeros(OBS_DIM, dtype=np.float32)
-        grip = ep.scene.eef_position
-        est = ep.estimate
-        if est is not None:
-            error = np.clip(est - grip, -cfg.error_clip, cfg.error_clip)
-            obs[lay["found"][0]] = 1.0
-            obs[slice(*lay["error"])] = error / cfg.error_scale
-            obs[slice(*lay["error_fine"])] = np.tanh(error / cfg.fine_scale)
-        obs[slice(*lay["gripper"])] = np.clip(grip, -3.0, 3.0)
-        force = ep.ticks[-1].force if ep.ticks else np.full(3, np.nan)
-        if np.all(np.isfinite(force)):
-            obs[slice(*lay["force"])] = np.clip(force / cfg.force_scale, -100.0, 100.0)
-        obs[lay["phase"][0] + PHASES.index(OBSERVED_AS.get(ep.phase, ep.phase))] = 1.0
-        return obs
+        raise NotImplementedError
+
+    def _on_reset(self) -> None:
+        """After the episode's reset, before the first observation."""
 
     def _info(self) -> dict[str, Any]:
         assert self.episode is not None
@@ -201,11 +158,89 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
         if behaviour is not None:
             check_behaviour(behaviour)
         if self.episode is None:
-            self.episode = HandoverEpisode(self.config.episode, seed=seed)
+            self.episode = HandoverEpisode(self._episode_config(), seed=seed)
         # without a seed, the next episode's seed comes from the env's own generator (seeded by the first reset)
         episode_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
         self.episode.reset(seed=episode_seed, behaviour=behaviour)
+        self._on_reset()
         return self._obs(), self._info()
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array" or self.episode is None:
+            return None
+        return np.asarray(self.episode.scene.rgbd_renderer.render().rgb)
+
+    def close(self) -> None:
+        if self.episode is not None:
+            self.episode.close()
+            self.episode = None
+
+
+class CupHandoverEnv(HandoverEnvBase):
+    """
+    Human-to-robot cup handover with the camera pipeline in the loop.
+
+    - Action: ``MultiDiscrete([3, 3, 3])``: the servo's direction flag per world axis (x, y, z), 0 -> -1,
+      1 -> 0, 2 -> +1 (Eq. 7); the stepped servo sets the step magnitude (Table I, Eq. 8). The servo's gate
+      (``ServoConfig.gate_agent``) holds the approach axis (world x) until y and z are aligned and the cup has
+      stayed still for 2 s. Flags act in TRACK, APPROACH and SEEK_CONTACT; from first contact on, the state
+      machine grips, complies, waits for the let-go and carries on its own.
+    - Observation (float32, ``OBS_LAYOUT``): ``found`` (1 if the pipeline has a cup estimate), ``error``
+      (estimated grasp point minus the measured grip site, world, in units of ``error_scale``, 0 when not found),
+      ``error_fine`` (``tanh(error / fine_scale)``), ``gripper`` (measured grip site, m), ``force`` (wrist force
+      on the gripper minus the unloaded baseline, N / ``force_scale``), ``phase``
+      (one-hot over :data:`PHASES`). Nothing comes from privileged simulator state.
+    - Reward: :class:`RewardConfig`.
+    - ``terminated``: success, hand contact, drop or safety stop; ``truncated``: the scene's time limit.
+      ``info``: ``phase``, ``outcome``, ``time_to_grasp`` (s), ``peak_force`` (N), ``t`` (s), ``operator``.
+    - ``reset(options={"operator": name})`` picks the operator's behaviour (:data:`~robot_envs.episode.OPERATOR_BEHAVIOURS`).
+
+    :param config: Settings; ``None`` for the defaults
+    :param render_mode: ``"rgb_array"`` renders the scene camera's colour image
+    """
+
+    def __init__(self, config: CupHandoverEnvConfig | None = None, render_mode: str | None = None) -> None:
+        super().__init__(render_mode)
+        self.config = config if config is not None else CupHandoverEnvConfig()
+        self.action_space = spaces.MultiDiscrete([3, 3, 3])
+        clip, big = self.config.error_clip / self.config.error_scale, 100.0
+        low = np.zeros(OBS_DIM, dtype=np.float32)
+        high = np.ones(OBS_DIM, dtype=np.float32)
+        for name, bound in (("error", clip), ("error_fine", 1.0), ("gripper", 3.0), ("force", big)):
+            start, stop = OBS_LAYOUT[name]
+            low[start:stop], high[start:stop] = -bound, bound
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+
+    def _episode_config(self) -> EpisodeConfig:
+        return self.config.episode
+
+    def _true_error(self) -> np.ndarray:
+        # ground truth: the cup's grasp point minus the grip site (a training signal only)
+        assert self.episode is not None
+        scene = self.episode.scene
+        approach = np.zeros(3)
+        approach[self.episode.config.servo.approach_axis] = 1.0
+        return np.asarray(scene.cup_position + self.episode.config.grasp_depth * approach - scene.eef_position)
+
+    def _obs(self) -> np.ndarray:
+        assert self.episode is not None
+        ep = self.episode
+        cfg = self.config
+        lay = OBS_LAYOUT
+        obs = np.zeros(OBS_DIM, dtype=np.float32)
+        grip = ep.scene.eef_position
+        est = ep.estimate
+        if est is not None:
+            error = np.clip(est - grip, -cfg.error_clip, cfg.error_clip)
+            obs[lay["found"][0]] = 1.0
+            obs[slice(*lay["error"])] = error / cfg.error_scale
+            obs[slice(*lay["error_fine"])] = np.tanh(error / cfg.fine_scale)
+        obs[slice(*lay["gripper"])] = np.clip(grip, -3.0, 3.0)
+        force = ep.ticks[-1].force if ep.ticks else np.full(3, np.nan)
+        if np.all(np.isfinite(force)):
+            obs[slice(*lay["force"])] = np.clip(force / cfg.force_scale, -100.0, 100.0)
+        obs[lay["phase"][0] + PHASES.index(OBSERVED_AS.get(ep.phase, ep.phase))] = 1.0
+        return obs
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self.episode is None:
@@ -236,12 +271,197 @@ class CupHandoverEnv(gym.Env[np.ndarray, np.ndarray]):
         truncated = ep.outcome is Outcome.TIMEOUT
         return self._obs(), float(reward), terminated, truncated, self._info()
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array" or self.episode is None:
-            return None
-        return np.asarray(self.episode.scene.rgbd_renderer.render().rgb)
 
-    def close(self) -> None:
-        if self.episode is not None:
-            self.episode.close()
-            self.episode = None
+# --- robot_envs/CupHandover-v1: the agent sets the gripper's velocity -------------------------------------------
+
+#: Observation layout of CupHandover-v1: name -> (start, stop). Vectors are in the servo's axes (the approach
+#: first), which turn with the perceived cup, so that one policy serves every tilt
+VELOCITY_OBS_LAYOUT: dict[str, tuple[int, int]] = {
+    "found": (0, 1),
+    "error": (1, 4),
+    "error_fine": (4, 7),
+    "cup_axis": (7, 10),
+    "velocity": (10, 13),
+    "force": (13, 16),
+    "gripper": (16, 19),
+    "phase": (19, 19 + len(PHASES)),
+}
+VELOCITY_OBS_DIM = VELOCITY_OBS_LAYOUT["phase"][1]
+
+
+def _velocity_episode() -> EpisodeConfig:
+    # the episode's defaults (the gripper oriented to the perceived cup, the scene's +-35 degrees of tilt), one move
+    # of the hand, a 60 s limit, perception every 2 ticks, ending once the robot holds the cup alone
+    return EpisodeConfig(scene=SceneConfig(horizon=1200, hand=HandConfig(n_moves=1)), perceive_every=2, end_at="handover")
+
+
+@dataclass(frozen=True)
+class VelocityRewardConfig:
+    """
+    Reward terms of :class:`CupHandoverVelocityEnv`, per step. The progress term is a training signal from ground
+    truth (the cup's true grasp point: its centre + ``grasp_depth`` along the approach), never observed.
+
+    :param progress: At most per step: ``progress * g / d_max``, where g is how much the step's commanded displacement
+        d shortens the true distance to the grasp point (``|e| - |e - d|``, negative when it lengthens it) and
+        d_max the largest displacement a step can command. Counted while the agent acts (before contact)
+    :param time: Per step (a cost: negative): what makes a faster handover worth more
+    :param grip: Once, when the gripper closes on the cup (GRIP)
+    :param success: Once, at a successful end (the operator has let go and the robot holds the cup)
+    :param hand_contact: Once, when the robot touches the operator's hand (ends the episode)
+    :param drop: Once, when the cup falls (ends the episode)
+    :param safety_stop: Once, when the wrist force passes the safety limit (ends the episode)
+    """
+
+    progress: float = 0.05
+    time: float = -0.01
+    grip: float = 2.0
+    success: float = 10.0
+    hand_contact: float = -10.0
+    drop: float = -10.0
+    safety_stop: float = -10.0
+
+    def __post_init__(self) -> None:
+        for name in ("progress", "time", "grip", "success", "hand_contact", "drop", "safety_stop"):
+            check_finite(f"VelocityRewardConfig.{name}", getattr(self, name))
+
+
+@dataclass(frozen=True)
+class CupHandoverVelocityEnvConfig:
+    """
+    :param episode: The handover episode. Default: the gripper oriented to the perceived cup, tilts over the scene's
+        +-35 degrees, one move of the hand, perception every 2 control ticks, a 60 s limit, success once the
+        operator has let go and the robot holds the cup
+    :param reward: The reward terms
+    :param max_speed: The speed (m/s) an action of 1 commands on an axis: the stepped servo's top speed (Area5 of
+        Table I) by default, so the agent is never faster than the servo far from the cup, only less cautious near it
+    :param force_scale: Forces are observed divided by this (N)
+    :param error_clip: Position errors are clipped to +- this (m) before they are scaled
+    :param error_scale: Position errors are observed divided by this (m)
+    :param fine_scale: The fine copy of the error is ``tanh(e / fine_scale)``
+    """
+
+    episode: EpisodeConfig = field(default_factory=_velocity_episode)
+    reward: VelocityRewardConfig = field(default_factory=VelocityRewardConfig)
+    max_speed: float = 0.15
+    force_scale: float = 10.0
+    error_clip: float = 1.0
+    error_scale: float = 0.1
+    fine_scale: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "force_scale", "error_clip", "error_scale", "fine_scale"):
+            check_positive(name, getattr(self, name))
+
+
+class CupHandoverVelocityEnv(HandoverEnvBase):
+    """
+    Human-to-robot cup handover with continuous control: ``robot_envs/CupHandover-v1``.
+
+    - Action: ``Box(-1, 1, (3,))``: the gripper's velocity per servo axis (:attr:`HandoverEpisode.servo_frame`:
+      x is the approach, perpendicular to the perceived cup's axis), in units of ``max_speed``; values outside
+      [-1, 1] are clipped. It acts in TRACK, APPROACH and SEEK_CONTACT, with no gate: the agent decides when to
+      approach. From first contact on, the state machine (grip at 3 N in the grasp zone, impedance control, the
+      let-go test, the carry) acts alone, as with the scripted servo.
+    - Observation (float32, :data:`VELOCITY_OBS_LAYOUT`), from perception and proprioception only: ``found``,
+      ``error`` (the pipeline's grasp point minus the measured grip site, servo axes, / ``error_scale``, 0 when not
+      found), ``error_fine`` (``tanh(error / fine_scale)``), ``cup_axis`` (the perceived axis, servo axes),
+      ``velocity`` (the last commanded velocity / ``max_speed``), ``force`` (wrist force minus the unloaded
+      baseline, servo axes, / ``force_scale``), ``gripper`` (grip site, world, m) and ``phase`` (one-hot over
+      :data:`PHASES`).
+    - Reward: :class:`VelocityRewardConfig`, term by term.
+    - ``terminated``: success, hand contact, drop or safety stop; ``truncated``: the scene's time limit.
+      ``info``: as ``CupHandover-v0``'s.
+    - ``reset(options={"operator": name})`` picks the operator's behaviour (:data:`~robot_envs.episode.OPERATOR_BEHAVIOURS`).
+
+    :param config: Settings; ``None`` for the defaults
+    :param render_mode: ``"rgb_array"`` renders the scene camera's colour image
+    """
+
+    def __init__(self, config: CupHandoverVelocityEnvConfig | None = None, render_mode: str | None = None) -> None:
+        super().__init__(render_mode)
+        self.config = config if config is not None else CupHandoverVelocityEnvConfig()
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        clip, big = self.config.error_clip / self.config.error_scale, 100.0
+        low = np.zeros(VELOCITY_OBS_DIM, dtype=np.float32)
+        high = np.ones(VELOCITY_OBS_DIM, dtype=np.float32)
+        bounds = {"error": clip, "error_fine": 1.0, "cup_axis": 1.0, "velocity": 1.0, "force": big, "gripper": 3.0}
+        for name, bound in bounds.items():
+            start, stop = VELOCITY_OBS_LAYOUT[name]
+            low[start:stop], high[start:stop] = -bound, bound
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._velocity = np.zeros(3)
+
+    def _episode_config(self) -> EpisodeConfig:
+        return self.config.episode
+
+    def _on_reset(self) -> None:
+        self._velocity = np.zeros(3)
+
+    @property
+    def max_displacement(self) -> float:
+        """The largest set-point move per axis and tick (m): ``max_speed`` times the control period."""
+        return self.config.max_speed * self.config.episode.servo.dt
+
+    def _true_error(self) -> np.ndarray:
+        # ground truth: the cup's grasp point (centre + grasp_depth along the approach) minus the grip site
+        assert self.episode is not None
+        ep = self.episode
+        approach = ep.controller.approach_direction
+        return np.asarray(ep.scene.cup_position + ep.config.grasp_depth * approach - ep.scene.eef_position)
+
+    def _obs(self) -> np.ndarray:
+        assert self.episode is not None
+        ep, cfg, lay = self.episode, self.config, VELOCITY_OBS_LAYOUT
+        frame = ep.servo_frame  # columns: the servo's axes in the world
+        obs = np.zeros(VELOCITY_OBS_DIM, dtype=np.float32)
+        grip = ep.scene.eef_position
+        est = ep.estimate
+        if est is not None:
+            error = np.clip(frame.T @ (est - grip), -cfg.error_clip, cfg.error_clip)
+            obs[lay["found"][0]] = 1.0
+            obs[slice(*lay["error"])] = error / cfg.error_scale
+            obs[slice(*lay["error_fine"])] = np.tanh(error / cfg.fine_scale)
+        axis = ep.cup_axis_estimate
+        if axis is not None:
+            obs[slice(*lay["cup_axis"])] = frame.T @ axis
+        obs[slice(*lay["velocity"])] = self._velocity
+        force = ep.ticks[-1].force if ep.ticks else np.full(3, np.nan)
+        if np.all(np.isfinite(force)):
+            obs[slice(*lay["force"])] = np.clip(frame.T @ force / cfg.force_scale, -100.0, 100.0)
+        obs[slice(*lay["gripper"])] = np.clip(grip, -3.0, 3.0)
+        obs[lay["phase"][0] + PHASES.index(OBSERVED_AS.get(ep.phase, ep.phase))] = 1.0
+        return obs
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self.episode is None:
+            raise RuntimeError("call reset() before step()")
+        ep, rc = self.episode, self.config.reward
+        command = np.asarray(action, dtype=np.float64).reshape(-1)
+        if command.shape != (3,) or not np.all(np.isfinite(command)):
+            raise ValueError(f"the action must be 3 finite velocities in [-1, 1] (servo axes), got {action!r}")
+        command = np.clip(command, -1.0, 1.0)
+        before = ep.phase
+        acting = before in AGENT_PHASES
+        reward = rc.time
+        if acting:
+            error, setpoint = self._true_error(), ep.setpoint
+            ep.tick(displacement=command * self.max_displacement)
+            delta = ep.setpoint - setpoint  # the set-point's move this tick (the agent's, or zero once in contact)
+            gain = float(np.linalg.norm(error) - np.linalg.norm(error - delta))
+            reward += rc.progress * gain / self.max_displacement
+            self._velocity = command.copy()
+        else:
+            ep.tick()
+            self._velocity = np.zeros(3)
+        if ep.phase is Phase.GRIP and before is not Phase.GRIP:
+            reward += rc.grip
+        terminal = {
+            Outcome.SUCCESS: rc.success,
+            Outcome.HAND_CONTACT: rc.hand_contact,
+            Outcome.DROP: rc.drop,
+            Outcome.SAFETY_STOP: rc.safety_stop,
+        }
+        reward += terminal.get(ep.outcome, 0.0)
+        terminated = ep.outcome in terminal
+        truncated = ep.outcome is Outcome.TIMEOUT
+        return self._obs(), float(reward), terminated, truncated, self._info()

@@ -15,17 +15,21 @@ from __future__ import annotations
 # from the submodule, not the package: Gymnasium < 1.0 calls its plugins while `gymnasium` is still being imported
 from gymnasium.envs.registration import register, registry
 
-#: The environment's Gymnasium id
+#: The environment's Gymnasium id: the agent picks the servo's directions
 ENV_ID = "robot_envs/CupHandover-v0"
 #: Where ``gymnasium.make`` finds the environment class (imported only when the env is made)
 ENTRY_POINT = "robot_envs.gym_env:CupHandoverEnv"
+#: The continuous-control task: the agent sets the gripper's velocity
+VELOCITY_ENV_ID = "robot_envs/CupHandover-v1"
+VELOCITY_ENTRY_POINT = "robot_envs.gym_env:CupHandoverVelocityEnv"
 
 
 def register_envs() -> None:
-    """Register :data:`ENV_ID` unless it is registered already (a second call does nothing)."""
-    if ENV_ID not in registry:
-        # the scene reports its own time limit as a truncation: no TimeLimit wrapper
-        register(id=ENV_ID, entry_point=ENTRY_POINT)
+    """Register :data:`ENV_ID` and :data:`VELOCITY_ENV_ID` unless registered already (a second call does nothing)."""
+    for env_id, entry_point in ((ENV_ID, ENTRY_POINT), (VELOCITY_ENV_ID, VELOCITY_ENTRY_POINT)):
+        if env_id not in registry:
+            # the scene reports its own time limit as a truncation: no TimeLimit wrapper
+            register(id=env_id, entry_point=entry_point)
 
 
-__all__ = ["ENTRY_POINT", "ENV_ID", "register_envs"]
+__all__ = ["ENTRY_POINT", "ENV_ID", "VELOCITY_ENTRY_POINT", "VELOCITY_ENV_ID", "register_envs"]

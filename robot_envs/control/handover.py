@@ -385,6 +385,7 @@ class HandoverController:
         force: Sequence[float] | np.ndarray | float,
         gripper_closed: bool | None = None,
         flags: Sequence[int] | np.ndarray | None = None,
+        displacement: Sequence[float] | np.ndarray | None = None,
     ) -> HandoverOutput:
         """
         One control tick.
@@ -397,9 +398,19 @@ class HandoverController:
         :param gripper_closed: Whether the fingers report closed; ``None`` when the gripper does not report
             (``close_time`` / ``open_time`` are then waited instead)
         :param flags: Agent mode: direction per axis in {-1, 0, +1} for the servo phases; ``None`` for automatic
+        :param displacement: Velocity mode (not with ``flags``): the agent's own set-point displacement for this
+            tick in the servo's axes (:meth:`set_frame`), m, in the servo phases. The servo still runs for the
+            phase it reports (tracking, approaching, seeking contact) but its step is not taken; contact, grip,
+            impedance, let-go and carry are the state machine's as in the other modes
         :return: The tick's :class:`HandoverOutput`
         """
         check_time(t, self._last_t)
+        if displacement is not None:
+            if flags is not None:
+                raise ValueError("give flags (agent directions) or displacement (agent velocity), not both")
+            displacement = np.asarray(displacement, dtype=float)
+            if displacement.shape != (3,) or not np.all(np.isfinite(displacement)):
+                raise ValueError(f"displacement must be a finite 3-vector in metres, got {displacement!r}")
         gripper = as_vec3(gripper_pos, "gripper_pos")
         raw = self._force_vector(force)
         if object_pos is not None and np.shape(object_pos) != (3,):
@@ -428,7 +439,7 @@ class HandoverController:
             fz = None if contact is None else float(contact @ fz_dir)
         elif self.phase in _PRE_GRIP:
             assert contact is not None and fz is not None
-            delta, note, servo_out = self._pre_grip(t, object_pos, gripper, contact, flags)
+            delta, note, servo_out = self._pre_grip(t, object_pos, gripper, contact, flags, displacement)
         elif self.phase is Phase.GRIP:
             if gripper_closed or (gripper_closed is None and t - self._since >= self.config.close_time - 1e-9):
                 self._enter_impedance(t, gripper, "gripper closed on the cup: impedance control zeroes Fz")
@@ -523,6 +534,7 @@ class HandoverController:
         gripper: np.ndarray,
         contact: np.ndarray,
         flags: Sequence[int] | np.ndarray | None,
+        displacement: np.ndarray | None = None,
     ) -> tuple[np.ndarray, str, ServoOutput | None]:
         cfg = self.config
         scfg = self.servo.config
@@ -561,7 +573,8 @@ class HandoverController:
         frame, origin = self._frame, self._origin
         obj_s = frame.T @ (obj - origin) if found and obj is not None else None
         out = self.servo.step(t, obj_s, frame.T @ (gripper - origin), flags)
-        delta = frame @ out.delta
+        # velocity mode: the agent's move, not the servo's step (the servo keeps only its phase bookkeeping)
+        delta = frame @ (out.delta if displacement is None else displacement)
         if out.status is ServoStatus.NOT_FOUND:
             return delta, "object not found: holding", out
         e_app = abs(float(out.error[scfg.approach_axis]))

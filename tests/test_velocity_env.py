@@ -1,0 +1,127 @@
+"""robot_envs/CupHandover-v1: the agent sets the gripper's velocity; the handover's state machine does the rest."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from robot_envs import VELOCITY_ENV_ID
+from robot_envs.control import HandoverConfig, HandoverController, Phase, ServoConfig
+from robot_envs.control.grasp import approach_direction, grasp_frame, servo_frame
+from robot_envs.gym_env import (
+    VELOCITY_OBS_DIM,
+    VELOCITY_OBS_LAYOUT,
+    CupHandoverVelocityEnv,
+    CupHandoverVelocityEnvConfig,
+    VelocityRewardConfig,
+)
+
+
+def _controller() -> HandoverController:
+    cfg = HandoverConfig(force_baseline=(0.0, 0.0, 0.0))
+    return HandoverController((0.0, 0.3, 1.0), cfg, ServoConfig(approach_axis=0, still_time=0.0))
+
+
+def test_velocity_mode_moves_the_setpoint_by_the_agents_displacement_in_the_servo_axes() -> None:
+    axis = np.array([np.sin(np.radians(25.0)), 0.0, np.cos(np.radians(25.0))])
+    frame = servo_frame(grasp_frame(approach_direction(axis, np.array([1.0, 0, 0])), axis, np.array([0, 1.0, 0])), 0)
+    ctl = _controller()
+    ctl.set_frame(frame)
+    gripper, obj = np.array([0.0, 0.0, 1.0]), np.array([0.3, 0.1, 1.05])
+    wanted = np.array([0.004, -0.002, 0.001])  # servo axes, m per tick: not what the servo would step
+    moved = []
+    for k in range(10):
+        out = ctl.step(0.05 * k, obj, gripper, np.zeros(3), displacement=wanted)
+        if ctl.phase in (Phase.TRACK, Phase.APPROACH, Phase.SEEK_CONTACT):
+            moved.append(out.delta)
+    assert moved, ctl.phase
+    for delta in moved:  # the agent's move, turned into the world by the servo's frame
+        np.testing.assert_allclose(delta, frame @ wanted, atol=1e-12)
+    # at a touch the state machine holds, whatever the agent asks
+    out = ctl.step(0.6, obj, gripper, np.array([-2.0, 0.0, 0.0]), displacement=wanted)
+    assert np.allclose(out.delta, 0.0), out
+
+
+def test_velocity_mode_refuses_flags_with_it_and_a_bad_displacement() -> None:
+    ctl = _controller()
+    with pytest.raises(ValueError, match="not both"):
+        ctl.step(0.0, None, np.zeros(3), np.zeros(3), flags=(1, 0, 0), displacement=np.zeros(3))
+    with pytest.raises(ValueError, match="finite 3-vector"):
+        ctl.step(0.0, None, np.zeros(3), np.zeros(3), displacement=np.array([np.nan, 0.0, 0.0]))
+
+
+def test_velocity_env_config_and_reward_refuse_bad_values() -> None:
+    with pytest.raises(ValueError, match="max_speed"):
+        CupHandoverVelocityEnvConfig(max_speed=0.0)
+    with pytest.raises(ValueError, match=r"VelocityRewardConfig\.success"):
+        VelocityRewardConfig(success=float("nan"))
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = gym.make(VELOCITY_ENV_ID)
+    yield e
+    e.close()
+
+
+def test_velocity_env_passes_the_checkers_and_refuses_a_bad_action(env) -> None:
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check(env.unwrapped, skip_render_check=True)
+        sb3_check(env.unwrapped, warn=True)
+    assert env.action_space == gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+    assert env.observation_space.shape == (VELOCITY_OBS_DIM,)
+    env.reset(seed=1)
+    with pytest.raises(ValueError, match="3 finite velocities"):
+        env.step(np.array([0.0, np.inf, 0.0]))
+
+
+def test_velocity_env_observes_in_the_servo_axes_and_rewards_moving_toward_the_cup(env) -> None:
+    u = env.unwrapped
+    rc, lay = u.config.reward, VELOCITY_OBS_LAYOUT
+    rewards = {}
+    for sign in (1.0, -1.0):
+        obs, _ = env.reset(seed=6)
+        while u.episode.phase is not Phase.TRACK:
+            obs, *_ = env.step(np.zeros(3, dtype=np.float32))
+        got = []
+        for _ in range(6):
+            ep = u.episode
+            err = obs[slice(*lay["error"])] * u.config.error_scale
+            if obs[0] == 1.0:  # the pipeline's estimate, seen in the servo's axes
+                np.testing.assert_allclose(err, ep.servo_frame.T @ (ep.estimate - ep.scene.eef_position), atol=1e-5)
+            action = sign * np.clip(err / 0.01, -1, 1) * np.array([0.0, 1.0, 1.0])  # lateral only
+            setpoint = ep.setpoint
+            obs, reward, *_ = env.step(action.astype(np.float32))
+            np.testing.assert_allclose(ep.setpoint - setpoint, ep.servo_frame @ (action * u.max_displacement), atol=1e-12)
+            np.testing.assert_allclose(obs[slice(*lay["velocity"])], action, atol=1e-6)
+            got.append(reward - rc.time)
+        rewards[sign] = got
+    assert all(r > 0 for r in rewards[1.0]) and all(r < 0 for r in rewards[-1.0]), rewards
+    assert max(abs(r) for r in rewards[1.0] + rewards[-1.0]) <= rc.progress * np.sqrt(3) + 1e-9
+
+
+@pytest.mark.expensive
+def test_a_proportional_velocity_policy_completes_the_handover() -> None:
+    # the action = the observed error, scaled: the task is solvable through its action space and observations
+    env = CupHandoverVelocityEnv()
+    try:
+        obs, _ = env.reset(seed=2)
+        done, info, total = False, {}, 0.0
+        while not done:
+            err = obs[slice(*VELOCITY_OBS_LAYOUT["error"])] * env.config.error_scale
+            action = np.clip(err / 0.03, -1, 1) if obs[0] == 1.0 else np.zeros(3)
+            if np.abs(err[1:]).max() > 0.01:
+                action[0] = 0.0  # lateral first, then the approach
+            obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
+            total += reward
+            done = terminated or truncated
+        assert info["outcome"] == "success" and terminated and total > 0, info
+    finally:
+        env.close()
