@@ -33,14 +33,18 @@ from collections import Counter, deque
 from pathlib import Path
 from typing import Any
 
-from robot_envs import ENV_ID
+from robot_envs import ENV_ID, VELOCITY_ENV_ID
 from robot_envs.episode import HandoverEpisode, Outcome
-from robot_envs.gym_env import CupHandoverEnv
+from robot_envs.gym_env import CupHandoverEnv, CupHandoverVelocityEnv, HandoverEnvBase
 from sb3_noisy_a3c.common.callbacks import latest_checkpoint
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS = Path(__file__).resolve().parent / "results" / "handover_rl"
 PRESET = "improved-indep"
+#: The two tasks: v0, the agent picks the servo's directions; v1, the agent sets the gripper's velocity
+ENVS: dict[str, str] = {"v0": ENV_ID, "v1": VELOCITY_ENV_ID}
+#: The algorithms ``train`` takes (their packaged YAML files hold the blocks of both tasks)
+ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")
 EVAL_SEED = 1000  # evaluation seeds 1000.. are never used in training (training seeds come from the model's seed)
 
 
@@ -48,6 +52,62 @@ EVAL_SEED = 1000  # evaluation seeds 1000.. are never used in training (training
 MONITOR_KEYWORDS: tuple[str, ...] = ("outcome",)
 #: ``name_prefix`` of the CheckpointCallback's models (``checkpoints/model_<steps>_steps.zip``)
 CHECKPOINT_PREFIX = "model"
+
+
+def make_handover_env(env: str) -> HandoverEnvBase:
+    """The env of a task with its default settings (``v0`` or ``v1``, see :data:`ENVS`)."""
+    if env not in ENVS:
+        raise ValueError(f"unknown task {env!r}; accepted: {', '.join(ENVS)}")
+    return CupHandoverEnv() if env == "v0" else CupHandoverVelocityEnv()
+
+
+def preset_of(env: str, algo: str) -> str | None:
+    """NoisyA3C's preset on a task: the one v0's agents were trained with, the recommended one on v1."""
+    if algo != "noisy_a3c":
+        return None
+    from sb3_noisy_a3c.presets import RECOMMENDED_PRESET
+
+    return PRESET if env == "v0" else RECOMMENDED_PRESET
+
+
+def default_out(env: str, algo: str) -> Path:
+    """A run's folder: :data:`RESULTS` for v0's NoisyA3C (the runs made before), ``RESULTS/<env>_<algo>`` otherwise."""
+    return RESULTS if (env, algo) == ("v0", "noisy_a3c") else RESULTS / f"{env}_{algo}"
+
+
+def build_agent(
+    env: str, algo: str, seed: int, vec_env: str, monitor_dir: Path, monitor_kwargs: dict[str, Any]
+) -> tuple[Any, dict[str, Any]]:
+    """
+    A fresh model of ``algo`` on the task ``env`` from the packaged YAML block of the task.
+
+    :return: The model and the block's run settings (``n_envs``, ``n_timesteps``, ``policy``)
+    """
+    from sb3_noisy_a3c.experiments import build_model
+
+    env_id = ENVS[env]
+    preset = preset_of(env, algo)
+    if preset is not None:
+        return build_model(env_id, preset, seed, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs)
+    from sb3_noisy_a3c import NoisyPPO
+    from sb3_noisy_a3c.common.envs import make_env
+    from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
+
+    run, kwargs = split_hyperparams(load_hyperparams(env_id, algo=algo))
+    venv = make_env(
+        env_id, int(run.get("n_envs", 1)), seed, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs
+    )
+    return NoisyPPO(str(run.get("policy", "NoisyMlpPolicy")), venv, seed=seed, **kwargs), run
+
+
+def algo_class(algo: str) -> Any:
+    """The class that loads a saved model of ``algo``."""
+    from sb3_noisy_a3c import NoisyA3C, NoisyPPO
+
+    classes = {"noisy_a3c": NoisyA3C, "noisy_ppo": NoisyPPO}
+    if algo not in classes:
+        raise ValueError(f"unknown algorithm {algo!r}; accepted: {', '.join(ALGOS)}")
+    return classes[algo]
 
 
 def training_logs(out: Path, resume: bool) -> tuple[dict[str, Any], Path | None]:
@@ -72,9 +132,11 @@ def train(
     vec_env: str = "subproc",
     log_every: int = 20,
     resume: bool = False,
+    env: str = "v0",
+    algo: str = "noisy_a3c",
 ) -> dict[str, Any]:
     """
-    Train NoisyA3C on the handover with the packaged zoo hyperparameters; save the model and its logs.
+    Train an agent on the handover with the packaged zoo hyperparameters; save the model and its logs.
 
     The episodes go to SB3's Monitor CSVs in ``out`` and a checkpoint to ``out/checkpoints`` every 2,500
     updates of the vectorised env (10k steps with 4 scenes), so that a long run can be cut short and continued.
@@ -88,22 +150,22 @@ def train(
     :param log_every: Print a progress line every this many finished episodes
     :param resume: Continue from the latest checkpoint in ``out/checkpoints`` up to ``steps`` (the envs start
         anew from ``seed``); without one, or when False, start a fresh run
+    :param env: The task, ``v0`` (the servo's directions) or ``v1`` (the gripper's velocity)
+    :param algo: ``noisy_a3c`` (:func:`preset_of` the task) or ``noisy_ppo``
     """
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
     from stable_baselines3.common.monitor import load_results
 
-    from sb3_noisy_a3c import NoisyA3C
-    from sb3_noisy_a3c.experiments import build_model
-
+    cls = algo_class(algo)
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     if vec_env == "subproc":
         th.set_num_threads(1)  # a [64, 64] MLP: the cores belong to the scenes' processes
     out.mkdir(parents=True, exist_ok=True)
     monitor_kwargs, latest = training_logs(out, resume)
-    model, run = build_model(ENV_ID, PRESET, seed, vec_env=vec_env, monitor_dir=out, monitor_kwargs=monitor_kwargs)
+    model, run = build_agent(env, algo, seed, vec_env, out, monitor_kwargs)
     if latest is not None:
-        model = NoisyA3C.load(latest, env=model.get_env(), device=model.device)
+        model = cls.load(latest, env=model.get_env(), device=model.device)
         print(f"continuing from {latest} ({model.num_timesteps} steps)", flush=True)
     first_step = int(model.num_timesteps)
     total = int(steps if steps is not None else run["n_timesteps"])
@@ -144,7 +206,9 @@ def train(
     episodes = load_results(str(out))
     success = (episodes["outcome"] == Outcome.SUCCESS.value).to_numpy(float) if len(episodes) else None
     summary = {
-        "preset": PRESET,
+        "env_id": ENVS[env],
+        "algo": algo,
+        "preset": preset_of(env, algo),
         "seed": seed,
         "n_envs": model.n_envs,
         "vec_env": vec_env,
@@ -160,7 +224,7 @@ def train(
     }
     (out / "training.json").write_text(json.dumps(summary, indent=2) + "\n")
     if len(episodes):
-        plot_training({f"seed {seed}": out}, out / "training.png")
+        plot_training({f"seed {seed}": out}, out / "training.png", f"{algo} on {ENVS[env]}")
     return summary
 
 
@@ -192,12 +256,13 @@ def training_curve(run: Path) -> tuple[Any, Any, Any]:
     )
 
 
-def plot_training(runs: dict[str, Path], png_path: Path, window: int = 20) -> None:
+def plot_training(runs: dict[str, Path], png_path: Path, what: str | None = None, window: int = 20) -> None:
     """
     Learning curves: the return and the success rate over a moving window of episodes, one line per run.
 
     :param runs: Label -> a run's folder (its Monitor CSVs, see :func:`training_curve`) or ``training.csv``
     :param png_path: Where to write the figure
+    :param what: The agent and the task, for the title (default: v0's NoisyA3C)
     :param window: Episodes in the moving average
     """
     import matplotlib
@@ -221,7 +286,7 @@ def plot_training(runs: dict[str, Path], png_path: Path, window: int = 20) -> No
     for ax in (a, b):
         ax.grid(alpha=0.3)
         ax.legend()
-    fig.suptitle(f"NoisyA3C ({PRESET}) on {ENV_ID}, training episodes (noisy policy)")
+    fig.suptitle(f"{what or f'NoisyA3C ({PRESET}) on {ENV_ID}'}, training episodes (noisy policy)")
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
     plt.close(fig)
@@ -246,9 +311,9 @@ def _episode_row(seed: int, ep: HandoverEpisode, wall: float) -> dict[str, Any]:
     }
 
 
-def run_scripted(seeds: list[int]) -> list[dict[str, Any]]:
-    """The scripted controller (the servo's own directions) on the env's episodes."""
-    env = CupHandoverEnv()
+def run_scripted(seeds: list[int], task: str = "v0") -> list[dict[str, Any]]:
+    """The scripted controller (the servo's own directions) on the episodes of the task's env."""
+    env = make_handover_env(task)
     rows = []
     try:
         for seed in seeds:
@@ -263,12 +328,10 @@ def run_scripted(seeds: list[int]) -> list[dict[str, Any]]:
     return rows
 
 
-def run_agent(seeds: list[int], model_path: Path) -> list[dict[str, Any]]:
-    """The trained agent (deterministic: the noise removed) on the same episodes."""
-    from sb3_noisy_a3c import NoisyA3C
-
-    model = NoisyA3C.load(model_path, device="cpu")
-    env = CupHandoverEnv()
+def run_agent(seeds: list[int], model_path: Path, task: str = "v0", algo: str = "noisy_a3c") -> list[dict[str, Any]]:
+    """The trained agent (deterministic: the noise removed) on the same episodes of the task's env."""
+    model = algo_class(algo).load(model_path, device="cpu")
+    env = make_handover_env(task)
     rows = []
     try:
         for seed in seeds:
@@ -322,9 +385,10 @@ def write_report(result: dict[str, Any], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
     lines = [
-        "# Cup handover: scripted controller vs NoisyA3C",
+        "# Cup handover: scripted controller vs trained agents",
         "",
-        f"{result['episodes']} seeded episodes of `{ENV_ID}` (seeds {result['seeds'][0]}-{result['seeds'][-1]}), "
+        f"{result['episodes']} seeded episodes of `{result.get('env_id', ENV_ID)}` "
+        f"(seeds {result['seeds'][0]}-{result['seeds'][-1]}), "
         "the same for every controller. Success: the operator let go and the robot holds the cup alone.",
         "",
         "| controller | success | mean accumulated time (s) | hand contact | drop | timeout | safety stop "
@@ -376,7 +440,8 @@ def write_report(result: dict[str, Any], out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    p_train = sub.add_parser("train", help="train NoisyA3C and save the model")
+    p_train = sub.add_parser("train", help="train an agent (NoisyA3C or NoisyPPO) and save the model")
+    p_train.add_argument("--algo", choices=ALGOS, default="noisy_a3c")
     p_train.add_argument("--steps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
     p_train.add_argument("--seed", type=int, default=0)
     p_train.add_argument("--minutes", type=float, default=None, help="wall-clock budget of the training")
@@ -407,10 +472,15 @@ def main() -> None:
     )
     p_eval.add_argument("--model-dir", type=Path, default=None, help="the agent of --agent-part (default: --out)")
     for p in sub.choices.values():
-        p.add_argument("--out", type=Path, default=RESULTS)
+        p.add_argument("--env", choices=tuple(ENVS), default="v0", help="v0: the servo's directions; v1: velocities")
+        p.add_argument("--out", type=Path, default=None, help="default: RESULTS for v0's NoisyA3C, RESULTS/ENV_ALGO")
     args = parser.parse_args()
+    if args.out is None:
+        args.out = default_out(args.env, getattr(args, "algo", "noisy_a3c"))
     if args.command == "train":
-        summary = train(args.steps, args.seed, args.out, args.minutes, args.vec_env, resume=args.resume)
+        summary = train(
+            args.steps, args.seed, args.out, args.minutes, args.vec_env, resume=args.resume, env=args.env, algo=args.algo
+        )
         print(json.dumps(summary, indent=2))
         return
     if args.command == "plot":
@@ -419,11 +489,19 @@ def main() -> None:
         return
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.episodes))
-    result: dict[str, Any] = {"episodes": len(seeds), "seeds": seeds, "controllers": {}, "per_episode": {}}
+    result: dict[str, Any] = {
+        "env_id": ENVS[args.env],
+        "episodes": len(seeds),
+        "seeds": seeds,
+        "controllers": {},
+        "per_episode": {},
+    }
     if args.agent_part is not None:
         k, n = (int(v) for v in args.agent_part.split("/"))
         model_dir = args.model_dir or args.out
-        rows = run_agent(seeds[k::n], model_dir / "model.zip")
+        _, trained = _load_training(model_dir)
+        algo = (trained or {}).get("algo", "noisy_a3c")
+        rows = run_agent(seeds[k::n], model_dir / "model.zip", args.env, algo)
         (model_dir / f"agent_part{k}.json").write_text(json.dumps({"provenance": record, "rows": rows}, indent=2) + "\n")
         return
     previous = args.out / "evaluation.json"
@@ -432,13 +510,15 @@ def main() -> None:
         result["scripted_provenance"] = old.get("scripted_provenance", old["provenance"])
         rows = old["per_episode"]["scripted"]
     else:
-        rows = run_scripted(seeds)
+        rows = run_scripted(seeds, args.env)
         result["scripted_provenance"] = record
     result["controllers"]["scripted"], result["per_episode"]["scripted"] = metrics(rows), rows
     result["agent_provenance"], result["training"], result["training_provenance"] = {}, {}, {}
     for folder in args.agents or [args.out]:
         label, training = _load_training(folder)
-        name = f"NoisyA3C {label}" if training else f"NoisyA3C ({label})"
+        algo = (training or {}).get("algo", "noisy_a3c")
+        agent = {"noisy_a3c": "NoisyA3C", "noisy_ppo": "NoisyPPO"}[algo]
+        name = f"{agent} {label}" if training else f"{agent} ({label})"
         if args.merge_parts is not None:
             parts = [json.loads((folder / f"agent_part{k}.json").read_text()) for k in range(args.merge_parts)]
             rows = sorted((r for part in parts for r in part["rows"]), key=lambda r: r["seed"])
@@ -446,7 +526,7 @@ def main() -> None:
                 raise ValueError(f"the agent parts in {folder} hold seeds {[r['seed'] for r in rows]}, not {seeds}")
             result["agent_provenance"][name] = parts[0]["provenance"]
         elif not args.scripted_only and (folder / "model.zip").exists():
-            rows = run_agent(seeds, folder / "model.zip")
+            rows = run_agent(seeds, folder / "model.zip", args.env, algo)
             result["agent_provenance"][name] = record
         else:
             continue

@@ -275,3 +275,29 @@ def test_the_foreach_rmsprop_of_the_atari_ablation_is_sb3s_step_exactly():
 
     result = atari_ablation.measure_optimizer(repeats=2)
     assert result["equal_after_3_steps"] is True and result["loop_ms"] > 0 and result["foreach_ms"] > 0
+
+
+def test_handover_rl_names_its_tasks_and_algorithms_and_refuses_others():
+    from benchmarks import handover_rl
+
+    assert handover_rl.ENVS == {"v0": "robot_envs/CupHandover-v0", "v1": "robot_envs/CupHandover-v1"}
+    assert handover_rl.default_out("v0", "noisy_a3c") == handover_rl.RESULTS  # the runs made before
+    assert handover_rl.default_out("v1", "noisy_ppo") == handover_rl.RESULTS / "v1_noisy_ppo"
+    assert handover_rl.preset_of("v0", "noisy_a3c") == "improved-indep" and handover_rl.preset_of("v1", "noisy_ppo") is None
+    with pytest.raises(ValueError, match="unknown task 'v9'; accepted: v0, v1"):
+        handover_rl.make_handover_env("v9")
+    with pytest.raises(ValueError, match="unknown algorithm 'ppo'; accepted: noisy_a3c, noisy_ppo"):
+        handover_rl.algo_class("ppo")
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("algo", ["noisy_a3c", "noisy_ppo"])
+def test_handover_rl_trains_and_evaluates_on_the_velocity_task(tmp_path, algo):
+    from benchmarks import handover_rl
+
+    out = tmp_path / algo
+    steps = 64 if algo == "noisy_a3c" else 1024  # one update: 4 scenes x 16 steps, or x 256 for PPO
+    summary = handover_rl.train(steps, 0, out, vec_env="dummy", env="v1", algo=algo)
+    assert summary["algo"] == algo and summary["env_id"] == "robot_envs/CupHandover-v1" and (out / "model.zip").exists()
+    rows = handover_rl.run_agent([1000], out / "model.zip", "v1", algo)
+    assert rows[0]["seed"] == 1000 and rows[0]["outcome"] in {o.value for o in handover_rl.Outcome}

@@ -111,3 +111,21 @@ robot_envs/CupHandover-v0:
   vf_coef: 0.5
   max_grad_norm: 1000
   policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False, noise_init='kaiming')"
+
+# The continuous-control handover (robot_envs/CupHandover-v1): the agent sets the gripper's velocity per servo
+# axis (Box(-1, 1, (3,))), a Gaussian policy with noisy heads. First settings, not tuned and not yet trained:
+# the v0 block's scenes, rollout and network, gamma 0.98 for the longer credit of a velocity (a fast approach
+# pays off ticks later, at the grip), the recommended preset's raw advantages.
+robot_envs/CupHandover-v1:
+  n_envs: 4
+  n_timesteps: !!float 2e5
+  policy: 'NoisyMlpPolicy'
+  n_steps: 16
+  learning_rate: !!float 1e-3
+  use_rms_prop: False
+  gamma: 0.98
+  gae_lambda: 0.95
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False, noise_init='kaiming', log_std_init=-1.0)"

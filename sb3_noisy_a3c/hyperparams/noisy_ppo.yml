@@ -34,3 +34,20 @@ CartPole-v0: &cartpole
   policy_kwargs: "dict(noise_init='kaiming')"  # measured with it (tests/test_learning.py); the default is deepmind
 
 CartPole-v1: *cartpole
+
+# The continuous-control handover (robot_envs/CupHandover-v1): 4 scenes (benchmarks/handover_rl.py runs them
+# in their own processes). rl-zoo's PPO settings for small continuous-control tasks with noisy heads; not tuned
+# and not yet trained.
+robot_envs/CupHandover-v1:
+  n_envs: 4
+  n_timesteps: !!float 2e5
+  policy: 'NoisyMlpPolicy'
+  n_steps: 256
+  batch_size: 64
+  n_epochs: 10
+  gamma: 0.98
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[64, 64], noise_init='kaiming', log_std_init=-1.0)"
