@@ -117,12 +117,17 @@ def foreach_rmsprop_tf_like_step(optimizer: Any) -> None:
         th._foreach_addcdiv_(params, grads, avg, value=-group["lr"])
 
 
-def measure_optimizer(repeats: int = 100) -> dict[str, Any]:
-    """ms per step of SB3's RMSpropTFLike and of its foreach form, on the policy's parameters; equal results."""
+def measure_optimizer(repeats: int = 100, params: list[Any] | None = None) -> dict[str, Any]:
+    """
+    ms per step of SB3's RMSpropTFLike and of its foreach form, and whether they agree after 3 steps.
+
+    :param repeats: Timed steps of each
+    :param params: The parameters to step (default: the Atari policy's)
+    """
     import torch as th
     from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
 
-    params = list(_model().policy.parameters())
+    params = list(_model().policy.parameters()) if params is None else params
     twins = [p.detach().clone() for p in params]
     for p, q in zip(params, twins, strict=True):
         p.grad = th.randn_like(p)

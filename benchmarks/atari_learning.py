@@ -29,6 +29,7 @@ import json
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -423,7 +424,8 @@ def plot_report(path: Path, runs: list[dict[str, Any]], games: list[str], candid
                 x, y = rolling_last_100(r["episodes"])
                 curves.append(np.where(grid >= x[0], np.interp(grid, x, y), np.nan))
             stacked = np.array(curves)
-            with np.errstate(all="ignore"):
+            with warnings.catch_warnings():  # grid steps before any seed's first game: NaN, not a warning
+                warnings.simplefilter("ignore", RuntimeWarning)
                 low, mid, high = np.nanmin(stacked, 0), np.nanmedian(stacked, 0), np.nanmax(stacked, 0)
             ax.plot(grid, mid, color=colour, label=f"{candidate} ({len(mine)} seed{'s' * (len(mine) > 1)})")
             if len(mine) > 1:

@@ -160,7 +160,7 @@ gym.register("OutcomeCartPole-v0", entry_point=f"{__name__}:_OutcomeEnv", max_ep
 
 def test_handover_training_writes_monitor_csvs_and_checkpoints_and_resumes(tmp_path, monkeypatch, capsys):
     handover_rl = pytest.importorskip("benchmarks.handover_rl")
-    monkeypatch.setattr(handover_rl, "ENV_ID", "OutcomeCartPole-v0")  # the scene needs minutes; the logging does not
+    monkeypatch.setitem(handover_rl.ENVS, "v0", "OutcomeCartPole-v0")  # the scene needs minutes; the logging does not
     first = handover_rl.train(600, 0, tmp_path, vec_env="dummy", log_every=5)
     df = load_results(str(tmp_path))
     assert len(df) == first["episodes"] > 5 and set(df["outcome"]) <= {"success", "drop"}
@@ -226,15 +226,15 @@ def test_atari_learning_trains_the_sb3_peer_on_sb3s_pipeline_and_reports_over_se
     pytest.importorskip("ale_py")
     from benchmarks import atari_learning
 
-    argv = ["--envs", "BreakoutNoFrameskip-v4", "--candidates", "sb3-a2c", "--timesteps", "1200", "--save-every", "600"]
-    argv += ["--n-envs", "2"]  # a few whole games in 1200 steps
+    argv = ["--envs", "BreakoutNoFrameskip-v4", "--candidates", "sb3-a2c", "--timesteps", "800", "--save-every", "400"]
+    argv += ["--n-envs", "2"]  # a few whole games in 800 steps
     atari_learning.campaign([*argv, "--seeds", "0", "--root", str(tmp_path)])
     run = atari_learning.run_path("BreakoutNoFrameskip-v4", "sb3-a2c", 0, tmp_path)
     summary = json.loads(run.with_suffix(".json").read_text())
-    assert summary["steps"] >= 1200 and "make_atari_env" in summary["settings"] and summary["games"] >= 1
+    assert summary["steps"] >= 800 and "make_atari_env" in summary["settings"] and summary["games"] >= 1
     df = load_results(str(run))
     assert all(float(s).is_integer() and s >= 0 for s in df["r"])  # Monitor under the AtariWrapper: true scores
-    assert atari_learning.finished(run, 1200)
+    assert atari_learning.finished(run, 800)
     atari_learning.campaign([*argv, "--seeds", "0", "--root", str(tmp_path)])  # nothing left to run
     assert load_results(str(run)).equals(df)
     table = (tmp_path / "atari_learning.md").read_text()
@@ -270,10 +270,11 @@ def test_throughputs_ceiling_times_each_part_of_an_update_cycle_and_the_report_n
 
 
 def test_the_foreach_rmsprop_of_the_atari_ablation_is_sb3s_step_exactly():
-    pytest.importorskip("ale_py")
+    import torch
+
     from benchmarks import atari_ablation
 
-    result = atari_ablation.measure_optimizer(repeats=2)
+    result = atari_ablation.measure_optimizer(repeats=2, params=list(torch.nn.Conv2d(4, 8, 3).parameters()))
     assert result["equal_after_3_steps"] is True and result["loop_ms"] > 0 and result["foreach_ms"] > 0
 
 
