@@ -28,6 +28,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from benchmarks.throughput import clocked, timed_ms
+
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 ENV_ID = "PongNoFrameskip-v4"
 N_ENVS, N_STEPS = 16, 5
@@ -45,15 +47,6 @@ def _model(seed: int = 0) -> Any:
 
     model, _ = build_model(ENV_ID, RECOMMENDED_PRESET, seed, overrides={"n_steps": N_STEPS}, n_envs=N_ENVS)
     return model
-
-
-def _timed_ms(fn: Any, repeats: int) -> float:
-    fn()
-    fn()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return (time.perf_counter() - start) / repeats * 1000
 
 
 def measure_graph(repeats: int = 15) -> dict[str, float]:
@@ -91,7 +84,7 @@ def measure_graph(repeats: int = 15) -> dict[str, float]:
         th.set_num_threads(threads)
         backward(*(th.cat([out[i] for out in outs]) for i in range(3)))
 
-    return {"package_ms": _timed_ms(package, repeats), "graph_reuse_ms": _timed_ms(reuse, repeats)}
+    return {"package_ms": timed_ms(package, repeats), "graph_reuse_ms": timed_ms(reuse, repeats)}
 
 
 def foreach_rmsprop_tf_like_step(optimizer: Any) -> None:
@@ -139,8 +132,8 @@ def measure_optimizer(repeats: int = 100, params: list[Any] | None = None) -> di
             loop.step()
             foreach_rmsprop_tf_like_step(foreach)
         equal = all(th.equal(p, q) for p, q in zip(params, twins, strict=True))
-        loop_ms = _timed_ms(loop.step, repeats)
-        foreach_ms = _timed_ms(lambda: foreach_rmsprop_tf_like_step(foreach), repeats)
+        loop_ms = timed_ms(loop.step, repeats)
+        foreach_ms = timed_ms(lambda: foreach_rmsprop_tf_like_step(foreach), repeats)
     return {"loop_ms": loop_ms, "foreach_ms": foreach_ms, "equal_after_3_steps": equal}
 
 
@@ -150,21 +143,8 @@ def measure_rollout(pipeline: bool, steps: int = 16_000, warmup: int = 4_000) ->
     model.pipeline = pipeline
     model.learn(warmup)
     clock = {"train": 0.0, "collect_rollouts": 0.0}
-
-    def timed(name: str) -> None:
-        method = getattr(model, name)
-
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            start = time.perf_counter()
-            try:
-                return method(*args, **kwargs)
-            finally:
-                clock[name] += time.perf_counter() - start
-
-        setattr(model, name, wrapper)
-
-    timed("train")
-    timed("collect_rollouts")
+    model.train = clocked(model.train, clock, "train")
+    model.collect_rollouts = clocked(model.collect_rollouts, clock, "collect_rollouts")
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     wall = time.perf_counter() - start

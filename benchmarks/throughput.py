@@ -120,6 +120,19 @@ def _build(candidate: str, env_id: str, n_envs: int, n_steps: int, seed: int) ->
     raise ValueError(f"Unknown candidate {candidate!r}; accepted: {', '.join(CANDIDATES)}")
 
 
+def clocked(method: Any, clock: dict[str, float], name: str) -> Any:
+    """``method`` wrapped so that each call adds its wall-clock seconds to ``clock[name]``."""
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        start = time.perf_counter()
+        try:
+            return method(*args, **kwargs)
+        finally:
+            clock[name] += time.perf_counter() - start
+
+    return wrapper
+
+
 def measure(
     candidate: str, env_id: str, n_envs: int, n_steps: int, warmup_s: float, seconds: float, seed: int
 ) -> dict[str, Any]:
@@ -131,19 +144,8 @@ def measure(
     while "wait_seconds" not in vars(env):  # not hasattr: VecEnvWrapper forwards attribute reads
         env = env.venv  # SB3 may add VecTransposeImage on top of the TimedVecEnv
     clock = {"train": 0.0, "rollout": 0.0}
-
-    def timed(name: str, method: Any) -> Any:
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            start = time.perf_counter()
-            try:
-                return method(*args, **kwargs)
-            finally:
-                clock[name] += time.perf_counter() - start
-
-        return wrapper
-
-    model.train = timed("train", model.train)
-    model.collect_rollouts = timed("rollout", model.collect_rollouts)
+    model.train = clocked(model.train, clock, "train")
+    model.collect_rollouts = clocked(model.collect_rollouts, clock, "rollout")
     window = _Window(warmup_s, seconds)
 
     def reset_clocks() -> None:
@@ -181,7 +183,7 @@ def measure(
     }
 
 
-def _timed_ms(fn: Any, repeats: int) -> float:
+def timed_ms(fn: Any, repeats: int) -> float:
     """Mean wall-clock of ``fn()`` in ms, after two calls that let oneDNN pick its kernels."""
     fn()
     fn()
@@ -253,10 +255,10 @@ def measure_ceiling(env_id: str, n_envs: int, n_steps: int, seed: int, repeats: 
 
     result = {
         "candidate": CEILING,
-        "rollout_forwards_ms": _timed_ms(rollout_forwards, repeats),
-        "rollout_forwards_overlapped_ms": _timed_ms(rollout_forwards_overlapped, repeats),
-        "update_ms": _timed_ms(update, repeats),
-        "emulators_ms": _timed_ms(emulators, repeats),
+        "rollout_forwards_ms": timed_ms(rollout_forwards, repeats),
+        "rollout_forwards_overlapped_ms": timed_ms(rollout_forwards_overlapped, repeats),
+        "update_ms": timed_ms(update, repeats),
+        "emulators_ms": timed_ms(emulators, repeats),
         "agent_steps_per_cycle": n_envs * n_steps,
         "torch_threads": threads,
     }

@@ -7,7 +7,7 @@ Paper: Sec. III-A (A3C makes the robot's servo decisions; Eq. 6-8 and Table I se
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -105,6 +105,25 @@ class CupHandoverEnvConfig:
             check_positive(name, getattr(self, name))
 
 
+class OutcomeRewards(Protocol):
+    """The reward terms both tasks share: the grip and the episode's outcomes."""
+
+    @property
+    def grip(self) -> float: ...
+
+    @property
+    def success(self) -> float: ...
+
+    @property
+    def hand_contact(self) -> float: ...
+
+    @property
+    def drop(self) -> float: ...
+
+    @property
+    def safety_stop(self) -> float: ...
+
+
 class HandoverEnvBase(gym.Env[np.ndarray, np.ndarray]):
     """
     What the handover envs share: the episode, its reset (seed, operator behaviour), the info dict, rendering.
@@ -129,6 +148,32 @@ class HandoverEnvBase(gym.Env[np.ndarray, np.ndarray]):
 
     def _on_reset(self) -> None:
         """After the episode's reset, before the first observation."""
+
+    def _finish(
+        self, reward: float, before: Phase, rc: OutcomeRewards
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """
+        The end of a step, the same in both tasks: the grip's and the outcome's rewards, the episode's end, the
+        observation and the info.
+
+        :param reward: The step's reward so far
+        :param before: The phase before the tick
+        :param rc: The reward terms
+        """
+        assert self.episode is not None
+        ep = self.episode
+        if ep.phase is Phase.GRIP and before is not Phase.GRIP:
+            reward += rc.grip
+        terminal = {
+            Outcome.SUCCESS: rc.success,
+            Outcome.HAND_CONTACT: rc.hand_contact,
+            Outcome.DROP: rc.drop,
+            Outcome.SAFETY_STOP: rc.safety_stop,
+        }
+        reward += terminal.get(ep.outcome, 0.0)
+        terminated = ep.outcome in terminal
+        truncated = ep.outcome is Outcome.TIMEOUT
+        return self._obs(), float(reward), terminated, truncated, self._info()
 
     def _info(self) -> dict[str, Any]:
         assert self.episode is not None
@@ -258,18 +303,7 @@ class CupHandoverEnv(HandoverEnvBase):
             delta = ep.setpoint - setpoint  # the servo's displacement this tick (Eq. 7)
             gain = np.abs(error) - np.abs(error - delta)
             reward += rc.progress * float(np.tanh(gain / rc.progress_scale).sum())
-        if ep.phase is Phase.GRIP and before is not Phase.GRIP:
-            reward += rc.grip
-        terminal = {
-            Outcome.SUCCESS: rc.success,
-            Outcome.HAND_CONTACT: rc.hand_contact,
-            Outcome.DROP: rc.drop,
-            Outcome.SAFETY_STOP: rc.safety_stop,
-        }
-        reward += terminal.get(ep.outcome, 0.0)
-        terminated = ep.outcome in terminal
-        truncated = ep.outcome is Outcome.TIMEOUT
-        return self._obs(), float(reward), terminated, truncated, self._info()
+        return self._finish(reward, before, rc)
 
 
 # --- robot_envs/CupHandover-v1: the agent sets the gripper's velocity -------------------------------------------
@@ -453,15 +487,4 @@ class CupHandoverVelocityEnv(HandoverEnvBase):
         else:
             ep.tick()
             self._velocity = np.zeros(3)
-        if ep.phase is Phase.GRIP and before is not Phase.GRIP:
-            reward += rc.grip
-        terminal = {
-            Outcome.SUCCESS: rc.success,
-            Outcome.HAND_CONTACT: rc.hand_contact,
-            Outcome.DROP: rc.drop,
-            Outcome.SAFETY_STOP: rc.safety_stop,
-        }
-        reward += terminal.get(ep.outcome, 0.0)
-        terminated = ep.outcome in terminal
-        truncated = ep.outcome is Outcome.TIMEOUT
-        return self._obs(), float(reward), terminated, truncated, self._info()
+        return self._finish(reward, before, rc)
