@@ -365,7 +365,7 @@ def report(argv: Sequence[str] | None = None) -> None:
         "# Atari learning runs: mean score of the last 100 games",
         "",
         "Median over seeds (each seed's in brackets) of the mean true score of the last 100 games finished by each",
-        "budget; a run still under way counts at the steps it has reached. Written by",
+        "budget; a run still under way counts only at the budgets it has reached. Written by",
         "`python -m benchmarks.atari_learning report` from the runs in this folder.",
         "",
         "| game | candidate | seeds (steps reached) | " + " | ".join(f"{n / 1e6:g}M" for n in marks) + " |",
