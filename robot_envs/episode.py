@@ -193,6 +193,9 @@ class EpisodeConfig:
         clear of the table
     :param keep_estimate_radius: A missing estimate is replaced by the last one while the gripper is within this
         distance of it (m): the fingers hide the cup at the grasp
+    :param window_while_hidden: While the estimate is kept so (the gripper hides the cup), perception renders the
+        window where the cup was last seen, not the full frame: on the CPU the full frame costs about four windows
+        and finds a hidden cup no better (``False``: the full frame, as after any miss)
     :param arm_init_qpos: The arm's joint positions at reset (rad), ``None`` for robosuite's rest pose. The default
         is a UR5e configuration with the gripper already pointing along +x and the wrist above the tool: in the
         rest pose's wrist-down solution, a horizontal gripper cannot come lower than about 12 cm above the table
@@ -221,6 +224,7 @@ class EpisodeConfig:
     axis_gain: float = 0.5
     carry_turn_rate: float = 0.35
     keep_estimate_radius: float = 0.06
+    window_while_hidden: bool = True
     jump_gate: float = 0.05
     arm_init_qpos: tuple[float, ...] | None = (-0.486, -0.842, 2.556, -1.68, 1.103, 1.596)
     ready_position: tuple[float, float, float] = (-0.12, 0.0, 1.16)
@@ -249,8 +253,9 @@ class EpisodeConfig:
             check_positive(name, getattr(self, name), "distance in metres")
         for name in ("grasp_depth", "place_depth"):
             check_non_negative(name, getattr(self, name), "distance in metres")
-        if not isinstance(self.orient_to_cup, bool):
-            raise ValueError(f"orient_to_cup must be True or False, got {self.orient_to_cup!r}")
+        for name in ("orient_to_cup", "window_while_hidden"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if not (0.0 <= self.max_approach_tilt_deg <= 90.0):
             raise ValueError(f"max_approach_tilt_deg must be within 0-90 degrees, got {self.max_approach_tilt_deg}")
         if not (0.0 < self.axis_gain <= 1.0):
@@ -390,6 +395,7 @@ class HandoverEpisode:
         self._axis: FloatArray | None = None  # running estimate of the cup's axis (world, pointing up)
         self._servo_frame = np.eye(3)
         self._found = False
+        self._hidden = False  # the last pass missed the cup and kept its estimate (the gripper hides it)
         self._cup_offset: FloatArray | None = None  # estimated cup centre minus grip site when the fingers closed
         self._operator = _Operator.PATH
         self._release_at = math.inf
@@ -521,7 +527,11 @@ class HandoverEpisode:
     # ------------------------------------------------------------------ parts of a tick
     def _perceive(self) -> None:
         cfg = self.config
-        pose = self.scene.perceive()
+        renderer = self.scene.rgbd_renderer
+        window = renderer.roi
+        # while the gripper hides the cup, look for it in the window where it was last seen
+        hidden = self._hidden and cfg.window_while_hidden
+        pose = self.scene.perceive(full_frame_fallback=not hidden)
         self.n_perceived += 1
         grip = self.scene.eef_position
         detected = pose if isinstance(pose, CupPose) and bool(np.all(np.isfinite(pose.position))) else None
@@ -537,6 +547,11 @@ class HandoverEpisode:
             if not near:  # too far to be the gripper hiding it: hold still (the controller's "not found")
                 self._estimate = None
                 self._found = False
+                self._hidden = False
+            else:
+                self._hidden = True
+                if window is not None and cfg.window_while_hidden:
+                    renderer.roi = window
             return
         assert centre is not None
         self._rotation_estimate = np.asarray(detected.rotation, dtype=np.float64)
@@ -545,6 +560,7 @@ class HandoverEpisode:
         self._centre_estimate = centre
         self._estimate = self._tracking_point(centre)
         self._found = True
+        self._hidden = False
 
     def _update_grasp(self, axis: FloatArray) -> None:
         # the running axis estimate (pointing up, so that the axis' sign does not flip the average), the grasp
@@ -576,6 +592,7 @@ class HandoverEpisode:
             # the cup leaves with the operator: look for it afresh, and measure its offset at the next grip
             self._estimate = None
             self._found = False
+            self._hidden = False
             self._cup_offset = None
         if phase is Phase.IMPEDANCE and self._cup_offset is None:  # from GRIP, not back from a held carry
             # carry target: the cup's centre below the target spot's standing height; the grip site keeps its offset

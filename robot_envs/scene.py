@@ -215,6 +215,11 @@ class SceneConfig:
     :param arm_controller: the arm part of robosuite's BASIC composite controller, one of
         :data:`ARM_CONTROLLERS`; ``OSC_POSE`` and ``OSC_POSITION`` take end-effector deltas
     :param control_freq: policy steps per simulated second
+    :param control_every: run robosuite's robot controllers (the arm's OSC, the gripper's) on every this many
+        physics substeps of 2 ms, holding their commands in between (a zero-order hold). robosuite runs them on
+        every substep (1); on the CPU that is 0.5 ms of Python per substep, four times the physics. The arm's OSC
+        has a bandwidth of about 2 Hz (kp 150), so torques updated at 100 Hz (5) track the same motion
+        (docs/modules/robot.md, "Speed", gives the measured difference)
     :param horizon: steps per episode; reaching it is a truncation, never a termination
     :param table_full_size: table (length, width, thickness), metres
     :param table_height: height of the table top above the floor, metres
@@ -232,6 +237,7 @@ class SceneConfig:
     robot: str = "UR5e"
     arm_controller: str = "OSC_POSE"
     control_freq: int = 20
+    control_every: int = 5
     horizon: int = 1200
     table_full_size: Vec3 = (0.8, 0.8, 0.05)
     table_height: float = 0.8
@@ -251,6 +257,7 @@ class SceneConfig:
         if not (1 <= self.control_freq <= 500):
             raise ValueError(f"control_freq must be 1..500 Hz, got {self.control_freq}")
         check_int("horizon", self.horizon, minimum=1)
+        check_int("control_every", self.control_every, minimum=1)
         check_non_negative("robot_init_noise", self.robot_init_noise, "joint noise in radians")
         self._check_camera_sees_the_operator()
 
@@ -362,6 +369,7 @@ class CupHandoverScene(ManipulationEnv):
         self._tilt_deg = 0.0
         self._yaw_deg = 0.0
         self._renderer: RgbdRenderer | None = None
+        self._substep = 0  # physics substeps since the step began (see _pre_action)
         self._cup_detector: CupDetector | None = None
         #: generator of the sensor noise of :meth:`perceive`, apart from ``rng`` so that perceiving does not change
         #: the next episode's scene; ``reset(seed=...)`` reseeds it too
@@ -579,7 +587,12 @@ class CupHandoverScene(ManipulationEnv):
         data.qvel[self._cup_qvel_addr : self._cup_qvel_addr + 6] = 0.0
 
     def _pre_action(self, action: NDArray[np.float64], policy_step: bool = False) -> None:
-        super()._pre_action(action, policy_step)
+        # robosuite calls this on every physics substep, policy_step on the first of each step
+        if policy_step:
+            self._substep = 0
+        if self._substep % self.config.control_every == 0:
+            super()._pre_action(action, policy_step)  # between these, MuJoCo keeps the last ctrl (zero-order hold)
+        self._substep += 1
         self._hand_script.advance(self.model_timestep)
         self._apply_hand()
 
@@ -810,6 +823,7 @@ class CupHandoverScene(ManipulationEnv):
         rng: np.random.Generator | None = None,
         detector: CupDetector | None = None,
         use_roi: bool = True,
+        full_frame_fallback: bool = True,
     ) -> CupPose | NotFound:
         """
         Render the RGB-D camera and run the pose pipeline (:func:`~robot_envs.perception.pipeline.perceive`, the
@@ -820,6 +834,8 @@ class CupHandoverScene(ManipulationEnv):
         :param rng: generator of the noise (default: ``self.noise_rng``)
         :param detector: the detector (default: :attr:`cup_detector`, the detector of the cup's colour)
         :param use_roi: render a window around the last detection instead of the full frame
+        :param full_frame_fallback: on a miss in the window, retry on the full frame (off: keep the window, for a
+            cup the gripper hides there)
         """
         cup = self.config.cup
         return perceive(
@@ -829,4 +845,5 @@ class CupHandoverScene(ManipulationEnv):
             detector=detector if detector is not None else self.cup_detector,
             config=PipelineConfig(cup_radius=cup.radius, cup_half_height=cup.half_height, workspace=self.workspace),
             use_roi=use_roi,
+            full_frame_fallback=full_frame_fallback,
         )

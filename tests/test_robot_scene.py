@@ -374,3 +374,69 @@ def test_not_found_when_occluded_or_without_depth(env):
     result = estimate_pose(far, box, k, t, cfg)
     assert isinstance(result, NotFound)
     assert "no valid depth" in result.reason
+
+
+def test_culled_render_is_the_same_image_with_the_gripper_in_view(env):
+    # the window's frustum culling hides geoms that cannot reach its pixels: nothing else may change
+    import dataclasses
+
+    from robot_envs.perception import renderer as rmod
+
+    env.reset(seed=3)
+    action = np.zeros(env.action_dim)
+    renderer = env.rgbd_renderer
+    full_quality = renderer.quality
+    assert full_quality.cull  # the scene's default
+    hidden = []
+    real_cull = rmod.cull_outside
+
+    def counting(scn, win, k):
+        hidden.append(real_cull(scn, win, k))
+        return hidden[-1]
+
+    try:
+        rmod.cull_outside = counting
+        for step in range(60):  # the gripper comes into the cup's window on its way there
+            action[:3] = np.clip((env.cup_position - np.array([0.12, 0.0, 0.0]) - env.eef_position) / 0.05, -1, 1)
+            env.step(action)
+            if step % 15 != 14:
+                continue
+            pose = env.perceive()
+            assert isinstance(pose, CupPose), pose
+            tiles = [Roi(u, v, 160, 120) for u in range(0, 640, 160) for v in range(0, 480, 120)]
+            for roi in [renderer.roi, None, *tiles]:
+                culled = renderer.render(roi)
+                renderer.quality = dataclasses.replace(full_quality, cull=False)
+                try:
+                    plain = renderer.render(roi)
+                finally:
+                    renderer.quality = full_quality
+                np.testing.assert_array_equal(culled.rgb, plain.rgb)
+                np.testing.assert_array_equal(culled.depth, plain.depth)
+    finally:
+        rmod.cull_outside = real_cull
+    assert min(hidden) >= 1  # the windows left geoms out (the test compares something)
+    assert np.linalg.norm(env.eef_position - env.cup_position) < 0.2  # and the gripper came close
+
+
+def test_controller_hold_tracks_the_same_motion():
+    # robosuite's controllers on every 5th physics substep (the default) against every substep
+    paths = {}
+    for every in (1, 5):
+        scene = CupHandoverScene(SceneConfig(control_every=every))
+        try:
+            scene.reset(seed=2)
+            action = np.zeros(scene.action_dim)
+            path = []
+            for i in range(40):
+                action[:3] = (0.5, -0.3, 0.2) if i < 20 else (-0.2, 0.4, -0.3)
+                scene.step(action)
+                path.append(scene.eef_position)
+            paths[every] = np.array(path)
+        finally:
+            scene.close()
+    moved = np.linalg.norm(paths[1][-1] - paths[1][0])
+    assert moved > 0.05
+    assert np.abs(paths[5] - paths[1]).max() < 0.003  # metres, over a path of several cm
+    with pytest.raises(ValueError, match="control_every"):
+        SceneConfig(control_every=0)

@@ -82,6 +82,15 @@ class CameraIntrinsics:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+_EYE3 = np.eye(3)
+
+
+def _close(a: FloatArray, b: FloatArray, atol: float, rtol: float = 1e-5) -> bool:
+    # np.allclose(a, b, rtol, atol) for finite arrays
+    return bool((np.abs(a - b) <= atol + rtol * np.abs(b)).all())
+
+
 def check_extrinsic(camera_to_world: ArrayLike) -> FloatArray:
     """
     Validate a 4x4 camera-to-world transform (Eq. 2) and return it as a float array.
@@ -89,12 +98,13 @@ def check_extrinsic(camera_to_world: ArrayLike) -> FloatArray:
     :param camera_to_world: the homogeneous matrix ``[[R, p], [0, 1]]`` of the camera frame in the world
     """
     t = np.asarray(camera_to_world, dtype=np.float64)
-    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
+    if t.shape != (4, 4) or not np.isfinite(t).all():
         raise ValueError(f"the extrinsic matrix must be a finite 4x4 array, got shape {t.shape}")
-    if not np.allclose(t[3], [0.0, 0.0, 0.0, 1.0]):
+    if not _close(t[3], _LAST_ROW, 1e-8):
         raise ValueError(f"the extrinsic matrix's last row must be [0, 0, 0, 1], got {t[3]}")
     r = t[:3, :3]
-    if not np.allclose(r.T @ r, np.eye(3), atol=1e-6) or np.linalg.det(r) <= 0:
+    # np.allclose's test, without its overhead (every projection of a perception pass validates its matrix)
+    if not _close(r.T @ r, _EYE3, 1e-6) or float(np.cross(r[:, 0], r[:, 1]) @ r[:, 2]) <= 0:
         raise ValueError("the extrinsic matrix's rotation block must be a proper rotation (orthonormal, det +1)")
     return t
 

@@ -238,10 +238,12 @@ def perceive(
     detector: CupDetector | None = None,
     config: PipelineConfig | None = None,
     use_roi: bool = True,
+    full_frame_fallback: bool = True,
 ) -> CupPose | NotFound:
     """
     Render the camera and run the pipeline. After a detection, the next call renders only a window around it
-    (``use_roi``); a window in which the cup is not found is retried on the full frame.
+    (``use_roi``); a window in which the cup is not found is retried on the full frame, and the next call renders
+    the full frame too, unless ``full_frame_fallback`` is off.
 
     The handover scene's :meth:`~robot_envs.scene.CupHandoverScene.perceive` calls this with its own noise model,
     noise generator and cup.
@@ -253,6 +255,8 @@ def perceive(
     :param config: pipeline parameters (default: :class:`PipelineConfig`'s, the scene's default cup and the paper's
         tool offsets)
     :param use_roi: render a window around the last detection instead of the full frame
+    :param full_frame_fallback: on a miss in the window, retry on the full frame and render the full frame next
+        time; off, keep the window (for a caller that knows the cup is hidden there: the gripper in front of it)
     """
     noise = noise if noise is not None else SensorNoise()
     if noise.enabled and rng is None:
@@ -265,7 +269,7 @@ def perceive(
     roi = renderer.roi if use_roi else None
     result: CupPose | NotFound = NotFound("not run")
     pose = camera.camera_to_world()  # one camera pose for every candidate and attempt of this call
-    for attempt in (roi, None) if roi is not None else (None,):
+    for attempt in (roi, None) if roi is not None and full_frame_fallback else (roi,):
         t0 = time.perf_counter()
         frame = renderer.render(attempt)
         t1 = time.perf_counter()
@@ -295,5 +299,6 @@ def perceive(
         length, _ = result.box.size
         renderer.roi = Roi.around(result.center, 1.1 * length + 16, k) if use_roi else None
         return CupPose(**{**result.__dict__, "timings_ms": timings})
-    renderer.invalidate_roi()
+    if full_frame_fallback or roi is None:
+        renderer.invalidate_roi()
     return result

@@ -32,6 +32,11 @@ class RenderQuality:
     :param msaa_samples: multisample anti-aliasing samples of the offscreen buffer (0: off)
     :param cylinder_slices: sides of the prisms MuJoCo draws cylinders with (its default 28 makes the cup's
         silhouette a polygon that changes as the cup turns about its axis)
+    :param cull: skip the geoms whose bounding sphere lies wholly outside the rendered window's frustum. The
+        image is the same pixel for pixel (a geom outside the frustum draws nothing, with shadows and reflections
+        off); on the CPU most of a window's render time goes into the arm's 170k-triangle meshes, which are out
+        of the window until the gripper reaches the cup. Ignored while shadows or reflections are on, where a
+        geom out of view can still darken or mirror into it
     """
 
     shadows: bool = False
@@ -39,6 +44,7 @@ class RenderQuality:
     skybox: bool = False
     msaa_samples: int = 0
     cylinder_slices: int = 96
+    cull: bool = True
 
     def __post_init__(self) -> None:
         if self.msaa_samples not in (0, 2, 4, 8, 16):
@@ -55,6 +61,51 @@ def metric_depth(buffer: NDArray[np.float32], extent: float, znear: float, zfar:
     near = znear * extent
     far = zfar * extent
     return (near / (1.0 - buffer * (1.0 - near / far))).astype(np.float32, copy=False)
+
+
+#: Slack of the frustum test, metres: a sphere this close to a side plane is kept
+CULL_MARGIN = 0.005
+
+
+def cull_outside(scn: Any, win: Roi, k: CameraIntrinsics) -> int:
+    """
+    Hide (type ``mjGEOM_NONE``, until the next ``mjv_updateScene``) the model geoms of ``scn`` whose bounding
+    sphere lies wholly outside the frustum of window ``win``, seen from the scene's camera as ``mjr_render`` draws
+    it (the mean of its two eyes). Planes (no bounding radius) and decorations are kept.
+
+    :param scn: the scene, after ``mjv_updateScene``
+    :param win: the window rendered, pixels of the full image
+    :param k: the full image's intrinsics
+    :return: the number of geoms hidden
+    """
+    n = scn.ngeom
+    if n == 0:
+        return 0
+    geoms = [scn.geoms[i] for i in range(n)]
+    candidates = [g for g in geoms if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.modelrbound > 0.0]
+    if not candidates:
+        return 0
+    pos = np.array([g.pos for g in candidates])
+    radius = np.array([g.modelrbound for g in candidates]) + CULL_MARGIN
+    cam = mujoco.mjv_averageCamera(scn.camera[0], scn.camera[1])  # the eyes sit ipd apart; mono draws their mean
+    forward, up = np.asarray(cam.forward, dtype=np.float64), np.asarray(cam.up, dtype=np.float64)
+    rel: NDArray[np.float64] = pos - np.asarray(cam.pos, dtype=np.float64)
+    x, y, z = rel @ np.cross(forward, up), rel @ up, rel @ forward
+    near = float(cam.frustum_near)
+    # the window's side planes through the camera centre, as slopes x/z and y/z (y up: rows count downward)
+    left, right = (win.u0 - k.cx) / k.fx, (win.u0 + win.width - k.cx) / k.fx
+    top, bottom = (k.cy - win.v0) / k.fy, (k.cy - win.v0 - win.height) / k.fy
+    outside = (
+        (z < near - radius)
+        | ((x - left * z) / np.hypot(1.0, left) < -radius)
+        | ((right * z - x) / np.hypot(1.0, right) < -radius)
+        | ((top * z - y) / np.hypot(1.0, top) < -radius)
+        | ((y - bottom * z) / np.hypot(1.0, bottom) < -radius)
+    )
+    for g, out in zip(candidates, outside, strict=True):
+        if out:
+            g.type = mujoco.mjtGeom.mjGEOM_NONE
+    return int(outside.sum())
 
 
 class RgbdRenderer:
@@ -121,6 +172,8 @@ class RgbdRenderer:
             cam.frustum_width = 0.5 * (right - left)
             cam.frustum_top = (k.cy - win.v0) * near / k.fy
             cam.frustum_bottom = (k.cy - win.v0 - win.height) * near / k.fy
+        if self.quality.cull and not (self.quality.shadows or self.quality.reflections):
+            cull_outside(ctx.scn, win, k)
         viewport = mujoco.MjrRect(0, 0, win.width, win.height)
         mujoco.mjr_render(viewport, ctx.scn, ctx.con)
         for cam, (center, width, top, bottom) in zip(ctx.scn.camera, saved, strict=True):
