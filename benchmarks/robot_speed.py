@@ -46,14 +46,15 @@ def busy_processes() -> list[str]:
     """Other processes using the CPU while the benchmark runs (they slow it down), with their nice level."""
     try:
         out = subprocess.run(
-            ["ps", "-eo", "pid,pcpu,ni,args", "--sort=-pcpu"], capture_output=True, text=True, check=True
+            ["ps", "-eo", "pid,stat,pcpu,ni,args", "--sort=-pcpu"], capture_output=True, text=True, check=True
         ).stdout
     except (OSError, subprocess.CalledProcessError):
         return []
     busy = []
     for line in out.strip().splitlines()[1:]:
-        pid, pcpu, nice, args = line.split(None, 3)
-        if int(pid) != os.getpid() and float(pcpu) >= 5.0 and not args.startswith("ps "):
+        pid, stat, pcpu, nice, args = line.split(None, 4)
+        # ps's %CPU is over the process's life: a stopped process (state T, paused for the run) takes none now
+        if int(pid) != os.getpid() and float(pcpu) >= 5.0 and not stat.startswith("T") and not args.startswith("ps "):
             busy.append(f"`{args[:90]}` ({pcpu}% CPU, nice {nice})")
     return busy[:5]
 

@@ -91,6 +91,12 @@ def _close(a: FloatArray, b: FloatArray, atol: float, rtol: float = 1e-5) -> boo
     return bool((np.abs(a - b) <= atol + rtol * np.abs(b)).all())
 
 
+def _det3(r: FloatArray) -> float:
+    # a 3x3 determinant in scalars: np.linalg.det and np.cross cost more than the rest of the check
+    (a, b, c), (d, e, f), (g, h, i) = r.tolist()
+    return float(a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g))
+
+
 def check_extrinsic(camera_to_world: ArrayLike) -> FloatArray:
     """
     Validate a 4x4 camera-to-world transform (Eq. 2) and return it as a float array.
@@ -104,7 +110,7 @@ def check_extrinsic(camera_to_world: ArrayLike) -> FloatArray:
         raise ValueError(f"the extrinsic matrix's last row must be [0, 0, 0, 1], got {t[3]}")
     r = t[:3, :3]
     # np.allclose's test, without its overhead (every projection of a perception pass validates its matrix)
-    if not _close(r.T @ r, _EYE3, 1e-6) or float(np.cross(r[:, 0], r[:, 1]) @ r[:, 2]) <= 0:
+    if not _close(r.T @ r, _EYE3, 1e-6) or _det3(r) <= 0:
         raise ValueError("the extrinsic matrix's rotation block must be a proper rotation (orthonormal, det +1)")
     return t
 
