@@ -179,7 +179,7 @@ class EpisodeConfig:
         weight on the wrist and a free lift, carry at 2 cm/s)
     :param operator: The operator's push, let-go and behaviour
     :param perceive_every: Run the camera pipeline every this many control ticks (1: every tick); the estimate is
-        held in between. Perception is the costly part of a tick (13-42 ms)
+        held in between. A pass costs about two ticks of physics (14 ms tracking, 67 ms on the full frame, on 2 CPU cores)
     :param grasp_depth: How far past the cup's estimated centre, along the approach, the grip site is servoed (m):
         the tracking point D of Eq. 5 with the grip site as the gripper frame
     :param orient_to_cup: Orient the gripper to the perceived cup and turn the servo's axes with it (the approach
