@@ -90,7 +90,18 @@ def run_episode(ep: HandoverEpisode, seed: int, behaviour: str) -> dict[str, Any
     ep.reset(seed=seed, behaviour=behaviour)
     while not ep.done:
         ep.tick()
-    wall = time.perf_counter() - t0
+    return episode_row(ep, seed, behaviour, time.perf_counter() - t0)
+
+
+def episode_row(ep: HandoverEpisode, seed: int, behaviour: str, wall: float) -> dict[str, Any]:
+    """
+    What :func:`metrics` needs of an ended episode, whoever drove it.
+
+    :param ep: The ended episode
+    :param seed: Its seed
+    :param behaviour: The operator's behaviour in it
+    :param wall: Its wall-clock time, seconds
+    """
     delay = None if ep.pull_t is None or ep.hand_back_t is None else ep.hand_back_t - ep.pull_t
     return {
         "seed": seed,

@@ -39,9 +39,10 @@ OBS_DIM = OBS_LAYOUT["phase"][1]
 def _rl_episode() -> EpisodeConfig:
     # one move of the hand, a 60 s limit (room for an operator who holds 15 s), perception every 4 ticks, ending
     # once the robot holds the cup alone. The v0 task as it was published: the fixed side grasp (the agent's flags
-    # move along world axes) and tilts within +-20 degrees
-    scene = SceneConfig(horizon=1200, hand=HandConfig(n_moves=1, tilt_range_deg=(-20.0, 20.0)))
-    return EpisodeConfig(scene=scene, perceive_every=4, end_at="handover", orient_to_cup=False)
+    # move along world axes), tilts within +-20 degrees, robosuite's controllers on every physics substep and the
+    # full frame after every miss (the dynamics and frames its agents were trained on)
+    scene = SceneConfig(horizon=1200, control_every=1, hand=HandConfig(n_moves=1, tilt_range_deg=(-20.0, 20.0)))
+    return EpisodeConfig(scene=scene, perceive_every=4, end_at="handover", orient_to_cup=False, window_while_hidden=False)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,109 @@
+"""The evaluation per operator behaviour and condition: cells on common seeds, resuming, the CLI's refusals."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks.handover_eval import SCRIPTED, episode_for, main, report, summarise
+from robot_envs.gym_env import CupHandoverEnvConfig
+
+
+def _row(controller: str, behaviour: str, condition: str, seed: int, outcome: str = "success", grasp: float = 10.0) -> dict:
+    return {
+        "controller": controller,
+        "behaviour": behaviour,
+        "condition": condition,
+        "seed": seed,
+        "outcome": outcome,
+        "reason": "",
+        "t": grasp + 3.0,
+        "time_to_grasp": grasp if outcome == "success" else None,
+        "peak_force": 15.0,
+        "hand_contact": False,
+        "pull_t": None,
+        "hand_back_t": None,
+        "open_delay": None,
+        "holder": "gripper" if outcome == "success" else "operator",
+        "wall_s": 5.0,
+        "ticks": 100,
+        "run": 0,
+    }
+
+
+def test_cells_compare_controllers_on_the_seeds_all_of_them_ran():
+    rows = [_row(SCRIPTED, "on_cue", "right", s) for s in range(1000, 1004)]
+    rows += [_row("runs/ppo", "on_cue", "right", s, grasp=6.0) for s in range(1000, 1003)]  # one seed short
+    rows += [_row("runs/ppo", "on_cue", "right", 1001, outcome="timeout")]  # rerun: the later row counts
+    cells = summarise(rows)
+    assert [c["controller"] for c in cells] == [SCRIPTED, "runs/ppo"]  # the scripted controller first
+    for c in cells:
+        assert c["seeds"] == [1000, 1002] and c["metrics"]["episodes"] == 3
+    agent = cells[1]["metrics"]
+    assert agent["success_rate"] == pytest.approx(2 / 3)
+    assert cells[1]["time_to_grasp"] == [6.0, 6.0]
+
+
+def test_report_writes_the_table_the_figure_and_the_agents_verdict(tmp_path):
+    rows = [_row(SCRIPTED, "on_cue", "right", s, grasp=10.0) for s in range(1000, 1003)]
+    rows += [_row("runs/ppo", "on_cue", "right", s, grasp=7.0) for s in range(1000, 1003)]
+    rows += [_row(SCRIPTED, "never", "red-cup", 1000, outcome="timeout")]
+    (tmp_path / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows) + '{"torn": ')
+    (tmp_path / "runs.json").write_text(json.dumps([{"commit": "abc", "command": "python -m x", "date": "now"}]))
+    result = report(tmp_path, "v1")
+    assert len(result["cells"]) == 3
+    text = (tmp_path / "evaluation.md").read_text()
+    assert "| right | on_cue | scripted | 1000-1002 (3) | 100% |" in text
+    assert "| red-cup | never | scripted | 1000-1000 (1) | 0% |" in text
+    assert "0.70x the scripted servo's (3 episodes): target met" in text  # 7 s against 10 s, all successes
+    assert (tmp_path / "evaluation.png").stat().st_size > 10_000
+
+
+def test_conditions_change_the_scene_and_keep_the_tasks_episode():
+    red = episode_for("v1", "red-cup")
+    assert red.scene.cup.rgba != episode_for("v1", "right").scene.cup.rgba
+    assert red.perceive_every == 2 and red.end_at == "handover"
+    left = episode_for("v0", "left")
+    assert left.scene.camera.position[1] > 0  # the robot's other side
+    assert left.perceive_every == CupHandoverEnvConfig().episode.perceive_every
+    # v0 keeps the dynamics and frames its published agents were trained on
+    assert left.scene.control_every == 1 and not left.window_while_hidden
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "--conditions", "purple-cup"], "unknown condition 'purple-cup'; accepted: right, left"),
+        (["run", "--behaviours", "juggles"], "juggles"),
+        (["run", "--controllers", "no/such/run"], "neither 'scripted' nor a training run's folder"),
+        (["run", "--episodes", "0"], "--episodes must be an integer >= 1"),
+    ],
+)
+def test_the_cli_refuses_bad_input_with_what_is_accepted(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as info:
+        main([*argv, "--out", str(tmp_path)])
+    assert info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "runs.json").exists()  # nothing started
+
+
+def test_report_without_episodes_says_what_to_run(capsys, tmp_path):
+    with pytest.raises(SystemExit):
+        main(["report", "--out", str(tmp_path)])
+    assert "handover_eval run" in capsys.readouterr().err
+
+
+def test_a_run_appends_episodes_and_a_second_run_resumes(tmp_path):
+    pytest.importorskip("robosuite")
+    argv = ["run", "--episodes", "1", "--behaviours", "on_cue", "--out", str(tmp_path)]
+    main(argv)
+    rows = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert [(r["controller"], r["behaviour"], r["condition"], r["seed"]) for r in rows] == [
+        (SCRIPTED, "on_cue", "right", 1000)
+    ]
+    assert rows[0]["outcome"] == "success" and rows[0]["run"] == 0
+    main(argv)  # nothing left to run: the episode is not run again
+    assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 1
+    assert len(json.loads((tmp_path / "runs.json").read_text())) == 2
+    assert "| right | on_cue | scripted | 1000-1000 (1) | 100% |" in (tmp_path / "evaluation.md").read_text()
