@@ -108,15 +108,19 @@ def test_velocity_env_observes_in_the_servo_axes_and_rewards_moving_toward_the_c
 
 
 @pytest.mark.expensive
-def test_a_proportional_velocity_policy_completes_the_handover() -> None:
-    # the action = the observed error, scaled: the task is solvable through its action space and observations
+@pytest.mark.parametrize("seed", range(4))
+def test_a_proportional_velocity_policy_completes_the_handover(seed: int) -> None:
+    # the action = the observed error, scaled: the task is solvable through its action space and observations.
+    # Gain: full speed at 6 cm of error. At 3 cm the loop (perception every 2 ticks, the arm lagging its set-point)
+    # swings laterally by +-6 cm and succeeds on 4-5 of seeds 0-7 with the controllers on every substep or every
+    # 5th; at 6 cm on 8 of 8 with either, and on 14 of 16 (seeds 0-15) with the default controller hold
     env = CupHandoverVelocityEnv()
     try:
-        obs, _ = env.reset(seed=2)
+        obs, _ = env.reset(seed=seed)
         done, info, total = False, {}, 0.0
         while not done:
             err = obs[slice(*VELOCITY_OBS_LAYOUT["error"])] * env.config.error_scale
-            action = np.clip(err / 0.03, -1, 1) if obs[0] == 1.0 else np.zeros(3)
+            action = np.clip(err / 0.06, -1, 1) if obs[0] == 1.0 else np.zeros(3)
             if np.abs(err[1:]).max() > 0.01:
                 action[0] = 0.0  # lateral first, then the approach
             obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
