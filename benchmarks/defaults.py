@@ -192,6 +192,14 @@ def ablation_ladder() -> list[Rung]:
             policy_kwargs={"mu_init": "sb3"},
         )
     )
+    rungs.append(
+        _step(
+            defaults,
+            "defaults+lin-lr",
+            "from deepmind-init: the learning rate decays linearly from 7e-4 to 0 over the call to learn()",
+            learning_rate="lin_7e-4",  # rl-zoo's notation, read by the package's YAML parser
+        )
+    )
     return rungs
 
 
@@ -212,10 +220,12 @@ def build(algo: str, task: Task, seed: int, rung: Rung | None = None) -> Any:
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_noisy_a3c import NoisyA3C
+    from sb3_noisy_a3c.common.hyperparams import parse_value
 
     env: Any = task.env_id if task.n_envs == 1 else make_vec_env(task.env_id, n_envs=task.n_envs, seed=seed)
     if rung is not None:
-        return NoisyA3C(rung.policy, env, seed=seed, **rung.kwargs)
+        kwargs = {key: parse_value(key, value) for key, value in rung.kwargs.items() if key != "policy_kwargs"}
+        return NoisyA3C(rung.policy, env, seed=seed, policy_kwargs=rung.kwargs.get("policy_kwargs"), **kwargs)
     if algo == "NoisyA3C":
         return NoisyA3C("NoisyMlpPolicy", env, seed=seed)
     if algo == "A2C":
