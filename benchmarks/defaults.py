@@ -256,6 +256,7 @@ def do_run(out: Path, task_name: str, algo: str, seed: int, rung: Rung | None = 
     th.set_num_threads(1)
     task = TASKS[task_name]
     path = run_path(out, task_name, algo, seed)
+    origin = provenance()  # the code the run starts from, not what the tree holds when it ends
     record: dict[str, Any] = {"task": task_name, "env_id": task.env_id, "algo": algo, "seed": seed, "budget": task.budget}
     if rung is not None:
         record["rung"] = {"name": rung.name, "change": rung.change, "kwargs": rung.kwargs, "policy": rung.policy}
@@ -280,7 +281,7 @@ def do_run(out: Path, task_name: str, algo: str, seed: int, rung: Rung | None = 
             last100=float(np.mean(returns[-100:])) if returns else math.nan,
             steps_to_threshold=recorder.solved_at,
             episodes=[[e[0], e[2]] for e in recorder.episodes],
-            provenance=provenance(),
+            provenance=origin,
         )
     except Exception as exc:  # a crash is recorded, reported as missing, and rerun next time
         record.update(error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
