@@ -111,7 +111,7 @@ PAPER_SETTINGS: dict[str, Any] = {
     "gae_lambda": 0.95,
     "ent_coef": 0.01,
     "normalize_advantage": "running",
-    "policy_kwargs": {"noise_init": "kaiming", "noisy_value_net": True},
+    "policy_kwargs": {"noise_init": "kaiming", "noisy_value_net": True, "mu_init": "noisynet"},
 }
 
 
@@ -125,7 +125,7 @@ def _step(prev: Rung, name: str, change: str, policy: str | None = None, **kwarg
 def ablation_ladder() -> list[Rung]:
     """
     The ladder from the paper's settings to SB3 A2C's defaults, one change per step, then branches that
-    each change one thing of a named step (the new defaults, ``deepmind-init``, or ``paper``).
+    each change one thing of a named step (``deepmind-init``, from which ``defaults+sb3-mu`` is the defaults, or ``paper``).
     """
     rungs = [Rung("paper", "NoisyA3C with the paper's settings (the defaults up to 0.1)", dict(PAPER_SETTINGS))]
     rungs.append(_step(rungs[-1], "ent-0", "entropy coefficient 0 (A2C's) instead of 0.01", ent_coef=0.0))
@@ -142,7 +142,7 @@ def ablation_ladder() -> list[Rung]:
         _step(
             rungs[-1],
             "deepmind-init",
-            "noise initialisation: DeepMind's (sigma 0.017) instead of Kaiming: the new defaults",
+            "noise initialisation: DeepMind's (sigma 0.017) instead of Kaiming: the defaults until the heads took SB3's means",
             policy_kwargs={"noise_init": "deepmind"},
         )
     )
@@ -188,7 +188,7 @@ def ablation_ladder() -> list[Rung]:
         _step(
             defaults,
             "defaults+sb3-mu",
-            "from deepmind-init: the heads' mean weights from SB3's orthogonal init (action gain 0.01, value 1)",
+            "from deepmind-init: the heads' mean weights from SB3's orthogonal init (action gain 0.01, value 1): the defaults",
             policy_kwargs={"mu_init": "sb3"},
         )
     )
@@ -536,7 +536,7 @@ def _ablation_task_report(out: Path, rungs: list[Rung], runs: list[dict[str, Any
         intro = (
             f"{task_name}, {task.n_envs} env(s), {task.budget:,} steps, `NoisyA3C(policy, env, seed=s, **step)`: the "
             "steps of the ladder run on this task (each changes one thing from the step it names), beside the "
-            "comparison's NoisyA3C (the defaults, = `deepmind-init`) and A2C runs."
+            "comparison's NoisyA3C (the defaults, = `defaults+sb3-mu`) and A2C runs."
         )
         shown = [r for r in rungs if r.name in summary]
     lines = [

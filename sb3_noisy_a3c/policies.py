@@ -3,8 +3,8 @@
 The networks are SB3's own (``MlpExtractor``, ``NatureCNN``, ``CombinedExtractor``); after SB3
 has built and orthogonally initialised them, the chosen ``nn.Linear`` layers are swapped for
 :class:`~sb3_noisy_a3c.noisy.NoisyLinear`, which initialise themselves. ``ortho_init`` therefore
-never touches a noisy layer, unless ``mu_init="sb3"`` keeps SB3's initialised weights as the noisy
-layers' means.
+never touches a noisy layer's sigma; its mean weights are SB3's initialised ones (``mu_init="sb3"``,
+the default) or NoisyNet's uniform ones (``mu_init="noisynet"``).
 """
 
 from __future__ import annotations
@@ -47,10 +47,12 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
     :param sigma_init: Noise scale, ``None`` for the default of (noise_type, noise_init);
         see :class:`~sb3_noisy_a3c.noisy.NoiseConfig`
     :param negative_slope: ``c`` in Eq. (9)
-    :param mu_init: Initial mean weights of the noisy layers: ``"noisynet"`` (the noise
-        initialisation's uniform mu, Fortunato et al. 2018) or ``"sb3"`` (the weights SB3 gave the
-        replaced layer: with ``ortho_init``, orthogonal with gain 0.01 for the action head and 1 for
-        the value head, so that the first policy is near uniform, as A2C's and PPO's are)
+    :param mu_init: Initial mean weights of the noisy layers: ``"sb3"`` (the default: the weights SB3
+        gave the replaced layer; with ``ortho_init``, orthogonal with gain 0.01 for the action head and 1
+        for the value head, so that the first policy is near uniform, as A2C's and PPO's are: on the
+        README's example it ended at 200 on 5 of 5 seeds on each of two CPUs, NoisyNet's on 5 and on 2,
+        see docs/modules/noisy_a3c.md, "Defaults") or ``"noisynet"`` (the noise initialisation's uniform
+        mu, Fortunato et al. 2018: the presets and the packaged YAML blocks, which were measured with it)
     :param noisy_action_net: Make the action head noisy
     :param noisy_value_net: Make the value head noisy
     :param noisy_extractor: Also make every linear layer of the MLP extractor and of the
@@ -77,7 +79,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         noise_init: str = "deepmind",
         sigma_init: float | None = None,
         negative_slope: float = 0.0,
-        mu_init: str = "noisynet",
+        mu_init: str = "sb3",
         noisy_action_net: bool = True,
         noisy_value_net: bool = True,
         noisy_extractor: bool = False,

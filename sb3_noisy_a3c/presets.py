@@ -94,6 +94,8 @@ class Preset:
         policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
         if self.noisy:
             policy_kwargs.update(self.policy_kwargs)
+            # the variants were defined and measured with NoisyNet's uniform means; a block may choose otherwise
+            policy_kwargs.setdefault("mu_init", "noisynet")
         else:
             policy_kwargs = {k: v for k, v in policy_kwargs.items() if k not in NOISY_POLICY_KEYS}
         kwargs["policy_kwargs"] = policy_kwargs

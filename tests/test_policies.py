@@ -79,7 +79,7 @@ def test_ortho_init_does_not_overwrite_noisy_init(noise_type, noise_init):
     model = NoisyA3C(
         "NoisyMlpPolicy",
         IdentityEnv(4),
-        policy_kwargs=dict(net_arch=[64], noise_type=noise_type, noise_init=noise_init, ortho_init=True),
+        policy_kwargs=dict(net_arch=[64], noise_type=noise_type, noise_init=noise_init, ortho_init=True, mu_init="noisynet"),
     )
     head = model.policy.action_net
     p = head.in_features
@@ -121,6 +121,28 @@ def test_mu_init_sb3_keeps_sb3_weights(noisy_extractor):
     # saved and loaded with the option
     model = NoisyA3C("NoisyMlpPolicy", IdentityEnv(4), policy_kwargs=dict(mu_init="sb3"))
     assert model.policy._get_constructor_parameters()["mu_init"] == "sb3"
+
+
+def test_the_plain_constructor_starts_from_sb3s_weights_and_the_tuned_settings_from_noisynets(tmp_path):
+    # the default (docs/modules/noisy_a3c.md, "Defaults"): the heads' means are SB3's A2C's, seed for seed
+    plain = A2C("MlpPolicy", IdentityEnv(4), seed=3).policy
+    noisy = NoisyA3C("NoisyMlpPolicy", IdentityEnv(4), seed=3).policy
+    assert noisy.mu_init == "sb3" and th.equal(plain.action_net.weight, noisy.action_net.weight_mu)
+    assert NoisyPPO("NoisyMlpPolicy", IdentityEnv(4), seed=3).policy.mu_init == "sb3"
+    # the presets and the packaged YAML blocks keep the NoisyNet means they were measured with, unless they say
+    from sb3_noisy_a3c.common.hyperparams import load_hyperparams
+    from sb3_noisy_a3c.presets import get_preset
+
+    assert load_hyperparams("CartPole-v1")["policy_kwargs"]["mu_init"] == "noisynet"
+    assert load_hyperparams("CartPole-v1", algo="noisy_ppo")["policy_kwargs"]["mu_init"] == "noisynet"
+    own = tmp_path / "h.yml"
+    own.write_text("E-v0:\n  policy: NoisyMlpPolicy\n")
+    assert "policy_kwargs" not in load_hyperparams("E-v0", own)  # a user's own file: the policies' default
+    _, kwargs = get_preset("improved-indep").apply("NoisyMlpPolicy", {})
+    assert kwargs["policy_kwargs"]["mu_init"] == "noisynet"
+    _, kwargs = get_preset("improved-indep").apply("NoisyMlpPolicy", {"policy_kwargs": {"mu_init": "sb3"}})
+    assert kwargs["policy_kwargs"]["mu_init"] == "sb3"
+    assert "mu_init" not in get_preset("a3c").apply("NoisyMlpPolicy", {})[1]["policy_kwargs"]
 
 
 def test_mu_init_rejects_unknown_value():

@@ -100,7 +100,8 @@ def load_hyperparams(
     :param path: YAML file (default: the packaged file of ``algo``)
     :param algo: Algorithm whose packaged file to read when ``path`` is None
     :param atari: Whether ``env_id`` is an ALE game
-    :return: The hyperparameters with rl-zoo notations parsed
+    :return: The hyperparameters with rl-zoo notations parsed; a noisy policy's ``policy_kwargs`` get
+        ``mu_init="noisynet"`` unless the block sets it (the packaged files only)
     """
     file = Path(path) if path is not None else default_hyperparams_file(algo)
     try:
@@ -120,7 +121,13 @@ def load_hyperparams(
         raise ValueError(f"{file} has no block for {env_id!r} and no 'default' block; blocks: {', '.join(content)}")
     if not isinstance(block, dict):
         raise ValueError(f"{file}: the block of {env_id!r} must be a mapping, got {type(block).__name__}")
-    return {key: parse_value(key, value) for key, value in block.items()}
+    hyperparams = {key: parse_value(key, value) for key, value in block.items()}
+    if path is None and str(hyperparams.get("policy", "")).startswith("Noisy"):
+        # the blocks were tuned with NoisyNet's uniform means, the policies' default before mu_init="sb3"
+        policy_kwargs = dict(hyperparams.get("policy_kwargs") or {})
+        policy_kwargs.setdefault("mu_init", "noisynet")
+        hyperparams["policy_kwargs"] = policy_kwargs
+    return hyperparams
 
 
 def split_hyperparams(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
