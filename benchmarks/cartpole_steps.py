@@ -73,6 +73,7 @@ ALGORITHMS: dict[str, Callable[[int], BaseAlgorithm]] = {
 
 
 def run(seeds: list[int], max_steps: int, out_dir: Path) -> dict[str, Any]:
+    origin = provenance()  # of the code as it starts, whatever is edited while it runs
     results: dict[str, list[dict[str, Any]]] = {}
     curves: list[RunResult] = []
     for name, make in ALGORITHMS.items():
@@ -110,7 +111,7 @@ def run(seeds: list[int], max_steps: int, out_dir: Path) -> dict[str, Any]:
     for s in summary.values():
         s["ratio_to_a2c"] = s["median_steps"] / base
     record: dict[str, Any] = {
-        "provenance": provenance(),
+        "provenance": origin,
         "env_id": ENV_ID,
         "threshold": THRESHOLD,
         "window": 100,

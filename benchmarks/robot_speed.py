@@ -228,6 +228,7 @@ def robosuite_render(env: CupHandoverScene, n: int) -> dict[str, float]:
 
 
 def run(steps: int, passes: int, out_dir: Path, rounds: int = 2, episodes: int = 3) -> dict[str, Any]:
+    origin = provenance()  # of the code as it starts, whatever is edited while it runs
     busy = busy_processes()
     load_before = os.getloadavg()
     ticks = tick_rates(rounds, list(range(episodes)))
@@ -247,7 +248,7 @@ def run(steps: int, passes: int, out_dir: Path, rounds: int = 2, episodes: int =
     reference_full = perception_passes(ref_env, passes, use_roi=False)
     ref_env.close()
     record: dict[str, Any] = {
-        "provenance": provenance(),
+        "provenance": origin,
         "other_processes": busy,
         "load_average_before": load_before,
         "load_average_after": os.getloadavg(),

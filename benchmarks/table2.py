@@ -125,6 +125,7 @@ CONDITIONS: dict[str, SceneConfig] = {
 
 def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CONDITIONS)) -> dict[str, Any]:
     """Each condition of ``cameras`` on the same ``n_scenes`` scenes, clean and with sensor noise."""
+    origin = provenance()  # of the code as it starts, whatever is edited while it runs
     seeds = list(range(FIRST_SEED, FIRST_SEED + n_scenes))
     noises = {"clean": SensorNoise(enabled=False), "noisy": SensorNoise(enabled=True)}
     results: dict[str, Any] = {}
@@ -141,7 +142,7 @@ def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CONDITION
             env.close()
     cfg = SceneConfig()
     record: dict[str, Any] = {
-        "provenance": provenance(),
+        "provenance": origin,
         "scenes": n_scenes,
         "seeds": [seeds[0], seeds[-1]],
         "camera": {"width": cfg.camera.width, "height": cfg.camera.height, "fovy_deg": cfg.camera.fovy_deg},
