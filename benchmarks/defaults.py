@@ -251,6 +251,8 @@ def do_run(out: Path, task_name: str, algo: str, seed: int, rung: Rung | None = 
 
     from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
     from sb3_noisy_a3c.common.provenance import provenance
+    from sb3_noisy_a3c.evaluation import evaluate_noise_per_episode
+    from sb3_noisy_a3c.policies import NoisyActorCriticPolicy
 
     warnings.filterwarnings("ignore", message=".*is out of date.*")
     th.set_num_threads(1)
@@ -270,6 +272,10 @@ def do_run(out: Path, task_name: str, algo: str, seed: int, rung: Rung | None = 
         n_eval = task.n_eval_episodes
         greedy = evaluate_policy(model, eval_env, n_eval, deterministic=True, return_episode_rewards=True)[0]
         sampled = evaluate_policy(model, eval_env, n_eval, deterministic=False, return_episode_rewards=True)[0]
+        if isinstance(model.policy, NoisyActorCriticPolicy):
+            # after the two above, so that they are the same evaluations as in the runs before it existed
+            per_episode = evaluate_noise_per_episode(model, eval_env, n_eval, return_episode_rewards=True)[0]
+            record["sampled_per_episode"] = float(np.mean(per_episode))
         returns = [e[2] for e in recorder.episodes]
         record.update(
             timesteps=model.num_timesteps,
@@ -332,6 +338,15 @@ def _fmt_steps(values: Sequence[int | None], budget: int) -> str:
     return f"{median / 1000:,.1f}k ({len(reached)}/{len(values)})"
 
 
+def _sampled_per_episode(run: dict[str, Any]) -> float | None:
+    """The stochastic return with a noise draw per episode; a policy without noise has no draw to renew, so
+    its sampled return is that figure; None for a noisy run made before the measure existed."""
+    if "sampled_per_episode" in run:
+        return float(run["sampled_per_episode"])
+    policy = run.get("rung", {}).get("policy", "NoisyMlpPolicy") if run["algo"] not in ("A2C", "PPO") else "MlpPolicy"
+    return None if policy.startswith("Noisy") else float(run["sampled"])
+
+
 def summarise(runs: list[dict[str, Any]], tasks: Sequence[str], algos: Sequence[str]) -> dict[str, Any]:
     """Per task and algorithm: the seeds' greedy, sampled and last-100 returns and the steps to the threshold."""
     out: dict[str, Any] = {}
@@ -344,6 +359,7 @@ def summarise(runs: list[dict[str, Any]], tasks: Sequence[str], algos: Sequence[
                 "seeds": [r["seed"] for r in rs],
                 "greedy": [r["greedy"] for r in rs],
                 "sampled": [r["sampled"] for r in rs],
+                "sampled_per_episode": [_sampled_per_episode(r) for r in rs],
                 "last100": [r["last100"] for r in rs],
                 "steps_to_threshold": [r["steps_to_threshold"] for r in rs],
                 "commits": sorted({r["provenance"]["commit"] for r in rs}),
@@ -381,11 +397,17 @@ def check_targets(summary: dict[str, Any]) -> list[tuple[str, bool, str]]:
         )
     for task, algos in summary.items():
         if "NoisyA3C" in algos and "A2C" in algos:
-            # the final policy, greedy and sampled; the training mean is shown beside them, not a target
-            for metric in ("greedy", "sampled", "last100"):
+            # the final policy, greedy and sampled (one draw, and a draw per episode); the training mean is
+            # shown beside them, not a target
+            for metric in ("greedy", "sampled", "sampled_per_episode", "last100"):
+                measured = [v for v in algos["NoisyA3C"].get(metric, []) if v is not None]
+                if not measured:
+                    continue
                 worst_a2c = min(algos["A2C"][metric])
-                worst = min(algos["NoisyA3C"][metric])
-                label = f"{task}: every NoisyA3C seed >= A2C's worst seed ({metric})"
+                worst = min(measured)
+                label = f"{task}: every NoisyA3C seed >= A2C's worst seed ({metric.replace('_', ' ')})"
+                if len(measured) < len(algos["NoisyA3C"][metric]):
+                    label += f", {len(measured)} of {len(algos['NoisyA3C'][metric])} seeds measured"
                 checks.append(
                     (
                         label if metric != "last100" else f"(not a target) {label}",
@@ -401,8 +423,12 @@ def _eval_exceptions(summary: dict[str, Any]) -> str:
     return ", ".join(other) if other else "on every task"
 
 
-def _fmt_returns(values: Sequence[float]) -> str:
-    return f"{statistics.fmean(values):.1f} [{min(values):.1f}, {max(values):.1f}]"
+def _fmt_returns(values: Sequence[float | None]) -> str:
+    measured = [v for v in values if v is not None]
+    if not measured:
+        return "-"
+    missing = "" if len(measured) == len(values) else f" ({len(measured)} of {len(values)} seeds)"
+    return f"{statistics.fmean(measured):.1f} [{min(measured):.1f}, {max(measured):.1f}]{missing}"
 
 
 def report_markdown(summary: dict[str, Any], checks: list[tuple[str, bool, str]], runs: list[dict[str, Any]]) -> str:
@@ -412,19 +438,24 @@ def report_markdown(summary: dict[str, Any], checks: list[tuple[str, bool, str]]
         '`Algo("MlpPolicy" or "NoisyMlpPolicy", env, seed=s).learn(budget)`, nothing else passed. Returns: mean over '
         f"seeds [worst, best]; greedy = deterministic actions ({N_EVAL_EPISODES} episodes on a separate env, "
         f"{_eval_exceptions(summary)}; NoisyA3C "
-        "acts on the mean weights), sampled = stochastic actions (NoisyA3C: with its last noise draw), last-100 = "
+        "acts on the mean weights), sampled = stochastic actions (NoisyA3C: with its last noise draw for every "
+        "episode), per-episode draw = stochastic actions, NoisyA3C with a new noise draw for each episode "
+        "(`evaluate_noise_per_episode`; A2C and PPO have no noise, so it is their sampled return; - where not "
+        "measured), last-100 = "
         "mean of the last 100 training episodes. Steps: median env steps until the last-100 mean first reached the "
         "threshold (runs that never did count as the budget; reached/runs).",
         "",
-        "| task | envs | budget | threshold | algorithm | greedy | sampled | last-100 | steps to threshold |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| task | envs | budget | threshold | algorithm | greedy | sampled | per-episode draw | last-100 | "
+        "steps to threshold |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for task_name, algos in summary.items():
         task = TASKS[task_name]
         for algo, s in algos.items():
             lines.append(
                 f"| {task_name} | {task.n_envs} | {task.budget / 1000:,.0f}k | {task.threshold:g} | {algo} | "
-                f"{_fmt_returns(s['greedy'])} | {_fmt_returns(s['sampled'])} | {_fmt_returns(s['last100'])} | "
+                f"{_fmt_returns(s['greedy'])} | {_fmt_returns(s['sampled'])} | "
+                f"{_fmt_returns(s['sampled_per_episode'])} | {_fmt_returns(s['last100'])} | "
                 f"{_fmt_steps(s['steps_to_threshold'], task.budget)} |"
             )
     lines += ["", "## Per seed (greedy return)", "", "| task | algorithm | " + " | ".join(["seeds"]) + " |", "|---|---|---|"]

@@ -47,12 +47,14 @@ def test_targets_say_what_fails():
             "NoisyA3C": {
                 "greedy": [200.0, 150.0],
                 "sampled": [200.0, 190.0],
+                "sampled_per_episode": [170.0, None],
                 "last100": [190.0, 120.0],
                 "steps_to_threshold": [None, None],
             },
             "A2C": {
                 "greedy": [200.0, 180.0],
                 "sampled": [200.0, 180.0],
+                "sampled_per_episode": [200.0, 180.0],
                 "last100": [190.0, 100.0],
                 "steps_to_threshold": [None, None],
             },
@@ -62,7 +64,23 @@ def test_targets_say_what_fails():
     assert checks["README example: greedy >= 195 on every seed at 100k"] == (False, "1/2 seeds")
     assert checks["CartPole-v0: every NoisyA3C seed >= A2C's worst seed (greedy)"][0] is False
     assert checks["CartPole-v0: every NoisyA3C seed >= A2C's worst seed (sampled)"][0] is True
+    # a seed measured before the per-episode draw existed is left out, and the label says so
+    assert checks["CartPole-v0: every NoisyA3C seed >= A2C's worst seed (sampled per episode), 1 of 2 seeds measured"] == (
+        False,
+        "NoisyA3C worst 170.0, A2C worst 180.0",
+    )
     assert checks["(not a target) CartPole-v0: every NoisyA3C seed >= A2C's worst seed (last100)"][0] is True
+
+
+def test_the_per_episode_draw_of_a_run():
+    noisy = {"algo": "NoisyA3C", "sampled": 20.0}
+    assert defaults._sampled_per_episode({**noisy, "sampled_per_episode": 30.0}) == 30.0
+    assert defaults._sampled_per_episode(noisy) is None  # not measured
+    # no noise to redraw: the sampled return is the measure
+    assert defaults._sampled_per_episode({"algo": "A2C", "sampled": 20.0}) == 20.0
+    assert defaults._sampled_per_episode({"algo": "no-noise", "sampled": 5.0, "rung": {"policy": "MlpPolicy"}}) == 5.0
+    assert defaults._fmt_returns([1.0, None, 3.0]) == "2.0 [1.0, 3.0] (2 of 3 seeds)"
+    assert defaults._fmt_returns([None]) == "-"
 
 
 def test_bad_arguments():
