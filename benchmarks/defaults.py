@@ -36,6 +36,7 @@ import json
 import math
 import multiprocessing as mp
 import statistics
+import subprocess
 import time
 import traceback
 import warnings
@@ -475,6 +476,8 @@ def report_markdown(summary: dict[str, Any], checks: list[tuple[str, bool, str]]
         "",
         f"- command: `python -m benchmarks.defaults` (per run: `{prov.get('command', '')}`)",
         f"- commits: {', '.join(f'`{c}`' for c in commits)}",
+        "- NoisyA3C's constructor defaults at its runs' commits equal the ablation's "
+        f"{defaults_rung(sorted({r['provenance']['commit'] for r in runs if r['algo'] == 'NoisyA3C'}))}",
         f"- machine: `{prov.get('machine', '')}`, one torch thread per run",
         f"- versions: torch `{prov.get('torch', '')}`, stable-baselines3 `{prov.get('stable_baselines3', '')}`, "
         f"gymnasium `{prov.get('gymnasium', '')}`",
@@ -553,10 +556,40 @@ def ablation_report(out: Path) -> str:
     return "\n".join(texts)
 
 
+#: The commits that changed NoisyA3C's constructor defaults, newest first, with the rung those defaults equal
+DEFAULTS_HISTORY: tuple[tuple[str, str], ...] = (("0753732", "defaults+sb3-mu"), ("a9c7875", "deepmind-init"))
+
+
+def defaults_rung(commits: Sequence[str]) -> str:
+    """
+    The ablation rung that NoisyA3C's constructor defaults equal at the commits a comparison's runs name
+    (from :data:`DEFAULTS_HISTORY`, asked of git), or a sentence saying it is not known.
+
+    :param commits: The runs' commits (``-dirty`` allowed)
+    """
+    names = set()
+    for commit in commits:
+        name = "paper"
+        for change, rung in DEFAULTS_HISTORY:
+            ask = ["git", "merge-base", "--is-ancestor", change, commit.removesuffix("-dirty")]
+            try:
+                done = subprocess.run(ask, cwd=Path(__file__).resolve().parent, capture_output=True, check=False)
+            except OSError:
+                return "the defaults of their commits"
+            if done.returncode not in (0, 1):  # 128: a commit git does not know
+                return "the defaults of their commits"
+            if done.returncode == 0:
+                name = rung
+                break
+        names.add(name)
+    return " / ".join(f"`{n}`" for n in sorted(names)) if names else "the defaults of their commits"
+
+
 def _ablation_task_report(out: Path, rungs: list[Rung], runs: list[dict[str, Any]], task_name: str) -> str:
     task = TASKS[task_name]
     summary = summarise(runs, [task_name], [r.name for r in rungs]).get(task_name, {})
     thr = task.threshold
+    comparison = summarise(load_runs(out), [task_name], ["NoisyA3C", "A2C"]).get(task_name, {})
     if task_name == "CartPole-v0":
         intro = (
             'CartPole-v0, 1 env, 100k steps (the README\'s example), `NoisyA3C(policy, "CartPole-v0", seed=s, **step)`; '
@@ -567,7 +600,8 @@ def _ablation_task_report(out: Path, rungs: list[Rung], runs: list[dict[str, Any
         intro = (
             f"{task_name}, {task.n_envs} env(s), {task.budget:,} steps, `NoisyA3C(policy, env, seed=s, **step)`: the "
             "steps of the ladder run on this task (each changes one thing from the step it names), beside the "
-            "comparison's NoisyA3C (the defaults, = `defaults+sb3-mu`) and A2C runs."
+            "comparison's NoisyA3C (the constructor defaults of its commits, = "
+            f"{defaults_rung(comparison.get('NoisyA3C', {}).get('commits', []))}) and A2C runs."
         )
         shown = [r for r in rungs if r.name in summary]
     lines = [
@@ -589,7 +623,6 @@ def _ablation_task_report(out: Path, rungs: list[Rung], runs: list[dict[str, Any
     for rung in shown:
         s = summary.get(rung.name)
         lines.append(row(rung.name, rung.change, s) if s else f"| {rung.name} | {rung.change} | not run | | | | |")
-    comparison = summarise(load_runs(out), [task_name], ["NoisyA3C", "A2C"]).get(task_name, {})
     for algo, call in (("NoisyA3C", '"NoisyMlpPolicy"'), ("A2C", '"MlpPolicy"')):
         if algo in comparison and not (algo == "NoisyA3C" and task_name == "CartPole-v0"):
             label = f"SB3 {algo}" if algo == "A2C" else algo

@@ -2,6 +2,7 @@
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -88,3 +89,12 @@ def test_bad_arguments():
         defaults.main(["compare", "--jobs", "0"])
     with pytest.raises(SystemExit):
         defaults.main(["ablation", "--rungs", "nope"])
+
+
+@pytest.mark.skipif(not (Path(defaults.__file__).resolve().parents[1] / ".git").exists(), reason="needs the git history")
+def test_the_comparison_names_the_defaults_its_commits_had():
+    # aec5c11: after DeepMind's noise init became the default, before the heads took SB3's means
+    assert defaults.defaults_rung(["aec5c116e44bd6b9505e79a39423226413546bce"]) == "`deepmind-init`"
+    assert defaults.defaults_rung(["0753732", "b257eb8-dirty"]) == "`defaults+sb3-mu`"
+    assert defaults.defaults_rung(["aec5c11", "0753732"]) == "`deepmind-init` / `defaults+sb3-mu`"
+    assert defaults.defaults_rung(["0" * 40]) == "the defaults of their commits"
