@@ -34,7 +34,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing as mp
 import statistics
 import subprocess
 import time
@@ -46,6 +45,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from benchmarks.pool import worker_pool
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results" / "defaults"
 ALGOS: tuple[str, ...] = ("NoisyA3C", "A2C", "PPO")
@@ -310,8 +311,7 @@ def run_all(jobs: Sequence[tuple[Path, str, str, int, Rung | None]], n_jobs: int
             continue
         todo.append(job)
     print(f"{len(jobs) - len(todo)} of {len(jobs)} runs on disk; running {len(todo)}", flush=True)
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(n_jobs, maxtasksperchild=1) as pool:
+    with worker_pool(n_jobs, maxtasksperchild=1) as pool:
         for r in pool.imap_unordered(_job, todo):
             if "error" in r:
                 print(f"{r['task']:>18} {r['algo']:>15} seed {r['seed']}: FAILED {r['error']}", flush=True)

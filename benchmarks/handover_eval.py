@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import os
 import sys
 import time
@@ -40,6 +39,7 @@ from typing import Any
 
 from benchmarks.handover_operators import PEAK_LIMIT_N, TARGETS, episode_row, metrics, target_met
 from benchmarks.handover_rl import ENVS, EVAL_SEED, _load_training, algo_class
+from benchmarks.pool import worker_pool
 from benchmarks.table2 import CONDITIONS
 from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, check_behaviour
 from robot_envs.gym_env import (
@@ -251,7 +251,7 @@ def run(
         finally:
             runner.close()
     elif todo:
-        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+        with worker_pool(jobs) as pool:
             for row in pool.imap_unordered(_work, todo):
                 collect(row)
     report(out, task)

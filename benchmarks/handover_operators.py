@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import os
 import time
 from dataclasses import replace
@@ -34,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.handover_rl import metrics as handover_metrics
+from benchmarks.pool import worker_pool
 from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, check_behaviour
 from robot_envs.scene import SceneConfig
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
@@ -304,7 +304,7 @@ def main() -> None:
         finally:
             ep.close()
     else:
-        with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
+        with worker_pool(args.jobs) as pool:
             for row in pool.imap_unordered(_work, jobs):
                 collect(row)
     print((args.out / "operators.md").read_text())
