@@ -202,6 +202,15 @@ def ablation_ladder() -> list[Rung]:
             learning_rate="lin_7e-4",  # rl-zoo's notation, read by the package's YAML parser
         )
     )
+    sb3_mu = next(r for r in rungs if r.name == "defaults+sb3-mu")
+    rungs.append(
+        _step(
+            sb3_mu,
+            "sb3-mu+no-value-noise",
+            "from defaults+sb3-mu (the defaults): no noise in the value head",
+            policy_kwargs={"noisy_value_net": False},
+        )
+    )
     return rungs
 
 
