@@ -353,8 +353,10 @@ def _sampled_per_episode(run: dict[str, Any]) -> float | None:
     its sampled return is that figure; None for a noisy run made before the measure existed."""
     if "sampled_per_episode" in run:
         return float(run["sampled_per_episode"])
-    policy = run.get("rung", {}).get("policy", "NoisyMlpPolicy") if run["algo"] not in ("A2C", "PPO") else "MlpPolicy"
-    return None if policy.startswith("Noisy") else float(run["sampled"])
+    if run["algo"] in ("A2C", "PPO"):
+        return float(run["sampled"])
+    noisy = run.get("rung", {}).get("policy", "NoisyMlpPolicy").startswith("Noisy")
+    return None if noisy else float(run["sampled"])
 
 
 def summarise(runs: list[dict[str, Any]], tasks: Sequence[str], algos: Sequence[str]) -> dict[str, Any]:

@@ -67,20 +67,15 @@ def evaluate_noise_per_episode(
     draws = [fresh() for _ in range(env.num_envs)]
     env_draw = th.arange(env.num_envs, device=policy.device)
 
-    def install() -> None:
-        # sample i of the batch is env i's observation: it goes through env i's draw
-        for k, layer in enumerate(layers):
-            bias = None if draws[0][k][1] is None else th.stack([d[k][1] for d in draws])  # type: ignore[misc]
-            layer.use_sample_noise(th.stack([d[k][0] for d in draws]), bias, env_draw)
-
     def redraw_at_episode_end(locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         if callback is not None:
             callback(locals_, globals_)
         if locals_["done"]:
             draws[locals_["i"]] = fresh()
-            install()
+            policy.use_draws(draws, env_draw)
 
-    install()
+    # sample i of the batch is env i's observation: it goes through env i's draw
+    policy.use_draws(draws, env_draw)
     try:
         result = evaluate_policy(
             model,
@@ -94,8 +89,8 @@ def evaluate_noise_per_episode(
             warn=warn,
         )
     finally:
+        policy.use_draws(None, None)
         for layer, (weight_eps, bias_eps), enabled in zip(layers, before_draw, before_enabled, strict=True):
-            layer.use_sample_noise(None, None, None)
             layer.weight_epsilon.copy_(weight_eps)
             if bias_eps is not None and layer.bias_epsilon is not None:
                 layer.bias_epsilon.copy_(bias_eps)

@@ -173,15 +173,26 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         :param draws: Noise draws (:meth:`current_draw`)
         :param draw: The draw of each sample, shape (batch,)
         """
-        layers = [layer for _, layer in self.noisy_layers()]
-        for k, layer in enumerate(layers):
-            bias = None if draws[0][k][1] is None else th.stack([d[k][1] for d in draws])  # type: ignore[misc]
-            layer.use_sample_noise(th.stack([d[k][0] for d in draws]), bias, draw)
+        self.use_draws(draws, draw)
         try:
             yield
         finally:
-            for layer in layers:
+            self.use_draws(None, None)
+
+    def use_draws(self, draws: list[NoiseDraw] | None, draw: th.Tensor | None) -> None:
+        """
+        From the next forward pass on, sample ``i`` of a batch passes through the noisy layers with
+        ``draws[draw[i]]`` (while the noise is on); ``None`` returns to the layers' own epsilon.
+
+        :param draws: Noise draws (:meth:`current_draw`), or None
+        :param draw: The draw of each sample, shape (batch,), or None
+        """
+        for k, (_, layer) in enumerate(self.noisy_layers()):
+            if draws is None or draw is None:
                 layer.use_sample_noise(None, None, None)
+                continue
+            bias = None if draws[0][k][1] is None else th.stack([d[k][1] for d in draws])  # type: ignore[misc]
+            layer.use_sample_noise(th.stack([d[k][0] for d in draws]), bias, draw)
 
     @contextmanager
     def mean_weights(self) -> Iterator[None]:
