@@ -52,7 +52,7 @@ from robot_envs.control.handover import GripperCommand, HandoverConfig, Handover
 from robot_envs.control.servo import ServoConfig
 from robot_envs.perception.geometry import FloatArray, ToolOffset, rot_y, tracking_point
 from robot_envs.perception.pipeline import CupPose
-from robot_envs.scene import CupHandoverScene, HandConfig, SceneConfig
+from robot_envs.scene import CupHandoverScene, HandConfig, SceneConfig, rotation_vector
 from robot_envs.validation import check_int, check_non_negative, check_positive
 
 #: The phases after the fingers have closed on the cup: the perception pipeline is no longer needed
@@ -316,10 +316,6 @@ class Tick:
     finger: float
     hand_holds_cup: bool
     reason: str
-
-
-def _rotvec(rot: FloatArray) -> FloatArray:
-    return np.asarray(Rotation.from_matrix(rot).as_rotvec(), dtype=np.float64)
 
 
 class HandoverEpisode:
@@ -605,7 +601,7 @@ class HandoverEpisode:
 
     def _turn_level(self, max_angle: float) -> None:
         # turn the commanded orientation toward the level side grasp by at most max_angle (rad)
-        rel = _rotvec(self._side @ self._ori.T)
+        rel = rotation_vector(self._side @ self._ori.T)
         angle = float(np.linalg.norm(rel))
         if angle <= max_angle:
             self._ori = self._side.copy()
@@ -683,7 +679,7 @@ class HandoverEpisode:
         action = np.zeros(scene.action_dim)
         # OSC_POSE deltas (base axes = world axes here), scaled to 5 cm and 0.5 rad per step
         action[:3] = np.clip((setpoint - scene.eef_position) / 0.05, -1.0, 1.0)
-        action[3:6] = np.clip(_rotvec(self._ori @ scene.eef_rotation.T) / 0.5, -1.0, 1.0)
+        action[3:6] = np.clip(rotation_vector(self._ori @ scene.eef_rotation.T) / 0.5, -1.0, 1.0)
         action[6] = finger
         scene.step(action)
 

@@ -296,6 +296,14 @@ def mat_to_quat(mat: FloatArray) -> FloatArray:
     return quat
 
 
+def rotation_vector(mat: FloatArray) -> FloatArray:
+    """The rotation vector (axis times angle, the angle in [-pi, pi]) of a rotation matrix."""
+    # MuJoCo's conversions: 3.5 us against scipy Rotation's 84 us; the episode pays it on every tick
+    vec = np.zeros(3)
+    mujoco.mju_quat2Vel(vec, mat_to_quat(mat), 1.0)
+    return vec
+
+
 def make_cup(config: CupConfig) -> CompositeObject:
     """
     The cup as a robosuite composite object whose body frame is the paper's object frame (Fig. 1): origin at the
@@ -595,6 +603,12 @@ class CupHandoverScene(ManipulationEnv):
         self._substep += 1
         self._hand_script.advance(self.model_timestep)
         self._apply_hand()
+
+    def _update_observables(self, force: bool = False) -> None:
+        # robosuite visits every observable after each physics substep; all of ours sample at the control rate,
+        # i.e. after a step's last substep, so only that visit is made (the same values, 24 fewer visits a step)
+        if force or self._substep >= int(self.control_timestep / self.model_timestep):  # robosuite's loop count
+            super()._update_observables(force=True)
 
     def _post_action(self, action: NDArray[np.float64]) -> tuple[float, bool, dict[str, Any]]:
         reward, done, info = super()._post_action(action)

@@ -281,18 +281,31 @@ def test_invalid_configs_raise():
         SceneConfig(arm_controller="TELEPORT")
 
 
-def _rotvec(r):
-    import mujoco
+def test_rotation_vector_is_scipys():
+    from scipy.spatial.transform import Rotation
 
-    quat, vel = np.zeros(4), np.zeros(3)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(r).reshape(-1))
-    mujoco.mju_quat2Vel(vel, quat, 1.0)
-    return vel
+    from robot_envs.scene import rotation_vector
+
+    rots = Rotation.random(500, random_state=0)
+    for rot, vec in zip(rots.as_matrix(), rots.as_rotvec(), strict=True):
+        np.testing.assert_allclose(rotation_vector(rot), vec, atol=1e-9)
+    np.testing.assert_allclose(rotation_vector(np.eye(3)), 0.0, atol=1e-12)
+
+
+def test_step_observations_are_the_state_the_step_ends_in(env):
+    env.reset(seed=1)
+    action = np.zeros(env.action_dim)
+    action[0] = 0.5
+    for _ in range(3):
+        obs, *_ = env.step(action)
+        np.testing.assert_array_equal(obs["robot0_eef_pos"], env.eef_position)
+        np.testing.assert_array_equal(obs["cup_pos"], env.cup_position)
 
 
 def test_gripper_grasps_and_carries_the_cup():
     # a scripted side grasp with OSC_POSE: the cup's size and friction suit the Robotiq 85
     from robot_envs.perception.geometry import rot_y
+    from robot_envs.scene import rotation_vector
 
     scene = CupHandoverScene(SceneConfig(hand=HandConfig(n_moves=0, tilt_range_deg=(0, 0), yaw_range_deg=(0, 0))))
     try:
@@ -304,7 +317,7 @@ def test_gripper_grasps_and_carries_the_cup():
         def act(target, grip):
             a = np.zeros(scene.action_dim)
             a[:3] = np.clip((target - scene.eef_position) / 0.05 * 0.8, -1, 1)
-            a[3:6] = np.clip(_rotvec(target_rot @ scene.eef_rotation.T) / 0.5, -1, 1)
+            a[3:6] = np.clip(rotation_vector(target_rot @ scene.eef_rotation.T) / 0.5, -1, 1)
             a[6] = grip
             return a
 
