@@ -91,3 +91,13 @@ def test_the_scripted_handover_succeeds_with_a_red_cup_among_look_alikes():
         assert episode.run(seed=11) is Outcome.SUCCESS, episode.outcome_reason
     finally:
         episode.close()
+
+
+@pytest.mark.parametrize("max_value", [1, 60, 255])
+def test_dark_mask_is_every_channel_below_the_threshold(max_value):
+    rng = np.random.default_rng(max_value)
+    rgb = rng.integers(0, 256, (37, 51, 3), dtype=np.uint8)
+    rgb[:5, :5] = max_value - 1  # at the edge of the range
+    mask = DarkCupDetector(max_value=max_value).mask(rgb[:, 3:])  # a non-contiguous view, as a window's crop is
+    assert mask.dtype == np.uint8
+    np.testing.assert_array_equal(mask, (rgb[:, 3:].max(axis=2) < max_value).astype(np.uint8))
