@@ -509,6 +509,8 @@ def plot(runs: list[dict[str, Any]], tasks: Sequence[str], algos: Sequence[str],
     from sb3_noisy_a3c.report import smoothed_curve
 
     tasks = [t for t in tasks if any(r["task"] == t for r in runs)]
+    if not tasks:
+        return path  # nothing to draw: no figure
     cols = min(3, len(tasks))
     rows = math.ceil(len(tasks) / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.6 * rows), dpi=110, squeeze=False)
@@ -561,6 +563,8 @@ def ablation_report(out: Path) -> str:
     """Write ``ablation.{md,png}`` (CartPole-v0) and ``ablation_TASK.{md,png}`` (other tasks) from the runs on disk."""
     rungs = ablation_ladder()
     runs = [r for r in load_runs(out) if "rung" in r]
+    if not runs:
+        return f"no ablation runs in {out}"
     texts = []
     for task_name in ["CartPole-v0", *sorted({r["task"] for r in runs} - {"CartPole-v0"})]:
         texts.append(_ablation_task_report(out, rungs, [r for r in runs if r["task"] == task_name], task_name))

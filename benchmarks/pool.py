@@ -3,34 +3,43 @@
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import multiprocessing
 import os
 import signal
-import sys
+import threading
+import time
 from collections.abc import Iterator
 from multiprocessing.pool import Pool
 from types import FrameType
 
-#: prctl option that has the kernel signal a process when its parent dies (Linux)
-PR_SET_PDEATHSIG = 1
+#: Seconds between a worker's checks that its parent is alive
+PARENT_POLL_S = 0.5
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)  # orphaned: the command is gone, however it died (a SIGKILL too)
 
 
 def _die_with_parent(parent: int) -> None:
-    """Pool initializer: a SIGTERM from the kernel when the parent dies, however it dies (a SIGKILL too)."""
-    if sys.platform.startswith("linux"):
-        with contextlib.suppress(OSError, AttributeError):
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    if os.getppid() != parent:  # the parent died before the request was in place
+    """
+    Pool initializer: the worker exits when its parent process dies. Not the kernel's PR_SET_PDEATHSIG: that
+    signals when the parent *thread* ends, and the pool spawns replacement workers (``maxtasksperchild``) from
+    its worker-handler thread, which ends inside ``terminate()``; a replacement killed there while it waits
+    on the task queue dies holding the queue's lock, and ``terminate()`` then waits for that lock forever.
+    """
+    if os.getppid() != parent:  # the parent died before the worker started
         os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="watch-parent", daemon=True).start()
 
 
 @contextlib.contextmanager
 def worker_pool(processes: int, maxtasksperchild: int | None = None) -> Iterator[Pool]:
     """
     A ``spawn`` pool whose workers end with the command: a SIGTERM to the command leaves through the
-    pool's ``with`` block (which terminates the workers), and each worker asks the kernel for a SIGTERM
-    when its parent dies, so a killed command leaves none behind either.
+    pool's ``with`` block (which terminates the workers), and each worker watches its parent and exits
+    when it dies, so a killed command leaves none behind either.
 
     :param processes: Worker processes
     :param maxtasksperchild: Tasks before a worker is replaced (None: never)

@@ -1,4 +1,4 @@
-"""benchmarks.pool: a killed sweep leaves no worker process behind."""
+"""benchmarks.pool: a killed sweep leaves no worker process behind, and a finished one ends."""
 
 import os
 import signal
@@ -23,6 +23,21 @@ def work(path):
 if __name__ == "__main__":
     with worker_pool(1) as pool:
         pool.map(work, [sys.argv[1]])
+"""
+
+
+SWEEP_WITH_REPLACED_WORKERS = """
+import time
+from benchmarks.pool import worker_pool
+
+def work(seconds):
+    time.sleep(seconds)
+    return seconds
+
+if __name__ == "__main__":
+    # the short task's replacement worker has started and waits for work when the pool is left
+    with worker_pool(2, maxtasksperchild=1) as pool:
+        print(sorted(pool.imap_unordered(work, [0.1, 5.0])))
 """
 
 
@@ -59,3 +74,17 @@ def test_the_workers_end_with_the_command(tmp_path, sig):
         parent.kill()
         if marker.exists() and marker.read_text() and _alive(int(marker.read_text())):
             os.kill(int(marker.read_text()), signal.SIGKILL)
+
+
+def test_a_sweep_with_replaced_workers_ends(tmp_path):
+    # each task gets a fresh worker, spawned by the pool's worker-handler thread; leaving the pool must not wait
+    # for a lock that a replacement took to its death
+    script = tmp_path / "sweep.py"
+    script.write_text(SWEEP_WITH_REPLACED_WORKERS)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    try:
+        done = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the sweep hung on leaving its pool")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[0.1, 5.0]"

@@ -32,6 +32,15 @@ def test_runs_report_and_targets(tiny_tasks, tmp_path):
     assert "| paper |" in defaults.ablation_report(tmp_path)
 
 
+def test_report_of_a_folder_without_ablation_runs(tiny_tasks, tmp_path, capsys):
+    record = defaults.do_run(tmp_path, "CartPole-v0-8envs", "A2C", 5)
+    assert "error" not in record, record.get("traceback")
+    assert defaults.main(["report", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"no ablation runs in {tmp_path}" in out and "| CartPole-v0-8envs | 8 | 0k |" in out
+    assert not (tmp_path / "ablation.png").exists() and (tmp_path / "defaults.png").exists()
+
+
 def test_finished_runs_are_skipped_and_failures_rerun(tiny_tasks, tmp_path, capsys):
     path = defaults.run_path(tmp_path, "CartPole-v0", "A2C", 0)
     path.parent.mkdir(parents=True)
