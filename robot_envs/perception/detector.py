@@ -269,7 +269,8 @@ class DarkCupDetector(RegionCupDetector):
 
     def mask(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
         # OpenCV's range test: every channel in 0..max_value - 1, a twentieth of the cost of NumPy's max over axis 2
-        inside = cv2.inRange(np.ascontiguousarray(rgb), (0, 0, 0), (self.max_value - 1,) * 3)
+        low, high = np.zeros(3, np.uint8), np.full(3, self.max_value - 1, np.uint8)
+        inside = np.asarray(cv2.inRange(np.ascontiguousarray(rgb), low, high), dtype=np.uint8)
         return np.bitwise_and(inside, 1, out=inside)  # 255 -> 1
 
 
