@@ -6,32 +6,21 @@ import contextlib
 import multiprocessing
 import os
 import signal
-import threading
-import time
 from collections.abc import Iterator
 from multiprocessing.pool import Pool
 from types import FrameType
 
-#: Seconds between a worker's checks that its parent is alive
-PARENT_POLL_S = 0.5
-
-
-def _watch_parent(parent: int) -> None:
-    while os.getppid() == parent:
-        time.sleep(PARENT_POLL_S)
-    os._exit(1)  # orphaned: the command is gone, however it died (a SIGKILL too)
+from sb3_noisy_a3c.parallel.common import exit_with_parent
 
 
 def _die_with_parent(parent: int) -> None:
     """
-    Pool initializer: the worker exits when its parent process dies. Not the kernel's PR_SET_PDEATHSIG: that
-    signals when the parent *thread* ends, and the pool spawns replacement workers (``maxtasksperchild``) from
-    its worker-handler thread, which ends inside ``terminate()``; a replacement killed there while it waits
-    on the task queue dies holding the queue's lock, and ``terminate()`` then waits for that lock forever.
+    Pool initializer: the worker exits when its parent process dies. Not by the kernel's PR_SET_PDEATHSIG,
+    which signals when the parent *thread* ends: the pool spawns replacement workers (``maxtasksperchild``)
+    from its worker-handler thread, which ends inside ``terminate()``; a replacement killed there while it
+    waits on the task queue dies holding the queue's lock, and ``terminate()`` then waits for that lock forever.
     """
-    if os.getppid() != parent:  # the parent died before the worker started
-        os._exit(1)
-    threading.Thread(target=_watch_parent, args=(parent,), name="watch-parent", daemon=True).start()
+    exit_with_parent(parent, 1)  # also when the parent died before the worker started
 
 
 @contextlib.contextmanager

@@ -313,6 +313,26 @@ def stop_processes(processes: list[Any], grace_s: float = STOP_GRACE_S) -> None:
             proc.join(timeout=2.0)
 
 
+def exit_with_parent(parent: int, exit_code: int, name: str = "parent-watch", poll_s: float = 0.5) -> None:
+    """
+    Start a daemon thread that ends this process (``os._exit``) once its parent process ``parent`` is gone,
+    however it died (a SIGKILL too). A process-level watch: the kernel's PR_SET_PDEATHSIG fires when the
+    parent *thread* that spawned this process ends, which is not the same thing.
+
+    :param parent: The parent's pid (``os.getppid()`` while it lives)
+    :param exit_code: This process's exit status when orphaned
+    :param name: The thread's name
+    :param poll_s: Seconds between checks
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(exit_code)
+
+    threading.Thread(target=watch, name=name, daemon=True).start()
+
+
 def worker_guard(rank: int, error_queue: Any) -> None:
     """
     Set up a worker process: ignore SIGINT (the main process stops the workers) and exit if the
@@ -322,15 +342,7 @@ def worker_guard(rank: int, error_queue: Any) -> None:
     :param error_queue: Queue on which the worker reports a failure
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = os.getppid()
-
-    def watch() -> None:
-        while True:
-            time.sleep(0.5)
-            if os.getppid() != parent:
-                os._exit(3)
-
-    threading.Thread(target=watch, name=f"worker-{rank}-parent-watch", daemon=True).start()
+    exit_with_parent(os.getppid(), 3, name=f"worker-{rank}-parent-watch")
 
 
 def report_failure(rank: int, error_queue: Any, exc: BaseException) -> None:
