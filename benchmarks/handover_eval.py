@@ -22,8 +22,10 @@ deterministically). Seeds 1000.. are never used in training.
 
 Every episode is appended to ``OUT/episodes.jsonl`` as it ends, with the index of its run's provenance in
 ``OUT/runs.json``; a run skips the cells' seeds already there, so an interrupted run goes on where it stopped and
-a later run adds cells. ``--jobs N`` runs N episodes at once in worker processes. ``report`` (also run at the end
-of ``run``) writes ``OUT/evaluation.{json,md,png}``. Default OUT: benchmarks/results/handover_eval/<task>.
+a later run adds cells; ``--rerun`` runs the named cells again after a change of the controller (their earlier
+episodes move to ``OUT/episodes.superseded.jsonl``, the report names the run of every cell). ``--jobs N`` runs
+N episodes at once in worker processes. ``report`` (also run at the end of ``run``) writes
+``OUT/evaluation.{json,md,png}``. Default OUT: benchmarks/results/handover_eval/<task>.
 """
 
 from __future__ import annotations
@@ -195,6 +197,7 @@ def run(
     out: Path,
     jobs: int = 1,
     command: str = "",
+    rerun: bool = False,
 ) -> None:
     """
     Run the cells' missing episodes, appending each to ``OUT/episodes.jsonl``, then :func:`report`.
@@ -207,6 +210,8 @@ def run(
     :param out: The results folder
     :param jobs: Episodes at once, in worker processes
     :param command: The command line, for the provenance
+    :param rerun: Run the cells' episodes again (after a change of the controller or the scene): their rows so far
+        move to ``OUT/episodes.superseded.jsonl``, the other cells' rows stay
     """
     for controller in controllers:
         check_controller(controller)
@@ -223,6 +228,18 @@ def run(
     runs.append(record)
     runs_path.write_text(json.dumps(runs, indent=1) + "\n")
     run_index = len(runs) - 1
+    if rerun:
+        cells = {(c, b, cond) for c in controllers for b in behaviours for cond in conditions}
+        rows = load_rows(out)
+        old = [r for r in rows if cell_key(r) in cells]
+        if old:
+            with (out / "episodes.superseded.jsonl").open("a") as f:
+                f.writelines(json.dumps(r) + "\n" for r in old)
+            kept = "".join(json.dumps(r) + "\n" for r in rows if cell_key(r) not in cells)
+            tmp = out / "episodes.jsonl.tmp"
+            tmp.write_text(kept)
+            tmp.replace(out / "episodes.jsonl")
+            print(f"{len(old)} earlier episodes of these cells moved to {out / 'episodes.superseded.jsonl'}", flush=True)
     done = {(*cell_key(r), r["seed"]) for r in load_rows(out)}
     seeds = range(EVAL_SEED, EVAL_SEED + episodes)
     # seed-major, so that an interrupted run has every cell's first seeds
@@ -445,6 +462,11 @@ def main(argv: list[str] | None = None) -> None:
     p_run.add_argument("--conditions", nargs="+", default=[DEFAULT_CONDITION], help=f"accepted: {', '.join(CONDITIONS)}")
     p_run.add_argument("--episodes", type=int, default=100, help="seeds per cell")
     p_run.add_argument("--jobs", type=int, default=1, help="episodes at once, in worker processes")
+    p_run.add_argument(
+        "--rerun",
+        action="store_true",
+        help="run the cells again (their earlier episodes move to episodes.superseded.jsonl)",
+    )
     p_report = sub.add_parser("report", help="tables and figure from the episodes run so far")
     for p in (p_run, p_report):
         p.add_argument("--env", choices=tuple(ENVS), default="v1", help="the task (default v1)")
@@ -471,7 +493,7 @@ def main(argv: list[str] | None = None) -> None:
     except ValueError as err:
         parser.error(str(err))
     command = "python -m benchmarks.handover_eval " + " ".join(argv if argv is not None else sys.argv[1:])
-    run(args.env, args.controllers, args.behaviours, args.conditions, args.episodes, out, args.jobs, command)
+    run(args.env, args.controllers, args.behaviours, args.conditions, args.episodes, out, args.jobs, command, args.rerun)
     print((out / "evaluation.md").read_text())
 
 

@@ -589,15 +589,78 @@ def test_a_pull_back_opens_at_once_backs_off_and_tracks_again() -> None:
     assert out.t - t_pull <= 0.2
     at_open = sc.gripper.copy()
     out = sc.tick(contact=5.0)
-    assert out.delta[1] > 0  # goes with the pull while the fingers open
+    assert out.delta[1] == 0  # the arm stays where it is: the set-point does not run ahead of the gripper
+    sc.gripper = sc.gripper + np.array([0.0, 0.002, 0.0])  # the operator's pull drags the gripper 2 mm
+    out = sc.tick(contact=5.0)
+    assert out.delta[1] == pytest.approx(0.002)  # goes with the pull while the fingers open
     out = sc.run_until(Phase.TRACK, contact=0.0)
     assert sc.gripper[1] < at_open[1] - 0.04  # backed off against the approach
     assert out.gripper is GripperCommand.OPEN
 
 
+def _pulled_back(**config) -> Scene:
+    sc = _gripped(**config)
+    for _ in range(int(0.5 / DT)):
+        sc.tick(contact=0.0)
+    sc.run_until(Phase.HAND_BACK, contact=20.0)
+    return sc
+
+
+def test_the_hand_back_yield_follows_the_measured_gripper_not_its_own_set_point() -> None:
+    # an arm that lags (here: one that does not move at all) must not have its set-point run on into the cup
+    sc = _pulled_back(yield_lead=0.004, open_time=0.6)
+    stalled = sc.gripper.copy()
+    led = 0.0
+    for _ in range(int(0.4 / DT)):
+        out = sc.ctl.step(sc.t, sc.obj, stalled, BASELINE + np.array([0.0, 20.0, 0.0]))
+        sc.t += DT
+        led += float(out.delta[1])
+        assert out.phase is Phase.HAND_BACK
+    assert led == pytest.approx(0.004, abs=1e-12)  # the pull asks for 0.1 m/s; the lead stops at yield_lead
+    # a gripper that follows gets the yield back at full speed
+    moved = stalled + np.array([0.0, 0.01, 0.0])  # now 6 mm ahead of the set-point
+    out = sc.ctl.step(sc.t, sc.obj, moved, BASELINE + np.array([0.0, 20.0, 0.0]))
+    assert out.delta[1] == pytest.approx(sc.ctl.config.yield_max_speed * DT)
+
+
+def test_the_retreat_starts_once_the_pull_is_gone_and_takes_the_lead_back() -> None:
+    sc = _pulled_back(yield_lead=0.004, open_time=0.6, free_time=0.1)
+    t0, stalled = sc.t, sc.gripper.copy()
+    for _ in range(2):  # the set-point runs 4 mm ahead of a stalled arm
+        sc.ctl.step(sc.t, sc.obj, stalled, BASELINE + np.array([0.0, 20.0, 0.0]))
+        sc.t += DT
+    outs = []
+    for _ in range(4):  # the fingers have let go: no force
+        outs.append(sc.ctl.step(sc.t, sc.obj, stalled, BASELINE))
+        sc.t += DT
+    back = [o for o in outs if o.delta[1] < 0]
+    assert back, "no retreat after the force was gone"
+    assert back[0].delta[1] == pytest.approx(-0.004, abs=1e-12)  # the lead, taken back at once
+    assert back[0].t - t0 < 0.6 - 1e-9  # before open_time
+    assert back[0].t - outs[0].t == pytest.approx(0.1, abs=1e-9)  # free_time of quiet Fz
+    out = sc.run_until(Phase.TRACK, contact=0.0)
+    assert out.gripper is GripperCommand.OPEN
+
+
+def test_without_free_time_the_retreat_waits_for_the_fingers() -> None:
+    sc = _pulled_back(open_time=0.6, free_time=None)
+    t0 = sc.t - DT
+    out = sc.tick(contact=0.0)
+    while out.delta[1] >= 0:
+        out = sc.tick(contact=0.0)
+    assert out.t - t0 >= 0.6 - 1e-9
+    # a gripper that reports open ends the wait at once
+    sc = _pulled_back(open_time=0.6, free_time=None)
+    out = sc.tick(contact=0.0, closed=False)
+    out = sc.tick(contact=0.0, closed=False)
+    assert out.delta[1] < 0
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
+        ({"yield_lead": -0.001}, "yield_lead"),
+        ({"free_time": -0.1}, "free_time"),
         ({"load_force": -1.0}, "load_force"),
         ({"probe_distance": -0.01}, "probe_distance"),
         ({"probe_force": 0.0}, "probe_force"),

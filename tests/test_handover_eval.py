@@ -107,3 +107,37 @@ def test_a_run_appends_episodes_and_a_second_run_resumes(tmp_path):
     assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 1
     assert len(json.loads((tmp_path / "runs.json").read_text())) == 2
     assert "| right | on_cue | scripted | 1000-1000 (1) | 100% |" in (tmp_path / "evaluation.md").read_text()
+
+
+def test_rerun_runs_the_cells_again_and_keeps_their_earlier_episodes(tmp_path, monkeypatch):
+    import benchmarks.handover_eval as he
+
+    calls: list[tuple] = []
+
+    class FakeRunner:
+        def __init__(self, task: str) -> None:
+            self.task = task
+
+        def __call__(self, controller: str, condition: str, seed: int, behaviour: str) -> dict:
+            calls.append((behaviour, seed))
+            return _row(controller, behaviour, condition, seed, grasp=10.0 + len(calls))
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(he, "Runner", FakeRunner)
+    he.run("v1", [SCRIPTED], ["on_cue", "pull_back"], ["right"], 2, tmp_path)
+    assert len(calls) == 4
+    he.run("v1", [SCRIPTED], ["pull_back"], ["right"], 2, tmp_path)  # resumes: nothing to run
+    assert len(calls) == 4
+    he.run("v1", [SCRIPTED], ["pull_back"], ["right"], 2, tmp_path, rerun=True)
+    assert calls[4:] == [("pull_back", 1000), ("pull_back", 1001)]
+    rows = [json.loads(line) for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert sorted((r["behaviour"], r["seed"], r["run"]) for r in rows) == [
+        ("on_cue", 1000, 0),
+        ("on_cue", 1001, 0),
+        ("pull_back", 1000, 2),
+        ("pull_back", 1001, 2),
+    ]
+    old = [json.loads(line) for line in (tmp_path / "episodes.superseded.jsonl").read_text().splitlines()]
+    assert sorted((r["behaviour"], r["seed"], r["run"]) for r in old) == [("pull_back", 1000, 0), ("pull_back", 1001, 0)]

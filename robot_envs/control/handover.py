@@ -111,6 +111,13 @@ class HandoverConfig:
     :param yield_damping: In HAND_BACK, while the fingers open (``open_time``), the set-point follows the pull at
         Fz / this (N s/m), so that the force does not build up against the operator
     :param yield_max_speed: Largest set-point speed of that yield (m/s)
+    :param yield_lead: How far that yield's set-point may run ahead of the measured gripper along the approach (m,
+        counted from where HAND_BACK began): the arm lags its set-point, and a set-point ahead of it drives the palm
+        after the cup and the opening fingers into it. 0 (default): the set-point follows the gripper as the
+        operator's pull moves it, and ``yield_damping`` only caps that follow
+    :param free_time: In HAND_BACK, once Fz has stayed within ``release_band`` this long (s), the fingers have let
+        go of the cup: the retreat starts then, without waiting out ``open_time``, and the yield's lead is taken
+        back. ``None``: wait for the fingers (``open_time`` or the gripper's report)
     :param retreat_distance: In HAND_BACK, once the fingers are open, the gripper backs off by this much against
         the approach (m) before it tracks the cup again
     :param retreat_speed: Speed of that retreat (m/s)
@@ -159,6 +166,8 @@ class HandoverConfig:
     pull_time: float = 0.1
     yield_damping: float = 50.0
     yield_max_speed: float = 0.1
+    yield_lead: float = 0.0
+    free_time: float | None = 0.1
     retreat_distance: float = 0.05
     retreat_speed: float = 0.05
     carry_speed: float = 0.02
@@ -189,11 +198,13 @@ class HandoverConfig:
         check_positive("press_speed", self.press_speed)
         for name in ("press_after", "press_distance"):
             check_non_negative(name, getattr(self, name))
-        for name in ("load_time", "probe_distance", "pull_time", "retreat_distance", "touch_zone"):
+        for name in ("load_time", "probe_distance", "pull_time", "retreat_distance", "touch_zone", "yield_lead"):
             check_non_negative(name, getattr(self, name))
         for name in ("place_force", "load_force", "pull_force", "carry_resist"):
             if getattr(self, name) is not None:
                 check_positive(name, getattr(self, name), "force in newtons (or None)")
+        if self.free_time is not None:
+            check_non_negative("free_time", self.free_time, "time in seconds (or None)")
         if self.touch_force >= self.grip_force:
             raise ValueError(f"touch_force ({self.touch_force} N) must be below grip_force ({self.grip_force} N)")
         if self.grip_force >= self.force_limit:
@@ -324,6 +335,10 @@ class HandoverController:
         self._probe_lift = 0.0  # how far the probe has lifted the set-point (m)
         self._probe_evidence = ""  # what the let-go test had seen when the probe began
         self._retreat = 0.0  # how far HAND_BACK has backed off (m)
+        self._yield_from: np.ndarray | None = None  # the gripper when HAND_BACK began
+        self._yielded = 0.0  # how far HAND_BACK's yield has moved the set-point along the approach (m)
+        self._free_since: float | None = None  # since when Fz is quiet in HAND_BACK
+        self._opened = False  # HAND_BACK: the fingers have let the cup go
         self._pressed = 0.0  # how far CONTACT has pressed on (m)
         self._frame = np.eye(3)  # the servo's axes in the world (columns)
         self._origin = np.zeros(3)  # and its origin
@@ -448,7 +463,7 @@ class HandoverController:
             delta, note = self._impedance(t, gripper, contact, fz)
         elif self.phase is Phase.HAND_BACK:
             assert fz is not None
-            delta = self._hand_back(t, fz)
+            delta = self._hand_back(t, gripper, fz, gripper_closed)
         elif self.phase is Phase.CARRY:
             via = self.target + np.array([0.0, 0.0, self.config.place_height])
             if not self._descending and float(np.linalg.norm(via - gripper)) <= self.config.place_tolerance:
@@ -621,7 +636,10 @@ class HandoverController:
             self._pull_since = t if self._pull_since is None else self._pull_since
             if t - self._pull_since >= cfg.pull_time - 1e-9:
                 self._gripper = GripperCommand.OPEN
-                self._retreat = 0.0
+                self._retreat = self._yielded = 0.0
+                self._yield_from = gripper.copy()
+                self._free_since = None
+                self._opened = False
                 why = f"Fz {fz:.1f} N pulling along the approach for {cfg.pull_time:g} s: the operator takes the cup back"
                 self._go(t, Phase.HAND_BACK, why)
                 return self._undo_probe(), ""
@@ -693,15 +711,34 @@ class HandoverController:
         self._probe_ref = None
         return delta
 
-    def _hand_back(self, t: float, fz: float) -> np.ndarray:
+    def _hand_back(self, t: float, gripper: np.ndarray, fz: float, gripper_closed: bool | None) -> np.ndarray:
         # open (already commanded) and go with the pull while the fingers open; then back off along the approach,
         # away from the operator's hand, and start over
         cfg = self.config
         scfg = self.servo.config
+        fz_dir = self.fz_direction
+        assert self._yield_from is not None
         delta = np.zeros(3)
-        if t - self._since < cfg.open_time - 1e-9:
+        if not self._opened:
+            if abs(fz) <= cfg.release_band:
+                self._free_since = t if self._free_since is None else self._free_since
+            else:
+                self._free_since = None
+            free = cfg.free_time is not None and self._free_since is not None and t - self._free_since >= cfg.free_time - 1e-9
+            waited = gripper_closed is False or (gripper_closed is None and t - self._since >= cfg.open_time - 1e-9)
+            if free or waited:
+                self._opened = True
+                # take back what the set-point leads the gripper by: it would carry the open fingers on into the cup
+                lead = self._yielded - float((gripper - self._yield_from) @ fz_dir)
+                return -fz_dir * max(lead, 0.0)
+            # admittance from the measured position: the set-point follows the pull but never runs further than
+            # yield_lead ahead of where the gripper is
             speed = max(-cfg.yield_max_speed, min(cfg.yield_max_speed, fz / cfg.yield_damping))
-            delta = self.fz_direction * (speed * scfg.dt)
+            step = speed * scfg.dt
+            lead = self._yielded - float((gripper - self._yield_from) @ fz_dir)
+            step = min(step, max(cfg.yield_lead - lead, 0.0)) if step > 0 else max(step, min(-cfg.yield_lead - lead, 0.0))
+            self._yielded += step
+            delta = fz_dir * step
         elif self._retreat < cfg.retreat_distance - 1e-12:
             step = min(cfg.retreat_speed * scfg.dt, cfg.retreat_distance - self._retreat)
             self._retreat += step
