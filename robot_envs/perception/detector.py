@@ -12,6 +12,7 @@ from __future__ import annotations
 import colorsys
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import cv2
@@ -50,16 +51,21 @@ class BoxDetection:
     area: int
     handle_side: int = 0
 
+    @cached_property
+    def _center_angle(self) -> tuple[float, float, float]:
+        # a perception pass reads the centre and the angle a dozen times: compute them once (the box is frozen)
+        return box_center_angle(self.corners)
+
     @property
     def center(self) -> tuple[float, float]:
         """``(C_x, C_y)`` of Fig. 2: the mean of the four corners."""
-        cx, cy, _ = box_center_angle(self.corners)
+        cx, cy, _ = self._center_angle
         return cx, cy
 
     @property
     def angle_deg(self) -> float:
         """theta of Fig. 2, degrees (see :func:`~robot_envs.perception.geometry.box_center_angle`)."""
-        return box_center_angle(self.corners)[2]
+        return self._center_angle[2]
 
     @property
     def axis(self) -> FloatArray:

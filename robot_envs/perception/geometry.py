@@ -162,7 +162,12 @@ def project(points_world: ArrayLike, intrinsics: CameraIntrinsics, camera_to_wor
     :param camera_to_world: 4x4 extrinsic matrix (Eq. 2)
     :return: array of shape (..., 3): ``(u, v, z_c)`` with ``z_c`` the depth along the optical axis
     """
-    t = check_extrinsic(camera_to_world)
+    return project_checked(points_world, intrinsics, check_extrinsic(camera_to_world))
+
+
+def project_checked(points_world: ArrayLike, intrinsics: CameraIntrinsics, t: FloatArray) -> FloatArray:
+    """:func:`project` with an extrinsic matrix that :func:`check_extrinsic` has passed (a perception pass checks
+    its matrix once, not at every projection)."""
     p = np.asarray(points_world, dtype=np.float64)
     pc = (p - t[:3, 3]) @ t[:3, :3]  # R^T (p - t), row-vector form
     z = pc[..., 2]
@@ -183,9 +188,13 @@ def back_project(u: float, v: float, depth: float, intrinsics: CameraIntrinsics,
     :param intrinsics: the camera intrinsics
     :param camera_to_world: 4x4 extrinsic matrix (Eq. 2)
     """
+    return back_project_checked(u, v, depth, intrinsics, check_extrinsic(camera_to_world))
+
+
+def back_project_checked(u: float, v: float, depth: float, intrinsics: CameraIntrinsics, t: FloatArray) -> FloatArray:
+    """:func:`back_project` with an extrinsic matrix that :func:`check_extrinsic` has passed."""
     if not (math.isfinite(depth) and depth > 0):
         raise ValueError(f"depth must be finite and positive, got {depth}")
-    t = check_extrinsic(camera_to_world)
     pc = np.array([(u - intrinsics.cx) * depth / intrinsics.fx, (v - intrinsics.cy) * depth / intrinsics.fy, depth])
     return t[:3, :3] @ pc + t[:3, 3]
 
@@ -199,7 +208,11 @@ def ray_direction(u: float, v: float, intrinsics: CameraIntrinsics, camera_to_wo
     :param intrinsics: the camera intrinsics
     :param camera_to_world: 4x4 extrinsic matrix (Eq. 2)
     """
-    t = check_extrinsic(camera_to_world)
+    return ray_direction_checked(u, v, intrinsics, check_extrinsic(camera_to_world))
+
+
+def ray_direction_checked(u: float, v: float, intrinsics: CameraIntrinsics, t: FloatArray) -> FloatArray:
+    """:func:`ray_direction` with an extrinsic matrix that :func:`check_extrinsic` has passed."""
     d = np.array([(u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy, 1.0])
     d = t[:3, :3] @ d
     return d / np.linalg.norm(d)
@@ -252,12 +265,27 @@ def silhouette_box_offset(
     :param camera_to_world: 4x4 extrinsic matrix (Eq. 2)
     :param n: points sampled on each end circle
     """
+    return silhouette_box_offset_checked(
+        position, rotation, radius, half_height, intrinsics, check_extrinsic(camera_to_world), n
+    )
+
+
+def silhouette_box_offset_checked(
+    position: ArrayLike,
+    rotation: ArrayLike,
+    radius: float,
+    half_height: float,
+    intrinsics: CameraIntrinsics,
+    t: FloatArray,
+    n: int = 90,
+) -> FloatArray:
+    """:func:`silhouette_box_offset` with an extrinsic matrix that :func:`check_extrinsic` has passed."""
     r = np.asarray(rotation, dtype=np.float64)
     p = np.asarray(position, dtype=np.float64)
     a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
     ring = radius * (np.cos(a)[:, None] * r[:, 0] + np.sin(a)[:, None] * r[:, 2])
     ends = np.concatenate([p + half_height * r[:, 1] + ring, p - half_height * r[:, 1] + ring])
-    uv = project(np.vstack([ends, p, p + half_height * r[:, 1], p - half_height * r[:, 1]]), intrinsics, camera_to_world)
+    uv = project_checked(np.vstack([ends, p, p + half_height * r[:, 1], p - half_height * r[:, 1]]), intrinsics, t)
     pts, c, top, bottom = uv[:-3, :2], uv[-3, :2], uv[-2, :2], uv[-1, :2]
     axis = top - bottom
     axis /= np.linalg.norm(axis)

@@ -19,12 +19,13 @@ from robot_envs.perception.geometry import (
     FloatArray,
     ToolOffset,
     back_project,
+    back_project_checked,
     check_extrinsic,
     object_rotation_in_world,
-    ray_direction,
+    ray_direction_checked,
     rot_y,
     rpy_from_matrix,
-    silhouette_box_offset,
+    silhouette_box_offset_checked,
     surface_to_axis,
     tracking_point,
 )
@@ -122,13 +123,9 @@ def depth_at_center(frame: Frame, box: BoxDetection, band: float, max_depth: flo
     normal = np.array([-axis[1], axis[0]])
     n = max(3, int(length * band))
     s = np.linspace(-0.5 * band * length, 0.5 * band * length, n)
-    samples = []
-    for off in (-1.0, 0.0, 1.0):
-        u = cu + s * axis[0] + off * normal[0] - frame.roi.u0
-        v = cv + s * axis[1] + off * normal[1] - frame.roi.v0
-        samples.append((np.floor(u).astype(int), np.floor(v).astype(int)))
-    us = np.concatenate([a for a, _ in samples])
-    vs = np.concatenate([b for _, b in samples])
+    off = np.array([[-1.0], [0.0], [1.0]])  # the three lines, one pixel apart across the axis
+    us = np.floor(cu + s * axis[0] + off * normal[0] - frame.roi.u0).astype(int).ravel()
+    vs = np.floor(cv + s * axis[1] + off * normal[1] - frame.roi.v0).astype(int).ravel()
     inside = (us >= 0) & (vs >= 0) & (us < frame.depth.shape[1]) & (vs < frame.depth.shape[0])
     z = frame.depth[vs[inside], us[inside]]
     z = z[np.isfinite(z) & (z > 0) & (z < max_depth)]
@@ -211,11 +208,13 @@ def estimate_pose(
     box_center = np.array(box.center)
     center = box_center
     for _ in range(config.silhouette_iterations + 1):
-        surface = back_project(center[0], center[1], z, intrinsics, t)  # Eq. (2): point A
-        position = surface_to_axis(surface, ray_direction(center[0], center[1], intrinsics, t), config.cup_radius, axis)
+        # t was checked above: the unchecked forms skip checking it again at every projection
+        surface = back_project_checked(center[0], center[1], z, intrinsics, t)  # Eq. (2): point A
+        ray = ray_direction_checked(center[0], center[1], intrinsics, t)
+        position = surface_to_axis(surface, ray, config.cup_radius, axis)
         if _ == config.silhouette_iterations:
             break
-        offset = silhouette_box_offset(position, rotation, config.cup_radius, config.cup_half_height, intrinsics, t)
+        offset = silhouette_box_offset_checked(position, rotation, config.cup_radius, config.cup_half_height, intrinsics, t)
         center = box_center - offset
     gripper, flange = tracking_point(position, rotation, config.tool)  # Eq. (4), (5)
     return CupPose(
