@@ -63,6 +63,9 @@ class RewardConfig:
     :param hand_contact: Once, when the robot touches the operator's hand (ends the episode)
     :param drop: Once, when the cup falls (ends the episode)
     :param safety_stop: Once, when the wrist force passes the safety limit (ends the episode)
+    :param failure_pays_time: A failure that ends the episode (hand contact, drop, safety stop) also pays ``time``
+        for every step left until the time limit, so that ending the episode early never costs less than waiting
+        it out. Off by default here: the v0 agents were trained without it
     """
 
     progress: float = 0.05
@@ -73,6 +76,7 @@ class RewardConfig:
     hand_contact: float = -10.0
     drop: float = -10.0
     safety_stop: float = -10.0
+    failure_pays_time: bool = False
 
     def __post_init__(self) -> None:
         for name in ("progress", "time", "grip", "success", "hand_contact", "drop", "safety_stop"):
@@ -107,7 +111,10 @@ class CupHandoverEnvConfig:
 
 
 class OutcomeRewards(Protocol):
-    """The reward terms both tasks share: the grip and the episode's outcomes."""
+    """The reward terms both tasks share: the time cost, the grip and the episode's outcomes."""
+
+    @property
+    def time(self) -> float: ...
 
     @property
     def grip(self) -> float: ...
@@ -123,6 +130,9 @@ class OutcomeRewards(Protocol):
 
     @property
     def safety_stop(self) -> float: ...
+
+    @property
+    def failure_pays_time(self) -> bool: ...
 
 
 class HandoverEnvBase(gym.Env[np.ndarray, np.ndarray]):
@@ -172,6 +182,8 @@ class HandoverEnvBase(gym.Env[np.ndarray, np.ndarray]):
             Outcome.SAFETY_STOP: rc.safety_stop,
         }
         reward += terminal.get(ep.outcome, 0.0)
+        if rc.failure_pays_time and ep.outcome in (Outcome.HAND_CONTACT, Outcome.DROP, Outcome.SAFETY_STOP):
+            reward += rc.time * max(ep.scene.horizon - ep.scene.timestep, 0)
         terminated = ep.outcome in terminal
         truncated = ep.outcome is Outcome.TIMEOUT
         return self._obs(), float(reward), terminated, truncated, self._info()
@@ -345,6 +357,9 @@ class VelocityRewardConfig:
     :param hand_contact: Once, when the robot touches the operator's hand (ends the episode)
     :param drop: Once, when the cup falls (ends the episode)
     :param safety_stop: Once, when the wrist force passes the safety limit (ends the episode)
+    :param failure_pays_time: A failure that ends the episode (hand contact, drop, safety stop) also pays ``time``
+        for every step left until the time limit. Without it a 60 s episode's time cost (-11.6) is more than a hand
+        contact's -10, and an agent learns to end its episodes on the operator's hand
     """
 
     progress: float = 0.05
@@ -354,6 +369,7 @@ class VelocityRewardConfig:
     hand_contact: float = -10.0
     drop: float = -10.0
     safety_stop: float = -10.0
+    failure_pays_time: bool = True
 
     def __post_init__(self) -> None:
         for name in ("progress", "time", "grip", "success", "hand_contact", "drop", "safety_stop"):

@@ -107,6 +107,32 @@ def test_velocity_env_observes_in_the_servo_axes_and_rewards_moving_toward_the_c
     assert max(abs(r) for r in rewards[1.0] + rewards[-1.0]) <= rc.progress * np.sqrt(3) + 1e-9
 
 
+def test_a_failure_pays_the_time_left_so_that_ending_early_never_pays(env, monkeypatch) -> None:
+    from robot_envs.episode import Outcome
+
+    u = env.unwrapped
+    rc = u.config.reward
+    assert rc.failure_pays_time
+    env.reset(seed=3)
+    for _ in range(5):
+        env.step(np.zeros(3, dtype=np.float32))
+    ep = u.episode
+    tick = ep.tick
+
+    def tick_into_the_hand(*args, **kwargs):
+        out = tick(*args, **kwargs)
+        ep._end(Outcome.HAND_CONTACT, "the robot touched the operator's hand")
+        return out
+
+    monkeypatch.setattr(ep, "tick", tick_into_the_hand)
+    _, reward, terminated, truncated, info = env.step(np.zeros(3, dtype=np.float32))  # no move: no progress term
+    left = ep.scene.horizon - ep.scene.timestep
+    assert terminated and not truncated and info["outcome"] == "hand_contact" and left > 1000
+    assert reward == pytest.approx(rc.time + rc.hand_contact + rc.time * left)
+    # what waiting out the time limit from here would have cost, without any failure
+    assert reward < rc.time * (left + 1)
+
+
 @pytest.mark.expensive
 @pytest.mark.parametrize("seed", range(4))
 def test_a_proportional_velocity_policy_completes_the_handover(seed: int) -> None:
