@@ -335,9 +335,10 @@ def rl_verdicts(cells: list[dict[str, Any]]) -> list[str]:
         )
         fast = ratio is not None and ratio <= RL_TARGET["time_to_grasp_ratio"]
         met = m["success_rate"] >= RL_TARGET["success_rate"] and fast
+        speed = "no grasp" if ratio is None else f"mean time to grasp {ratio:.2f}x the scripted servo's"
         lines.append(
-            f"- {controller_name(c['controller'])}: success {m['success_rate']:.0%}, mean time to grasp "
-            f"{_fmt(ratio, '.2f')}x the scripted servo's ({m['episodes']} episodes): target {'met' if met else 'not met'}"
+            f"- {controller_name(c['controller'])}: success {m['success_rate']:.0%}, {speed} "
+            f"({m['episodes']} episodes): target {'met' if met else 'not met'}"
         )
     return lines
 

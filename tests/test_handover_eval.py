@@ -58,6 +58,11 @@ def test_report_writes_the_table_the_figure_and_the_agents_verdict(tmp_path):
     assert "| red-cup | never | scripted | 1000-1000 (1) | 0% |" in text
     assert "0.70x the scripted servo's (3 episodes): target met" in text  # 7 s against 10 s, all successes
     assert (tmp_path / "evaluation.png").stat().st_size > 10_000
+    # an agent that never grasps
+    rows += [_row("runs/a3c", "on_cue", "right", s, outcome="timeout") for s in range(1000, 1003)]
+    (tmp_path / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    report(tmp_path, "v1")
+    assert "success 0%, no grasp (3 episodes): target not met" in (tmp_path / "evaluation.md").read_text()
 
 
 def test_conditions_change_the_scene_and_keep_the_tasks_episode():
