@@ -720,6 +720,8 @@ class HandoverController:
         assert self._yield_from is not None
         delta = np.zeros(3)
         if not self._opened:
+            # how far the yield's set-point leads the gripper along the approach since HAND_BACK began
+            lead = self._yielded - float((gripper - self._yield_from) @ fz_dir)
             if abs(fz) <= cfg.release_band:
                 self._free_since = t if self._free_since is None else self._free_since
             else:
@@ -729,13 +731,11 @@ class HandoverController:
             if free or waited:
                 self._opened = True
                 # take back what the set-point leads the gripper by: it would carry the open fingers on into the cup
-                lead = self._yielded - float((gripper - self._yield_from) @ fz_dir)
                 return -fz_dir * max(lead, 0.0)
             # admittance from the measured position: the set-point follows the pull but never runs further than
             # yield_lead ahead of where the gripper is
             speed = max(-cfg.yield_max_speed, min(cfg.yield_max_speed, fz / cfg.yield_damping))
             step = speed * scfg.dt
-            lead = self._yielded - float((gripper - self._yield_from) @ fz_dir)
             step = min(step, max(cfg.yield_lead - lead, 0.0)) if step > 0 else max(step, min(-cfg.yield_lead - lead, 0.0))
             self._yielded += step
             delta = fz_dir * step
