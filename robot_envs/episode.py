@@ -472,7 +472,14 @@ class HandoverEpisode:
         # the controller measures the grip site; its displacements move the set-point, which the arm's OSC tracks
         # with a steady sag of 1-2 cm under gravity: integrating the displacements takes that error out
         out = ctl.step(
-            self.t, self._estimate, scene.eef_position, raw, gripper_closed=None, flags=flags, displacement=displacement
+            self.t,
+            self._estimate,
+            scene.eef_position,
+            raw,
+            gripper_closed=None,
+            flags=flags,
+            displacement=displacement,
+            setpoint=self._setpoint,
         )
         self._setpoint = self._setpoint + out.delta
         self._finger = 1.0 if out.gripper is GripperCommand.CLOSE else -1.0

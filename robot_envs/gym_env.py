@@ -416,7 +416,8 @@ class CupHandoverVelocityEnv(HandoverEnvBase):
     - Observation (float32, :data:`VELOCITY_OBS_LAYOUT`), from perception and proprioception only: ``found``,
       ``error`` (the pipeline's grasp point minus the measured grip site, servo axes, / ``error_scale``, 0 when not
       found), ``error_fine`` (``tanh(error / fine_scale)``), ``cup_axis`` (the perceived axis, servo axes),
-      ``velocity`` (the last commanded velocity / ``max_speed``), ``force`` (wrist force minus the unloaded
+      ``velocity`` (the set-point's last move / ``max_speed``: the action after the robot's speed limits, see
+      ``HandoverConfig.separation_gain`` and ``contact_speed``), ``force`` (wrist force minus the unloaded
       baseline, servo axes, / ``force_scale``), ``gripper`` (grip site, world, m) and ``phase`` (one-hot over
       :data:`PHASES`).
     - Reward: :class:`VelocityRewardConfig`, term by term.
@@ -500,7 +501,8 @@ class CupHandoverVelocityEnv(HandoverEnvBase):
             delta = ep.setpoint - setpoint  # the set-point's move this tick (the agent's, or zero once in contact)
             gain = float(np.linalg.norm(error) - np.linalg.norm(error - delta))
             reward += rc.progress * gain / self.max_displacement
-            self._velocity = command.copy()
+            # what the set-point did: the agent's command after the robot's speed limits (separation, contact)
+            self._velocity = np.clip(ep.servo_frame.T @ delta / self.max_displacement, -1.0, 1.0)
         else:
             ep.tick()
             self._velocity = np.zeros(3)

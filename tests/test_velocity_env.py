@@ -40,9 +40,83 @@ def test_velocity_mode_moves_the_setpoint_by_the_agents_displacement_in_the_serv
     assert moved, ctl.phase
     for delta in moved:  # the agent's move, turned into the world by the servo's frame
         np.testing.assert_allclose(delta, frame @ wanted, atol=1e-12)
-    # at a touch the state machine holds, whatever the agent asks
-    out = ctl.step(0.6, obj, gripper, np.array([-2.0, 0.0, 0.0]), displacement=wanted)
-    assert np.allclose(out.delta, 0.0), out
+
+
+def test_velocity_mode_at_a_touch_away_from_the_cup_the_agent_moves_slowly_and_never_into_it() -> None:
+    # a set-point frozen at a touch could never leave it: the agent keeps control, at contact_speed, along the
+    # obstacle or away from it
+    ctl = _controller()
+    gripper, obj = np.array([0.0, 0.0, 1.0]), np.array([0.3, 0.1, 1.05])
+    for k in range(3):
+        ctl.step(0.05 * k, obj, gripper, np.zeros(3), displacement=np.zeros(3))
+    assert ctl.phase is Phase.TRACK
+    largest = ctl.config.contact_speed * ctl.servo.config.dt
+    push = np.array([-4.0, 0.0, 0.0])  # the obstacle pushes the gripper back along -x: it lies along +x
+    for k, wanted in enumerate(([0.004, 0.003, 0.0], [0.004, 0.0, 0.0], [-0.004, 0.0, 0.0])):
+        out = ctl.step(0.2 + 0.05 * k, obj, gripper, push, displacement=np.array(wanted))
+        assert ctl.phase is Phase.TRACK, out.reason
+        assert np.linalg.norm(out.delta) <= largest + 1e-12, out.delta
+        assert out.delta[0] <= 1e-12, out.delta  # never further into the contact
+    assert out.delta[0] == pytest.approx(-largest)  # backing off is allowed
+    # the first move slid along the obstacle, in the agent's direction, slowly
+    out = ctl.step(0.5, obj, gripper, push, displacement=np.array([0.004, 0.003, 0.0]))
+    np.testing.assert_allclose(out.delta, [0.0, largest, 0.0], atol=1e-12)
+    # a set-point that the arm lags by 8 mm into the obstacle (and 5 mm above, the sag) is taken back to the gripper
+    # along the contact only
+    lead = np.array([0.008, 0.0, 0.005])
+    out = ctl.step(0.55, obj, gripper, push, displacement=np.zeros(3), setpoint=gripper + lead)
+    np.testing.assert_allclose(out.delta, [-0.008, 0.0, 0.0], atol=1e-12)
+
+
+def test_velocity_mode_a_touch_in_the_grasp_zone_starts_contact_and_one_outside_it_hands_back() -> None:
+    ctl = _controller()
+    gripper = np.array([0.0, 0.0, 1.0])
+    for k in range(3):
+        ctl.step(0.05 * k, gripper + np.array([0.3, 0.02, 0.0]), gripper, np.zeros(3), displacement=np.zeros(3))
+    assert ctl.phase is Phase.TRACK  # not aligned for the servo's APPROACH: the agent's approach has no gate
+    out = ctl.step(
+        0.2, gripper + np.array([0.005, 0.0, 0.0]), gripper, np.array([-1.0, 0.0, 0.0]), displacement=np.ones(3) * 1e-3
+    )
+    assert ctl.phase is Phase.CONTACT and np.allclose(out.delta, 0.0), out.reason
+    # the operator moves the cup out of the zone while the arm holds in contact: the agent has it again
+    out = ctl.step(0.25, gripper + np.array([0.0, 0.05, 0.0]), gripper, np.array([-1.0, 0.0, 0.0]), displacement=np.zeros(3))
+    assert ctl.phase is Phase.TRACK and "outside the grasp zone" in out.reason, out.reason
+
+
+def test_velocity_mode_slows_the_set_point_with_the_perceived_separation() -> None:
+    # speed and separation monitoring: at most separation_gain x distance, never under separation_floor
+    ctl = _controller()
+    cfg, dt = ctl.config, ctl.servo.config.dt
+    assert cfg.separation_gain is not None
+    gripper = np.array([0.0, 0.0, 1.0])
+    fast = np.array([0.0075, 0.0, 0.0])  # 0.15 m/s
+    for k in range(3):
+        ctl.step(0.05 * k, gripper + np.array([0.5, 0.0, 0.0]), gripper, np.zeros(3), displacement=np.zeros(3))
+    out = ctl.step(0.2, gripper + np.array([0.5, 0.0, 0.0]), gripper, np.zeros(3), displacement=fast)
+    np.testing.assert_allclose(out.delta, fast, atol=1e-12)  # far: the agent's move, untouched
+    out = ctl.step(0.25, gripper + np.array([0.04, 0.0, 0.0]), gripper, np.zeros(3), displacement=fast)
+    assert np.linalg.norm(out.delta) == pytest.approx(max(cfg.separation_floor, cfg.separation_gain * 0.04) * dt)
+    # the arm lags its set-point: a set-point already closer to the cup than the gripper sets the limit
+    out = ctl.step(
+        0.3,
+        gripper + np.array([0.2, 0.0, 0.0]),
+        gripper,
+        np.zeros(3),
+        displacement=fast,
+        setpoint=gripper + np.array([0.19, 0.0, 0.0]),
+    )
+    assert np.linalg.norm(out.delta) == pytest.approx(max(cfg.separation_floor, cfg.separation_gain * 0.01) * dt)
+    out = ctl.step(0.35, None, gripper, np.zeros(3), displacement=fast)  # no cup perceived: the floor
+    assert np.linalg.norm(out.delta) == pytest.approx(cfg.separation_floor * dt)
+    with pytest.raises(ValueError, match="separation_gain"):
+        HandoverConfig(separation_gain=0.0)
+    with pytest.raises(ValueError, match="contact_speed"):
+        HandoverConfig(contact_speed=-1.0)
+    unlimited = HandoverController((0.0, 0.3, 1.0), HandoverConfig(force_baseline=(0.0, 0.0, 0.0), separation_gain=None))
+    for k in range(3):
+        unlimited.step(0.05 * k, gripper + np.array([0.04, 0.0, 0.0]), gripper, np.zeros(3), displacement=np.zeros(3))
+    out = unlimited.step(0.2, gripper + np.array([0.04, 0.0, 0.0]), gripper, np.zeros(3), displacement=fast)
+    np.testing.assert_allclose(out.delta, fast, atol=1e-12)  # no frame set: the servo's axes are the world's
 
 
 def test_velocity_mode_refuses_flags_with_it_and_a_bad_displacement() -> None:
@@ -96,7 +170,8 @@ def test_velocity_env_observes_in_the_servo_axes_and_rewards_moving_toward_the_c
             err = obs[slice(*lay["error"])] * u.config.error_scale
             if obs[0] == 1.0:  # the pipeline's estimate, seen in the servo's axes
                 np.testing.assert_allclose(err, ep.servo_frame.T @ (ep.estimate - ep.scene.eef_position), atol=1e-5)
-            action = sign * np.clip(err / 0.01, -1, 1) * np.array([0.0, 1.0, 1.0])  # lateral only
+            # lateral only, and slow enough (<= 0.064 m/s) for the separation monitoring to leave it alone
+            action = 0.3 * sign * np.clip(err / 0.01, -1, 1) * np.array([0.0, 1.0, 1.0])
             setpoint = ep.setpoint
             obs, reward, *_ = env.step(action.astype(np.float32))
             np.testing.assert_allclose(ep.setpoint - setpoint, ep.servo_frame @ (action * u.max_displacement), atol=1e-12)

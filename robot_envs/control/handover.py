@@ -137,6 +137,20 @@ class HandoverConfig:
     :param press_speed: Speed of that press (m/s)
     :param press_distance: How far it presses at most (m); 0 (default): no press, the arm holds for the operator's
         push as in the paper
+    :param separation_gain: Velocity mode only (an agent sets the set-point's velocity): speed and separation
+        monitoring. The set-point moves at most at this gain times the perceived distance to the cup's tracking point
+        (1/s: m/s per m), never slower than ``separation_floor``, so that a move that would meet the cup fast is slowed
+        on the way in whatever the agent asks. The distance is the smaller of the gripper's and the set-point's (the
+        arm lags its set-point by about 0.3 s of motion: a fast set-point is already closer than the gripper).
+        ``None``: no limit
+    :param separation_floor: The least speed limit of that monitoring (m/s), also the limit while the cup is not
+        perceived at all
+    :param contact_speed: Velocity mode only: while something other than the cup in the grasp zone touches the
+        gripper (a contact force of at least ``touch_force`` outside the grasp zone), the agent keeps moving the
+        set-point, at most this fast (m/s) and never further into the contact (the part of its move along the
+        force into the obstacle is taken out, and so is a lead of the set-point over the gripper into it), to slide
+        off or back away; the other modes hold. A contact inside the
+        grasp zone starts CONTACT (the state machine presses on to the grip) in any phase before it
     :param touch_zone: The touch-down is expected on the last leg, or once the gripper is within
         ``place_height + touch_zone`` of the target (m): a cup gripped lower than estimated meets the table
         before the last leg
@@ -179,6 +193,9 @@ class HandoverConfig:
     press_after: float = 1.0
     press_speed: float = 0.005
     press_distance: float = 0.0
+    separation_gain: float | None = 0.5
+    separation_floor: float = 0.01
+    contact_speed: float = 0.01
 
     def __post_init__(self) -> None:
         check_int("baseline_ticks", self.baseline_ticks, minimum=1)
@@ -196,6 +213,10 @@ class HandoverConfig:
         for name in ("close_time", "open_time", "stiffness", "release_time", "place_height", "grasp_slack"):
             check_non_negative(name, getattr(self, name))
         check_positive("press_speed", self.press_speed)
+        for name in ("separation_floor", "contact_speed"):
+            check_positive(name, getattr(self, name), "speed in m/s")
+        if self.separation_gain is not None:
+            check_positive("separation_gain", self.separation_gain, "gain in 1/s (or None)")
         for name in ("press_after", "press_distance"):
             check_non_negative(name, getattr(self, name))
         for name in ("load_time", "probe_distance", "pull_time", "retreat_distance", "touch_zone", "yield_lead"):
@@ -209,6 +230,12 @@ class HandoverConfig:
             raise ValueError(f"touch_force ({self.touch_force} N) must be below grip_force ({self.grip_force} N)")
         if self.grip_force >= self.force_limit:
             raise ValueError(f"grip_force ({self.grip_force} N) must be below force_limit ({self.force_limit} N)")
+
+
+def _capped(displacement: np.ndarray, largest: float) -> np.ndarray:
+    """``displacement`` scaled down (direction kept) so that its length is at most ``largest``."""
+    length = float(np.linalg.norm(displacement))
+    return displacement if length <= largest else displacement * (largest / length)
 
 
 @dataclass(frozen=True)
@@ -401,6 +428,7 @@ class HandoverController:
         gripper_closed: bool | None = None,
         flags: Sequence[int] | np.ndarray | None = None,
         displacement: Sequence[float] | np.ndarray | None = None,
+        setpoint: Sequence[float] | np.ndarray | None = None,
     ) -> HandoverOutput:
         """
         One control tick.
@@ -417,6 +445,8 @@ class HandoverController:
             tick in the servo's axes (:meth:`set_frame`), m, in the servo phases. The servo still runs for the
             phase it reports (tracking, approaching, seeking contact) but its step is not taken; contact, grip,
             impedance, let-go and carry are the state machine's as in the other modes
+        :param setpoint: Velocity mode: the arm's current position set-point (m), which the separation monitoring
+            measures from as well as from the gripper (``separation_gain``); ``None``: the gripper only
         :return: The tick's :class:`HandoverOutput`
         """
         check_time(t, self._last_t)
@@ -454,7 +484,8 @@ class HandoverController:
             fz = None if contact is None else float(contact @ fz_dir)
         elif self.phase in _PRE_GRIP:
             assert contact is not None and fz is not None
-            delta, note, servo_out = self._pre_grip(t, object_pos, gripper, contact, flags, displacement)
+            sp = None if setpoint is None else as_vec3(setpoint, "setpoint")
+            delta, note, servo_out = self._pre_grip(t, object_pos, gripper, contact, flags, displacement, sp)
         elif self.phase is Phase.GRIP:
             if gripper_closed or (gripper_closed is None and t - self._since >= self.config.close_time - 1e-9):
                 self._enter_impedance(t, gripper, "gripper closed on the cup: impedance control zeroes Fz")
@@ -550,6 +581,7 @@ class HandoverController:
         contact: np.ndarray,
         flags: Sequence[int] | np.ndarray | None,
         displacement: np.ndarray | None = None,
+        setpoint: np.ndarray | None = None,
     ) -> tuple[np.ndarray, str, ServoOutput | None]:
         cfg = self.config
         scfg = self.servo.config
@@ -558,6 +590,10 @@ class HandoverController:
         found = obj is not None and obj.shape == (3,) and bool(np.all(np.isfinite(obj)))
         in_zone = found and obj is not None and self._in_grasp_zone(obj - gripper)
 
+        velocity = displacement is not None
+        if velocity and self.phase is Phase.CONTACT and force >= cfg.touch_force and not in_zone:
+            # the cup left the grasp zone while the arm pressed (the operator moved it): back to the agent
+            self._go(t, Phase.TRACK, f"contact force {force:.2f} N outside the grasp zone: the agent moves off")
         if force >= cfg.touch_force:
             self.servo.hold()
         if force >= cfg.grip_force:
@@ -566,7 +602,8 @@ class HandoverController:
                 self._go(t, Phase.GRIP, f"contact force {force:.2f} N over the baseline >= {cfg.grip_force:g} N at the cup")
                 return np.zeros(3), "", None
             where = "object not found" if not found else "gripper outside the grasp zone"
-            return np.zeros(3), f"contact force {force:.2f} N but {where}: not closing, holding", None
+            if not velocity:
+                return np.zeros(3), f"contact force {force:.2f} N but {where}: not closing, holding", None
 
         if self.phase is Phase.CONTACT:
             if force < 0.5 * cfg.touch_force:  # hysteresis against a force hovering at touch_force
@@ -577,19 +614,39 @@ class HandoverController:
                 self._pressed += step
                 return step * self.approach_direction, "in contact: pressing on toward the grip threshold", None
             return np.zeros(3), "in contact: holding for the grip threshold", None
-        if force >= cfg.touch_force:
-            if self.phase is Phase.SEEK_CONTACT:
+        touching = force >= cfg.touch_force
+        if touching:
+            if self.phase is Phase.SEEK_CONTACT or (velocity and in_zone):
                 self._pressed = 0.0
                 self._go(t, Phase.CONTACT, f"first contact: force {force:.2f} N over the baseline and rising")
                 return np.zeros(3), "", None
-            return np.zeros(3), f"contact force {force:.2f} N away from the cup: holding", None
+            if not velocity:
+                return np.zeros(3), f"contact force {force:.2f} N away from the cup: holding", None
+            # velocity mode: an agent held at a touch could never move off it again (the set-point frozen against
+            # the obstacle): it keeps control, slowly
 
         # the servo works in its own axes (set_frame): positions in, displacement out
         frame, origin = self._frame, self._origin
         obj_s = frame.T @ (obj - origin) if found and obj is not None else None
         out = self.servo.step(t, obj_s, frame.T @ (gripper - origin), flags)
         # velocity mode: the agent's move, not the servo's step (the servo keeps only its phase bookkeeping)
-        delta = frame @ (out.delta if displacement is None else displacement)
+        if displacement is None:
+            delta = frame @ out.delta
+        elif touching:
+            # not into the contact (the force the obstacle exerts points out of it), and slowly
+            delta, into = frame @ displacement, -contact / force
+            delta = _capped(delta - max(float(delta @ into), 0.0) * into, cfg.contact_speed * scfg.dt)
+            if setpoint is not None:
+                # a set-point that lags ahead of the gripper into the obstacle keeps pressing: take that lead back
+                delta = delta - max(float((setpoint - gripper) @ into), 0.0) * into
+            return delta, f"contact force {force:.2f} N away from the cup: moving at most {cfg.contact_speed:g} m/s", out
+        else:
+            near = None
+            if found and obj is not None:
+                # the nearer of the gripper and its set-point: the arm lags the set-point, which is where it goes
+                near = gripper if setpoint is None else min(gripper, setpoint, key=lambda p: float(np.linalg.norm(obj - p)))
+            limit = self._separation_limit(None if near is None or obj is None else obj - near)
+            delta = _capped(frame @ displacement, limit * scfg.dt)
         if out.status is ServoStatus.NOT_FOUND:
             return delta, "object not found: holding", out
         e_app = abs(float(out.error[scfg.approach_axis]))
@@ -613,6 +670,15 @@ class HandoverController:
             self._go(t, wanted, reasons[wanted])
         note = "" if out.status is ServoStatus.APPROACHING else out.status.value
         return delta, note, out
+
+    def _separation_limit(self, error: np.ndarray | None) -> float:
+        # speed and separation monitoring: the closer the perceived cup, the slower the set-point may move
+        cfg = self.config
+        if cfg.separation_gain is None:
+            return float("inf")
+        if error is None:
+            return cfg.separation_floor
+        return max(cfg.separation_floor, cfg.separation_gain * float(np.linalg.norm(error)))
 
     def _in_grasp_zone(self, error: np.ndarray) -> bool:
         # within grasp_tolerance of the tracking point; an estimate up to grasp_slack ahead along the approach counts
