@@ -364,7 +364,7 @@ class VelocityRewardConfig:
 
     progress: float = 0.05
     time: float = -0.01
-    grip: float = 2.0
+    grip: float = 5.0
     success: float = 10.0
     hand_contact: float = -10.0
     drop: float = -10.0

@@ -99,13 +99,23 @@ def test_velocity_mode_slows_the_set_point_with_the_perceived_separation() -> No
     # the arm lags its set-point: a set-point already closer to the cup than the gripper sets the limit
     out = ctl.step(
         0.3,
-        gripper + np.array([0.2, 0.0, 0.0]),
+        gripper + np.array([0.1, 0.0, 0.0]),
         gripper,
         np.zeros(3),
         displacement=fast,
-        setpoint=gripper + np.array([0.19, 0.0, 0.0]),
+        setpoint=gripper + np.array([0.06, 0.0, 0.0]),
     )
-    assert np.linalg.norm(out.delta) == pytest.approx(max(cfg.separation_floor, cfg.separation_gain * 0.01) * dt)
+    assert np.linalg.norm(out.delta) == pytest.approx(max(cfg.separation_floor, cfg.separation_gain * 0.04) * dt)
+    # an arm that does not follow: the set-point stops setpoint_lead from the gripper instead of running away
+    out = ctl.step(
+        0.32,
+        gripper + np.array([0.5, 0.0, 0.0]),
+        gripper,
+        np.zeros(3),
+        displacement=fast,
+        setpoint=gripper + np.array([0.098, 0.0, 0.0]),
+    )
+    np.testing.assert_allclose(out.delta, [cfg.setpoint_lead - 0.098, 0.0, 0.0], atol=1e-12)
     out = ctl.step(0.35, None, gripper, np.zeros(3), displacement=fast)  # no cup perceived: the floor
     assert np.linalg.norm(out.delta) == pytest.approx(cfg.separation_floor * dt)
     with pytest.raises(ValueError, match="separation_gain"):

@@ -151,6 +151,10 @@ class HandoverConfig:
         force into the obstacle is taken out, and so is a lead of the set-point over the gripper into it), to slide
         off or back away; the other modes hold. A contact inside the
         grasp zone starts CONTACT (the state machine presses on to the grip) in any phase before it
+    :param setpoint_lead: Velocity mode only: the set-point never runs further than this from the measured gripper
+        (m). The arm trails its set-point by a few cm (the sag under gravity, about 0.3 s of motion); an agent that
+        keeps commanding into the edge of the workspace or an obstacle would otherwise integrate the set-point away
+        without bound
     :param touch_zone: The touch-down is expected on the last leg, or once the gripper is within
         ``place_height + touch_zone`` of the target (m): a cup gripped lower than estimated meets the table
         before the last leg
@@ -196,6 +200,7 @@ class HandoverConfig:
     separation_gain: float | None = 0.5
     separation_floor: float = 0.01
     contact_speed: float = 0.01
+    setpoint_lead: float = 0.1
 
     def __post_init__(self) -> None:
         check_int("baseline_ticks", self.baseline_ticks, minimum=1)
@@ -213,7 +218,7 @@ class HandoverConfig:
         for name in ("close_time", "open_time", "stiffness", "release_time", "place_height", "grasp_slack"):
             check_non_negative(name, getattr(self, name))
         check_positive("press_speed", self.press_speed)
-        for name in ("separation_floor", "contact_speed"):
+        for name in ("separation_floor", "contact_speed", "setpoint_lead"):
             check_positive(name, getattr(self, name), "speed in m/s")
         if self.separation_gain is not None:
             check_positive("separation_gain", self.separation_gain, "gain in 1/s (or None)")
@@ -647,6 +652,9 @@ class HandoverController:
                 near = gripper if setpoint is None else min(gripper, setpoint, key=lambda p: float(np.linalg.norm(obj - p)))
             limit = self._separation_limit(None if near is None or obj is None else obj - near)
             delta = _capped(frame @ displacement, limit * scfg.dt)
+            if setpoint is not None:
+                # an arm that cannot follow (its workspace's edge, an obstacle) is not pulled ever harder
+                delta = gripper + _capped(setpoint + delta - gripper, cfg.setpoint_lead) - setpoint
         if out.status is ServoStatus.NOT_FOUND:
             return delta, "object not found: holding", out
         e_app = abs(float(out.error[scfg.approach_axis]))

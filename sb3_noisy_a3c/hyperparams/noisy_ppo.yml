@@ -36,8 +36,9 @@ CartPole-v0: &cartpole
 CartPole-v1: *cartpole
 
 # The continuous-control handover (robot_envs/CupHandover-v1): 4 scenes (benchmarks/handover_rl.py runs them
-# in their own processes). rl-zoo's PPO settings for small continuous-control tasks with noisy heads; not tuned
-# and not yet trained.
+# in their own processes). rl-zoo's PPO settings for small continuous-control tasks with noisy heads, not tuned.
+# gamma 0.99: the agent's part ends at the grip, about 140 steps (7 s) into a fast approach, and the success
+# follows some 50 steps later; at 0.98 two runs learned to keep away from the cup (docs/modules/control.md)
 robot_envs/CupHandover-v1:
   n_envs: 4
   n_timesteps: !!float 2e5
@@ -45,7 +46,7 @@ robot_envs/CupHandover-v1:
   n_steps: 256
   batch_size: 64
   n_epochs: 10
-  gamma: 0.98
+  gamma: 0.99
   gae_lambda: 0.95
   learning_rate: !!float 3e-4
   clip_range: 0.2
