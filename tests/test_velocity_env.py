@@ -92,29 +92,21 @@ def test_velocity_mode_slows_the_set_point_with_the_perceived_separation() -> No
     fast = np.array([0.0075, 0.0, 0.0])  # 0.15 m/s
     for k in range(3):
         ctl.step(0.05 * k, gripper + np.array([0.5, 0.0, 0.0]), gripper, np.zeros(3), displacement=np.zeros(3))
-    out = ctl.step(0.2, gripper + np.array([0.5, 0.0, 0.0]), gripper, np.zeros(3), displacement=fast)
+
+    def move(t: float, cup: list[float], setpoint: list[float] | None = None):
+        # the agent asks for full speed; the cup and the set-point are given relative to the gripper
+        sp = None if setpoint is None else gripper + np.array(setpoint)
+        return ctl.step(t, gripper + np.array(cup), gripper, np.zeros(3), displacement=fast, setpoint=sp)
+
+    out = move(0.2, [0.5, 0.0, 0.0])
     np.testing.assert_allclose(out.delta, fast, atol=1e-12)  # far: the agent's move, untouched
-    out = ctl.step(0.25, gripper + np.array([0.04, 0.0, 0.0]), gripper, np.zeros(3), displacement=fast)
+    out = move(0.25, [0.04, 0.0, 0.0])
     assert np.linalg.norm(out.delta) == pytest.approx(max(cfg.separation_floor, cfg.separation_gain * 0.04) * dt)
     # the arm lags its set-point: a set-point already closer to the cup than the gripper sets the limit
-    out = ctl.step(
-        0.3,
-        gripper + np.array([0.1, 0.0, 0.0]),
-        gripper,
-        np.zeros(3),
-        displacement=fast,
-        setpoint=gripper + np.array([0.06, 0.0, 0.0]),
-    )
+    out = move(0.3, [0.1, 0.0, 0.0], setpoint=[0.06, 0.0, 0.0])
     assert np.linalg.norm(out.delta) == pytest.approx(max(cfg.separation_floor, cfg.separation_gain * 0.04) * dt)
     # an arm that does not follow: the set-point stops setpoint_lead from the gripper instead of running away
-    out = ctl.step(
-        0.32,
-        gripper + np.array([0.5, 0.0, 0.0]),
-        gripper,
-        np.zeros(3),
-        displacement=fast,
-        setpoint=gripper + np.array([0.098, 0.0, 0.0]),
-    )
+    out = move(0.32, [0.5, 0.0, 0.0], setpoint=[0.098, 0.0, 0.0])
     np.testing.assert_allclose(out.delta, [cfg.setpoint_lead - 0.098, 0.0, 0.0], atol=1e-12)
     out = ctl.step(0.35, None, gripper, np.zeros(3), displacement=fast)  # no cup perceived: the floor
     assert np.linalg.norm(out.delta) == pytest.approx(cfg.separation_floor * dt)
