@@ -149,8 +149,8 @@ class HandoverConfig:
         gripper (a contact force of at least ``touch_force`` outside the grasp zone), the agent keeps moving the
         set-point, at most this fast (m/s) and never further into the contact (the part of its move along the
         force into the obstacle is taken out, and so is a lead of the set-point over the gripper into it), to slide
-        off or back away; the other modes hold. A contact inside the
-        grasp zone starts CONTACT (the state machine presses on to the grip) in any phase before it
+        off or back away; the other modes hold. A contact inside the grasp zone starts CONTACT (the state machine
+        presses on to the grip) in any phase before it
     :param setpoint_lead: Velocity mode only: the set-point never runs further than this from the measured gripper
         (m). The arm trails its set-point by a few cm (the sag under gravity, about 0.3 s of motion); an agent that
         keeps commanding into the edge of the workspace or an obstacle would otherwise integrate the set-point away
@@ -218,8 +218,9 @@ class HandoverConfig:
         for name in ("close_time", "open_time", "stiffness", "release_time", "place_height", "grasp_slack"):
             check_non_negative(name, getattr(self, name))
         check_positive("press_speed", self.press_speed)
-        for name in ("separation_floor", "contact_speed", "setpoint_lead"):
+        for name in ("separation_floor", "contact_speed"):
             check_positive(name, getattr(self, name), "speed in m/s")
+        check_positive("setpoint_lead", self.setpoint_lead, "distance in metres")
         if self.separation_gain is not None:
             check_positive("separation_gain", self.separation_gain, "gain in 1/s (or None)")
         for name in ("press_after", "press_distance"):
@@ -646,11 +647,11 @@ class HandoverController:
                 delta = delta - max(float((setpoint - gripper) @ into), 0.0) * into
             return delta, f"contact force {force:.2f} N away from the cup: moving at most {cfg.contact_speed:g} m/s", out
         else:
-            near = None
+            error = None
             if found and obj is not None:
-                # the nearer of the gripper and its set-point: the arm lags the set-point, which is where it goes
-                near = gripper if setpoint is None else min(gripper, setpoint, key=lambda p: float(np.linalg.norm(obj - p)))
-            limit = self._separation_limit(None if near is None or obj is None else obj - near)
+                # from the nearer of the gripper and its set-point: the arm lags the set-point, which is where it goes
+                error = obj - gripper if setpoint is None else min(obj - gripper, obj - setpoint, key=np.linalg.norm)
+            limit = self._separation_limit(error)
             delta = _capped(frame @ displacement, limit * scfg.dt)
             if setpoint is not None:
                 # an arm that cannot follow (its workspace's edge, an obstacle) is not pulled ever harder

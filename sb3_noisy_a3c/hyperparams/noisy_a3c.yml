@@ -115,8 +115,7 @@ robot_envs/CupHandover-v0:
 # The continuous-control handover (robot_envs/CupHandover-v1): the agent sets the gripper's velocity per servo
 # axis (Box(-1, 1, (3,))), a Gaussian policy with noisy heads. First settings, not tuned and not yet trained:
 # the v0 block's scenes, rollout and network, gamma 0.99 for the longer credit of a velocity (a fast approach
-# pays off at the grip, about 140 steps in; as NoisyPPO's block), the recommended preset's
-# raw advantages.
+# pays off at the grip, about 140 steps in; as NoisyPPO's block), the recommended preset's raw advantages.
 robot_envs/CupHandover-v1:
   n_envs: 4
   n_timesteps: !!float 2e5
