@@ -83,6 +83,46 @@ def test_velocity_mode_a_touch_in_the_grasp_zone_starts_contact_and_one_outside_
     assert ctl.phase is Phase.TRACK and "outside the grasp zone" in out.reason, out.reason
 
 
+def _to_grip(ctl: HandoverController, gripper: np.ndarray, velocity: bool) -> float:
+    # into the grasp zone and past the grip threshold; the time of the next tick
+    cup = gripper + np.array([0.005, 0.0, 0.0])
+    for k in range(3):
+        ctl.step(0.05 * k, cup, gripper, np.zeros(3), displacement=np.zeros(3) if velocity else None)
+    press = np.array([-4.0, 0.0, 0.0])
+    for k in range(3, 6):
+        ctl.step(0.05 * k, cup, gripper, press, displacement=np.zeros(3) if velocity else None)
+        if ctl.phase is Phase.GRIP:
+            return 0.05 * (k + 1)
+    raise AssertionError(f"no grip: {ctl.phase}, {ctl.log}")
+
+
+def test_velocity_mode_the_wrist_yields_while_the_fingers_close_and_the_servo_holds() -> None:
+    # a finger that meets a held cup off-centre pushes on it: the wrist follows that force, at most yield_max_speed,
+    # instead of holding the set-point while the force builds (the scripted servo's gated approach holds, as before)
+    gripper = np.array([0.0, 0.0, 1.0])
+    ctl = _controller()
+    t = _to_grip(ctl, gripper, velocity=True)
+    cfg, dt = ctl.config, ctl.servo.config.dt
+    assert cfg.grip_yield_damping is not None
+    squeeze = np.array([-1.0, 2.5, 0.0])  # 2.7 N: 5.4 cm/s at 50 N s/m
+    out = ctl.step(t, gripper + np.array([0.005, 0.0, 0.0]), gripper, squeeze)
+    assert ctl.phase is Phase.GRIP, out.reason
+    np.testing.assert_allclose(out.delta, squeeze / cfg.grip_yield_damping * dt, atol=1e-12)
+    out = ctl.step(t + 0.05, None, gripper, squeeze * 10.0)  # 27 N: capped at the largest yield speed
+    assert np.linalg.norm(out.delta) == pytest.approx(cfg.yield_max_speed * dt)
+    np.testing.assert_allclose(out.delta / np.linalg.norm(out.delta), squeeze / np.linalg.norm(squeeze), atol=1e-12)
+    holder = HandoverController((0.0, 0.3, 1.0), HandoverConfig(force_baseline=(0.0, 0.0, 0.0), grip_yield_damping=None))
+    t = _to_grip(holder, gripper, velocity=True)
+    out = holder.step(t, None, gripper, squeeze)
+    assert holder.phase is Phase.GRIP and np.allclose(out.delta, 0.0)
+    servo = _controller()
+    t = _to_grip(servo, gripper, velocity=False)
+    out = servo.step(t, None, gripper, squeeze)
+    assert servo.phase is Phase.GRIP and np.allclose(out.delta, 0.0)  # automatic mode: the set-point holds
+    with pytest.raises(ValueError, match="grip_yield_damping"):
+        HandoverConfig(grip_yield_damping=0.0)
+
+
 def test_velocity_mode_slows_the_set_point_with_the_perceived_separation() -> None:
     # speed and separation monitoring: at most separation_gain x distance, never under separation_floor
     ctl = _controller()

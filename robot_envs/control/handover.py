@@ -155,6 +155,11 @@ class HandoverConfig:
         (m). The arm trails its set-point by a few cm (the sag under gravity, about 0.3 s of motion); an agent that
         keeps commanding into the edge of the workspace or an obstacle would otherwise integrate the set-point away
         without bound
+    :param grip_yield_damping: Velocity mode only: while the fingers close (GRIP), the set-point follows the contact
+        force at force / this (N s/m, at most ``yield_max_speed``), so that the wrist centres on a cup the fingers
+        meet off-centre instead of pushing it against the operator's hand (a fast arrival closes with the cup up to
+        ``grasp_tolerance`` off the fingers' midline, and the closing finger then meets a held cup: 34 N on the
+        wrist within 0.25 s). ``None``: hold, as the other modes do
     :param touch_zone: The touch-down is expected on the last leg, or once the gripper is within
         ``place_height + touch_zone`` of the target (m): a cup gripped lower than estimated meets the table
         before the last leg
@@ -201,6 +206,7 @@ class HandoverConfig:
     separation_floor: float = 0.01
     contact_speed: float = 0.01
     setpoint_lead: float = 0.1
+    grip_yield_damping: float | None = 50.0
 
     def __post_init__(self) -> None:
         check_int("baseline_ticks", self.baseline_ticks, minimum=1)
@@ -223,6 +229,8 @@ class HandoverConfig:
         check_positive("setpoint_lead", self.setpoint_lead, "distance in metres")
         if self.separation_gain is not None:
             check_positive("separation_gain", self.separation_gain, "gain in 1/s (or None)")
+        if self.grip_yield_damping is not None:
+            check_positive("grip_yield_damping", self.grip_yield_damping, "damping in N s/m (or None)")
         for name in ("press_after", "press_distance"):
             check_non_negative(name, getattr(self, name))
         for name in ("load_time", "probe_distance", "pull_time", "retreat_distance", "touch_zone", "yield_lead"):
@@ -373,6 +381,7 @@ class HandoverController:
         self._free_since: float | None = None  # since when Fz is quiet in HAND_BACK
         self._opened = False  # HAND_BACK: the fingers have let the cup go
         self._pressed = 0.0  # how far CONTACT has pressed on (m)
+        self._velocity = False  # whether an agent has set the set-point's velocity in this handover (velocity mode)
         self._frame = np.eye(3)  # the servo's axes in the world (columns)
         self._origin = np.zeros(3)  # and its origin
 
@@ -490,11 +499,17 @@ class HandoverController:
             fz = None if contact is None else float(contact @ fz_dir)
         elif self.phase in _PRE_GRIP:
             assert contact is not None and fz is not None
+            self._velocity = self._velocity or displacement is not None
             sp = None if setpoint is None else as_vec3(setpoint, "setpoint")
             delta, note, servo_out = self._pre_grip(t, object_pos, gripper, contact, flags, displacement, sp)
         elif self.phase is Phase.GRIP:
             if gripper_closed or (gripper_closed is None and t - self._since >= self.config.close_time - 1e-9):
                 self._enter_impedance(t, gripper, "gripper closed on the cup: impedance control zeroes Fz")
+            elif self._velocity and self.config.grip_yield_damping is not None and contact is not None:
+                # the wrist complies while the fingers close: they centre it on the cup rather than push the cup
+                velocity = _capped(contact / self.config.grip_yield_damping, self.config.yield_max_speed)
+                delta = velocity * self.servo.config.dt
+                note = f"fingers closing: the wrist yields to {np.linalg.norm(contact):.1f} N"
         elif self.phase is Phase.IMPEDANCE:
             assert contact is not None and fz is not None
             delta, note = self._impedance(t, gripper, contact, fz)
