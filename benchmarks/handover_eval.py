@@ -18,7 +18,9 @@ A cell is (controller, operator behaviour, condition). The behaviours are
 the task's default episode (camera, cup and objects in view; everything else the env's default). A controller is
 ``scripted`` (the stepped servo's automatic mode, Eq. 7, on the env's own episode) or a training run's folder (its
 ``model.zip`` and ``training.json``, as ``benchmarks.handover_rl train`` writes them; the agent acts
-deterministically). Seeds 1000.. are never used in training.
+deterministically: the mean action on the noisy layers' mean weights) or such a folder with ``+sampled`` appended
+(the agent acts as in training: the noisy layers' noise drawn at the episode's start and every ``n_steps``, the
+Gaussian action sampled; seeded by the episode's seed). Seeds 1000.. are never used in training.
 
 Every episode is appended to ``OUT/episodes.jsonl`` as it ends, with the index of its run's provenance in
 ``OUT/runs.json``; a run skips the cells' seeds already there, so an interrupted run goes on where it stopped and
@@ -55,6 +57,8 @@ from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS = Path(__file__).resolve().parent / "results" / "handover_eval"
 SCRIPTED = "scripted"
+#: Appended to a run's folder: the agent samples its actions as in training (:func:`run_episode`)
+SAMPLED = "+sampled"
 DEFAULT_CONDITION = "right"
 #: What the RL agents must reach on the default scene with the on-cue operator
 RL_TARGET = {"success_rate": 0.95, "time_to_grasp_ratio": 0.8}
@@ -86,32 +90,43 @@ def make_env(task: str, condition: str) -> HandoverEnvBase:
     return CupHandoverEnv(CupHandoverEnvConfig(episode=episode))
 
 
+def agent_folder(controller: str) -> tuple[Path, bool]:
+    """An agent controller's run folder and whether it samples its actions (``+sampled``)."""
+    sampled = controller.endswith(SAMPLED)
+    return Path(controller[: -len(SAMPLED)] if sampled else controller), sampled
+
+
 def controller_name(controller: str) -> str:
-    """``scripted``, or an agent's label from its run folder: ``NoisyPPO v1_noisy_ppo (seed 0)``."""
+    """``scripted``, or an agent's label from its run folder: ``NoisyPPO v1_noisy_ppo (seed 0)``, ``..., sampled``."""
     if controller == SCRIPTED:
         return SCRIPTED
-    folder = Path(controller)
+    folder, sampled = agent_folder(controller)
     _, training = _load_training(folder)
     algo = (training or {}).get("algo", "noisy_a3c")
     seed = f" (seed {training['seed']})" if training and "seed" in training else ""
-    return f"{ALGO_NAMES.get(algo, algo)} {folder.name}{seed}"
+    return f"{ALGO_NAMES.get(algo, algo)} {folder.name}{seed}" + (", sampled" if sampled else "")
 
 
 def check_controller(controller: str) -> None:
-    """A ValueError unless ``controller`` is ``scripted`` or a folder with a ``model.zip``."""
-    if controller != SCRIPTED and not (Path(controller) / "model.zip").is_file():
-        raise ValueError(f"controller {controller!r} is neither 'scripted' nor a training run's folder with a model.zip")
+    """A ValueError unless ``controller`` is ``scripted`` or a folder with a ``model.zip`` (``+sampled`` appended or not)."""
+    if controller != SCRIPTED and not (agent_folder(controller)[0] / "model.zip").is_file():
+        raise ValueError(
+            f"controller {controller!r} is neither 'scripted' nor a training run's folder with a model.zip "
+            f"(optionally followed by {SAMPLED!r})"
+        )
 
 
-def run_episode(env: HandoverEnvBase, model: Any | None, seed: int, behaviour: str) -> dict[str, Any]:
+def run_episode(env: HandoverEnvBase, model: Any | None, seed: int, behaviour: str, sampled: bool = False) -> dict[str, Any]:
     """
-    One seeded episode of ``env``: the scripted controller when ``model`` is ``None``, else the agent's
-    deterministic actions.
+    One seeded episode of ``env``: the scripted controller when ``model`` is ``None``, else the agent's actions.
 
     :param env: The task's env
     :param model: A loaded SB3 model, or ``None``
     :param seed: The episode's seed
     :param behaviour: The operator's behaviour
+    :param sampled: The agent acts as in training: noise drawn at the start and every ``n_steps`` steps (as a
+        rollout draws it), actions sampled from the policy's distribution, all seeded by ``seed``. ``False``: the
+        mean action on the mean weights
     """
     t0 = time.perf_counter()
     obs, _ = env.reset(seed=seed, options={"operator": behaviour})
@@ -121,11 +136,17 @@ def run_episode(env: HandoverEnvBase, model: Any | None, seed: int, behaviour: s
         while not episode.done:
             episode.tick(None)
     else:
-        done = False
+        if sampled:
+            model.set_random_seed(seed)
+        redraw = int(getattr(model, "n_steps", 0)) if sampled else 0
+        done, steps = False, 0
         while not done:
-            action, _ = model.predict(obs, deterministic=True)
+            if sampled and hasattr(model.policy, "sample_noise") and (steps == 0 or (redraw and steps % redraw == 0)):
+                model.policy.sample_noise()
+            action, _ = model.predict(obs, deterministic=not sampled)
             obs, _, terminated, truncated, _ = env.step(action)
             done = terminated or truncated
+            steps += 1
     return episode_row(episode, seed, behaviour, time.perf_counter() - t0)
 
 
@@ -135,19 +156,20 @@ class Runner:
     def __init__(self, task: str) -> None:
         self.task = task
         self.envs: dict[str, HandoverEnvBase] = {}
-        self.models: dict[str, Any] = {}
+        self.models: dict[Path, Any] = {}
 
     def __call__(self, controller: str, condition: str, seed: int, behaviour: str) -> dict[str, Any]:
         if condition not in self.envs:
             self.envs[condition] = make_env(self.task, condition)
-        model = None
+        model, sampled = None, False
         if controller != SCRIPTED:
-            if controller not in self.models:
-                _, training = _load_training(Path(controller))
+            folder, sampled = agent_folder(controller)
+            if folder not in self.models:
+                _, training = _load_training(folder)
                 algo = (training or {}).get("algo", "noisy_a3c")
-                self.models[controller] = algo_class(algo).load(Path(controller) / "model.zip", device="cpu")
-            model = self.models[controller]
-        row = run_episode(self.envs[condition], model, seed, behaviour)
+                self.models[folder] = algo_class(algo).load(folder / "model.zip", device="cpu")
+            model = self.models[folder]
+        row = run_episode(self.envs[condition], model, seed, behaviour, sampled)
         return {"controller": controller, "condition": condition, **row}
 
     def close(self) -> None:
@@ -456,7 +478,12 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     p_run = sub.add_parser("run", help="run the cells' missing episodes, then report")
-    p_run.add_argument("--controllers", nargs="+", default=[SCRIPTED], help="'scripted' and training runs' folders")
+    p_run.add_argument(
+        "--controllers",
+        nargs="+",
+        default=[SCRIPTED],
+        help=f"'scripted' and training runs' folders (deterministic), a folder with {SAMPLED!r} appended: sampled actions",
+    )
     p_run.add_argument(
         "--behaviours", nargs="+", default=list(OPERATOR_BEHAVIOURS), help=f"accepted: {', '.join(OPERATOR_BEHAVIOURS)}"
     )

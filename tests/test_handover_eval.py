@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -146,3 +147,51 @@ def test_rerun_runs_the_cells_again_and_keeps_their_earlier_episodes(tmp_path, m
     ]
     old = [json.loads(line) for line in (tmp_path / "episodes.superseded.jsonl").read_text().splitlines()]
     assert sorted((r["behaviour"], r["seed"], r["run"]) for r in old) == [("pull_back", 1000, 0), ("pull_back", 1001, 0)]
+
+
+def test_a_sampled_agent_is_seeded_and_draws_its_noise_as_a_rollout_does(monkeypatch):
+    import benchmarks.handover_eval as he
+
+    assert he.agent_folder("runs/a+sampled") == (Path("runs/a"), True)
+    assert he.agent_folder("runs/a") == (Path("runs/a"), False)
+    with pytest.raises(ValueError, match=r"\+sampled"):
+        he.check_controller("no/such/run+sampled")
+    monkeypatch.setattr(he, "episode_row", lambda episode, seed, behaviour, wall: {"seed": seed})
+
+    class Env:
+        def reset(self, seed: int, options: dict) -> tuple:
+            self.episode, self.steps = object(), 0
+            return 0, {}
+
+        def step(self, action: int) -> tuple:
+            self.steps += 1
+            return 0, 0.0, self.steps == 5, False, {}
+
+    class Policy:
+        def __init__(self) -> None:
+            self.draws: list[int] = []
+
+        def sample_noise(self) -> None:
+            self.draws.append(model.calls)
+
+    class Model:
+        n_steps = 2
+
+        def __init__(self) -> None:
+            self.policy, self.seeds, self.modes, self.calls = Policy(), [], [], 0
+
+        def set_random_seed(self, seed: int) -> None:
+            self.seeds.append(seed)
+
+        def predict(self, obs: int, deterministic: bool) -> tuple:
+            self.modes.append(deterministic)
+            self.calls += 1
+            return 0, None
+
+    model = Model()
+    he.run_episode(Env(), model, 1007, "on_cue", sampled=True)
+    assert model.seeds == [1007] and model.modes == [False] * 5
+    assert model.policy.draws == [0, 2, 4]  # at the start and every n_steps, before the step's action
+    model = Model()
+    he.run_episode(Env(), model, 1007, "on_cue")
+    assert model.seeds == [] and model.modes == [True] * 5 and model.policy.draws == []
