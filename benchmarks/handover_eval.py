@@ -138,10 +138,12 @@ def run_episode(env: HandoverEnvBase, model: Any | None, seed: int, behaviour: s
     else:
         if sampled:
             model.set_random_seed(seed)
-        redraw = int(getattr(model, "n_steps", 0)) if sampled else 0
+        # a noisy policy draws its noise at the start and every n_steps (a model without n_steps: at the start only)
+        draws = sampled and hasattr(model.policy, "sample_noise")
+        redraw = int(getattr(model, "n_steps", 0))
         done, steps = False, 0
         while not done:
-            if sampled and hasattr(model.policy, "sample_noise") and (steps == 0 or (redraw and steps % redraw == 0)):
+            if draws and (steps == 0 or (redraw > 0 and steps % redraw == 0)):
                 model.policy.sample_noise()
             action, _ = model.predict(obs, deterministic=not sampled)
             obs, _, terminated, truncated, _ = env.step(action)
