@@ -1,7 +1,7 @@
 """Parallel learners: env steps/s, and env steps and wall-clock to the reward threshold, K = 1 and 2.
 
-Each task runs with its packaged YAML block and the ``improved-indep`` preset (the averaged-gradient
-variant of the paper), once per learner layout, in one run:
+Each task runs with its packaged YAML block and a preset (``--preset``; ``improved-indep`` by default, the
+averaged-gradient variant of the paper; each layout sets the update), once per learner layout, in one run:
 
     python -m benchmarks.scaling                                   # CartPole-v1, seeds 100-104
     python -m benchmarks.scaling --tasks CartPole-v1 LunarLander-v3 --threshold LunarLander-v3=0
@@ -13,6 +13,9 @@ Layouts (one change a row from K=1):
   package's default, ``worker_envs="split"``): an update sees the same batch as K=1's;
 - ``K=2 averaged, copy``: two learners, each on a copy of all the envs (the paper's layout: the global
   batch doubles, the hyperparameters stay those of one learner);
+- ``K=2 averaged, copy, n_steps/2``: copies, each learner running half the block's ``n_steps``;
+- ``K=2 averaged, copy, lr x2`` / ``lr x1.41``: copies with the learning rate following the doubled
+  global batch (the linear and the square-root rules);
 - ``K=2 async, split`` / ``K=2 async, copy``: the same with Hogwild updates (the original A3C).
 
 Measured:
@@ -21,7 +24,8 @@ Measured:
 - time to threshold: wall-clock (start-up and evaluation included) and global env steps until the
   greedy policy's mean return over 10 evaluation episodes (10 envs stepped together) reaches the
   threshold (the env's registered one unless ``--threshold`` says otherwise), evaluated every
-  ``--eval-every`` global steps.
+  ``--eval-every`` global steps; also the start-up (building the model and starting the learner
+  processes, until the first env step) and the seconds after it.
 
 Writes benchmarks/results/scaling.{json,md}; ``--report`` rewrites them from the JSON, training nothing.
 """
@@ -43,6 +47,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from sb3_noisy_a3c.common.envs import required_reward_threshold
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import build_model
+from sb3_noisy_a3c.presets import PRESETS
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 PRESET = "improved-indep"
@@ -53,6 +58,9 @@ CONFIGS: dict[str, dict[str, Any]] = {
     # copies, each learner running 1/K of the rollout's steps: the global batch of K=1 again, in fewer
     # vectorised steps per learner, with a shorter n-step horizon (n_steps // 2)
     "K=2 averaged, copy, n_steps/2": {"n_workers": 2, "update": "averaged", "worker_envs": "copy", "n_steps": 0.5},
+    # copies with the learning rate following the global batch (x2: the linear rule; x1.41: the square-root rule)
+    "K=2 averaged, copy, lr x2": {"n_workers": 2, "update": "averaged", "worker_envs": "copy", "lr_scale": 2.0},
+    "K=2 averaged, copy, lr x1.41": {"n_workers": 2, "update": "averaged", "worker_envs": "copy", "lr_scale": 2**0.5},
     "K=2 async, split": {"n_workers": 2, "update": "async", "worker_envs": "split"},
     "K=2 async, copy": {"n_workers": 2, "update": "async", "worker_envs": "copy"},
 }
@@ -62,17 +70,30 @@ CHANGES: dict[str, str] = {
     "K=2 averaged, split": "two learners averaging gradients, each on half of the envs",
     "K=2 averaged, copy": "each learner on a copy of all the envs (global batch x2)",
     "K=2 averaged, copy, n_steps/2": "copies, each learner running half the block's n_steps (global batch of K=1)",
+    "K=2 averaged, copy, lr x2": "copies, the learning rate x2 (the linear rule for a batch x2)",
+    "K=2 averaged, copy, lr x1.41": "copies, the learning rate x1.41 (the square-root rule for a batch x2)",
     "K=2 async, split": "Hogwild updates instead of averaged ones, each learner on half of the envs",
     "K=2 async, copy": "each Hogwild learner on a copy of all the envs",
 }
 
 
-def _model(task: str, config: dict[str, Any], seed: int) -> Any:
+def _scaled(rate: Any, factor: float) -> Any:
+    """A learning rate (a float or SB3's schedule of the remaining progress) times ``factor``."""
+    if callable(rate):
+        return lambda progress_remaining: factor * rate(progress_remaining)
+    return factor * rate
+
+
+def _model(task: str, config: dict[str, Any], seed: int, preset: str = PRESET) -> Any:
     config = dict(config)
-    if isinstance(config.get("n_steps"), float):  # a fraction of the block's n_steps
-        block, _ = build_model(task, PRESET, seed)
-        config["n_steps"] = max(1, round(block.n_steps * config["n_steps"]))
-    model, _ = build_model(task, PRESET, seed, overrides=config)
+    scale = config.pop("lr_scale", None)
+    if isinstance(config.get("n_steps"), float) or scale is not None:
+        block, _ = build_model(task, preset, seed)
+        if isinstance(config.get("n_steps"), float):  # a fraction of the block's n_steps
+            config["n_steps"] = max(1, round(block.n_steps * config["n_steps"]))
+        if scale is not None:  # the block's learning rate (or schedule) times the factor
+            config["learning_rate"] = _scaled(block.learning_rate, scale)
+    model, _ = build_model(task, preset, seed, overrides=config)
     return model
 
 
@@ -92,9 +113,9 @@ class _Clock(BaseCallback):
         return True
 
 
-def throughput(task: str, config: dict[str, Any], seed: int, steps: int) -> dict[str, float]:
+def throughput(task: str, config: dict[str, Any], seed: int, steps: int, preset: str = PRESET) -> dict[str, float]:
     """Global env steps per second once the learners run (no evaluation)."""
-    model = _model(task, config, seed)
+    model = _model(task, config, seed, preset)
     clock = _Clock()
     start = time.perf_counter()
     model.learn(steps, callback=clock)
@@ -110,8 +131,12 @@ class _GlobalStepEval(EvalCallback):
         super().__init__(eval_env, eval_freq=1, **kwargs)
         self.every = every
         self.next_eval = every
+        #: ``time.perf_counter()`` at the first env step: the learners have started
+        self.first_step: float | None = None
 
     def _on_step(self) -> bool:
+        if self.first_step is None:
+            self.first_step = time.perf_counter()
         if self.num_timesteps < self.next_eval:
             return True
         self.next_eval += self.every
@@ -119,11 +144,11 @@ class _GlobalStepEval(EvalCallback):
 
 
 def time_to_threshold(
-    task: str, config: dict[str, Any], seed: int, budget: int, threshold: float, every: int
+    task: str, config: dict[str, Any], seed: int, budget: int, threshold: float, every: int, preset: str = PRESET
 ) -> dict[str, Any]:
     """Wall-clock and global env steps until the greedy policy's evaluation reaches ``threshold``."""
     start = time.perf_counter()  # building the model and starting the learners count
-    model = _model(task, config, seed)
+    model = _model(task, config, seed, preset)
     evaluation = _GlobalStepEval(
         every,
         make_vec_env(task, n_envs=10, seed=seed + 5000),
@@ -134,10 +159,14 @@ def time_to_threshold(
     model.learn(budget, callback=evaluation)
     wall = time.perf_counter() - start
     reached = evaluation.best_mean_reward >= threshold
+    startup = (evaluation.first_step or start) - start
     return {
         "seed": seed,
         "reached": reached,
         "seconds": wall if reached else None,
+        # building the model and starting the learner processes, until the first env step
+        "startup_s": startup,
+        "seconds_after_startup": wall - startup if reached else None,
         "steps": model.num_timesteps if reached else None,
         "best_eval": float(evaluation.best_mean_reward),
         "wall_s": wall,
@@ -173,14 +202,21 @@ def report(record: dict[str, Any]) -> str:
             f"## {task} (threshold {entry['threshold']:g}; {entry['n_envs']} envs x {entry['n_steps']} steps in all)",
             "",
             "| layout | what it changes | env steps/s | ratio to K=1 | reached | median env steps to threshold | "
-            "ratio to K=1 | median seconds to threshold | ratio to K=1 |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "ratio to K=1 | median seconds to threshold | ratio to K=1 | median start-up s | "
+            "median seconds after start-up | ratio to K=1 |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for name, r in results.items():
+            # runs measured before the start-up was recorded have no start-up columns
+            startup = "-" if r.get("median_startup_s") is None else f"{r['median_startup_s']:.1f}"
+            timed = "median_startup_s" in r and "median_startup_s" in base
+            after = _fmt(r["median_seconds_after_startup"], ".1f") if timed else "-"
+            after_ratio = _ratio(r, base, "median_seconds_after_startup") if timed else "-"
             lines.append(
                 f"| {name} | {CHANGES[name]} | {r['steps_per_s']:,.0f} | {r['steps_per_s'] / base['steps_per_s']:.2f} | "
                 f"{r['reached']}/{len(r['runs'])} | {_fmt(r['median_steps'], ',.0f')} | {_ratio(r, base, 'median_steps')} | "
-                f"{_fmt(r['median_seconds'], '.1f')} | {_ratio(r, base, 'median_seconds')} |"
+                f"{_fmt(r['median_seconds'], '.1f')} | {_ratio(r, base, 'median_seconds')} | {startup} | "
+                f"{after} | {after_ratio} |"
             )
         lines += ["", "Per seed (env steps / seconds to threshold, or the best evaluation when not reached):", ""]
         lines += ["| layout | " + " | ".join(f"seed {s}" for s in record["seeds"]) + " |"]
@@ -201,6 +237,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tasks", nargs="+", default=["CartPole-v1"], help="env ids with a packaged YAML block")
     parser.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102, 103, 104])
     parser.add_argument("--layouts", nargs="+", default=list(CONFIGS), choices=list(CONFIGS), metavar="LAYOUT")
+    parser.add_argument(
+        "--preset",
+        default=PRESET,
+        choices=sorted(PRESETS),
+        help="the variant (its update is each layout's: with one learner, A2C's)",
+    )
     parser.add_argument("--throughput-steps", type=int, default=100_000)
     parser.add_argument("--budget", type=int, default=300_000, help="max global env steps per threshold run")
     parser.add_argument("--eval-every", type=int, default=8192, help="global env steps between evaluations")
@@ -231,7 +273,7 @@ def main(argv: list[str] | None = None) -> None:
     record: dict[str, Any] = {
         "provenance": provenance(),
         "command": "python -m benchmarks.scaling " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "preset": PRESET,
+        "preset": args.preset,
         "seeds": args.seeds,
         "budget": args.budget,
         "eval_every": args.eval_every,
@@ -240,12 +282,15 @@ def main(argv: list[str] | None = None) -> None:
     }
     for task in args.tasks:
         threshold = thresholds.get(task, required_reward_threshold(task))
-        probe = _model(task, {"n_workers": 1}, args.seeds[0])
+        probe = _model(task, {"n_workers": 1}, args.seeds[0], args.preset)
         entry: dict[str, Any] = {"threshold": threshold, "n_envs": probe.n_envs, "n_steps": probe.n_steps, "results": {}}
         for name in args.layouts:
             config = CONFIGS[name]
-            speed = throughput(task, config, args.seeds[0], args.throughput_steps)
-            runs = [time_to_threshold(task, config, seed, args.budget, threshold, args.eval_every) for seed in args.seeds]
+            speed = throughput(task, config, args.seeds[0], args.throughput_steps, args.preset)
+            runs = [
+                time_to_threshold(task, config, seed, args.budget, threshold, args.eval_every, args.preset)
+                for seed in args.seeds
+            ]
             seconds = [r["seconds"] for r in runs if r["reached"]]
             steps = [r["steps"] for r in runs if r["reached"]]
             entry["results"][name] = {
@@ -256,6 +301,10 @@ def main(argv: list[str] | None = None) -> None:
                 "reached": len(seconds),
                 "median_seconds": statistics.median(seconds) if seconds else None,
                 "median_steps": statistics.median(steps) if steps else None,
+                "median_startup_s": statistics.median(r["startup_s"] for r in runs),
+                "median_seconds_after_startup": (
+                    statistics.median(r["seconds_after_startup"] for r in runs if r["reached"]) if seconds else None
+                ),
             }
             r = entry["results"][name]
             print(
