@@ -14,8 +14,8 @@ Layouts (one change a row from K=1):
 - ``K=2 averaged, copy``: two learners, each on a copy of all the envs (the paper's layout: the global
   batch doubles, the hyperparameters stay those of one learner);
 - ``K=2 averaged, copy, n_steps/2``: copies, each learner running half the block's ``n_steps``;
-- ``K=2 averaged, copy, lr x2`` / ``lr x1.41``: copies with the learning rate following the doubled
-  global batch (the linear and the square-root rules);
+- ``K=2 averaged, copy, lr linear`` / ``lr sqrt``: copies with the learning rate following the doubled
+  global batch (``lr_scaling``: the linear and the square-root rules);
 - ``K=2 async, split`` / ``K=2 async, copy``: the same with Hogwild updates (the original A3C).
 
 Measured:
@@ -58,9 +58,9 @@ CONFIGS: dict[str, dict[str, Any]] = {
     # copies, each learner running 1/K of the rollout's steps: the global batch of K=1 again, in fewer
     # vectorised steps per learner, with a shorter n-step horizon (n_steps // 2)
     "K=2 averaged, copy, n_steps/2": {"n_workers": 2, "update": "averaged", "worker_envs": "copy", "n_steps": 0.5},
-    # copies with the learning rate following the global batch (x2: the linear rule; x1.41: the square-root rule)
-    "K=2 averaged, copy, lr x2": {"n_workers": 2, "update": "averaged", "worker_envs": "copy", "lr_scale": 2.0},
-    "K=2 averaged, copy, lr x1.41": {"n_workers": 2, "update": "averaged", "worker_envs": "copy", "lr_scale": 2**0.5},
+    # copies with the learning rate following the global batch (lr_scaling: x2 linear, x1.41 square root)
+    "K=2 averaged, copy, lr linear": {"n_workers": 2, "update": "averaged", "worker_envs": "copy", "lr_scaling": "linear"},
+    "K=2 averaged, copy, lr sqrt": {"n_workers": 2, "update": "averaged", "worker_envs": "copy", "lr_scaling": "sqrt"},
     "K=2 async, split": {"n_workers": 2, "update": "async", "worker_envs": "split"},
     "K=2 async, copy": {"n_workers": 2, "update": "async", "worker_envs": "copy"},
 }
@@ -70,29 +70,18 @@ CHANGES: dict[str, str] = {
     "K=2 averaged, split": "two learners averaging gradients, each on half of the envs",
     "K=2 averaged, copy": "each learner on a copy of all the envs (global batch x2)",
     "K=2 averaged, copy, n_steps/2": "copies, each learner running half the block's n_steps (global batch of K=1)",
-    "K=2 averaged, copy, lr x2": "copies, the learning rate x2 (the linear rule for a batch x2)",
-    "K=2 averaged, copy, lr x1.41": "copies, the learning rate x1.41 (the square-root rule for a batch x2)",
+    "K=2 averaged, copy, lr linear": "copies, the learning rate x2 for the batch x2 (`lr_scaling='linear'`)",
+    "K=2 averaged, copy, lr sqrt": "copies, the learning rate x1.41 for the batch x2 (`lr_scaling='sqrt'`)",
     "K=2 async, split": "Hogwild updates instead of averaged ones, each learner on half of the envs",
     "K=2 async, copy": "each Hogwild learner on a copy of all the envs",
 }
 
 
-def _scaled(rate: Any, factor: float) -> Any:
-    """A learning rate (a float or SB3's schedule of the remaining progress) times ``factor``."""
-    if callable(rate):
-        return lambda progress_remaining: factor * rate(progress_remaining)
-    return factor * rate
-
-
 def _model(task: str, config: dict[str, Any], seed: int, preset: str = PRESET) -> Any:
     config = dict(config)
-    scale = config.pop("lr_scale", None)
-    if isinstance(config.get("n_steps"), float) or scale is not None:
+    if isinstance(config.get("n_steps"), float):  # a fraction of the block's n_steps
         block, _ = build_model(task, preset, seed)
-        if isinstance(config.get("n_steps"), float):  # a fraction of the block's n_steps
-            config["n_steps"] = max(1, round(block.n_steps * config["n_steps"]))
-        if scale is not None:  # the block's learning rate (or schedule) times the factor
-            config["learning_rate"] = _scaled(block.learning_rate, scale)
+        config["n_steps"] = max(1, round(block.n_steps * config["n_steps"]))
     model, _ = build_model(task, preset, seed, overrides=config)
     return model
 

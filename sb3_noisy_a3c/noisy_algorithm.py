@@ -13,9 +13,11 @@ from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import RolloutBufferSamples
+from stable_baselines3.common.utils import update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_noisy_a3c.common.validation import check_choice
+from sb3_noisy_a3c.parallel.common import LR_SCALINGS, lr_factor
 from sb3_noisy_a3c.policies import NoiseDraw, NoisyActorCriticPolicy
 
 NOISE_RESAMPLE: tuple[str, ...] = ("rollout", "step")
@@ -47,6 +49,9 @@ class NoisyAlgorithmMixin:
     logger: Any
     observation_space: spaces.Space
     noise_resample: str
+    lr_scaling: str
+    lr_schedule: Any
+    _current_progress_remaining: float
     rollout_buffer: RolloutBuffer
     device: th.device
     #: Whether ``train`` evaluates each sample under its own step's noise (:meth:`_rollout_batches`)
@@ -57,6 +62,24 @@ class NoisyAlgorithmMixin:
     def _init_noise_options(self, noise_resample: str) -> None:
         check_choice("noise_resample", noise_resample, NOISE_RESAMPLE)
         self.noise_resample = noise_resample
+
+    def _init_lr_scaling(self, lr_scaling: str) -> None:
+        check_choice("lr_scaling", lr_scaling, LR_SCALINGS)
+        self.lr_scaling = lr_scaling
+
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
+        """SB3's schedule, times :func:`~sb3_noisy_a3c.parallel.common.lr_factor` while averaged learners
+        on copies of the envs run (the rate follows the global batch, ``lr_scaling``)."""
+        # a model saved before lr_scaling existed keeps the rate of one learner
+        parallel = getattr(self, "_parallel", None)  # NoisyRecurrentPPO runs one learner
+        factor = lr_factor(getattr(self, "lr_scaling", "none"), getattr(parallel, "batch_factor", 1))
+        if factor == 1.0:
+            super()._update_learning_rate(optimizers)  # type: ignore[misc]
+            return
+        rate = factor * self.lr_schedule(self._current_progress_remaining)
+        self.logger.record("train/learning_rate", rate)
+        for optimizer in optimizers if isinstance(optimizers, list) else [optimizers]:
+            update_learning_rate(optimizer, rate)
 
     def _get_policy_from_name(self, policy_name: str) -> type[BasePolicy]:
         if policy_name in self.policy_aliases:

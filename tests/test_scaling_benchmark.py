@@ -32,15 +32,10 @@ def test_a_small_run_writes_the_tables_and_the_report_rewrites_them(tmp_path):
     assert (tmp_path / "scaling.md").read_text() == text
 
 
-def test_the_lr_layouts_scale_the_blocks_rate_and_its_schedule():
-    block = scaling._model("CartPole-v1", {"n_workers": 1}, 0)
-    scaled = scaling._model("CartPole-v1", scaling.CONFIGS["K=2 averaged, copy, lr x2"], 0)
-    assert scaled.learning_rate == pytest.approx(2 * block.learning_rate)
-    assert scaled.n_workers == 2 and scaled.worker_envs == "copy"
-    lunar = scaling._model("LunarLander-v3", {"n_workers": 1}, 0)  # lin_0.00083: a schedule
-    lunar_scaled = scaling._model("LunarLander-v3", scaling.CONFIGS["K=2 averaged, copy, lr x1.41"], 0)
-    for progress in (1.0, 0.5, 0.1):
-        assert lunar_scaled.lr_schedule(progress) == pytest.approx(2**0.5 * lunar.lr_schedule(progress))
+def test_the_lr_layouts_ask_for_the_packages_rule():
+    for name, rule in (("K=2 averaged, copy, lr linear", "linear"), ("K=2 averaged, copy, lr sqrt", "sqrt")):
+        model = scaling._model("CartPole-v1", scaling.CONFIGS[name], 0)
+        assert (model.n_workers, model.update, model.worker_envs, model.lr_scaling) == (2, "averaged", "copy", rule)
 
 
 @pytest.mark.parametrize(

@@ -98,6 +98,10 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         averaged update sees the same ``n_steps * n_envs`` samples as one learner's) or ``"auto"``
         (split when the envs can be split evenly, else copy). On CartPole-v1 here neither made two
         learners reach the threshold sooner than one (docs/modules/parallel.md, "Splitting the envs")
+    :param lr_scaling: How the learning rate follows the global batch of ``update="averaged"`` learners
+        on copies of the envs (K times one learner's): ``"none"`` (the paper's: the rate of one learner),
+        ``"linear"`` (K times the rate) or ``"sqrt"`` (sqrt(K) times). A split's batch is one learner's and
+        a Hogwild learner steps on its own rollout: neither is scaled. Measured in docs/modules/parallel.md
     :param pipeline: Overlap env stepping with the forward passes when the env steps in two groups
         (:func:`~sb3_noisy_a3c.make_atari_vec_env`'s default), acting for one group while the other
         steps; the rollout then uses half the torch threads (see :mod:`sb3_noisy_a3c.a3c.pipeline`)
@@ -151,6 +155,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         update: str = "averaged",
         worker_threads: int | None = None,
         worker_envs: str = "copy",
+        lr_scaling: str = "none",
         pipeline: bool = True,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
@@ -203,6 +208,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         self.worker_threads = worker_threads
         check_choice("worker_envs", worker_envs, WORKER_ENVS)
         self.worker_envs = worker_envs
+        self._init_lr_scaling(lr_scaling)
         self.pipeline = pipeline
         self._parallel: ParallelContext | None = None  # the running parallel mechanism, if any (never saved)
         #: After averaged training: the weights checksum of every replica, by rank (all equal)

@@ -94,11 +94,15 @@ class AveragedContext:
     :param rank: This learner's rank (0 logs, runs callbacks and saves)
     :param world: Number of learners
     :param n_statistics: Scalars averaged with every gradient message (the algorithm's ``gradient_statistics``)
+    :param episode_slots: Finished episodes each learner can send inside one gradient message
+    :param batch_factor: Learners' rollouts per averaged update relative to one learner's batch: the
+        world size for copies of the envs, 1 for a split (what ``lr_scaling`` follows)
     """
 
-    def __init__(self, rank: int, world: int, n_statistics: int = 0, episode_slots: int = 0) -> None:
+    def __init__(self, rank: int, world: int, n_statistics: int = 0, episode_slots: int = 0, batch_factor: int = 1) -> None:
         self.rank = rank
         self.world = world
+        self.batch_factor = batch_factor
         self.n_statistics = n_statistics
         #: Finished episodes (``r``, ``l``, ``t``) each learner sends inside every gradient message;
         #: more wait for the next message, and episodes with other keys go by ``all_gather_object``
@@ -233,12 +237,14 @@ def _callbacks(ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool
     return CallbackList(items)
 
 
-def _context(model: ParallelAlgorithm, rank: int, world: int) -> AveragedContext:
+def _context(model: ParallelAlgorithm, rank: int, world: int, split: bool = False) -> AveragedContext:
     # one rollout ends at most one episode per env and step; the learners agree on the largest count
     # (under torchrun each process built its own model), so that every message has the same size
     slots = th.tensor([model.n_steps * model.n_envs], dtype=th.int64)
     dist.all_reduce(slots, op=dist.ReduceOp.MAX)
-    return AveragedContext(rank, world, len(model.gradient_statistics), int(slots.item()))
+    # a split's averaged batch is the one learner's settings describe; copies average K of them
+    factor = 1 if split else world
+    return AveragedContext(rank, world, len(model.gradient_statistics), int(slots.item()), factor)
 
 
 def _run_rank(model: ParallelAlgorithm, ctx: AveragedContext, args: LearnArgs) -> None:
@@ -305,7 +311,7 @@ def _worker_main(
         status_queue.put(("ready", rank))
         _join_group(model.device, port, rank, world)
         try:
-            _run_rank(model, _context(model, rank, world), job["args"])
+            _run_rank(model, _context(model, rank, world, split=isinstance(job["env"], list)), job["args"])
         finally:
             dist.destroy_process_group()
     except BaseException as exc:
@@ -403,7 +409,7 @@ def learn_averaged(model: ParallelAlgorithm, args: LearnArgs) -> None:
             own = cloudpickle.loads(shares[0])  # a copy: the caller's envs stay as they were
             own.seed(seed)
             with learner_share(model, own, overrides or {}):
-                _run_rank(model, _context(model, 0, world), args)
+                _run_rank(model, _context(model, 0, world, split=True), args)
     except (RuntimeError, ConnectionError) as exc:
         if isinstance(exc, WorkerError):
             raise

@@ -28,6 +28,8 @@ from sb3_noisy_a3c.common.validation import check_choice, check_int
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm
 
 UPDATE_MODES: tuple[str, ...] = ("averaged", "async")
+#: ``lr_scaling`` values: how the learning rate follows an averaged update's global batch
+LR_SCALINGS: tuple[str, ...] = ("none", "linear", "sqrt")
 #: Seeds of worker k: ``seed + k * SEED_STRIDE`` (environments and noise), distinct for every worker
 SEED_STRIDE = 10_007
 #: How long stopping workers may take before they are killed (SIGINT must stop all within 10 s)
@@ -69,6 +71,23 @@ def check_parallel_options(
     check_int("n_workers", n_workers)
     check_choice("update", update, modes)
     check_int("worker_threads", worker_threads, allow_none=True)
+
+
+def lr_factor(scaling: str, batch_factor: int) -> float:
+    """
+    The factor on the learning rate when an update averages ``batch_factor`` learners' batches:
+    1 (``"none"``), ``batch_factor`` (``"linear"``: the step a K-times larger batch affords with
+    SGD, Goyal et al. 2017) or its square root (``"sqrt"``: the gradient noise's scale).
+
+    :param scaling: One of ``LR_SCALINGS``
+    :param batch_factor: The context's ``batch_factor`` (1: nothing to scale)
+    """
+    check_choice("lr_scaling", scaling, LR_SCALINGS)
+    if scaling == "linear":
+        return float(batch_factor)
+    if scaling == "sqrt":
+        return float(batch_factor) ** 0.5
+    return 1.0
 
 
 def base_seed(model: ParallelAlgorithm) -> int:

@@ -118,6 +118,9 @@ class _HogwildStep:
     :param shared_states: The shared optimizer statistics, in the same order
     """
 
+    #: Each worker steps on its own rollout: nothing for ``lr_scaling`` to follow
+    batch_factor = 1
+
     def __init__(
         self, local_optimizer: th.optim.Optimizer, shared_params: Sequence[th.Tensor], shared_states: list[dict]
     ) -> None:

@@ -44,6 +44,11 @@ class Reduced:
 class ParallelContext(Protocol):
     """What an algorithm's ``train()`` calls on ``model._parallel`` (averaged all-reduce or Hogwild)."""
 
+    #: How many learners' rollouts one update's gradient is averaged over, relative to the batch one
+    #: learner's settings describe: K for averaged learners on copies of the envs, 1 for a split (the
+    #: global batch is one learner's) and for Hogwild (each learner steps on its own rollout)
+    batch_factor: int
+
     def reduce_gradients(self, params: Sequence[th.Tensor], statistics: Sequence[float] = ()) -> Reduced:
         """
         Combine the gradients of ``params`` across learners, before clipping.

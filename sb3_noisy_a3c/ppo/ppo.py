@@ -59,6 +59,8 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
     :param worker_envs: ``"split"``, ``"copy"`` or ``"auto"``, as for :class:`~sb3_noisy_a3c.NoisyA3C`.
         A split shares out the minibatches too (``batch_size / K`` per learner, so each averaged
         minibatch gradient is over ``batch_size`` samples), which needs ``batch_size`` to be a multiple of K
+    :param lr_scaling: ``"none"``, ``"linear"`` or ``"sqrt"``: the learning rate of averaged learners on
+        copies of the envs follows their K-times larger minibatches, as for :class:`~sb3_noisy_a3c.NoisyA3C`
     :param kwargs: PPO's keyword arguments (``learning_rate``, ``n_steps``, ``policy_kwargs`` ...)
     """
 
@@ -83,6 +85,7 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         update: str = "averaged",
         worker_threads: int | None = None,
         worker_envs: str = "copy",
+        lr_scaling: str = "none",
         **kwargs: Any,
     ) -> None:
         policy_kwargs = kwargs["policy_kwargs"] = dict(kwargs.get("policy_kwargs") or {})  # not the caller's dict
@@ -95,6 +98,7 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         self.worker_threads = worker_threads
         check_choice("worker_envs", worker_envs, WORKER_ENVS)
         self.worker_envs = worker_envs
+        self._init_lr_scaling(lr_scaling)
         self._parallel: ParallelContext | None = None  # the running parallel mechanism, if any (never saved)
         #: After parallel training: the weights checksum of every replica, by rank (all equal)
         self.replica_checksums: list[str] = []
