@@ -197,7 +197,7 @@ def report(record: dict[str, Any]) -> str:
         ]
         for name, r in results.items():
             # runs measured before the start-up was recorded have no start-up columns
-            startup = "-" if r.get("median_startup_s") is None else f"{r['median_startup_s']:.1f}"
+            startup = f"{r['median_startup_s']:.1f}" if "median_startup_s" in r else "-"
             timed = "median_startup_s" in r and "median_startup_s" in base
             after = _fmt(r["median_seconds_after_startup"], ".1f") if timed else "-"
             after_ratio = _ratio(r, base, "median_seconds_after_startup") if timed else "-"

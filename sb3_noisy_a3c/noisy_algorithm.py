@@ -68,14 +68,11 @@ class NoisyAlgorithmMixin:
         self.lr_scaling = lr_scaling
 
     def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
-        """SB3's schedule, times :func:`~sb3_noisy_a3c.parallel.common.lr_factor` while averaged learners
-        on copies of the envs run (the rate follows the global batch, ``lr_scaling``)."""
+        """SB3's ``_update_learning_rate``, its schedule times :func:`~sb3_noisy_a3c.parallel.common.lr_factor`
+        (1 but while averaged learners on copies of the envs run: the rate follows the global batch, ``lr_scaling``)."""
         # a model saved before lr_scaling existed keeps the rate of one learner
         parallel = getattr(self, "_parallel", None)  # NoisyRecurrentPPO runs one learner
         factor = lr_factor(getattr(self, "lr_scaling", "none"), getattr(parallel, "batch_factor", 1))
-        if factor == 1.0:
-            super()._update_learning_rate(optimizers)  # type: ignore[misc]
-            return
         rate = factor * self.lr_schedule(self._current_progress_remaining)
         self.logger.record("train/learning_rate", rate)
         for optimizer in optimizers if isinstance(optimizers, list) else [optimizers]:

@@ -28,8 +28,10 @@ from sb3_noisy_a3c.common.validation import check_choice, check_int
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm
 
 UPDATE_MODES: tuple[str, ...] = ("averaged", "async")
+#: ``lr_scaling`` values and the power of the batch factor each multiplies the learning rate by
+_LR_EXPONENTS: dict[str, float] = {"none": 0.0, "linear": 1.0, "sqrt": 0.5}
 #: ``lr_scaling`` values: how the learning rate follows an averaged update's global batch
-LR_SCALINGS: tuple[str, ...] = ("none", "linear", "sqrt")
+LR_SCALINGS: tuple[str, ...] = tuple(_LR_EXPONENTS)
 #: Seeds of worker k: ``seed + k * SEED_STRIDE`` (environments and noise), distinct for every worker
 SEED_STRIDE = 10_007
 #: How long stopping workers may take before they are killed (SIGINT must stop all within 10 s)
@@ -83,11 +85,7 @@ def lr_factor(scaling: str, batch_factor: int) -> float:
     :param batch_factor: The context's ``batch_factor`` (1: nothing to scale)
     """
     check_choice("lr_scaling", scaling, LR_SCALINGS)
-    if scaling == "linear":
-        return float(batch_factor)
-    if scaling == "sqrt":
-        return float(batch_factor) ** 0.5
-    return 1.0
+    return float(batch_factor) ** _LR_EXPONENTS[scaling]
 
 
 def base_seed(model: ParallelAlgorithm) -> int:
