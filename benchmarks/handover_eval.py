@@ -16,7 +16,9 @@ A cell is (controller, operator behaviour, condition). The behaviours are
 (:data:`benchmarks.table2.CONDITIONS`: the cameras ``right`` (the default scene), ``left`` and ``oblique``, the
 ``red-cup`` and ``blue-cup``, the black cup with ``look-alikes`` in view, the red cup with red ones), each put into
 the task's default episode (camera, cup and objects in view; everything else the env's default). A controller is
-``scripted`` (the stepped servo's automatic mode, Eq. 7, on the env's own episode) or a training run's folder (its
+``scripted`` (the stepped servo's automatic mode, Eq. 7, on the env's own episode), ``proportional`` (v1 only: the
+velocity toward the observed grasp point, :class:`ProportionalPolicy`, a reference without learning) or a training
+run's folder (its
 ``model.zip`` and ``training.json``, as ``benchmarks.handover_rl train`` writes them; the agent acts
 deterministically: the mean action on the noisy layers' mean weights) or such a folder with ``+sampled`` appended
 (the agent acts as in training: the noisy layers' noise drawn at the episode's start and every ``n_steps``, the
@@ -41,12 +43,15 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from benchmarks.handover_operators import PEAK_LIMIT_N, TARGETS, episode_row, metrics, target_met
 from benchmarks.handover_rl import ENVS, EVAL_SEED, _load_training, algo_class
 from benchmarks.pool import worker_pool
 from benchmarks.table2 import CONDITIONS
 from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, check_behaviour
 from robot_envs.gym_env import (
+    VELOCITY_OBS_LAYOUT,
     CupHandoverEnv,
     CupHandoverEnvConfig,
     CupHandoverVelocityEnv,
@@ -57,6 +62,8 @@ from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS = Path(__file__).resolve().parent / "results" / "handover_eval"
 SCRIPTED = "scripted"
+#: v1 only: the reference velocity policy :class:`ProportionalPolicy` (no learning), within the robot's own limits
+PROPORTIONAL = "proportional"
 #: Appended to a run's folder: the agent samples its actions as in training (:func:`run_episode`)
 SAMPLED = "+sampled"
 DEFAULT_CONDITION = "right"
@@ -90,6 +97,29 @@ def make_env(task: str, condition: str) -> HandoverEnvBase:
     return CupHandoverEnv(CupHandoverEnvConfig(episode=episode))
 
 
+class ProportionalPolicy:
+    """
+    CupHandover-v1's reference policy, without learning: the velocity is the observed error (the pipeline's grasp point
+    minus the grip site, servo axes) divided by ``full_speed_at``, clipped to the action's +-1, and zero while no cup
+    is perceived. It runs straight at the grasp point, and the robot's own limits (separation, the approach funnel,
+    the touch) shape the rest: what the task allows a policy that knows nothing of it.
+
+    :param config: The env's config (the observation's scale)
+    :param full_speed_at: The error (m) at which an axis commands full speed
+    """
+
+    def __init__(self, config: CupHandoverVelocityEnvConfig, full_speed_at: float = 0.02) -> None:
+        self.scale = config.error_scale / full_speed_at
+        self.found = VELOCITY_OBS_LAYOUT["found"][0]
+        self.error = slice(*VELOCITY_OBS_LAYOUT["error"])
+
+    def predict(self, observation: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """SB3's ``predict``: the action for one observation."""
+        if observation[self.found] < 0.5:
+            return np.zeros(3, dtype=np.float32), None
+        return np.clip(observation[self.error] * self.scale, -1.0, 1.0).astype(np.float32), None
+
+
 def agent_folder(controller: str) -> tuple[Path, bool]:
     """An agent controller's run folder and whether it samples its actions (``+sampled``)."""
     sampled = controller.endswith(SAMPLED)
@@ -98,8 +128,8 @@ def agent_folder(controller: str) -> tuple[Path, bool]:
 
 def controller_name(controller: str) -> str:
     """``scripted``, or an agent's label from its run folder: ``NoisyPPO v1_noisy_ppo (seed 0)``, ``..., sampled``."""
-    if controller == SCRIPTED:
-        return SCRIPTED
+    if controller in (SCRIPTED, PROPORTIONAL):
+        return controller
     folder, sampled = agent_folder(controller)
     _, training = _load_training(folder)
     algo = (training or {}).get("algo", "noisy_a3c")
@@ -107,12 +137,19 @@ def controller_name(controller: str) -> str:
     return f"{ALGO_NAMES.get(algo, algo)} {folder.name}{seed}" + (", sampled" if sampled else "")
 
 
-def check_controller(controller: str) -> None:
-    """A ValueError unless ``controller`` is ``scripted`` or a folder with a ``model.zip`` (``+sampled`` appended or not)."""
+def check_controller(controller: str, task: str = "v1") -> None:
+    """
+    A ValueError unless ``controller`` is ``scripted``, ``proportional`` (v1 only) or a folder with a ``model.zip``
+    (``+sampled`` appended or not).
+    """
+    if controller == PROPORTIONAL:
+        if task != "v1":
+            raise ValueError(f"controller {PROPORTIONAL!r} sets velocities: it runs on task v1 only, not {task!r}")
+        return
     if controller != SCRIPTED and not (agent_folder(controller)[0] / "model.zip").is_file():
         raise ValueError(
-            f"controller {controller!r} is neither 'scripted' nor a training run's folder with a model.zip "
-            f"(optionally followed by {SAMPLED!r})"
+            f"controller {controller!r} is neither {SCRIPTED!r}, {PROPORTIONAL!r} nor a training run's folder with "
+            f"a model.zip (optionally followed by {SAMPLED!r})"
         )
 
 
@@ -164,14 +201,18 @@ class Runner:
         if condition not in self.envs:
             self.envs[condition] = make_env(self.task, condition)
         model, sampled = None, False
-        if controller != SCRIPTED:
+        env = self.envs[condition]
+        if controller == PROPORTIONAL:
+            assert isinstance(env, CupHandoverVelocityEnv)
+            model = ProportionalPolicy(env.config)
+        elif controller != SCRIPTED:
             folder, sampled = agent_folder(controller)
             if folder not in self.models:
                 _, training = _load_training(folder)
                 algo = (training or {}).get("algo", "noisy_a3c")
                 self.models[folder] = algo_class(algo).load(folder / "model.zip", device="cpu")
             model = self.models[folder]
-        row = run_episode(self.envs[condition], model, seed, behaviour, sampled)
+        row = run_episode(env, model, seed, behaviour, sampled)
         return {"controller": controller, "condition": condition, **row}
 
     def close(self) -> None:
@@ -238,7 +279,7 @@ def run(
         move to ``OUT/episodes.superseded.jsonl``, the other cells' rows stay
     """
     for controller in controllers:
-        check_controller(controller)
+        check_controller(controller, task)
     for behaviour in behaviours:
         check_behaviour(behaviour)
     for condition in conditions:
@@ -349,7 +390,7 @@ def rl_verdicts(cells: list[dict[str, Any]]) -> list[str]:
     scripted = next((c for c in home if c["controller"] == SCRIPTED), None)
     lines = []
     for c in home:
-        if c["controller"] == SCRIPTED or scripted is None:
+        if c["controller"] in (SCRIPTED, PROPORTIONAL) or scripted is None:
             continue
         m, s = c["metrics"], scripted["metrics"]
         ratio = (
@@ -373,7 +414,6 @@ def plot(cells: list[dict[str, Any]], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     labels = list(dict.fromkeys(f"{c['behaviour']}\n{c['condition']}" for c in cells))
     controllers = list(dict.fromkeys(c["controller"] for c in cells))
@@ -484,7 +524,8 @@ def main(argv: list[str] | None = None) -> None:
         "--controllers",
         nargs="+",
         default=[SCRIPTED],
-        help=f"'scripted' and training runs' folders (deterministic), a folder with {SAMPLED!r} appended: sampled actions",
+        help=f"{SCRIPTED!r}, {PROPORTIONAL!r} (v1: the reference velocity policy) and training runs' folders "
+        f"(deterministic), a folder with {SAMPLED!r} appended: sampled actions",
     )
     p_run.add_argument(
         "--behaviours", nargs="+", default=list(OPERATOR_BEHAVIOURS), help=f"accepted: {', '.join(OPERATOR_BEHAVIOURS)}"
@@ -515,7 +556,7 @@ def main(argv: list[str] | None = None) -> None:
             parser.error(f"--{name} must be an integer >= 1, got {getattr(args, name)}")
     try:
         for controller in args.controllers:
-            check_controller(controller)
+            check_controller(controller, args.env)
         for behaviour in args.behaviours:
             check_behaviour(behaviour)
         for condition in args.conditions:

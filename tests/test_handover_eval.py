@@ -82,7 +82,7 @@ def test_conditions_change_the_scene_and_keep_the_tasks_episode():
     [
         (["run", "--conditions", "purple-cup"], "unknown condition 'purple-cup'; accepted: right, left"),
         (["run", "--behaviours", "juggles"], "juggles"),
-        (["run", "--controllers", "no/such/run"], "neither 'scripted' nor a training run's folder"),
+        (["run", "--controllers", "no/such/run"], "nor a training run's folder with a model.zip"),
         (["run", "--episodes", "0"], "--episodes must be an integer >= 1"),
     ],
 )
@@ -195,3 +195,28 @@ def test_a_sampled_agent_is_seeded_and_draws_its_noise_as_a_rollout_does(monkeyp
     model = Model()
     he.run_episode(Env(), model, 1007, "on_cue")
     assert model.seeds == [] and model.modes == [True] * 5 and model.policy.draws == []
+
+
+def test_the_proportional_reference_runs_at_the_observed_grasp_point_and_only_on_v1(capsys):
+    import numpy as np
+
+    import benchmarks.handover_eval as he
+    from robot_envs.gym_env import VELOCITY_OBS_DIM, VELOCITY_OBS_LAYOUT, CupHandoverVelocityEnvConfig
+
+    cfg = CupHandoverVelocityEnvConfig()
+    policy = he.ProportionalPolicy(cfg, full_speed_at=0.02)
+    obs = np.zeros(VELOCITY_OBS_DIM, dtype=np.float32)
+    obs[slice(*VELOCITY_OBS_LAYOUT["error"])] = np.array([0.01, -0.05, 0.3]) / cfg.error_scale  # metres -> obs
+    action, _ = policy.predict(obs)
+    np.testing.assert_allclose(action, np.zeros(3))  # no cup perceived: no move
+    obs[VELOCITY_OBS_LAYOUT["found"][0]] = 1.0
+    action, _ = policy.predict(obs)
+    np.testing.assert_allclose(action, [0.5, -1.0, 1.0], atol=1e-6)  # error / 2 cm, clipped to the action's bounds
+    assert action.dtype == np.float32
+    he.check_controller(he.PROPORTIONAL, "v1")
+    with pytest.raises(ValueError, match="v1 only"):
+        he.check_controller(he.PROPORTIONAL, "v0")
+    with pytest.raises(SystemExit):
+        main(["run", "--env", "v0", "--controllers", "proportional", "--episodes", "1"])
+    assert "v1 only" in capsys.readouterr().err
+    assert he.controller_name(he.PROPORTIONAL) == "proportional"

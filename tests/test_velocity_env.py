@@ -161,6 +161,47 @@ def test_velocity_mode_slows_the_set_point_with_the_perceived_separation() -> No
     np.testing.assert_allclose(out.delta, fast, atol=1e-12)  # no frame set: the servo's axes are the world's
 
 
+def test_velocity_mode_comes_near_the_cup_only_through_the_approach_funnel() -> None:
+    # the set-point advances along the approach (x here) no closer than (lateral offset - width) / slope
+    ctl = _controller()
+    cfg = ctl.config
+    assert cfg.funnel_slope == 0.5 and cfg.funnel_width == 0.01
+    gripper = np.array([0.0, 0.0, 1.0])
+    for k in range(3):
+        ctl.step(0.05 * k, gripper + np.array([0.5, 0.0, 0.0]), gripper, np.zeros(3), displacement=np.zeros(3))
+
+    def move(t: float, cup: list[float], displacement: list[float], setpoint: list[float] | None = None) -> np.ndarray:
+        sp = None if setpoint is None else gripper + np.array(setpoint)
+        out = ctl.step(t, gripper + np.array(cup), gripper, np.zeros(3), displacement=np.array(displacement), setpoint=sp)
+        return out.delta
+
+    # 6 cm to the side, 10 cm ahead: on the funnel's wall, no advance; sideways and back are the agent's own
+    np.testing.assert_allclose(move(0.2, [0.10, 0.06, 0.0], [0.002, 0.0, 0.0]), [0.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(move(0.25, [0.10, 0.06, 0.0], [0.0, 0.002, 0.0]), [0.0, 0.002, 0.0], atol=1e-12)
+    np.testing.assert_allclose(move(0.3, [0.10, 0.06, 0.0], [-0.002, 0.0, 0.0]), [-0.002, 0.0, 0.0], atol=1e-12)
+    # a move that also closes the side offset may advance as far as the offset it leaves allows
+    delta = move(0.35, [0.10, 0.0605, 0.0], [0.002, 0.001, 0.0])
+    np.testing.assert_allclose(delta, [0.10 - (0.0595 - 0.01) / 0.5, 0.001, 0.0], atol=1e-9)  # 1 mm of the 2 asked
+    # inside the funnel (1 cm off the line) the move is untouched
+    np.testing.assert_allclose(move(0.4, [0.10, 0.01, 0.0], [0.002, 0.0, 0.0]), [0.002, 0.0, 0.0], atol=1e-12)
+    # a set-point already 3 cm ahead of the gripper past the wall comes back to the gripper's level, no further
+    delta = move(0.45, [0.10, 0.06, 0.0], [0.002, 0.0, 0.0], setpoint=[0.03, 0.0, 0.0])
+    np.testing.assert_allclose(delta, [-0.03, 0.0, 0.0], atol=1e-12)
+    free = HandoverController(
+        (0.0, 0.3, 1.0),
+        HandoverConfig(force_baseline=(0.0, 0.0, 0.0), funnel_slope=None),
+        ServoConfig(approach_axis=0, still_time=0.0),
+    )
+    for k in range(3):
+        free.step(0.05 * k, gripper + np.array([0.5, 0.0, 0.0]), gripper, np.zeros(3), displacement=np.zeros(3))
+    out = free.step(0.2, gripper + np.array([0.10, 0.06, 0.0]), gripper, np.zeros(3), displacement=np.array([0.002, 0.0, 0.0]))
+    np.testing.assert_allclose(out.delta, [0.002, 0.0, 0.0], atol=1e-12)  # no funnel: straight in
+    with pytest.raises(ValueError, match="funnel_slope"):
+        HandoverConfig(funnel_slope=0.0)
+    with pytest.raises(ValueError, match="funnel_width"):
+        HandoverConfig(funnel_width=-0.01)
+
+
 def test_velocity_mode_refuses_flags_with_it_and_a_bad_displacement() -> None:
     ctl = _controller()
     with pytest.raises(ValueError, match="not both"):

@@ -155,6 +155,14 @@ class HandoverConfig:
         (m). The arm trails its set-point by a few cm (the sag under gravity, about 0.3 s of motion); an agent that
         keeps commanding into the edge of the workspace or an obstacle would otherwise integrate the set-point away
         without bound
+    :param funnel_slope: Velocity mode only: the gripper comes near the cup only from the approach side. While the
+        perceived tracking point is a lateral distance l off the gripper's approach line, the set-point advances along
+        the approach no closer to it than ``(l - funnel_width) / funnel_slope`` (m): a funnel whose mouth widens by
+        ``funnel_slope`` m sideways per m back from the grasp point. Outside it the agent still moves sideways and
+        back at will; a set-point already ahead of that bound is taken back to the gripper's level. A straight run
+        at a cup offset sideways would otherwise sweep the open fingers into its side or into the operator's palm
+        (which is not perceived). ``None``: no funnel
+    :param funnel_width: The funnel's half-width at the grasp point (m)
     :param grip_yield_damping: Velocity mode only: while the fingers close (GRIP), the set-point follows the contact
         force at force / this (N s/m, at most ``yield_max_speed``), so that the wrist centres on a cup the fingers
         meet off-centre instead of pushing it against the operator's hand (a fast arrival closes with the cup up to
@@ -206,6 +214,8 @@ class HandoverConfig:
     separation_floor: float = 0.01
     contact_speed: float = 0.01
     setpoint_lead: float = 0.1
+    funnel_slope: float | None = 0.5
+    funnel_width: float = 0.01
     grip_yield_damping: float | None = 50.0
 
     def __post_init__(self) -> None:
@@ -229,6 +239,9 @@ class HandoverConfig:
         check_positive("setpoint_lead", self.setpoint_lead, "distance in metres")
         if self.separation_gain is not None:
             check_positive("separation_gain", self.separation_gain, "gain in 1/s (or None)")
+        if self.funnel_slope is not None:
+            check_positive("funnel_slope", self.funnel_slope, "sideways m per m of approach (or None)")
+        check_positive("funnel_width", self.funnel_width, "distance in metres")
         if self.grip_yield_damping is not None:
             check_positive("grip_yield_damping", self.grip_yield_damping, "damping in N s/m (or None)")
         for name in ("press_after", "press_distance"):
@@ -671,6 +684,8 @@ class HandoverController:
             if setpoint is not None:
                 # an arm that cannot follow (its workspace's edge, an obstacle) is not pulled ever harder
                 delta = gripper + _capped(setpoint + delta - gripper, cfg.setpoint_lead) - setpoint
+            if found and obj is not None:
+                delta = self._funnelled(delta, obj - gripper, None if setpoint is None else setpoint - gripper)
         if out.status is ServoStatus.NOT_FOUND:
             return delta, "object not found: holding", out
         e_app = abs(float(out.error[scfg.approach_axis]))
@@ -703,6 +718,24 @@ class HandoverController:
         if error is None:
             return cfg.separation_floor
         return max(cfg.separation_floor, cfg.separation_gain * float(np.linalg.norm(error)))
+
+    def _funnelled(self, delta: np.ndarray, error: np.ndarray, lead: np.ndarray | None) -> np.ndarray:
+        # the approach funnel (funnel_slope): the set-point's advance along the approach is bounded by how far the
+        # gripper is off the approach line once this move's sideways part is made
+        cfg = self.config
+        if cfg.funnel_slope is None:
+            return delta
+        ax, lat = self.servo.config.approach_axis, list(self.servo.config.lateral_axes)
+        e, d = self._frame.T @ error, self._frame.T @ delta
+        off = float(np.linalg.norm(e[lat] - d[lat]))
+        keep = (off - cfg.funnel_width) / cfg.funnel_slope  # the approach distance the set-point must keep
+        lead_app = 0.0 if lead is None else float(self._frame[:, ax] @ lead)
+        bound = float(e[ax]) - lead_app - keep
+        if d[ax] <= bound:
+            return delta
+        # never forced back behind the gripper: a set-point beyond the bound comes back to the gripper's level at most
+        d[ax] = min(float(d[ax]), max(bound, -max(lead_app, 0.0)))
+        return self._frame @ d
 
     def _in_grasp_zone(self, error: np.ndarray) -> bool:
         # within grasp_tolerance of the tracking point; an estimate up to grasp_slack ahead along the approach counts
