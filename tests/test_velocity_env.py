@@ -291,6 +291,34 @@ def test_a_failure_pays_the_time_left_so_that_ending_early_never_pays(env, monke
     assert reward < rc.time * (left + 1)
 
 
+@pytest.mark.parametrize("funnel", [0.5, None])
+def test_the_approach_funnel_keeps_a_straight_run_off_the_operators_palm(funnel: float | None) -> None:
+    # evaluation seed 1032: the cup tilted by 33 degrees, the operator's palm between the gripper and the grasp point.
+    # Straight at the grasp point (the proportional reference), the open fingers meet the palm within 3 s; with the
+    # funnel the gripper goes round to the approach side first and closes on the cup
+    from dataclasses import replace
+
+    from benchmarks.handover_eval import ProportionalPolicy, episode_for
+
+    episode = episode_for("v1", "right")
+    config = CupHandoverVelocityEnvConfig(episode=replace(episode, handover=replace(episode.handover, funnel_slope=funnel)))
+    env = CupHandoverVelocityEnv(config)
+    policy = ProportionalPolicy(config)
+    try:
+        obs, _ = env.reset(seed=1032, options={"operator": "on_cue"})
+        ep = env.episode
+        assert ep is not None and abs(ep.scene.cup_tilt_deg) > 30
+        terminated = truncated = False
+        while not (terminated or truncated) and ep.phase not in (Phase.GRIP, Phase.IMPEDANCE):
+            obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+        if funnel is None:
+            assert terminated and info["outcome"] == "hand_contact" and ep.t < 5.0
+        else:
+            assert not (terminated or truncated) and ep.phase in (Phase.GRIP, Phase.IMPEDANCE) and not ep.hand_contact
+    finally:
+        env.close()
+
+
 @pytest.mark.expensive
 @pytest.mark.parametrize("seed", range(4))
 def test_a_proportional_velocity_policy_completes_the_handover(seed: int) -> None:
