@@ -411,8 +411,9 @@ class CupHandoverVelocityEnv(HandoverEnvBase):
     - Action: ``Box(-1, 1, (3,))``: the gripper's velocity per servo axis (:attr:`HandoverEpisode.servo_frame`:
       x is the approach, perpendicular to the perceived cup's axis), in units of ``max_speed``; values outside
       [-1, 1] are clipped. It acts in TRACK, APPROACH and SEEK_CONTACT, with no gate: the agent decides when to
-      approach, within the robot's own speed limits (:class:`~robot_envs.control.HandoverConfig`'s
-      ``separation_gain``, ``contact_speed``, ``setpoint_lead``). From a contact at the cup on, the state machine
+      approach, within the robot's own limits (:class:`~robot_envs.control.HandoverConfig`'s
+      ``separation_gain``, ``contact_speed``, ``setpoint_lead``, and the approach funnel ``funnel_slope``: near the
+      cup only from the approach side). From a contact at the cup on, the state machine
       (grip at 3 N in the grasp zone, impedance control, the let-go test, the carry) acts alone, as with the
       scripted servo.
     - Observation (float32, :data:`VELOCITY_OBS_LAYOUT`), from perception and proprioception only: ``found``,
