@@ -20,18 +20,19 @@ from robot_envs.gym_env import (
 )
 
 
-def _controller() -> HandoverController:
-    cfg = HandoverConfig(force_baseline=(0.0, 0.0, 0.0))
+def _controller(funnel_slope: float | None = 0.5) -> HandoverController:
+    cfg = HandoverConfig(force_baseline=(0.0, 0.0, 0.0), funnel_slope=funnel_slope)
     return HandoverController((0.0, 0.3, 1.0), cfg, ServoConfig(approach_axis=0, still_time=0.0))
 
 
 def test_velocity_mode_moves_the_setpoint_by_the_agents_displacement_in_the_servo_axes() -> None:
     axis = np.array([np.sin(np.radians(25.0)), 0.0, np.cos(np.radians(25.0))])
     frame = servo_frame(grasp_frame(approach_direction(axis, np.array([1.0, 0, 0])), axis, np.array([0, 1.0, 0])), 0)
-    ctl = _controller()
+    ctl = _controller(funnel_slope=None)  # the cup is off the approach line: no funnel here (its own test below)
     ctl.set_frame(frame)
     gripper, obj = np.array([0.0, 0.0, 1.0]), np.array([0.3, 0.1, 1.05])
     wanted = np.array([0.004, -0.002, 0.001])  # servo axes, m per tick: not what the servo would step
+    ctl.set_frame(frame)
     moved = []
     for k in range(10):
         out = ctl.step(0.05 * k, obj, gripper, np.zeros(3), displacement=wanted)
@@ -239,8 +240,15 @@ def test_velocity_env_passes_the_checkers_and_refuses_a_bad_action(env) -> None:
         env.step(np.array([0.0, np.inf, 0.0]))
 
 
-def test_velocity_env_observes_in_the_servo_axes_and_rewards_moving_toward_the_cup(env) -> None:
-    u = env.unwrapped
+def test_velocity_env_observes_in_the_servo_axes_and_rewards_moving_toward_the_cup() -> None:
+    from dataclasses import replace
+
+    # the moves are sideways: without the approach funnel, which would take back the set-point's lead along the
+    # approach as the side offset grows (its own tests above)
+    episode = CupHandoverVelocityEnvConfig().episode
+    config = CupHandoverVelocityEnvConfig(episode=replace(episode, handover=replace(episode.handover, funnel_slope=None)))
+    env = CupHandoverVelocityEnv(config)
+    u = env
     rc, lay = u.config.reward, VELOCITY_OBS_LAYOUT
     rewards = {}
     for sign in (1.0, -1.0):
@@ -261,6 +269,7 @@ def test_velocity_env_observes_in_the_servo_axes_and_rewards_moving_toward_the_c
             np.testing.assert_allclose(obs[slice(*lay["velocity"])], action, atol=1e-6)
             got.append(reward - rc.time)
         rewards[sign] = got
+    env.close()
     assert all(r > 0 for r in rewards[1.0]) and all(r < 0 for r in rewards[-1.0]), rewards
     assert max(abs(r) for r in rewards[1.0] + rewards[-1.0]) <= rc.progress * np.sqrt(3) + 1e-9
 
