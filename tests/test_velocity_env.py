@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -18,6 +19,13 @@ from robot_envs.gym_env import (
     CupHandoverVelocityEnvConfig,
     VelocityRewardConfig,
 )
+
+
+def _config(funnel_slope: float | None) -> CupHandoverVelocityEnvConfig:
+    # CupHandover-v1's defaults with the approach funnel's slope set (None: no funnel)
+    episode = CupHandoverVelocityEnvConfig().episode
+    handover = replace(episode.handover, funnel_slope=funnel_slope)
+    return CupHandoverVelocityEnvConfig(episode=replace(episode, handover=handover))
 
 
 def _controller(funnel_slope: float | None = 0.5) -> HandoverController:
@@ -241,13 +249,9 @@ def test_velocity_env_passes_the_checkers_and_refuses_a_bad_action(env) -> None:
 
 
 def test_velocity_env_observes_in_the_servo_axes_and_rewards_moving_toward_the_cup() -> None:
-    from dataclasses import replace
-
     # the moves are sideways: without the approach funnel, which would take back the set-point's lead along the
     # approach as the side offset grows (its own tests above)
-    episode = CupHandoverVelocityEnvConfig().episode
-    config = CupHandoverVelocityEnvConfig(episode=replace(episode, handover=replace(episode.handover, funnel_slope=None)))
-    env = CupHandoverVelocityEnv(config)
+    env = CupHandoverVelocityEnv(_config(None))
     u = env
     rc, lay = u.config.reward, VELOCITY_OBS_LAYOUT
     rewards = {}
@@ -305,12 +309,9 @@ def test_the_approach_funnel_keeps_a_straight_run_off_the_operators_palm(funnel:
     # evaluation seed 1032: the cup tilted by 33 degrees, the operator's palm between the gripper and the grasp point.
     # Straight at the grasp point (the proportional reference), the open fingers meet the palm within 3 s; with the
     # funnel the gripper goes round to the approach side first and closes on the cup
-    from dataclasses import replace
+    from benchmarks.handover_eval import ProportionalPolicy
 
-    from benchmarks.handover_eval import ProportionalPolicy, episode_for
-
-    episode = episode_for("v1", "right")
-    config = CupHandoverVelocityEnvConfig(episode=replace(episode, handover=replace(episode.handover, funnel_slope=funnel)))
+    config = _config(funnel)
     env = CupHandoverVelocityEnv(config)
     policy = ProportionalPolicy(config)
     try:
