@@ -371,6 +371,25 @@ def test_ctrl_c_stops_every_worker_and_keeps_a_savable_model(update, tmp_path):
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 
+class _StopAt(BaseCallback):
+    def __init__(self, steps):
+        super().__init__()
+        self.steps = steps
+
+    def _on_step(self):
+        return self.num_timesteps < self.steps
+
+
+@pytest.mark.parametrize("worker_envs", ["split", "copy"])
+def test_a_callback_that_stops_the_last_rollout_on_its_last_step_does_not_hang_the_peers(worker_envs):
+    model = _model("averaged", worker_envs=worker_envs)
+    per_update = model.n_steps * model.n_envs * (1 if worker_envs == "split" else 2)
+    start = time.monotonic()
+    model.learn(4 * per_update, callback=_StopAt(4 * per_update))  # stops at the step that reaches the total
+    assert time.monotonic() - start < 60  # the peers waited in their update until the collectives' timeout before
+    assert model.num_timesteps == 4 * per_update and len(set(model.replica_checksums)) == 1
+
+
 def test_async_with_two_workers_learns_cartpole_v0():
     from stable_baselines3.common.callbacks import StopTrainingOnRewardThreshold
 

@@ -222,7 +222,18 @@ class AveragedContext:
         self.peers_stopped = True
 
 
-def _callbacks(ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool) -> CallbackList:
+class _RecordedStop(CallbackList):
+    """SB3's CallbackList that remembers whether a callback stopped training (``stopped``)."""
+
+    stopped = False
+
+    def _on_step(self) -> bool:
+        going_on = super()._on_step()
+        self.stopped = self.stopped or not going_on
+        return going_on
+
+
+def _callbacks(ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool) -> _RecordedStop:
     ctx.steps = GlobalSteps(ctx.world, lambda: ctx.peers_stopped)
     items: list[BaseCallback] = [ctx.steps]
     if ctx.rank == 0:
@@ -234,7 +245,7 @@ def _callbacks(ctx: AveragedContext, callback: MaybeCallback, progress_bar: bool
             items.append(ConvertCallback(callback))
         if progress_bar:
             items.append(GlobalProgressBar(ctx.world))
-    return CallbackList(items)
+    return _RecordedStop(items)
 
 
 def _context(model: ParallelAlgorithm, rank: int, world: int, split: bool = False) -> AveragedContext:
@@ -250,14 +261,17 @@ def _context(model: ParallelAlgorithm, rank: int, world: int, split: bool = Fals
 def _run_rank(model: ParallelAlgorithm, ctx: AveragedContext, args: LearnArgs) -> None:
     model._parallel = ctx
     try:
+        callbacks = _callbacks(ctx, args.callback, args.progress_bar)
         model._learn_in_process(
             args.total_timesteps,
-            callback=_callbacks(ctx, args.callback, args.progress_bar),
+            callback=callbacks,
             log_interval=args.log_interval,
             tb_log_name=args.tb_log_name,
             reset_num_timesteps=args.reset_num_timesteps,
         )
-        stopped_early = model.num_timesteps < model._total_timesteps
+        # a callback that stops the last rollout, on the step that reaches the total, skips its update while
+        # the peers wait in theirs: the step count alone does not tell
+        stopped_early = callbacks.stopped or model.num_timesteps < model._total_timesteps
         if stopped_early and not ctx.peers_stopped:
             ctx.announce_stop(list(model.policy.parameters()))
         # every replica must hold the same weights after the same averaged steps
