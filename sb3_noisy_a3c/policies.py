@@ -20,6 +20,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
+from sb3_noisy_a3c.common.distributions import ClippedDiagGaussianDistribution
 from sb3_noisy_a3c.noisy.layers import NoiseConfig, NoisyLinear
 from sb3_noisy_a3c.noisy.utils import noisy_modules, replace_linear_layers, sample_noise, set_noise
 
@@ -60,6 +61,9 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
     :param channels_last: Keep the convolutions' weights and inputs in the channels-last memory
         format (NHWC), which oneDNN convolves faster: on 2 CPU cores NatureCNN's forward+backward
         on 80 Atari frames takes 19 ms instead of 31 ms. The results are the same up to float rounding.
+    :param clipped_gaussian: Box actions only: learn from the likelihood of the action the env executes once
+        SB3 has clipped it to the bounds (:class:`~sb3_noisy_a3c.common.distributions.ClippedDiagGaussianDistribution`),
+        so that the Gaussian's mean does not walk past the bounds; ``False`` (the default) is SB3's Gaussian
     :param kwargs: Passed to :class:`~stable_baselines3.common.policies.ActorCriticPolicy`; with
         ``use_sde=True`` (Box actions) the noisy action head gives the mean of SB3's gSDE distribution,
         and gSDE's exploration matrix (resampled by SB3's ``reset_noise``) adds its state-dependent
@@ -84,6 +88,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         noisy_value_net: bool = True,
         noisy_extractor: bool = False,
         channels_last: bool = True,
+        clipped_gaussian: bool = False,
         **kwargs: Any,
     ) -> None:
         kwargs.setdefault("features_extractor_class", self.default_features_extractor)
@@ -96,12 +101,18 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
         self.noisy_value_net = noisy_value_net
         self.noisy_extractor = noisy_extractor
         self.channels_last = channels_last
+        self.clipped_gaussian = clipped_gaussian
         self.resample_noise_each_forward = False
         #: While not None, every draw of ``resample_noise_each_forward`` with its batch size (see :meth:`record_draws`)
         self.recorded_draws: list[tuple[NoiseDraw, int]] | None = None
         super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
 
     def _build(self, lr_schedule: Any) -> None:
+        if self.clipped_gaussian:
+            if self.use_sde or self.squash_output:
+                raise ValueError("clipped_gaussian replaces SB3's Gaussian: it cannot go with use_sde or squash_output")
+            # before SB3 builds the heads from it: the same heads, another likelihood
+            self.action_dist = ClippedDiagGaussianDistribution.for_space(self.action_space)
         super()._build(lr_schedule)
         cfg, keep = self.noise_config, self.mu_init == "sb3"
         if self.noisy_extractor:
@@ -134,6 +145,7 @@ class NoisyActorCriticPolicy(ActorCriticPolicy):
             noisy_value_net=self.noisy_value_net,
             noisy_extractor=self.noisy_extractor,
             channels_last=self.channels_last,
+            clipped_gaussian=self.clipped_gaussian,
         )
         return data
 
