@@ -1,7 +1,8 @@
 """Parallel learners: env steps/s, and env steps and wall-clock to the reward threshold, K = 1 and 2.
 
-Each task runs with its packaged YAML block and a preset (``--preset``; ``improved-indep`` by default, the
-averaged-gradient variant of the paper; each layout sets the update), once per learner layout, in one run:
+Each task runs with its packaged YAML block and a preset (``--preset``: any named variant, the package's
+recommended ``noisy-gae-async`` by default; each report names its preset; each layout sets the update), once
+per learner layout, in one run:
 
     python -m benchmarks.scaling                                   # CartPole-v1, seeds 100-104
     python -m benchmarks.scaling --tasks CartPole-v1 LunarLander-v3 --threshold LunarLander-v3=0
@@ -27,7 +28,9 @@ Measured:
   ``--eval-every`` global steps; also the start-up (building the model and starting the learner
   processes, until the first env step) and the seconds after it.
 
-Writes benchmarks/results/scaling.{json,md}; ``--report`` rewrites them from the JSON, training nothing.
+Writes benchmarks/results/scaling.{json,md} (the JSON after every layout); ``--resume`` keeps the layouts an
+interrupted run of the same settings finished and runs the rest; ``--report`` rewrites the tables from the
+JSON, training nothing.
 """
 
 from __future__ import annotations
@@ -47,10 +50,12 @@ from stable_baselines3.common.env_util import make_vec_env
 from sb3_noisy_a3c.common.envs import required_reward_threshold
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import build_model
-from sb3_noisy_a3c.presets import PRESETS
+from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
-PRESET = "improved-indep"
+PRESET = RECOMMENDED_PRESET
+#: What a resumed run must share with the one it continues
+RESUME_SETTINGS: tuple[str, ...] = ("preset", "seeds", "budget", "eval_every", "throughput_steps")
 CONFIGS: dict[str, dict[str, Any]] = {
     "K=1": {"n_workers": 1},
     "K=2 averaged, split": {"n_workers": 2, "update": "averaged", "worker_envs": "split"},
@@ -218,6 +223,15 @@ def report(record: dict[str, Any]) -> str:
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += ["## How it was run", "", f"`{record['command']}`", "", provenance_markdown(record["provenance"])]
+    # layouts kept from an interrupted run (--resume) were measured by an earlier run: say which
+    earlier = [
+        f"- {task}, {name}: commit `{r['provenance']['commit']}`, {r['provenance']['date']}, {r['provenance'].get('cpu', '?')}"
+        for task, entry in record["tasks"].items()
+        for name, r in entry["results"].items()
+        if "provenance" in r and r["provenance"]["date"] != record["provenance"]["date"]
+    ]
+    if earlier:
+        lines += ["", "Measured by an earlier run of the same command (`--resume`):", "", *earlier]
     return "\n".join(lines)
 
 
@@ -229,8 +243,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--preset",
         default=PRESET,
-        choices=sorted(PRESETS),
-        help="the variant (its update is each layout's: with one learner, A2C's)",
+        choices=sorted(ALL_PRESETS),
+        help="the variant (default: the package's recommended one; its update is each layout's: with one learner, A2C's)",
     )
     parser.add_argument("--throughput-steps", type=int, default=100_000)
     parser.add_argument("--budget", type=int, default=300_000, help="max global env steps per threshold run")
@@ -240,9 +254,15 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)
     parser.add_argument("--report", action="store_true", help="rewrite scaling.md from scaling.json; train nothing")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep what an interrupted run with the same settings finished (OUT/scaling.json, saved after every layout)",
+    )
     args = parser.parse_args(argv)
     if "K=1" not in args.layouts:
         parser.error("--layouts must include K=1 (every ratio is to it)")
+    args.layouts = ["K=1", *(name for name in args.layouts if name != "K=1")]  # measured first: the base of the ratios
     thresholds: dict[str, float] = {}
     for item in args.threshold:
         task, sep, value = item.partition("=")
@@ -269,11 +289,25 @@ def main(argv: list[str] | None = None) -> None:
         "throughput_steps": args.throughput_steps,
         "tasks": {},
     }
+    path = args.out / "scaling.json"
+    finished: dict[str, Any] = {}
+    if args.resume and path.exists():
+        stored = json.loads(path.read_text())
+        other = {key: stored.get(key) for key in RESUME_SETTINGS if stored.get(key) != record[key]}
+        if other:
+            parser.error(f"--resume: {path} was run with other settings ({other}); run without --resume or into another --out")
+        finished = stored["tasks"]
     for task in args.tasks:
         threshold = thresholds.get(task, required_reward_threshold(task))
         probe = _model(task, {"n_workers": 1}, args.seeds[0], args.preset)
         entry: dict[str, Any] = {"threshold": threshold, "n_envs": probe.n_envs, "n_steps": probe.n_steps, "results": {}}
+        record["tasks"][task] = entry
+        done = finished.get(task, {})
         for name in args.layouts:
+            if done.get("threshold") == threshold and name in done.get("results", {}):
+                entry["results"][name] = done["results"][name]
+                print(f"{task} {name:>20}: kept from {path}", flush=True)
+                continue
             config = CONFIGS[name]
             speed = throughput(task, config, args.seeds[0], args.throughput_steps, args.preset)
             runs = [
@@ -294,6 +328,7 @@ def main(argv: list[str] | None = None) -> None:
                 "median_seconds_after_startup": (
                     statistics.median(r["seconds_after_startup"] for r in runs if r["reached"]) if seconds else None
                 ),
+                "provenance": record["provenance"],
             }
             r = entry["results"][name]
             print(
@@ -301,9 +336,8 @@ def main(argv: list[str] | None = None) -> None:
                 f"median {r['median_seconds']} s, {r['median_steps']} steps",
                 flush=True,
             )
-        record["tasks"][task] = entry
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "scaling.json").write_text(json.dumps(record, indent=1))  # each finished task is kept
+            args.out.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(record, indent=1))  # each finished layout is kept (--resume)
     (args.out / "scaling.md").write_text(report(record))
     print(report(record))
 

@@ -32,6 +32,34 @@ def test_a_small_run_writes_the_tables_and_the_report_rewrites_them(tmp_path):
     assert (tmp_path / "scaling.md").read_text() == text
 
 
+def test_an_interrupted_run_resumes_with_the_layouts_it_finished(tmp_path, monkeypatch):
+    args = ["--seeds", "1", "--throughput-steps", "1024", "--budget", "2048", "--eval-every", "1024"]
+    args += ["--threshold", "CartPole-v1=15", "--out", str(tmp_path)]
+    scaling.main([*args, "--layouts", "K=1"])  # as a run stopped after its first layout leaves it
+    first = json.loads((tmp_path / "scaling.json").read_text())["tasks"]["CartPole-v1"]["results"]["K=1"]
+    measured = []
+    real = scaling.time_to_threshold
+
+    def counted(task, config, *rest):
+        measured.append(config)
+        return real(task, config, *rest)
+
+    monkeypatch.setattr(scaling, "time_to_threshold", counted)
+    scaling.main([*args, "--layouts", "K=2 averaged, split", "K=1", "--resume"])
+    results = json.loads((tmp_path / "scaling.json").read_text())["tasks"]["CartPole-v1"]["results"]
+    assert list(results) == ["K=1", "K=2 averaged, split"] and results["K=1"] == first
+    assert measured == [scaling.CONFIGS["K=2 averaged, split"]]
+    assert "Measured by an earlier run of the same command" in (tmp_path / "scaling.md").read_text()
+    with pytest.raises(SystemExit):  # other settings are not resumed
+        scaling.main([*args[:-2], "--out", str(tmp_path), "--budget", "4096", "--layouts", "K=1", "--resume"])
+
+
+def test_the_default_preset_is_the_packages_recommended_one():
+    from sb3_noisy_a3c.presets import RECOMMENDED_PRESET
+
+    assert scaling.PRESET == RECOMMENDED_PRESET == "noisy-gae-async"
+
+
 def test_the_lr_layouts_ask_for_the_packages_rule():
     for name, rule in (("K=2 averaged, copy, lr linear", "linear"), ("K=2 averaged, copy, lr sqrt", "sqrt")):
         model = scaling._model("CartPole-v1", scaling.CONFIGS[name], 0)
@@ -45,6 +73,7 @@ def test_the_lr_layouts_ask_for_the_packages_rule():
         (["--threshold", "CartPole-v1=high"], "TASK=VALUE"),
         (["--layouts", "K=2 async, split"], "must include K=1"),
         (["--layouts", "K=3"], "invalid choice"),
+        (["--preset", "improved"], "'noisy-gae-async'"),  # the package's presets are accepted beside the paper's
     ],
 )
 def test_bad_arguments(argv, message, capsys):
