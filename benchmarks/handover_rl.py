@@ -25,6 +25,7 @@ before kept their episodes in ``training.csv``, which ``plot`` still reads.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import statistics
@@ -76,24 +77,36 @@ def default_out(env: str, algo: str) -> Path:
 
 
 def build_agent(
-    env: str, algo: str, seed: int, vec_env: str, monitor_dir: Path, monitor_kwargs: dict[str, Any]
+    env: str,
+    algo: str,
+    seed: int,
+    vec_env: str,
+    monitor_dir: Path,
+    monitor_kwargs: dict[str, Any],
+    policy_kwargs: dict[str, Any] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """
     A fresh model of ``algo`` on the task ``env`` from the packaged YAML block of the task.
 
+    :param policy_kwargs: Merged into the block's ``policy_kwargs`` (e.g. ``{"clipped_gaussian": True}``)
     :return: The model and the block's run settings (``n_envs``, ``n_timesteps``, ``policy``)
     """
+    from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
     from sb3_noisy_a3c.experiments import build_model
 
     env_id = ENVS[env]
     preset = preset_of(env, algo)
+    run, kwargs = split_hyperparams(load_hyperparams(env_id, algo=algo))
+    merged = {**kwargs.get("policy_kwargs", {}), **(policy_kwargs or {})}
     if preset is not None:
-        return build_model(env_id, preset, seed, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs)
+        overrides = {"policy_kwargs": merged} if policy_kwargs else None
+        return build_model(
+            env_id, preset, seed, overrides=overrides, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs
+        )
     from sb3_noisy_a3c import NoisyPPO
     from sb3_noisy_a3c.common.envs import make_env
-    from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
 
-    run, kwargs = split_hyperparams(load_hyperparams(env_id, algo=algo))
+    kwargs["policy_kwargs"] = merged
     venv = make_env(
         env_id, int(run.get("n_envs", 1)), seed, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs
     )
@@ -134,6 +147,7 @@ def train(
     resume: bool = False,
     env: str = "v0",
     algo: str = "noisy_a3c",
+    policy_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """
     Train an agent on the handover with the packaged zoo hyperparameters; save the model and its logs.
@@ -152,6 +166,7 @@ def train(
         anew from ``seed``); without one, or when False, start a fresh run
     :param env: The task, ``v0`` (the servo's directions) or ``v1`` (the gripper's velocity)
     :param algo: ``noisy_a3c`` (:func:`preset_of` the task) or ``noisy_ppo``
+    :param policy_kwargs: Merged into the YAML block's ``policy_kwargs`` (a resumed run keeps its saved ones)
     """
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
@@ -163,7 +178,7 @@ def train(
         th.set_num_threads(1)  # a [64, 64] MLP: the cores belong to the scenes' processes
     out.mkdir(parents=True, exist_ok=True)
     monitor_kwargs, latest = training_logs(out, resume)
-    model, run = build_agent(env, algo, seed, vec_env, out, monitor_kwargs)
+    model, run = build_agent(env, algo, seed, vec_env, out, monitor_kwargs, policy_kwargs)
     if latest is not None:
         model = cls.load(latest, env=model.get_env(), device=model.device)
         print(f"continuing from {latest} ({model.num_timesteps} steps)", flush=True)
@@ -210,6 +225,7 @@ def train(
         "algo": algo,
         "preset": preset_of(env, algo),
         "seed": seed,
+        "policy_kwargs": policy_kwargs,
         "n_envs": model.n_envs,
         "vec_env": vec_env,
         "timesteps": done,
@@ -349,6 +365,95 @@ def run_agent(seeds: list[int], model_path: Path, task: str = "v0", algo: str = 
     return rows
 
 
+def action_means(model: Any, env: Any, seeds: list[int], max_steps: int = 300) -> dict[str, Any]:
+    """
+    Where a greedy Gaussian policy puts its action means: per axis of a Box action space, the median and the
+    largest distance of the mean from the middle of the bounds, in half-ranges (above 1: outside the bounds,
+    where every action the policy samples is clipped to the same bound and that axis no longer explores),
+    and the share of steps with the mean outside.
+
+    :param model: A trained SB3 model of a Box action space (its policy's ``get_distribution`` gives the
+        Gaussian; a noisy policy acts on its mean weights, as ``predict(deterministic=True)`` does)
+    :param env: A gymnasium env of the same spaces
+    :param seeds: Seeds of the episodes the greedy policy runs
+    :param max_steps: Steps per episode at most
+    :return: ``steps``, ``median``, ``max`` and ``outside`` (lists, one value per action axis)
+    """
+    import numpy as np
+    import torch as th
+    from gymnasium import spaces
+
+    space = env.action_space
+    if not isinstance(space, spaces.Box) or not (np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))):
+        raise ValueError(f"action means need a Box action space with finite bounds, not {space}")
+    middle, half = (space.high + space.low) / 2, (space.high - space.low) / 2
+    policy = model.policy
+    greedy = policy.mean_weights() if hasattr(policy, "mean_weights") else contextlib.nullcontext()
+    scaled: list[Any] = []
+    with greedy, th.no_grad():
+        for seed in seeds:
+            obs, _ = env.reset(seed=seed)
+            for _ in range(max_steps):
+                tensor, _ = policy.obs_to_tensor(obs)
+                mean = policy.get_distribution(tensor).distribution.mean.cpu().numpy()[0]
+                scaled.append(np.abs((mean - middle) / half))
+                action = np.clip(mean, space.low, space.high)
+                obs, _, terminated, truncated, _ = env.step(action)
+                if terminated or truncated:
+                    break
+    values = np.array(scaled)
+    return {
+        "steps": len(values),
+        "median": np.median(values, axis=0).round(3).tolist(),
+        "max": values.max(axis=0).round(3).tolist(),
+        "outside": (values > 1).mean(axis=0).round(3).tolist(),
+    }
+
+
+def saved_model(path: Path, algo: str | None = None) -> tuple[Path, str]:
+    """
+    A saved model and its algorithm: ``path`` is a run's folder (its ``model.zip``) or a saved model (a
+    checkpoint); the algorithm is ``algo``, else the one in the run's ``training.json``.
+    """
+    run = path if path.is_dir() else path.parent.parent if path.parent.name == "checkpoints" else path.parent
+    zip_path = path / "model.zip" if path.is_dir() else path
+    if not zip_path.exists():
+        raise FileNotFoundError(f"no saved model at {zip_path}: give a run's folder or a model's .zip")
+    if algo is None:
+        _, training = _load_training(run)
+        if training is None or "algo" not in training:
+            raise ValueError(f"no training.json with the algorithm in {run}: pass --algo ({', '.join(ALGOS)})")
+        algo = str(training["algo"])
+    algo_class(algo)  # an unknown name is refused with the accepted ones
+    return zip_path, algo
+
+
+def write_action_means(rows: dict[str, dict[str, Any]], out: Path, env: str, record: dict[str, Any]) -> None:
+    """``action_means.json`` and ``action_means.md``: one row per model and action axis."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "action_means.json").write_text(json.dumps({"models": rows, "provenance": record}, indent=2) + "\n")
+    lines = [
+        f"# Where the greedy agents' action means lie on {ENVS[env]}",
+        "",
+        "Per action axis, the distance of the Gaussian's mean from the middle of the bounds in half-ranges: "
+        "above 1 the mean is outside the bounds, every sampled action is clipped to the same bound and the "
+        "axis no longer explores.",
+        "",
+        "| model | steps | median per axis | max per axis | share of steps outside, per axis |",
+        "|---|---|---|---|---|",
+    ]
+
+    def fmt(values: list[float], spec: str) -> str:
+        return ", ".join(format(v, spec) for v in values)
+
+    for name, r in rows.items():
+        lines.append(
+            f"| {name} | {r['steps']} | {fmt(r['median'], '.2f')} | {fmt(r['max'], '.2f')} | {fmt(r['outside'], '.0%')} |"
+        )
+    lines += ["", provenance_markdown(record)]
+    (out / "action_means.md").write_text("\n".join(lines) + "\n")
+
+
 def metrics(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """HandoverSim's metrics plus time to grasp and peak force."""
     n = len(rows)
@@ -447,6 +552,11 @@ def main() -> None:
     p_train.add_argument("--minutes", type=float, default=None, help="wall-clock budget of the training")
     p_train.add_argument("--vec-env", choices=("subproc", "dummy"), default="subproc", help="one process per scene, or one")
     p_train.add_argument(
+        "--policy-kwargs",
+        default=None,
+        help='merged into the YAML block\'s policy_kwargs, in its notation: "dict(clipped_gaussian=True)"',
+    )
+    p_train.add_argument(
         "--resume", action="store_true", help="continue from the latest checkpoint in OUT/checkpoints up to --steps"
     )
     p_plot = sub.add_parser("plot", help="learning curves (training.png) from the training.csv of one or more runs")
@@ -471,15 +581,56 @@ def main() -> None:
         help="folders of trained agents (model.zip, training.json, agent_part files); default: --out",
     )
     p_eval.add_argument("--model-dir", type=Path, default=None, help="the agent of --agent-part (default: --out)")
+    p_act = sub.add_parser("actions", help="where greedy agents' Gaussian action means lie (v1)")
+    p_act.add_argument(
+        "--models", type=Path, nargs="+", required=True, help="runs' folders (model.zip) or saved models (checkpoints)"
+    )
+    p_act.add_argument("--algo", choices=ALGOS, default=None, help="default: the algorithm in the run's training.json")
+    p_act.add_argument("--episodes", type=int, default=5, help="greedy episodes per model, evaluation seeds from 1000")
+    p_act.add_argument("--max-steps", type=int, default=300, help="steps per episode at most")
     for p in sub.choices.values():
         p.add_argument("--env", choices=tuple(ENVS), default="v0", help="v0: the servo's directions; v1: velocities")
         p.add_argument("--out", type=Path, default=None, help="default: RESULTS for v0's NoisyA3C, RESULTS/ENV_ALGO")
     args = parser.parse_args()
     if args.out is None:
-        args.out = default_out(args.env, getattr(args, "algo", "noisy_a3c"))
+        args.out = (
+            RESULTS / f"{args.env}_action_means"
+            if args.command == "actions"
+            else default_out(args.env, getattr(args, "algo", "noisy_a3c"))
+        )
+    if args.command == "actions":
+        record = provenance()
+        env = make_handover_env(args.env)
+        means = {}
+        try:
+            for path in args.models:
+                zip_path, algo = saved_model(path, args.algo)
+                model = algo_class(algo).load(zip_path, device="cpu")
+                means[str(path)] = action_means(model, env, list(range(EVAL_SEED, EVAL_SEED + args.episodes)), args.max_steps)
+        finally:
+            env.close()
+        write_action_means(means, args.out, args.env, record)
+        print((args.out / "action_means.md").read_text())
+        return
     if args.command == "train":
+        from sb3_noisy_a3c.common.hyperparams import parse_value
+
+        try:
+            extra = None if args.policy_kwargs is None else parse_value("policy_kwargs", args.policy_kwargs)
+        except ValueError as exc:
+            parser.error(str(exc))
+        if extra is not None and not isinstance(extra, dict):
+            parser.error(f"--policy-kwargs takes a dict, as the YAML's policy_kwargs (dict(a=1)), got {extra!r}")
         summary = train(
-            args.steps, args.seed, args.out, args.minutes, args.vec_env, resume=args.resume, env=args.env, algo=args.algo
+            args.steps,
+            args.seed,
+            args.out,
+            args.minutes,
+            args.vec_env,
+            resume=args.resume,
+            env=args.env,
+            algo=args.algo,
+            policy_kwargs=extra,
         )
         print(json.dumps(summary, indent=2))
         return

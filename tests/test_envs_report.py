@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 ABOVE_COMMON = ("experiments", "cli", "report", "a3c", "ppo", "presets", "policies", "parallel", "zoo")
 
 
-@pytest.mark.parametrize("module", ["atari", "envs", "callbacks", "hyperparams"])
+@pytest.mark.parametrize("module", ["atari", "envs", "callbacks", "hyperparams", "distributions"])
 def test_common_imports_nothing_above_it(module):
     tree = ast.parse((ROOT / "sb3_noisy_a3c" / "common" / f"{module}.py").read_text())
     names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
@@ -289,6 +289,76 @@ def test_handover_rl_names_its_tasks_and_algorithms_and_refuses_others():
         handover_rl.make_handover_env("v9")
     with pytest.raises(ValueError, match="unknown algorithm 'ppo'; accepted: noisy_a3c, noisy_ppo"):
         handover_rl.algo_class("ppo")
+
+
+def test_action_means_say_how_far_past_its_bounds_a_gaussian_policy_acts(tmp_path):
+    import torch as th
+
+    from benchmarks import handover_rl
+
+    env = gym.make("Pendulum-v1")  # Box(-2, 2, (1,)): one axis, half-range 2
+    model = NoisyA3C("NoisyMlpPolicy", env, seed=0)
+    head = model.policy.action_net
+    with th.no_grad():
+        head.weight_mu.zero_()
+        head.bias_mu.fill_(5.0)  # the mean at 5: 2.5 half-ranges from the middle, past the bound
+    past = handover_rl.action_means(model, env, [0, 1], max_steps=20)
+    assert past == {"steps": 40, "median": [2.5], "max": [2.5], "outside": [1.0]}
+    with th.no_grad():
+        head.bias_mu.fill_(-1.0)
+    inside = handover_rl.action_means(model, env, [0], max_steps=20)
+    assert inside["median"] == [0.5] and inside["outside"] == [0.0]
+    handover_rl.write_action_means({"past": past, "inside": inside}, tmp_path, "v1", {"commit": "x"})
+    assert "| past | 40 | 2.50 | 2.50 | 100% |" in (tmp_path / "action_means.md").read_text()
+    with pytest.raises(ValueError, match="need a Box action space with finite bounds, not Discrete"):
+        handover_rl.action_means(NoisyA3C("NoisyMlpPolicy", "CartPole-v1"), gym.make("CartPole-v1"), [0])
+
+
+@pytest.mark.parametrize("algo", ["noisy_a3c", "noisy_ppo"])
+def test_handover_training_merges_policy_kwargs_into_the_blocks(tmp_path, monkeypatch, algo):
+    from benchmarks import handover_rl
+    from sb3_noisy_a3c.common.distributions import ClippedDiagGaussianDistribution
+
+    monkeypatch.setitem(handover_rl.ENVS, "v1", "Pendulum-v1")  # a Box task without a block of its own: the default
+    model, _ = handover_rl.build_agent("v1", algo, 0, "dummy", tmp_path, {}, {"clipped_gaussian": True})
+    assert isinstance(model.policy.action_dist, ClippedDiagGaussianDistribution)
+    if algo == "noisy_a3c":  # the recommended preset's noise still applies to the merged kwargs
+        assert model.policy.noise_config.noise_init == "kaiming"
+    plain, _ = handover_rl.build_agent("v1", algo, 0, "dummy", tmp_path / "plain", {})
+    assert not plain.policy.clipped_gaussian
+
+
+@pytest.mark.parametrize(
+    ("value", "message"), [("clipped_gaussian=True", "cannot parse"), ("[1, 2]", "takes a dict, as the YAML's")]
+)
+def test_handover_training_refuses_policy_kwargs_that_are_not_a_dict(value, message, monkeypatch, capsys):
+    from benchmarks import handover_rl
+
+    monkeypatch.setattr(sys, "argv", ["handover_rl", "train", "--env", "v1", "--policy-kwargs", value])
+    with pytest.raises(SystemExit):
+        handover_rl.main()
+    assert message in capsys.readouterr().err
+
+
+def test_a_saved_model_takes_its_algorithm_from_its_run_or_refuses_without_one(tmp_path):
+    from benchmarks import handover_rl
+
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "model.zip").write_bytes(b"")
+    (run / "checkpoints" / "model_10_steps.zip").write_bytes(b"")
+    with pytest.raises(ValueError, match=r"no training.json with the algorithm in .*run: pass --algo"):
+        handover_rl.saved_model(run)
+    assert handover_rl.saved_model(run, "noisy_ppo") == (run / "model.zip", "noisy_ppo")
+    (run / "training.json").write_text(json.dumps({"algo": "noisy_a3c", "seed": 0}))
+    assert handover_rl.saved_model(run / "checkpoints" / "model_10_steps.zip") == (
+        run / "checkpoints" / "model_10_steps.zip",
+        "noisy_a3c",
+    )
+    with pytest.raises(FileNotFoundError, match=r"no saved model at .*missing\.zip"):
+        handover_rl.saved_model(run / "missing.zip")
+    with pytest.raises(ValueError, match="unknown algorithm 'a2c'"):
+        handover_rl.saved_model(run, "a2c")
 
 
 @pytest.mark.expensive
