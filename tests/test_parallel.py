@@ -26,7 +26,7 @@ from torch import nn
 from sb3_noisy_a3c import NoisyA3C
 from sb3_noisy_a3c.parallel import WorkerError
 from sb3_noisy_a3c.parallel.averaged import AveragedContext
-from sb3_noisy_a3c.parallel.common import free_port, threads_per_worker, weights_checksum
+from sb3_noisy_a3c.parallel.common import free_port, learner_context, threads_per_worker, weights_checksum
 
 pytestmark = pytest.mark.timeout(180)
 HERE = Path(__file__).resolve().parent
@@ -528,6 +528,21 @@ def test_workers_do_not_outlive_the_main_process(tmp_path):
         while _session_processes(child.pid) and time.monotonic() < deadline:
             time.sleep(0.2)
         assert not _session_processes(child.pid), f"{update}: workers outlived the main process"
+
+
+@pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(), reason="no fork server here")
+def test_learners_fork_from_a_server_started_with_the_model_and_use_several_threads():
+    from multiprocessing import forkserver
+
+    model = _model("averaged", worker_threads=2)
+    assert learner_context().get_start_method() == "forkserver"
+    assert forkserver._forkserver._forkserver_pid is not None  # started by the constructor, importing meanwhile
+    assert "torch" in forkserver._forkserver._preload_modules
+    # a learner forked from a process that has run OpenMP threads hangs in its first parallel region:
+    # the server never runs a torch op, so two threads per learner train
+    start = time.monotonic()
+    model.learn(4 * 8 * 2 * 4)
+    assert time.monotonic() - start < 60 and len(set(model.replica_checksums)) == 1
 
 
 def test_learn_runs_in_threads_other_than_main():

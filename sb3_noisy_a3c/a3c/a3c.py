@@ -26,7 +26,14 @@ from sb3_noisy_a3c.a3c.pipeline import collect_rollouts_pipelined, supports_pipe
 from sb3_noisy_a3c.common.validation import check_choice, check_int, check_positive, check_probability
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.noisy_algorithm import NoisyAlgorithmMixin
-from sb3_noisy_a3c.parallel import LearnArgs, ParallelContext, check_parallel_options, learn_parallel, wants_parallel
+from sb3_noisy_a3c.parallel import (
+    LearnArgs,
+    ParallelContext,
+    check_parallel_options,
+    learn_parallel,
+    prepare_learners,
+    wants_parallel,
+)
 from sb3_noisy_a3c.parallel.common import deferred_sigint, pickle_env
 from sb3_noisy_a3c.parallel.split import WORKER_ENVS, split_plan
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
@@ -251,6 +258,7 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         if n_workers > 1 and self.env is not None:
             pickle_env(self.env)  # an env that cannot reach the workers fails here, not in a worker
             split_plan(self)  # so does an impossible worker_envs="split"
+        prepare_learners(n_workers)
         if _init_setup_model:
             self._setup_model()
 

@@ -22,7 +22,6 @@ from typing import Any
 import cloudpickle
 import torch as th
 import torch.distributed as dist
-import torch.multiprocessing as mp
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.type_aliases import MaybeCallback
 
@@ -40,6 +39,7 @@ from sb3_noisy_a3c.parallel.common import (
     describe_exit,
     drain_reports,
     free_port,
+    learner_context,
     model_bytes,
     null_logger,
     pickle_env,
@@ -316,9 +316,11 @@ def _worker_main(
     payload: str,
     status_queue: Any,
     error_queue: Any,
+    main_pid: int,
+    environ: dict[str, str],
 ) -> None:
-    """Entry point of a spawned learner (rank >= 1); ``payload`` is the path of its start-up file."""
-    worker_guard(rank, error_queue)
+    """Entry point of a learner process (rank >= 1); ``payload`` is the path of its start-up file."""
+    worker_guard(rank, error_queue, main_pid, environ)
     try:
         job = read_payload(payload)
         model = build_replica(job, rank, job["device"])
@@ -393,14 +395,14 @@ def learn_averaged(model: ParallelAlgorithm, args: LearnArgs) -> None:
         # the other learners run no callbacks, log nothing and show no progress bar
         "args": LearnArgs(args.total_timesteps, None, args.log_interval, "worker", args.reset_num_timesteps, False),
     }
-    context = mp.get_context("spawn")
+    context = learner_context()
     status_queue, error_queue = context.Queue(), context.Queue()
     port = free_port()
     payload = write_payload(job)
     processes = [
         context.Process(
             target=_worker_main,
-            args=(rank, world, port, payload, status_queue, error_queue),
+            args=(rank, world, port, payload, status_queue, error_queue, os.getpid(), dict(os.environ)),
             daemon=True,
             name=f"noisy-a3c-learner-{rank}",
         )

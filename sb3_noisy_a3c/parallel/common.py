@@ -6,7 +6,9 @@ import contextlib
 import hashlib
 import inspect
 import io
+import multiprocessing as mp
 import os
+import select
 import signal
 import socket
 import tempfile
@@ -15,6 +17,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from multiprocessing.context import ForkServerContext, SpawnContext
 from typing import Any
 
 import cloudpickle
@@ -36,6 +39,9 @@ LR_SCALINGS: tuple[str, ...] = tuple(_LR_EXPONENTS)
 SEED_STRIDE = 10_007
 #: How long stopping workers may take before they are killed (SIGINT must stop all within 10 s)
 STOP_GRACE_S = 5.0
+#: What the learners' fork server imports once, before any learner forks from it (``torch._dynamo``:
+#: what every torch optimizer's first construction imports)
+LEARNER_PRELOAD: tuple[str, ...] = ("torch", "torch._dynamo", "stable_baselines3", "sb3_noisy_a3c")
 
 
 @dataclass(frozen=True)
@@ -73,6 +79,87 @@ def check_parallel_options(
     check_int("n_workers", n_workers)
     check_choice("update", update, modes)
     check_int("worker_threads", worker_threads, allow_none=True)
+
+
+def _forkserver_preload() -> list[str] | None:
+    """The fork server's preload list (Python's default: ``["__main__"]``), or None where there is no fork server."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return None
+    from multiprocessing import forkserver
+
+    return list(getattr(forkserver._forkserver, "_preload_modules", ["__main__"]))
+
+
+def learner_context() -> SpawnContext | ForkServerContext:
+    """
+    The multiprocessing context the learners start in: ``forkserver`` where the platform has one, else ``spawn``.
+
+    A spawned learner imports torch, SB3 and this package, and its optimizer imports ``torch._dynamo``
+    (5-8 s on 2 cores, before a step is taken); the fork server imports them once per process, from
+    the model's construction on (:func:`start_learner_server`), and each learner forks from it in a
+    fraction of a second. The server never runs a torch op, so its children may use OpenMP threads
+    (a child forked from a process that has used them hangs in its first parallel region).
+    """
+    if _forkserver_preload() is None:
+        return mp.get_context("spawn")
+    if _forkserver_preload() == ["__main__"]:
+        # Python's default, which would run the caller's main module in the server: the learners only
+        # need what they import. (An already running server keeps what it has.)
+        mp.set_forkserver_preload(list(LEARNER_PRELOAD))
+    return mp.get_context("forkserver")
+
+
+def start_learner_server() -> None:
+    """
+    Start the learners' fork server in the background (it imports :data:`LEARNER_PRELOAD` while the
+    caller goes on), so that ``learn()`` finds it ready. Nothing where there is no fork server, and
+    nothing inside a process that multiprocessing is still bootstrapping (a main module without the
+    ``if __name__ == "__main__"`` guard, run again in a child).
+    """
+    context = learner_context()
+    if context.get_start_method() != "forkserver" or getattr(mp.current_process(), "_inheriting", False):
+        return
+    from multiprocessing import forkserver
+
+    forkserver.ensure_running()
+
+
+def exit_with_process(pid: int, exit_code: int, name: str = "process-watch", poll_s: float = 0.5) -> None:
+    """
+    Start a daemon thread that ends this process (``os._exit``) once process ``pid`` has exited, however
+    it died (a SIGKILL too): the main process of a learner that forked from the fork server, whose
+    parent is the server.
+
+    :param pid: The process to outlive no longer than ``poll_s``
+    :param exit_code: This process's exit status when it is gone
+    :param name: The thread's name
+    :param poll_s: Seconds between checks
+    """
+    try:
+        handle = os.pidfd_open(pid)  # readable once the process has exited, reaped or not
+    except ProcessLookupError:
+        os._exit(exit_code)
+    except (AttributeError, OSError):  # no pidfd (before Linux 5.3): probe the pid
+        handle = None
+
+    def gone() -> bool:
+        if handle is not None:
+            return bool(select.select([handle], [], [], poll_s)[0])
+        time.sleep(poll_s)
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:
+            pass
+        return False
+
+    def watch() -> None:
+        while not gone():
+            pass
+        os._exit(exit_code)
+
+    threading.Thread(target=watch, name=name, daemon=True).start()
 
 
 def lr_factor(scaling: str, batch_factor: int) -> float:
@@ -350,16 +437,25 @@ def exit_with_parent(parent: int, exit_code: int, name: str = "parent-watch", po
     threading.Thread(target=watch, name=name, daemon=True).start()
 
 
-def worker_guard(rank: int, error_queue: Any) -> None:
+def worker_guard(rank: int, error_queue: Any, main_pid: int, environ: dict[str, str]) -> None:
     """
-    Set up a worker process: ignore SIGINT (the main process stops the workers) and exit if the
-    main process disappears, so that no worker outlives it.
+    Set up a worker process: take the main process's environment variables as they are now (a learner
+    forked from the fork server has the server's, from when it started), ignore SIGINT (the main
+    process stops the workers) and exit if the main process disappears, so that no worker outlives it.
 
     :param rank: The worker's rank (for messages)
     :param error_queue: Queue on which the worker reports a failure
+    :param main_pid: The main process's pid (this process's parent, or the fork server's parent)
+    :param environ: The main process's ``os.environ`` when it started the worker
     """
+    if environ != os.environ:
+        os.environ.clear()
+        os.environ.update(environ)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    exit_with_parent(os.getppid(), 3, name=f"worker-{rank}-parent-watch")
+    if main_pid == os.getppid():
+        exit_with_parent(main_pid, 3, name=f"worker-{rank}-parent-watch")
+    else:
+        exit_with_process(main_pid, 3, name=f"worker-{rank}-main-watch")
 
 
 def report_failure(rank: int, error_queue: Any, exc: BaseException) -> None:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import inspect
+import os
 import queue
 import time
 import warnings
@@ -28,7 +29,6 @@ from typing import Any
 
 import numpy as np
 import torch as th
-import torch.multiprocessing as mp
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_noisy_a3c.parallel.common import (
@@ -41,6 +41,7 @@ from sb3_noisy_a3c.parallel.common import (
     build_replica,
     describe_exit,
     drain_reports,
+    learner_context,
     model_bytes,
     pickle_env,
     read_payload,
@@ -272,9 +273,11 @@ def _worker_main(
     stop: Any,
     reports: Any,
     error_queue: Any,
+    main_pid: int,
+    environ: dict[str, str],
 ) -> None:
     """Entry point of an asynchronous learner; ``payload`` is the path of its start-up file."""
-    worker_guard(rank, error_queue)
+    worker_guard(rank, error_queue, main_pid, environ)
     try:
         job = read_payload(payload)
         model = build_replica(job, rank, "cpu")
@@ -334,7 +337,7 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
         "threads": threads_per_worker(world, model.worker_threads),
         "total_timesteps": total_timesteps,
     }
-    context = mp.get_context("spawn")
+    context = learner_context()
     counter = _StepCounter(context, world, model.num_timesteps)
     stop = context.RawValue("b", 0)
     report_queue, error_queue = context.Queue(), context.Queue()
@@ -347,7 +350,18 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
     processes = [
         context.Process(
             target=_worker_main,
-            args=(rank, payload, shared_params, shared_states, counter, stop, report_queue, error_queue),
+            args=(
+                rank,
+                payload,
+                shared_params,
+                shared_states,
+                counter,
+                stop,
+                report_queue,
+                error_queue,
+                os.getpid(),
+                dict(os.environ),
+            ),
             daemon=True,
             name=f"noisy-a3c-hogwild-{rank}",
         )

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from sb3_noisy_a3c.parallel.averaged import learn_averaged, torchrun_world
-from sb3_noisy_a3c.parallel.common import LearnArgs
+from sb3_noisy_a3c.parallel.common import LearnArgs, start_learner_server
 from sb3_noisy_a3c.parallel.hogwild import learn_async
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm
 
@@ -16,6 +16,18 @@ def wants_parallel(model: ParallelAlgorithm) -> bool:
     :param model: The model being trained
     """
     return model._parallel is None and (model.n_workers > 1 or torchrun_world() is not None)
+
+
+def prepare_learners(n_workers: int) -> None:
+    """
+    Called when a model is built: with several learners to start in this process (not under torchrun,
+    whose processes are the learners), start their fork server now, so that its imports run while
+    the caller goes on and ``learn()`` starts the learners in a fraction of a second.
+
+    :param n_workers: The model's number of learners
+    """
+    if n_workers > 1 and torchrun_world() is None:
+        start_learner_server()
 
 
 def learn_parallel(model: ParallelAlgorithm, args: LearnArgs) -> None:

@@ -16,7 +16,14 @@ from torch.nn import functional as F
 from sb3_noisy_a3c.common.validation import check_choice
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.noisy_algorithm import NoisyAlgorithmMixin
-from sb3_noisy_a3c.parallel import LearnArgs, ParallelContext, check_parallel_options, learn_parallel, wants_parallel
+from sb3_noisy_a3c.parallel import (
+    LearnArgs,
+    ParallelContext,
+    check_parallel_options,
+    learn_parallel,
+    prepare_learners,
+    wants_parallel,
+)
 from sb3_noisy_a3c.parallel.common import pickle_env
 from sb3_noisy_a3c.parallel.split import WORKER_ENVS, split_plan
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
@@ -109,6 +116,7 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         if n_workers > 1 and self.env is not None:
             pickle_env(self.env)  # an env that cannot reach the workers fails here, not in a worker
             split_plan(self)  # so does an impossible worker_envs="split"
+        prepare_learners(n_workers)
         if setup:
             self._setup_model()
 
