@@ -26,7 +26,9 @@ Measured:
   greedy policy's mean return over 10 evaluation episodes (10 envs stepped together) reaches the
   threshold (the env's registered one unless ``--threshold`` says otherwise), evaluated every
   ``--eval-every`` global steps; also the start-up (building the model and starting the learner
-  processes, until the first env step) and the seconds after it.
+  processes, until the first env step) and the seconds after it. Every such run starts cold, as a
+  script's first ``learn()`` does: the learners' fork server (which the package starts with the model
+  and keeps for the process's later models) is stopped before it.
 
 Writes benchmarks/results/scaling.{json,md} (the JSON after every layout); ``--resume`` keeps the layouts an
 interrupted run of the same settings finished and runs the rest; ``--report`` rewrites the tables from the
@@ -137,10 +139,20 @@ class _GlobalStepEval(EvalCallback):
         return super()._on_step()
 
 
+def stop_learner_server() -> None:
+    """Stop multiprocessing's fork server, from which the learners fork, if it runs (the next model starts it)."""
+    from multiprocessing import forkserver
+
+    stop = getattr(forkserver._forkserver, "_stop", None)  # what CPython's own tests stop it with
+    if callable(stop):
+        stop()
+
+
 def time_to_threshold(
     task: str, config: dict[str, Any], seed: int, budget: int, threshold: float, every: int, preset: str = PRESET
 ) -> dict[str, Any]:
     """Wall-clock and global env steps until the greedy policy's evaluation reaches ``threshold``."""
+    stop_learner_server()  # a cold start: this run's model starts the server and waits for its imports
     start = time.perf_counter()  # building the model and starting the learners count
     model = _model(task, config, seed, preset)
     evaluation = _GlobalStepEval(

@@ -1,6 +1,7 @@
 """benchmarks/scaling.py on a budget of a few thousand steps: the layouts, the report, bad arguments."""
 
 import json
+import multiprocessing
 
 import pytest
 
@@ -80,3 +81,24 @@ def test_bad_arguments(argv, message, capsys):
     with pytest.raises(SystemExit):
         scaling.main(argv)
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(), reason="no fork server here")
+def test_each_timed_run_starts_the_learners_fork_server_cold(monkeypatch):
+    from multiprocessing import forkserver
+
+    started = []
+    real = scaling._model
+
+    def recording(*args, **kwargs):
+        started.append(forkserver._forkserver._forkserver_pid)  # the server as the run's model finds it
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(scaling, "_model", recording)
+    config = scaling.CONFIGS["K=2 averaged, split"]
+    after = []
+    for seed in (1, 2):
+        scaling.time_to_threshold("CartPole-v1", config, seed, 1024, 1e9, 512)
+        after.append(forkserver._forkserver._forkserver_pid)
+    assert None not in after  # each run's model started the server...
+    assert started == [None, None]  # ...and the second found the first's stopped
