@@ -44,7 +44,7 @@ def _measure(n_workers: int, method: str) -> dict[str, list[float]]:
     from sb3_noisy_a3c.parallel import averaged, launch
 
     if method == "spawn":
-        averaged.learner_context = lambda: mp.get_context("spawn")  # type: ignore[assignment,return-value]
+        averaged.learner_context = lambda: mp.get_context("spawn")
         launch.start_learner_server = lambda: None
     build, learn = [], []
     for _ in range(2):
