@@ -238,6 +238,23 @@ def test_a_subclass_defined_in_main_runs_in_every_learner(tmp_path):
     assert distinct == 1
 
 
+def test_a_script_that_trains_outside_its_main_guard_is_told_before_any_learner_starts(tmp_path):
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "import warnings\nwarnings.filterwarnings('ignore')\n"
+        "from sb3_noisy_a3c import NoisyA3C\n"
+        "model = NoisyA3C('NoisyMlpPolicy', 'CartPole-v1', n_workers=2, n_steps=8, policy_kwargs=dict(net_arch=[16]))\n"
+        "if __name__ == '__main__':\n"
+        "    pass  # a guard elsewhere in the script does not count\n"
+        "model.learn(256)\n"
+    )
+    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1
+    assert "RuntimeError: n_workers > 1 starts learner processes" in result.stderr
+    assert 'outside `if __name__ == "__main__":`' in result.stderr and str(script) in result.stderr
+    assert "exited with status" not in result.stderr  # said before a learner starts, not after it dies
+
+
 @pytest.mark.parametrize("update", ["averaged", "async"])
 @pytest.mark.parametrize(
     ("how", "message"),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from sb3_noisy_a3c.parallel.averaged import learn_averaged, torchrun_world
-from sb3_noisy_a3c.parallel.common import LearnArgs, start_learner_server
+from sb3_noisy_a3c.parallel.common import LearnArgs, check_main_guard, start_learner_server
 from sb3_noisy_a3c.parallel.hogwild import learn_async
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm
 
@@ -37,6 +37,8 @@ def learn_parallel(model: ParallelAlgorithm, args: LearnArgs) -> None:
     :param model: The model (any algorithm implementing the protocol); the workers rebuild it with its class
     :param args: ``learn()``'s arguments
     """
+    if model.update == "async" or torchrun_world() is None:
+        check_main_guard()  # the processes this call starts would run the caller's script again
     if model.update == "async":
         if torchrun_world() is not None:
             raise ValueError("update='async' runs its workers itself; launch it with python, not torchrun")
