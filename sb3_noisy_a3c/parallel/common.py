@@ -103,9 +103,10 @@ def learner_context() -> SpawnContext | ForkServerContext:
     fraction of a second. The server never runs a torch op, so its children may use OpenMP threads
     (a child forked from a process that has used them hangs in its first parallel region).
     """
-    if _forkserver_preload() is None:
+    preload = _forkserver_preload()
+    if preload is None:
         return mp.get_context("spawn")
-    if _forkserver_preload() == ["__main__"]:
+    if preload == ["__main__"]:
         # Python's default, which would run the caller's main module in the server: the learners only
         # need what they import. (An already running server keeps what it has.)
         mp.set_forkserver_preload(list(LEARNER_PRELOAD))
