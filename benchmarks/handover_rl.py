@@ -11,6 +11,8 @@ contact, object drop and timeout (plus the safety stop), and the time to grasp a
     python -m benchmarks.handover_rl evaluate --episodes 100 --scripted-only
     python -m benchmarks.handover_rl evaluate --agent-part 0/2 &  python -m benchmarks.handover_rl evaluate --agent-part 1/2
     python -m benchmarks.handover_rl evaluate --episodes 100 --reuse-scripted --merge-parts 2
+    python -m benchmarks.handover_rl actions --env v1 --models DIR ...   # where greedy Gaussian means lie
+    python -m benchmarks.handover_rl online --env v1 --models DIR ... --learning-rates 0 0.001   # frozen or learning
 
 Both controllers run the same seeded episodes of ``robot_envs/CupHandover-v0`` (the env's default settings:
 one move of the hand, perception every 4 control ticks, success once the operator has let go and the robot
@@ -428,6 +430,96 @@ def saved_model(path: Path, algo: str | None = None) -> tuple[Path, str]:
     return zip_path, algo
 
 
+def learning_check(
+    zip_path: Path, algo: str, env: str, learning_rates: list[float], steps: int, seed: int, vec_env: str = "subproc"
+) -> dict[str, Any]:
+    """
+    Whether a trained agent succeeds by itself or only while it goes on learning: the saved model trains again
+    on fresh envs of the task (its YAML block's ``n_envs``, seeds from ``seed``), once per learning rate, and
+    the outcomes of the episodes it finishes are counted. At a learning rate of 0 the updates change nothing
+    (Adam's and RMSprop's steps scale with it), so those episodes are the frozen policy's, acting as in
+    training (noise drawn per rollout, actions sampled); at the run's own rate they are what its training
+    curve counted.
+
+    :param zip_path: The saved model
+    :param algo: Its algorithm (:data:`ALGOS`)
+    :param env: The task (:data:`ENVS`)
+    :param learning_rates: Constant learning rates, one training each
+    :param steps: Env steps per training
+    :param seed: Seed of the envs and the model's sampling
+    :param vec_env: ``"subproc"`` or ``"dummy"``
+    :return: Per learning rate (as a string): ``episodes``, ``success`` (share), ``outcomes`` (counts) and
+        ``max_parameter_change`` (the largest change of a policy parameter: 0 when frozen)
+    """
+    import tempfile
+
+    from stable_baselines3.common.monitor import load_results
+    from stable_baselines3.common.utils import ConstantSchedule
+
+    from sb3_noisy_a3c.common.envs import make_env
+    from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
+
+    run, _ = split_hyperparams(load_hyperparams(ENVS[env], algo=algo))
+    rows: dict[str, Any] = {}
+    for lr in learning_rates:
+        if not lr >= 0:
+            raise ValueError(f"a learning rate must be >= 0, got {lr}")
+        with tempfile.TemporaryDirectory() as monitor_dir:
+            venv = make_env(
+                ENVS[env],
+                int(run.get("n_envs", 1)),
+                seed,
+                vec_env=vec_env,
+                monitor_dir=monitor_dir,
+                monitor_kwargs={"info_keywords": MONITOR_KEYWORDS},
+            )
+            try:
+                model = algo_class(algo).load(zip_path, env=venv, device="cpu")
+                model.set_random_seed(seed)
+                model.learning_rate = lr
+                model.lr_schedule = ConstantSchedule(lr)
+                before = [p.detach().clone() for p in model.policy.parameters()]
+                model.learn(steps, reset_num_timesteps=True)
+                change = max(
+                    float((p.detach() - b).abs().max()) for p, b in zip(model.policy.parameters(), before, strict=True)
+                )
+            finally:
+                venv.close()  # flushes the Monitor files
+            episodes = load_results(monitor_dir)
+        outcomes = Counter(str(o) for o in episodes["outcome"])
+        rows[repr(lr)] = {
+            "episodes": len(episodes),
+            "success": outcomes[Outcome.SUCCESS.value] / len(episodes) if len(episodes) else None,
+            "outcomes": dict(outcomes),
+            "max_parameter_change": change,
+        }
+    return rows
+
+
+def write_learning_check(rows: dict[str, dict[str, Any]], out: Path, steps: int, seed: int, record: dict[str, Any]) -> None:
+    """``learning_check.json`` and ``learning_check.md``: one row per model and learning rate."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "learning_check.json").write_text(json.dumps({"models": rows, "provenance": record}, indent=2) + "\n")
+    lines = [
+        "# Does the agent succeed by itself, or only while it learns?",
+        "",
+        f"Each saved model trains again for {steps:,} env steps on fresh envs (seeds from {seed}), once per "
+        "learning rate; at 0 the updates change nothing, so its episodes are the frozen policy's, acting as in "
+        "training (noise drawn per rollout, sampled actions).",
+        "",
+        "| model | learning rate | episodes | success | outcomes | largest parameter change |",
+        "|---|---|---|---|---|---|",
+    ]
+    for model, per_lr in rows.items():
+        for lr, row in per_lr.items():
+            share = "n/a" if row["success"] is None else f"{row['success']:.0%}"
+            counts = ", ".join(f"{k} {v}" for k, v in sorted(row["outcomes"].items()))
+            change = row["max_parameter_change"]
+            lines.append(f"| {model} | {lr} | {row['episodes']} | {share} | {counts} | {change:.3g} |")
+    lines += ["", provenance_markdown(record)]
+    (out / "learning_check.md").write_text("\n".join(lines) + "\n")
+
+
 def write_action_means(rows: dict[str, dict[str, Any]], out: Path, env: str, record: dict[str, Any]) -> None:
     """``action_means.json`` and ``action_means.md``: one row per model and action axis."""
     out.mkdir(parents=True, exist_ok=True)
@@ -588,6 +680,14 @@ def main() -> None:
     p_act.add_argument("--algo", choices=ALGOS, default=None, help="default: the algorithm in the run's training.json")
     p_act.add_argument("--episodes", type=int, default=5, help="greedy episodes per model, evaluation seeds from 1000")
     p_act.add_argument("--max-steps", type=int, default=300, help="steps per episode at most")
+    p_learn = sub.add_parser("online", help="does a trained agent succeed frozen, or only while it goes on learning?")
+    p_learn.add_argument("--models", type=Path, nargs="+", required=True, help="runs' folders (model.zip) or saved models")
+    p_learn.add_argument("--algo", choices=ALGOS, default=None, help="default: the algorithm in the run's training.json")
+    p_learn.add_argument(
+        "--learning-rates", type=float, nargs="+", default=[0.0], help="constant learning rates, one training each"
+    )
+    p_learn.add_argument("--steps", type=int, default=6000, help="env steps per training")
+    p_learn.add_argument("--seed", type=int, default=EVAL_SEED, help="seed of the fresh envs (default: 1000)")
     for p in sub.choices.values():
         p.add_argument("--env", choices=tuple(ENVS), default="v0", help="v0: the servo's directions; v1: velocities")
         p.add_argument("--out", type=Path, default=None, help="default: RESULTS for v0's NoisyA3C, RESULTS/ENV_ALGO")
@@ -596,8 +696,27 @@ def main() -> None:
         args.out = (
             RESULTS / f"{args.env}_action_means"
             if args.command == "actions"
+            else RESULTS / f"{args.env}_learning_check"
+            if args.command == "online"
             else default_out(args.env, getattr(args, "algo", "noisy_a3c"))
         )
+    if args.command == "online":
+        if args.steps < 1:
+            parser.error(f"--steps must be an integer >= 1, got {args.steps}")
+        bad = [lr for lr in args.learning_rates if not lr >= 0]
+        if bad:
+            parser.error(f"--learning-rates must be >= 0, got {bad}")
+        record = provenance()
+        checked = {}
+        for path in args.models:
+            try:
+                zip_path, algo = saved_model(path, args.algo)
+            except (FileNotFoundError, ValueError) as exc:
+                parser.error(str(exc))
+            checked[str(path)] = learning_check(zip_path, algo, args.env, args.learning_rates, args.steps, args.seed)
+        write_learning_check(checked, args.out, args.steps, args.seed, record)
+        print((args.out / "learning_check.md").read_text())
+        return
     if args.command == "actions":
         record = provenance()
         env = make_handover_env(args.env)

@@ -372,3 +372,40 @@ def test_handover_rl_trains_and_evaluates_on_the_velocity_task(tmp_path, algo):
     assert summary["algo"] == algo and summary["env_id"] == "robot_envs/CupHandover-v1" and (out / "model.zip").exists()
     rows = handover_rl.run_agent([1000], out / "model.zip", "v1", algo)
     assert rows[0]["seed"] == 1000 and rows[0]["outcome"] in {o.value for o in handover_rl.Outcome}
+
+
+class _OutcomeCartPole(gym.Wrapper):
+    # CartPole with the handover's ``outcome`` info at the end of an episode: "success" after 20 steps or more
+    def __init__(self) -> None:
+        super().__init__(gym.make("CartPole-v1"))
+        self.steps = 0
+
+    def reset(self, **kwargs):
+        self.steps = 0
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        if terminated or truncated:
+            info["outcome"] = "success" if self.steps >= 20 else "drop"
+        return obs, reward, terminated, truncated, info
+
+
+def test_the_learning_check_counts_a_frozen_and_a_learning_agents_episodes(tmp_path, monkeypatch):
+    from benchmarks import handover_rl
+
+    if "tests/OutcomeCartPole-v0" not in gym.registry:
+        gym.register("tests/OutcomeCartPole-v0", entry_point=_OutcomeCartPole)
+    monkeypatch.setitem(handover_rl.ENVS, "v1", "tests/OutcomeCartPole-v0")  # no block of its own: n_envs 1
+    NoisyA3C("NoisyMlpPolicy", _OutcomeCartPole(), seed=0).save(tmp_path / "model.zip")
+    rows = handover_rl.learning_check(tmp_path / "model.zip", "noisy_a3c", "v1", [0.0, 0.01], 600, 3, vec_env="dummy")
+    frozen, learning = rows["0.0"], rows["0.01"]
+    assert frozen["max_parameter_change"] == 0.0 and learning["max_parameter_change"] > 0
+    for row in (frozen, learning):
+        assert row["episodes"] > 0 and sum(row["outcomes"].values()) == row["episodes"]
+        assert row["success"] == row["outcomes"].get("success", 0) / row["episodes"]
+    handover_rl.write_learning_check({"m": rows}, tmp_path, 600, 3, {"commit": "x"})
+    assert "| m | 0.0 | " in (tmp_path / "learning_check.md").read_text()
+    with pytest.raises(ValueError, match="a learning rate must be >= 0, got -1"):
+        handover_rl.learning_check(tmp_path / "model.zip", "noisy_a3c", "v1", [-1.0], 10, 0, vec_env="dummy")
