@@ -86,11 +86,13 @@ def build_agent(
     monitor_dir: Path,
     monitor_kwargs: dict[str, Any],
     policy_kwargs: dict[str, Any] | None = None,
+    hyperparams: dict[str, Any] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
     """
     A fresh model of ``algo`` on the task ``env`` from the packaged YAML block of the task.
 
     :param policy_kwargs: Merged into the block's ``policy_kwargs`` (e.g. ``{"clipped_gaussian": True}``)
+    :param hyperparams: Constructor arguments that replace the block's (parsed values, see :func:`parse_hyperparams`)
     :return: The model and the block's run settings (``n_envs``, ``n_timesteps``, ``policy``)
     """
     from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
@@ -101,7 +103,7 @@ def build_agent(
     run, kwargs = split_hyperparams(load_hyperparams(env_id, algo=algo))
     merged = {**kwargs.get("policy_kwargs", {}), **(policy_kwargs or {})}
     if preset is not None:
-        overrides = {"policy_kwargs": merged} if policy_kwargs else None
+        overrides = {**({"policy_kwargs": merged} if policy_kwargs else {}), **(hyperparams or {})}
         return build_model(
             env_id, preset, seed, overrides=overrides, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs
         )
@@ -109,6 +111,7 @@ def build_agent(
     from sb3_noisy_a3c.common.envs import make_env
 
     kwargs["policy_kwargs"] = merged
+    kwargs.update(hyperparams or {})
     venv = make_env(
         env_id, int(run.get("n_envs", 1)), seed, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs
     )
@@ -139,6 +142,41 @@ def training_logs(out: Path, resume: bool) -> tuple[dict[str, Any], Path | None]
     return {"info_keywords": MONITOR_KEYWORDS, "override_existing": latest is None}, latest
 
 
+def parse_hyperparams(items: list[str], algo: str) -> dict[str, Any]:
+    """
+    rl-zoo's ``--hyperparams key:value ...``: constructor arguments of ``algo`` that replace the YAML block's.
+
+    :param items: ``"key:value"`` strings; a value is read as YAML, then in the block's notations
+        (``lin_0.001`` is a linear schedule)
+    :param algo: The algorithm whose constructor takes them (:data:`ALGOS`)
+    :raises ValueError: An item without ``:``, a key the constructor does not take, ``policy_kwargs`` (it has
+        its own option), a run setting (``n_envs``, ``n_timesteps``, ``policy``) or a value that does not parse
+    """
+    import inspect
+
+    import yaml
+
+    from sb3_noisy_a3c.common.hyperparams import RUN_KEYS, parse_value
+
+    accepted = [
+        name for name in inspect.signature(algo_class(algo).__init__).parameters if name not in ("self", "policy", "env")
+    ]
+    parsed: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition(":")
+        if not sep or not key:
+            raise ValueError(f"--hyperparams takes key:value items (learning_rate:lin_0.001), got {item!r}")
+        if key in (*RUN_KEYS, "policy_kwargs", "seed"):
+            raise ValueError(f"{key} cannot be set with --hyperparams (--policy-kwargs, --seed, --steps and the YAML set it)")
+        if key not in accepted:
+            raise ValueError(f"{algo} takes no hyperparameter {key!r}; accepted: {', '.join(accepted)}")
+        try:
+            parsed[key] = parse_value(key, yaml.safe_load(text))
+        except yaml.YAMLError as exc:
+            raise ValueError(f"--hyperparams {item!r}: the value is not YAML ({exc})") from None
+    return parsed
+
+
 def train(
     steps: int | None,
     seed: int,
@@ -150,6 +188,7 @@ def train(
     env: str = "v0",
     algo: str = "noisy_a3c",
     policy_kwargs: dict[str, Any] | None = None,
+    hyperparams: list[str] | None = None,
 ) -> dict[str, Any]:
     """
     Train an agent on the handover with the packaged zoo hyperparameters; save the model and its logs.
@@ -169,18 +208,21 @@ def train(
     :param env: The task, ``v0`` (the servo's directions) or ``v1`` (the gripper's velocity)
     :param algo: ``noisy_a3c`` (:func:`preset_of` the task) or ``noisy_ppo``
     :param policy_kwargs: Merged into the YAML block's ``policy_kwargs`` (a resumed run keeps its saved ones)
+    :param hyperparams: rl-zoo's ``key:value`` items that replace the block's constructor arguments
+        (:func:`parse_hyperparams`; a resumed run keeps its saved ones)
     """
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
     from stable_baselines3.common.monitor import load_results
 
     cls = algo_class(algo)
+    overrides = parse_hyperparams(list(hyperparams or []), algo)  # refused before any env starts
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     if vec_env == "subproc":
         th.set_num_threads(1)  # a [64, 64] MLP: the cores belong to the scenes' processes
     out.mkdir(parents=True, exist_ok=True)
     monitor_kwargs, latest = training_logs(out, resume)
-    model, run = build_agent(env, algo, seed, vec_env, out, monitor_kwargs, policy_kwargs)
+    model, run = build_agent(env, algo, seed, vec_env, out, monitor_kwargs, policy_kwargs, overrides)
     if latest is not None:
         model = cls.load(latest, env=model.get_env(), device=model.device)
         print(f"continuing from {latest} ({model.num_timesteps} steps)", flush=True)
@@ -228,6 +270,7 @@ def train(
         "preset": preset_of(env, algo),
         "seed": seed,
         "policy_kwargs": policy_kwargs,
+        "hyperparams": list(hyperparams or []),
         "n_envs": model.n_envs,
         "vec_env": vec_env,
         "timesteps": done,
@@ -649,6 +692,13 @@ def main() -> None:
         help='merged into the YAML block\'s policy_kwargs, in its notation: "dict(clipped_gaussian=True)"',
     )
     p_train.add_argument(
+        "--hyperparams",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="constructor arguments that replace the YAML block's, as rl-zoo's: learning_rate:lin_0.001 ent_coef:0.01",
+    )
+    p_train.add_argument(
         "--resume", action="store_true", help="continue from the latest checkpoint in OUT/checkpoints up to --steps"
     )
     p_plot = sub.add_parser("plot", help="learning curves (training.png) from the training.csv of one or more runs")
@@ -740,6 +790,10 @@ def main() -> None:
             parser.error(str(exc))
         if extra is not None and not isinstance(extra, dict):
             parser.error(f"--policy-kwargs takes a dict, as the YAML's policy_kwargs (dict(a=1)), got {extra!r}")
+        try:
+            parse_hyperparams(args.hyperparams, args.algo)
+        except ValueError as exc:
+            parser.error(str(exc))
         summary = train(
             args.steps,
             args.seed,
@@ -750,6 +804,7 @@ def main() -> None:
             env=args.env,
             algo=args.algo,
             policy_kwargs=extra,
+            hyperparams=args.hyperparams,
         )
         print(json.dumps(summary, indent=2))
         return

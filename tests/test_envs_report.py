@@ -409,3 +409,22 @@ def test_the_learning_check_counts_a_frozen_and_a_learning_agents_episodes(tmp_p
     assert "| m | 0.0 | " in (tmp_path / "learning_check.md").read_text()
     with pytest.raises(ValueError, match="a learning rate must be >= 0, got -1"):
         handover_rl.learning_check(tmp_path / "model.zip", "noisy_a3c", "v1", [-1.0], 10, 0, vec_env="dummy")
+
+
+def test_handover_training_takes_rl_zoo_hyperparams_and_refuses_what_it_cannot_take(tmp_path, monkeypatch):
+    from benchmarks import handover_rl
+
+    parsed = handover_rl.parse_hyperparams(["learning_rate:lin_0.001", "ent_coef:0.01"], "noisy_a3c")
+    assert parsed["ent_coef"] == 0.01 and parsed["learning_rate"](0.5) == pytest.approx(0.0005)
+    monkeypatch.setitem(handover_rl.ENVS, "v1", "Pendulum-v1")
+    model, _ = handover_rl.build_agent("v1", "noisy_ppo", 0, "dummy", tmp_path, {}, None, {"n_epochs": 3})
+    assert model.n_epochs == 3
+    for items, message in [
+        (["learning_rate"], "takes key:value items"),
+        (["n_envs:3"], "n_envs cannot be set with --hyperparams"),
+        (["seed:3"], "seed cannot be set"),
+        (["n_epochs:3"], "noisy_a3c takes no hyperparameter 'n_epochs'; accepted: learning_rate, n_steps"),
+        (["gamma:[1"], "the value is not YAML"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            handover_rl.parse_hyperparams(items, "noisy_a3c")
