@@ -13,7 +13,6 @@ and the evaluation (greedy actions, a separate env seeded ``seed + 10_000``) are
 
 from __future__ import annotations
 
-import ast
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,8 +25,8 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
-from sb3_noisy_a3c.common.envs import is_atari, make_env, reward_threshold
-from sb3_noisy_a3c.common.hyperparams import load_hyperparams, parse_value, split_hyperparams
+from sb3_noisy_a3c.common.envs import evaluation_normalization, is_atari, make_env, reward_threshold
+from sb3_noisy_a3c.common.hyperparams import load_hyperparams, normalize_kwargs, parse_value, split_hyperparams
 from sb3_noisy_a3c.report import RunResult
 
 #: Peer name -> (SB3 class, rl-zoo's file name)
@@ -86,19 +85,6 @@ def zoo_block(file_name: str, env_id: str) -> tuple[dict[str, Any] | None, str]:
     return {key: parse_value(key, value) for key, value in content[name].items()}, name
 
 
-def _normalize_kwargs(value: Any) -> dict[str, Any] | None:
-    """rl-zoo's ``normalize``: a bool, or a dict (or its string) of ``VecNormalize`` arguments."""
-    if isinstance(value, str):
-        value = ast.literal_eval(value)
-    if value is True:
-        return {}
-    if not value:
-        return None
-    if not isinstance(value, dict):
-        raise ValueError(f"rl-zoo's normalize must be a bool or a dict of VecNormalize arguments, got {value!r}")
-    return dict(value)
-
-
 def peer_settings(peer: str, env_id: str) -> PeerSettings:
     """
     The policy, envs and constructor arguments of a peer on a task.
@@ -118,9 +104,8 @@ def peer_settings(peer: str, env_id: str) -> PeerSettings:
         kwargs = {k: v for k, v in block.items() if k not in _RUN_KEYS}
         if network and not is_atari(env_id):
             kwargs["policy_kwargs"] = {**(kwargs.get("policy_kwargs") or {}), **network}
-        normalize = _normalize_kwargs(block.get("normalize", False))
-        if normalize is not None:
-            normalize.setdefault("gamma", kwargs.get("gamma", 0.99))  # rl-zoo's: the reward's discount
+        # rl-zoo's: the reward's scale is that of the block's discounted return
+        normalize = normalize_kwargs(block.get("normalize", False), float(kwargs.get("gamma", 0.99)))
         source = f"rl-zoo's {file_name}.yml `{name}` block" + (" with VecNormalize" if normalize is not None else "")
         if name != env_id and not is_atari(env_id):
             source += f" (rl-zoo has no {env_id} block)"
@@ -168,12 +153,9 @@ def run_peer(
     start = time.perf_counter()
     model.learn(timesteps, callback=recorder)
     wall = time.perf_counter() - start
+    # the training statistics, frozen, when the envs were normalised; the true rewards
     eval_env = make_env(env_id, n_eval_envs, seed + 10_000, evaluation=True, env_kwargs=env_kwargs)
-    if isinstance(env, VecNormalize):  # the training statistics, frozen; the true rewards
-        eval_env = VecNormalize(
-            eval_env, training=False, norm_obs=env.norm_obs, norm_reward=False, clip_obs=env.clip_obs, epsilon=env.epsilon
-        )
-        eval_env.obs_rms = env.obs_rms
+    eval_env = evaluation_normalization(env, eval_env)
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True)
     eval_env.close()
     env.close()

@@ -19,9 +19,10 @@ from typing import Any, NoReturn
 
 import gymnasium as gym
 import yaml
+from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_noisy_a3c import __version__
-from sb3_noisy_a3c.common.envs import env_spec, is_atari, make_env
+from sb3_noisy_a3c.common.envs import VECNORMALIZE_SUFFIX, env_spec, evaluation_normalization, is_atari, make_env
 from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET
 from sb3_noisy_a3c.zoo import ZOO_ALIASES, ZOO_COMMANDS
 
@@ -175,7 +176,7 @@ def _check_train_numbers(args: argparse.Namespace) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
+    from sb3_noisy_a3c.common.hyperparams import load_hyperparams, normalize_kwargs, split_hyperparams
     from sb3_noisy_a3c.presets import get_preset
 
     # everything the user typed is checked before anything is built
@@ -193,6 +194,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     for key in ("n_envs", "n_timesteps"):
         if key in run and (isinstance(run[key], bool) or not isinstance(run[key], int | float) or run[key] < 1):
             raise CliError(f"{key} (of -params or the YAML block) must be a number >= 1, got {run[key]!r}")
+    try:
+        normalize = normalize_kwargs(run.get("normalize", False), float(kwargs.get("gamma", 0.99)))
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     policy = str(run.get("policy", "NoisyMlpPolicy"))
     if args.preset is not None:
         if args.algo != "noisy_a3c":
@@ -221,6 +226,11 @@ def cmd_train(args: argparse.Namespace) -> int:
 
         th.set_num_threads(args.num_threads)
     env = make_env(args.env, n_envs, args.seed + rank * 10_007, vec_env=args.vec_env, env_kwargs=env_kwargs or None)
+    stats = None if trained_agent is None else vecnormalize_path(trained_agent)
+    if stats is not None and stats.exists():  # continue with the saved model's statistics, as rl-zoo does
+        env = VecNormalize.load(str(stats), env)
+    elif normalize is not None:
+        env = VecNormalize(env, **normalize)
     try:
         if trained_agent is not None:
             model = algo_cls.load(
@@ -235,7 +245,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             model = algo_cls(policy, env, seed=args.seed, tensorboard_log=args.tensorboard_log, verbose=args.verbose, **kwargs)
     except TypeError as exc:
         raise CliError(f"bad hyperparameter for {args.algo}: {exc}") from None
-    callbacks = _callbacks(args, output, n_envs, env_kwargs)
+    callbacks = _callbacks(args, output, n_envs, env_kwargs, model.get_env())
     learn_kwargs: dict[str, Any] = {} if args.log_interval < 1 else {"log_interval": args.log_interval}
     model.learn(
         timesteps,
@@ -249,17 +259,32 @@ def cmd_train(args: argparse.Namespace) -> int:
     output.parent.mkdir(parents=True, exist_ok=True)
     model.save(output)
     print(f"saved {output.with_suffix('.zip')}")
-    _print_evaluation(model, args.env, args.eval_episodes, args.seed + 10_000, env_kwargs)
+    train_norm = model.get_vec_normalize_env()
+    if train_norm is not None:  # the statistics the policy needs, beside the model (`eval` reads them)
+        train_norm.save(str(vecnormalize_path(output)))
+        print(f"saved {vecnormalize_path(output)}")
+    _print_evaluation(model, args.env, args.eval_episodes, args.seed + 10_000, env_kwargs, model.get_env())
     return 0
 
 
-def _callbacks(args: argparse.Namespace, output: Path, n_envs: int, env_kwargs: dict[str, Any]) -> list[Any]:
+def vecnormalize_path(model_path: Path) -> Path:
+    """Where the CLI keeps a model's ``VecNormalize`` statistics: ``<model>_vecnormalize.pkl`` beside ``<model>.zip``."""
+    base = model_path.with_suffix("") if model_path.suffix == ".zip" else model_path
+    return base.with_name(base.name + VECNORMALIZE_SUFFIX)
+
+
+def _callbacks(
+    args: argparse.Namespace, output: Path, n_envs: int, env_kwargs: dict[str, Any], train_env: Any = None
+) -> list[Any]:
     """rl-zoo's ``--eval-freq`` and ``--save-freq`` callbacks (their frequencies in env steps of all envs together)."""
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 
     callbacks: list[Any] = []
     if args.eval_freq > 0:
-        eval_env = make_env(args.env, 1, args.seed + 10_000, evaluation=True, env_kwargs=env_kwargs or None)
+        # EvalCallback copies the training envs' VecNormalize statistics into it before each evaluation
+        eval_env = evaluation_normalization(
+            train_env, make_env(args.env, 1, args.seed + 10_000, evaluation=True, env_kwargs=env_kwargs or None)
+        )
         folder = f"{output}_eval"
         callbacks.append(
             EvalCallback(
@@ -284,10 +309,18 @@ def _callbacks(args: argparse.Namespace, output: Path, n_envs: int, env_kwargs: 
     return callbacks
 
 
-def _print_evaluation(model: Any, env_id: str, episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None) -> None:
+def _print_evaluation(
+    model: Any,
+    env_id: str,
+    episodes: int,
+    seed: int,
+    env_kwargs: dict[str, Any] | None = None,
+    train_env: Any = None,
+) -> None:
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    env = make_env(env_id, 1, seed, evaluation=True, env_kwargs=env_kwargs or None)
+    # under the training statistics when the training envs were normalised (a VecNormalize, or one loaded)
+    env = evaluation_normalization(train_env, make_env(env_id, 1, seed, evaluation=True, env_kwargs=env_kwargs or None))
     mean, std = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True)
     env.close()
     print(f"evaluation on {env_id}: {mean:.2f} ± {std:.2f} over {episodes} episodes (mean weights, greedy)")
@@ -325,8 +358,17 @@ def cmd_eval(args: argparse.Namespace) -> int:
             f"{path} was trained on observations {model.observation_space} and actions {model.action_space}; "
             f"{args.env} has {env.observation_space} and {env.action_space}: pass the env the model was trained on"
         )
+    stats = vecnormalize_path(path)
+    train_env = None
+    if stats.exists():  # the model was trained on normalised observations: evaluate it on the same
+        try:
+            train_env = VecNormalize.load(str(stats), env)
+        except Exception as exc:
+            env.close()
+            raise CliError(f"cannot load the VecNormalize statistics {stats}: {type(exc).__name__}: {exc}") from None
+        print(f"observations normalised with {stats}")
+    _print_evaluation(model, args.env, args.episodes, args.seed, env_kwargs, train_env)
     env.close()
-    _print_evaluation(model, args.env, args.episodes, args.seed, env_kwargs)
     return 0
 
 

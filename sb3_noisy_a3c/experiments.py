@@ -14,11 +14,12 @@ from typing import Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_noisy_a3c.a3c import NoisyA3C
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
-from sb3_noisy_a3c.common.envs import is_atari, make_env, reward_threshold
-from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
+from sb3_noisy_a3c.common.envs import evaluation_normalization, is_atari, make_env, reward_threshold
+from sb3_noisy_a3c.common.hyperparams import load_hyperparams, normalize_kwargs, split_hyperparams
 from sb3_noisy_a3c.presets import RECOMMENDED_PRESET, Preset, get_preset
 from sb3_noisy_a3c.report import RunResult, format_table, plot_curves, summarise, write_results
 
@@ -40,7 +41,8 @@ def build_model(
     env_kwargs: dict[str, Any] | None = None,
 ) -> tuple[NoisyA3C, dict[str, Any]]:
     """
-    A NoisyA3C model for ``env_id`` from the packaged rl-zoo hyperparameters and a preset.
+    A NoisyA3C model for ``env_id`` from the packaged rl-zoo hyperparameters and a preset (a block's
+    ``normalize`` wraps the envs in SB3's ``VecNormalize``, as rl-zoo does).
 
     :param env_id: Gymnasium environment id
     :param preset: Preset (or its name) fixing noise and advantage
@@ -68,6 +70,9 @@ def build_model(
     env = make_env(
         env_id, n, seed, vec_env=vec_env, monitor_dir=monitor_dir, monitor_kwargs=monitor_kwargs, env_kwargs=env_kwargs
     )
+    normalize = normalize_kwargs(run.get("normalize", False), float(kwargs.get("gamma", 0.99)))
+    if normalize is not None:  # rl-zoo's `normalize`: SB3's VecNormalize around the training envs
+        env = VecNormalize(env, **normalize)
     model = NoisyA3C(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, **kwargs)
     return model, run
 
@@ -81,7 +86,8 @@ def evaluate(
     n_envs: int = 1,
 ) -> tuple[float, float]:
     """
-    Mean and std of the return of the greedy policy on the mean weights.
+    Mean and std of the return of the greedy policy on the mean weights (under the training envs'
+    ``VecNormalize`` statistics, frozen, when they had one; the true rewards).
 
     :param model: Trained model
     :param env_id: Environment id
@@ -91,7 +97,10 @@ def evaluate(
     :param n_envs: Evaluation envs stepped together (one batched forward pass a step; SB3's ``evaluate_policy``
         shares the episodes among them), for tasks whose episodes are long
     """
-    eval_env = make_env(env_id, n_envs, seed, evaluation=True, env_kwargs=env_kwargs)
+    # under the training envs' VecNormalize statistics, if they had one
+    eval_env = evaluation_normalization(
+        model.get_env(), make_env(env_id, n_envs, seed, evaluation=True, env_kwargs=env_kwargs)
+    )
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_episodes, deterministic=True)
     eval_env.close()
     return float(mean), float(std)  # type: ignore[arg-type]  # floats unless return_episode_rewards

@@ -247,3 +247,19 @@ def test_train_ppo_with_averaged_learners(tmp_path, capsys):
     assert main([*argv, "--eval-episodes", "1", "--no-progress-bar"]) == 0
     assert (tmp_path / "ppo2.zip").exists()
     capsys.readouterr()
+
+
+def test_a_normalised_block_trains_saves_and_evaluates_with_its_statistics(tmp_path, capsys):
+    out = tmp_path / "model"
+    argv = ["train", "--env", "Pendulum-v1", "--timesteps", "200", "--output", str(out), "--eval-episodes", "1"]
+    assert main([*argv, "--no-progress-bar", "--hyperparams", "normalize=True", "n_steps=4"]) == 0
+    printed = capsys.readouterr().out
+    stats = tmp_path / "model_vecnormalize.pkl"
+    assert f"saved {stats}" in printed and stats.exists()
+    assert main(["eval", str(out) + ".zip", "--env", "Pendulum-v1", "--episodes", "1"]) == 0
+    assert f"observations normalised with {stats}" in capsys.readouterr().out
+    # continuing the model (-i) takes its statistics along
+    assert main([*argv[:-4], "--output", str(tmp_path / "more"), "-i", str(out) + ".zip", "--no-progress-bar"]) == 0
+    assert (tmp_path / "more_vecnormalize.pkl").exists()
+    assert main([*argv, "--hyperparams", "normalize=3"]) == 2
+    assert "normalize must be true, false or a dict of VecNormalize arguments, got 3" in capsys.readouterr().err

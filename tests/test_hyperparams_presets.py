@@ -54,8 +54,10 @@ def test_malformed_files(tmp_path, content, message):
 
 
 def test_zoo_only_keys_are_reported():
-    with pytest.raises(ValueError, match="normalize"):
-        split_hyperparams({"normalize": True, "n_steps": 5})
+    with pytest.raises(ValueError, match="callback"):
+        split_hyperparams({"callback": "x", "n_steps": 5})
+    # rl-zoo's normalize is a run setting: the trainers wrap the envs in VecNormalize
+    assert split_hyperparams({"normalize": True, "n_steps": 5}) == ({"normalize": True}, {"n_steps": 5})
 
 
 def test_missing_file():

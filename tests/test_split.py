@@ -212,3 +212,14 @@ def test_atari_vec_env_shares_start_their_own_games():
         assert unsplittable_reason(env, 3) is not None
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("update", ["averaged", "async"])
+def test_the_main_model_keeps_the_first_learners_normalisation_statistics(update):
+    """Evaluation and save() in the main process see the statistics the policy learned on, not a fresh VecNormalize's."""
+    env = VecNormalize(make_vec_env("CartPole-v1", n_envs=4, seed=0))
+    model = NoisyA3C("NoisyMlpPolicy", env, n_workers=2, update=update, n_steps=8, seed=0, policy_kwargs=TINY)
+    model.learn(1024)
+    stats = model.get_vec_normalize_env()
+    assert stats is env
+    assert stats.obs_rms.count > 200 and np.all(stats.obs_rms.var != 1.0)  # one learner's 512 or so observations

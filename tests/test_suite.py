@@ -78,11 +78,22 @@ def test_peers_read_rl_zoos_blocks():
 
 
 def test_normalize_accepts_rl_zoos_forms():
-    assert peers._normalize_kwargs(True) == {}
-    assert peers._normalize_kwargs(False) is None
-    assert peers._normalize_kwargs("{'norm_obs': True, 'norm_reward': False}") == {"norm_obs": True, "norm_reward": False}
-    with pytest.raises(ValueError, match="bool or a dict"):
-        peers._normalize_kwargs(3)
+    from sb3_noisy_a3c.common.hyperparams import normalize_kwargs
+
+    assert normalize_kwargs(True) == {"gamma": 0.99}
+    assert normalize_kwargs(False) is None and normalize_kwargs(None) is None
+    assert normalize_kwargs("{'norm_obs': True, 'norm_reward': False}", 0.9) == {
+        "gamma": 0.9,
+        "norm_obs": True,
+        "norm_reward": False,
+    }
+    assert normalize_kwargs("dict(norm_obs=False, gamma=0.5)") == {"gamma": 0.5, "norm_obs": False}  # rl-zoo's other form
+    with pytest.raises(ValueError, match="true, false or a dict of VecNormalize arguments, got 3"):
+        normalize_kwargs(3)
+    with pytest.raises(ValueError, match="VecNormalize takes no 'norm_action'; accepted: training, norm_obs"):
+        normalize_kwargs({"norm_action": True})
+    with pytest.raises(ValueError, match="cannot read 'dict\\(norm_obs='"):
+        normalize_kwargs("dict(norm_obs=")
 
 
 def test_a_normalised_peer_is_evaluated_on_the_training_statistics(monkeypatch):
@@ -209,3 +220,24 @@ def test_the_relative_gain_from_a_zero_score_is_not_a_number():
     assert np.isnan(gain) and np.isnan(low) and np.isnan(high)
     gain, low, high = bootstrap_gain([1.0, 2.0, 3.0], [2.0, 4.0, 6.0], reps=200)
     assert gain == pytest.approx(100.0) and low <= gain <= high
+
+
+def test_a_normalised_block_builds_vecnormalize_and_evaluates_on_its_statistics(monkeypatch):
+    from sb3_noisy_a3c import experiments
+
+    model, run = experiments.build_model("MountainCar-v0", "a3c", 0, n_envs=2)  # the block: rl-zoo's normalize: true
+    env = model.get_env()
+    assert run["normalize"] is True and isinstance(env, VecNormalize) and env.gamma == 0.99 and env.norm_reward
+    model.learn(64)
+    seen = {}
+    real = experiments.evaluate_policy
+
+    def spy(model, eval_env, **kwargs):
+        seen["env"] = eval_env
+        return real(model, eval_env, **kwargs)
+
+    monkeypatch.setattr(experiments, "evaluate_policy", spy)
+    experiments.evaluate(model, "MountainCar-v0", 1, 5)
+    used = seen["env"]
+    assert isinstance(used, VecNormalize) and not used.training and not used.norm_reward
+    assert used.obs_rms is env.obs_rms and env.obs_rms.count > 64  # the training statistics

@@ -18,7 +18,7 @@ import gymnasium as gym
 from gymnasium.envs.registration import EnvSpec, parse_env_id
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize, unwrap_vec_normalize
 
 from sb3_noisy_a3c.common.atari import make_atari_vec_env, register_ale
 
@@ -222,3 +222,33 @@ def make_env(
         # SB3's load_results adds the header's t_start to each row's t and sorts by it: keep one clock per file
         env.set_attr("t_start", start, indices=i)
     return env
+
+
+#: Where the CLI keeps a model's ``VecNormalize`` statistics: ``<model path without .zip>`` + this suffix
+VECNORMALIZE_SUFFIX = "_vecnormalize.pkl"
+
+
+def evaluation_normalization(train_env: VecEnv | None, eval_env: VecEnv) -> VecEnv:
+    """
+    ``eval_env`` as the policy saw its training envs: under a ``VecNormalize`` of the training statistics
+    (the same ``obs_rms`` object, frozen here: ``training=False``) and with the true rewards
+    (``norm_reward=False``), when the training envs were normalised; ``eval_env`` itself otherwise.
+
+    :param train_env: The model's training VecEnv (``model.get_env()``), or None
+    :param eval_env: The evaluation VecEnv
+    """
+    train_norm = None if train_env is None else unwrap_vec_normalize(train_env)
+    if train_norm is None:
+        return eval_env
+    wrapped = VecNormalize(
+        eval_env,
+        training=False,
+        norm_obs=train_norm.norm_obs,
+        norm_reward=False,
+        clip_obs=train_norm.clip_obs,
+        gamma=train_norm.gamma,
+        epsilon=train_norm.epsilon,
+        norm_obs_keys=train_norm.norm_obs_keys,
+    )
+    wrapped.obs_rms = train_norm.obs_rms
+    return wrapped

@@ -12,10 +12,11 @@ from torch import nn
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent.parent / "hyperparams"
 #: Keys of an rl-zoo block that describe the run, not the algorithm's constructor. ``env_wrapper``
-#: and ``frame_stack`` of the ``atari`` block describe SB3's Atari pipeline, which the CLI builds.
-RUN_KEYS: tuple[str, ...] = ("n_envs", "n_timesteps", "policy", "env_wrapper", "frame_stack")
+#: and ``frame_stack`` of the ``atari`` block describe SB3's Atari pipeline, which the CLI builds;
+#: ``normalize`` wraps the training envs in SB3's ``VecNormalize`` (:func:`normalize_kwargs`).
+RUN_KEYS: tuple[str, ...] = ("n_envs", "n_timesteps", "policy", "env_wrapper", "frame_stack", "normalize")
 #: rl-zoo keys this package does not interpret (they configure rl_zoo3's own wrappers)
-ZOO_ONLY_KEYS: tuple[str, ...] = ("normalize", "callback", "vec_env_wrapper", "n_eval_envs", "env_kwargs")
+ZOO_ONLY_KEYS: tuple[str, ...] = ("callback", "vec_env_wrapper", "n_eval_envs", "env_kwargs")
 
 
 def default_hyperparams_file(algo: str = "noisy_a3c") -> Path:
@@ -128,6 +129,44 @@ def load_hyperparams(
         policy_kwargs.setdefault("mu_init", "noisynet")
         hyperparams["policy_kwargs"] = policy_kwargs
     return hyperparams
+
+
+def normalize_kwargs(value: Any, gamma: float = 0.99) -> dict[str, Any] | None:
+    """
+    rl-zoo's ``normalize``: ``VecNormalize``'s keyword arguments, or None for no normalisation.
+
+    :param value: ``true``/``false``, or a dict of ``VecNormalize`` arguments (or its string,
+        ``"dict(norm_obs=True, norm_reward=False)"`` or ``"{'norm_obs': True}"``, as rl-zoo's files write it)
+    :param gamma: The discount of the return whose scale normalises the rewards (rl-zoo passes the block's
+        ``gamma``), unless ``value`` sets it
+    :raises ValueError: Another value, or an argument ``VecNormalize`` does not take
+    """
+    if isinstance(value, str):
+        try:
+            tree = ast.parse(value, mode="eval").body
+            if isinstance(tree, ast.Call) and isinstance(tree.func, ast.Name) and tree.func.id == "dict" and not tree.args:
+                value = {kw.arg: ast.literal_eval(kw.value) for kw in tree.keywords}
+            else:
+                value = ast.literal_eval(value)
+        except (SyntaxError, ValueError):
+            raise ValueError(
+                f"normalize: cannot read {value!r}; accepted: true, false or a dict of VecNormalize arguments"
+            ) from None
+    if value is True:
+        value = {}
+    if value is False or value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ValueError(f"normalize must be true, false or a dict of VecNormalize arguments, got {value!r}")
+    import inspect
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    accepted = [name for name in inspect.signature(VecNormalize.__init__).parameters if name not in ("self", "venv")]
+    unknown = [key for key in value if key not in accepted]
+    if unknown:
+        raise ValueError(f"normalize: VecNormalize takes no {', '.join(map(repr, unknown))}; accepted: {', '.join(accepted)}")
+    return {"gamma": gamma, **value}
 
 
 def split_hyperparams(hyperparams: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

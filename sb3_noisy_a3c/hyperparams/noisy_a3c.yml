@@ -64,9 +64,10 @@ LunarLander-v3:
   learning_rate: lin_0.00083
   ent_coef: 0.00001
 
-# rl-zoo's A2C block without its `normalize: true` (rl_zoo3's VecNormalize, which noisy-a3c train does not build):
-# the exploration test, where the reward is -1 a step until the car reaches the flag
+# rl-zoo's A2C block, its `normalize: true` included (SB3's VecNormalize of the observations and rewards): the
+# exploration test, where the reward is -1 a step until the car reaches the flag
 MountainCar-v0:
+  normalize: true
   n_envs: 16
   n_timesteps: !!float 1e6
   policy: 'NoisyMlpPolicy'

@@ -19,6 +19,7 @@ after its end (as in one process), not at whichever step the main process happen
 from __future__ import annotations
 
 import contextlib
+import copy
 import inspect
 import os
 import queue
@@ -167,7 +168,31 @@ class _StepCounter:
 
 #: A worker's report: (rank, global steps when sent, finished episodes with the global steps at their
 #: end, training statistics, whether it is the worker's last)
-Report = tuple[int, int, list[tuple[int, dict[str, float]]], dict[str, float], bool]
+Report = tuple[int, int, list[tuple[int, dict[str, float]]], dict[str, float], bool, dict[str, Any] | None]
+
+
+def normalization_state(model: Any) -> dict[str, Any] | None:
+    """
+    The running statistics of the model's ``VecNormalize`` (observations, returns), or None without one.
+
+    :param model: An SB3 model
+    """
+    wrapper = model.get_vec_normalize_env()
+    if wrapper is None:
+        return None
+    return {"obs_rms": copy.deepcopy(wrapper.obs_rms), "ret_rms": copy.deepcopy(wrapper.ret_rms)}
+
+
+def set_normalization_state(model: Any, state: dict[str, Any]) -> None:
+    """
+    Give the model's ``VecNormalize`` the statistics of :func:`normalization_state` (nothing without one).
+
+    :param model: An SB3 model
+    :param state: ``obs_rms`` and ``ret_rms``
+    """
+    wrapper = model.get_vec_normalize_env()
+    if wrapper is not None:
+        wrapper.obs_rms, wrapper.ret_rms = state["obs_rms"], state["ret_rms"]
 
 
 class _WorkerHooks(BaseCallback):
@@ -193,12 +218,13 @@ class _WorkerHooks(BaseCallback):
         Send the episodes finished since the last report and the last update's statistics (every
         rollout, even with nothing in it: the global step it carries lets the callbacks advance).
 
-        :param final: Whether this is the worker's last report
+        :param final: Whether this is the worker's last report (rank 0's carries its VecNormalize statistics)
         """
         assert self.model is not None
         stats = {k: float(v) for k, v in self.model.logger.name_to_value.items() if k.startswith(("train/", "noise/"))}
+        normalize = normalization_state(self.model) if final and self.rank == 0 else None
         # read after the episodes: every episode of this worker that ends later ends at a higher count
-        self.reports.put((self.rank, self.counter.total(), self.episodes, stats, final))
+        self.reports.put((self.rank, self.counter.total(), self.episodes, stats, final, normalize))
         self.model.logger.name_to_value.clear()
         self.episodes = []
 
@@ -427,7 +453,10 @@ def _collect_reports(model: ParallelAlgorithm, report_queue: Any, callback: Base
             report: Report = report_queue.get_nowait()
         except (queue.Empty, OSError, ValueError):
             break
-        rank, step, episodes, train_stats, final = report
+        rank, step, episodes, train_stats, final, normalize = report
+        if normalize is not None:
+            # the main model evaluates and saves with the statistics its policy learned on (rank 0's, as averaged)
+            set_normalization_state(model, normalize)
         assert model.ep_info_buffer is not None
         model.ep_info_buffer.extend(episode for _, episode in episodes)
         driver.receive(rank, step, episodes, final)
