@@ -96,15 +96,21 @@ def test_normalize_accepts_rl_zoos_forms():
         normalize_kwargs("dict(norm_obs=")
 
 
-def test_a_normalised_peer_is_evaluated_on_the_training_statistics(monkeypatch):
+def _spy_on_evaluate_policy(monkeypatch, module) -> dict:
+    """Record the env that ``module``'s ``evaluate_policy`` is called with (under ``"env"``)."""
     seen = {}
-    real = peers.evaluate_policy
+    real = module.evaluate_policy
 
     def spy(model, env, **kwargs):
         seen["env"] = env
         return real(model, env, **kwargs)
 
-    monkeypatch.setattr(peers, "evaluate_policy", spy)
+    monkeypatch.setattr(module, "evaluate_policy", spy)
+    return seen
+
+
+def test_a_normalised_peer_is_evaluated_on_the_training_statistics(monkeypatch):
+    seen = _spy_on_evaluate_policy(monkeypatch, peers)
     result, settings = peers.run_peer("MountainCar-v0", "sb3-a2c", 0, 400, n_eval_episodes=1)
     assert settings.normalize is not None and result.timesteps >= 400
     env = seen["env"]
@@ -229,14 +235,7 @@ def test_a_normalised_block_builds_vecnormalize_and_evaluates_on_its_statistics(
     env = model.get_env()
     assert run["normalize"] is True and isinstance(env, VecNormalize) and env.gamma == 0.99 and env.norm_reward
     model.learn(64)
-    seen = {}
-    real = experiments.evaluate_policy
-
-    def spy(model, eval_env, **kwargs):
-        seen["env"] = eval_env
-        return real(model, eval_env, **kwargs)
-
-    monkeypatch.setattr(experiments, "evaluate_policy", spy)
+    seen = _spy_on_evaluate_policy(monkeypatch, experiments)
     experiments.evaluate(model, "MountainCar-v0", 1, 5)
     used = seen["env"]
     assert isinstance(used, VecNormalize) and not used.training and not used.norm_reward
