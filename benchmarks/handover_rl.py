@@ -158,9 +158,9 @@ def parse_hyperparams(items: list[str], algo: str) -> dict[str, Any]:
 
     from sb3_noisy_a3c.common.hyperparams import RUN_KEYS, parse_value
 
-    accepted = [
-        name for name in inspect.signature(algo_class(algo).__init__).parameters if name not in ("self", "policy", "env")
-    ]
+    # the constructor's arguments, less those the run sets itself
+    own = ("self", "policy", "env", "policy_kwargs", "seed", "device", "_init_setup_model")
+    accepted = [name for name in inspect.signature(algo_class(algo).__init__).parameters if name not in own]
     parsed: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition(":")
@@ -502,11 +502,12 @@ def learning_check(
     from sb3_noisy_a3c.common.envs import make_env
     from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
 
+    bad = [lr for lr in learning_rates if not lr >= 0]
+    if bad:  # before any training runs
+        raise ValueError(f"a learning rate must be >= 0, got {bad[0]}")
     run, _ = split_hyperparams(load_hyperparams(ENVS[env], algo=algo))
     rows: dict[str, Any] = {}
     for lr in learning_rates:
-        if not lr >= 0:
-            raise ValueError(f"a learning rate must be >= 0, got {lr}")
         with tempfile.TemporaryDirectory() as monitor_dir:
             venv = make_env(
                 ENVS[env],
