@@ -39,6 +39,7 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -132,8 +133,10 @@ def controller_name(controller: str) -> str:
         return controller
     folder, sampled = agent_folder(controller)
     _, training = _load_training(folder)
-    algo = (training or {}).get("algo", "noisy_a3c")
-    seed = f" (seed {training['seed']})" if training and "seed" in training else ""
+    if training is None:  # no training.json here (another working directory): the folder's name says what it is
+        return folder.name + (", sampled" if sampled else "")
+    algo = training.get("algo", "noisy_a3c")
+    seed = f" (seed {training['seed']})" if "seed" in training else ""
     return f"{ALGO_NAMES.get(algo, algo)} {folder.name}{seed}" + (", sampled" if sampled else "")
 
 
@@ -290,6 +293,8 @@ def run(
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     if command:
         record["command"] = command
+    # the labels as the run's working directory resolves them, so that a report made elsewhere names them alike
+    record["labels"] = {c: controller_name(c) for c in controllers}
     runs.append(record)
     runs_path.write_text(json.dumps(runs, indent=1) + "\n")
     run_index = len(runs) - 1
@@ -384,8 +389,13 @@ def _fmt(value: Any, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
 
 
-def rl_verdicts(cells: list[dict[str, Any]]) -> list[str]:
-    """Each agent against :data:`RL_TARGET` on the default scene with the on-cue operator."""
+def rl_verdicts(cells: list[dict[str, Any]], name: Callable[[str], str] = controller_name) -> list[str]:
+    """
+    Each agent against :data:`RL_TARGET` on the default scene with the on-cue operator.
+
+    :param cells: :func:`summarise`'s cells
+    :param name: A controller's label
+    """
     home = [c for c in cells if c["behaviour"] == "on_cue" and c["condition"] == DEFAULT_CONDITION]
     scripted = next((c for c in home if c["controller"] == SCRIPTED), None)
     lines = []
@@ -402,14 +412,20 @@ def rl_verdicts(cells: list[dict[str, Any]]) -> list[str]:
         met = m["success_rate"] >= RL_TARGET["success_rate"] and fast
         speed = "no grasp" if ratio is None else f"mean time to grasp {ratio:.2f}x the scripted servo's"
         lines.append(
-            f"- {controller_name(c['controller'])}: success {m['success_rate']:.0%}, {speed} "
+            f"- {name(c['controller'])}: success {m['success_rate']:.0%}, {speed} "
             f"({m['episodes']} episodes): target {'met' if met else 'not met'}"
         )
     return lines
 
 
-def plot(cells: list[dict[str, Any]], path: Path) -> None:
-    """Success rate and time to grasp per cell, one colour per controller."""
+def plot(cells: list[dict[str, Any]], path: Path, name: Callable[[str], str] = controller_name) -> None:
+    """
+    Success rate and time to grasp per cell, one colour per controller.
+
+    :param cells: :func:`summarise`'s cells
+    :param path: The PNG to write
+    :param name: A controller's label
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -431,9 +447,9 @@ def plot(cells: list[dict[str, Any]], path: Path) -> None:
             q = np.percentile(grasp, [25, 50, 75]) if grasp else np.full(3, np.nan)
             medians.append(q[1])
             spans.append((q[1] - q[0], q[2] - q[1]))
-        name = controller_name(controller)
-        top.bar(xs, success, width=width, label=name)
-        bottom.errorbar(xs, medians, yerr=np.array(spans).T if spans else None, fmt="o", capsize=3, label=name)
+        label = name(controller)
+        top.bar(xs, success, width=width, label=label)
+        bottom.errorbar(xs, medians, yerr=np.array(spans).T if spans else None, fmt="o", capsize=3, label=label)
     top.set_ylabel("success (%)")
     top.set_ylim(0, 105)
     top.legend(fontsize=8, loc="lower left")
@@ -454,11 +470,16 @@ def report(out: Path, task: str) -> dict[str, Any]:
     if not rows:
         raise ValueError(f"no episodes in {out / 'episodes.jsonl'}: run `python -m benchmarks.handover_eval run` first")
     runs = json.loads((out / "runs.json").read_text())
+    labels = {c: name for run in runs for c, name in run.get("labels", {}).items()}
+
+    def name_of(controller: str) -> str:
+        return labels.get(controller) or controller_name(controller)
+
     cells = summarise(rows)
     used_runs = sorted({r["run"] for r in rows})
     result = {"task": task, "env_id": ENVS[task], "cells": cells, "runs": [runs[i] for i in used_runs]}
     (out / "evaluation.json").write_text(json.dumps(result, indent=1) + "\n")
-    plot(cells, out / "evaluation.png")
+    plot(cells, out / "evaluation.png", name_of)
     lines = [
         f"# Cup handover per operator behaviour and condition: `{ENVS[task]}`",
         "",
@@ -476,7 +497,7 @@ def report(out: Path, task: str) -> dict[str, Any]:
         m = c["metrics"]
         holders = ", ".join(f"{k} {v}" for k, v in sorted(m["holder_at_end"].items()))
         lines.append(
-            f"| {c['condition']} | {c['behaviour']} | {controller_name(c['controller'])} "
+            f"| {c['condition']} | {c['behaviour']} | {name_of(c['controller'])} "
             f"| {c['seeds'][0]}-{c['seeds'][1]} ({m['episodes']}) | {m['success_rate']:.0%} "
             f"| {_fmt(m['mean_accumulated_time_s'], '.1f')} | {m['hand_contact_any']:.0%} | {m['failure_drop']:.0%} "
             f"| {m['failure_timeout']:.0%} | {m['failure_safety_stop']:.0%} "
@@ -486,7 +507,7 @@ def report(out: Path, task: str) -> dict[str, Any]:
         )
     lines += ["", f"Targets per behaviour, in every condition (and peak force <= {PEAK_LIMIT_N:g} N everywhere):", ""]
     lines += [f"- {name}: {text}" for name, text in TARGETS.items()]
-    verdicts = rl_verdicts(cells)
+    verdicts = rl_verdicts(cells, name_of)
     if verdicts:
         lines += [
             "",

@@ -220,3 +220,33 @@ def test_the_proportional_reference_runs_at_the_observed_grasp_point_and_only_on
         main(["run", "--env", "v0", "--controllers", "proportional", "--episodes", "1"])
     assert "v1 only" in capsys.readouterr().err
     assert he.controller_name(he.PROPORTIONAL) == "proportional"
+
+
+def test_a_report_made_in_another_directory_names_the_agents_as_their_run_did(tmp_path, monkeypatch):
+    import benchmarks.handover_eval as he
+
+    class FakeRunner:
+        def __init__(self, task: str) -> None:
+            pass
+
+        def __call__(self, controller: str, condition: str, seed: int, behaviour: str) -> dict:
+            return _row(controller, behaviour, condition, seed, grasp=7.0 if controller != SCRIPTED else 10.0)
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(he, "Runner", FakeRunner)
+    work, elsewhere, out = tmp_path / "work", tmp_path / "elsewhere", tmp_path / "out"
+    agent = work / "runs" / "ppo_s2"
+    agent.mkdir(parents=True)
+    elsewhere.mkdir()
+    (agent / "model.zip").write_bytes(b"")
+    (agent / "training.json").write_text(json.dumps({"algo": "noisy_ppo", "seed": 2}))
+    monkeypatch.chdir(work)
+    he.run("v1", [SCRIPTED, "runs/ppo_s2"], ["on_cue"], ["right"], 2, out)
+    assert "| NoisyPPO ppo_s2 (seed 2) |" in (out / "evaluation.md").read_text()
+    monkeypatch.chdir(elsewhere)  # the relative run folder does not resolve here
+    assert he.controller_name("runs/ppo_s2") == "ppo_s2"  # no guess at the algorithm
+    report(out, "v1")
+    text = (out / "evaluation.md").read_text()
+    assert "| NoisyPPO ppo_s2 (seed 2) |" in text and "- NoisyPPO ppo_s2 (seed 2): success 100%" in text
