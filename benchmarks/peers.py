@@ -22,7 +22,7 @@ import yaml
 from stable_baselines3 import A2C, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
 from sb3_noisy_a3c.common.envs import evaluation_normalization, is_atari, make_env, reward_threshold
@@ -121,6 +121,26 @@ def peer_settings(peer: str, env_id: str) -> PeerSettings:
     return PeerSettings(policy, int(run.get("n_envs", 1)), defaults, None, source)
 
 
+def build_peer(
+    env_id: str, peer: str, seed: int, env_kwargs: dict[str, Any] | None = None
+) -> tuple[BaseAlgorithm, PeerSettings, VecEnv]:
+    """
+    A peer's model on its training envs (wrapped in ``VecNormalize`` where its settings normalise), untrained.
+
+    :param env_id: Gymnasium environment id
+    :param peer: One of :data:`PEERS`
+    :param seed: Seed of the envs and the model
+    :param env_kwargs: Keyword arguments of ``gym.make`` of the training envs
+    :return: The model, the settings it was built with and its training envs as built (before SB3's own wrappers)
+    """
+    settings = peer_settings(peer, env_id)
+    algo_class, _ = PEERS[peer]
+    env = make_env(env_id, settings.n_envs, seed, env_kwargs=env_kwargs)
+    if settings.normalize is not None:
+        env = VecNormalize(env, **settings.normalize)
+    return algo_class(settings.policy, env, seed=seed, **settings.kwargs), settings, env
+
+
 def run_peer(
     env_id: str,
     peer: str,
@@ -142,12 +162,7 @@ def run_peer(
     :param n_eval_envs: Evaluation envs stepped together (as :func:`sb3_noisy_a3c.experiments.evaluate`)
     :return: The run and the settings it used
     """
-    settings = peer_settings(peer, env_id)
-    algo_class, _ = PEERS[peer]
-    env = make_env(env_id, settings.n_envs, seed, env_kwargs=env_kwargs)
-    if settings.normalize is not None:
-        env = VecNormalize(env, **settings.normalize)
-    model = algo_class(settings.policy, env, seed=seed, **settings.kwargs)
+    model, settings, env = build_peer(env_id, peer, seed, env_kwargs)
     threshold = reward_threshold(env_id)
     recorder = EpisodeRecorder(threshold, stop=False)  # the Monitor's episodes: unnormalised returns
     start = time.perf_counter()

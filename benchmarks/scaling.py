@@ -120,7 +120,7 @@ def throughput(task: str, config: dict[str, Any], seed: int, steps: int, preset:
     return {"steady_steps_per_s": (n1 - n0) / (t1 - t0), "wall_s": wall, "steps": model.num_timesteps}
 
 
-class _GlobalStepEval(EvalCallback):
+class GlobalStepEval(EvalCallback):
     """SB3's EvalCallback, evaluating every ``every`` global env steps whatever a callback step is worth."""
 
     def __init__(self, every: int, eval_env: Any, **kwargs: Any) -> None:
@@ -155,7 +155,7 @@ def time_to_threshold(
     stop_learner_server()  # a cold start: this run's model starts the server and waits for its imports
     start = time.perf_counter()  # building the model and starting the learners count
     model = _model(task, config, seed, preset)
-    evaluation = _GlobalStepEval(
+    evaluation = GlobalStepEval(
         every,
         make_vec_env(task, n_envs=10, seed=seed + 5000),
         callback_on_new_best=StopTrainingOnRewardThreshold(threshold),
