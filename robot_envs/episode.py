@@ -211,6 +211,12 @@ class EpisodeConfig:
         successfully once the operator has let go and the controller starts the carry (the robot holds the cup)
     :param drop_distance: The cup counts as dropped when the operator does not hold it and it is further than
         this from the grip site before the gripper opens (m)
+    :param empty_gap: The gripper reports its fingers closed on nothing when the finger pads' gap
+        (:attr:`~robot_envs.scene.CupHandoverScene.finger_gap`, the gripper's opening) is below this fraction of
+        the cup's diameter (the cup's size is the pipeline's too): pads closed on the cup's body stop at its
+        diameter plus their thickness (73 mm for the default 70 mm cup), on nothing they come to 16-34 mm
+        (the Robotiq 85's fingertips meet, or pass each other), on the cup's rim in between. The controller then
+        takes the cup for lost (``lost_grip_time``); ``None``: the gripper does not report
     """
 
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(horizon=2400))
@@ -232,6 +238,7 @@ class EpisodeConfig:
     place_depth: float = 0.02
     end_at: Literal["place", "handover"] = "place"
     drop_distance: float = 0.06
+    empty_gap: float | None = 0.5
 
     def __post_init__(self) -> None:
         if abs(self.servo.dt * self.scene.control_freq - 1.0) > 1e-9:
@@ -260,6 +267,11 @@ class EpisodeConfig:
             raise ValueError(f"max_approach_tilt_deg must be within 0-90 degrees, got {self.max_approach_tilt_deg}")
         if not (0.0 < self.axis_gain <= 1.0):
             raise ValueError(f"axis_gain must be in (0, 1], got {self.axis_gain}")
+        if self.empty_gap is not None and not (0.0 < self.empty_gap < 1.0):
+            raise ValueError(
+                f"empty_gap must be a fraction of the cup's diameter in (0, 1) (or None), got {self.empty_gap}: at 1 "
+                "or more a gripper closed on the cup would report holding nothing"
+            )
         if self.end_at not in ("place", "handover"):
             raise ValueError(f"end_at must be 'place' or 'handover', got {self.end_at!r}")
 
@@ -480,6 +492,7 @@ class HandoverEpisode:
             flags=flags,
             displacement=displacement,
             setpoint=self._setpoint,
+            gripper_empty=None if cfg.empty_gap is None else scene.finger_gap < cfg.empty_gap * 2.0 * cfg.scene.cup.radius,
         )
         self._setpoint = self._setpoint + out.delta
         self._finger = 1.0 if out.gripper is GripperCommand.CLOSE else -1.0

@@ -514,6 +514,10 @@ class CupHandoverScene(ManipulationEnv):
         self._hand_geom_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("hand_palm", "hand_forearm")]
         robot = self.robots[0]
         arm = robot.arms[0]
+        pads = robot.gripper[arm].important_geoms
+        self._pad_geom_ids = tuple(
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, pads[side][0]) for side in ("left_fingerpad", "right_fingerpad")
+        )
         self._force_sensor_site = m.sensor_objid[
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, robot.gripper[arm].important_sensors["force_ee"])
         ]
@@ -722,6 +726,17 @@ class CupHandoverScene(ManipulationEnv):
     def cup_yaw_deg(self) -> float:
         """The sampled turn of the cup about its own axis, degrees."""
         return self._yaw_deg
+
+    @property
+    def finger_gap(self) -> float:
+        """
+        Distance between the two finger pads' centres, metres: the gripper's opening, as a gripper's own position
+        reading gives it (the Robotiq 85's pads come to about 16 mm closed on nothing, to the cup's diameter plus
+        their thickness closed on it).
+        """
+        d = self.sim.data._data
+        left, right = self._pad_geom_ids
+        return float(np.linalg.norm(d.geom_xpos[left] - d.geom_xpos[right]))
 
     @property
     def cup_grasped(self) -> bool:

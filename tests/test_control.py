@@ -598,6 +598,40 @@ def test_a_pull_back_opens_at_once_backs_off_and_tracks_again() -> None:
     assert out.gripper is GripperCommand.OPEN
 
 
+def test_fingers_closed_on_nothing_open_back_off_and_track_again() -> None:
+    # the cup slipped out of the fingertips while the operator moved it: no pull reached the wrist (the let-go
+    # test is put off, so that the quiet Fz of an empty gripper is not taken for a let-go here)
+    sc = _gripped(release_time=100.0)
+    at_grip = sc.gripper.copy()
+
+    def empty_tick(empty: bool | None):
+        out = sc.ctl.step(sc.t, sc.obj, sc.gripper, BASELINE, gripper_empty=empty)
+        sc.gripper = out.setpoint
+        sc.t += DT
+        return out
+
+    for _ in range(int(1.0 / DT)):  # a gripper that does not report (None) or that holds the cup (False)
+        assert empty_tick(None).phase is Phase.IMPEDANCE
+        assert empty_tick(False).phase is Phase.IMPEDANCE
+    for _ in range(int(0.2 / DT)):  # shorter than lost_grip_time (0.25 s), then a reading on the cup again
+        assert empty_tick(True).phase is Phase.IMPEDANCE
+    assert empty_tick(False).phase is Phase.IMPEDANCE
+    outs = [empty_tick(True) for _ in range(int(0.25 / DT) + 1)]
+    gone = next(o for o in outs if o.phase is Phase.HAND_BACK)
+    assert gone.transitioned and "closed on nothing" in gone.reason and gone.gripper is GripperCommand.OPEN
+    assert gone.t - outs[0].t == pytest.approx(0.25, abs=1e-9)
+    out = sc.run_until(Phase.TRACK, contact=0.0)
+    assert sc.gripper[1] < at_grip[1] - 0.04 and out.gripper is GripperCommand.OPEN  # backed off, open
+
+
+def test_a_lost_grip_goes_unnoticed_when_disabled() -> None:
+    sc = _gripped(lost_grip_time=None, release_time=100.0)
+    for _ in range(int(2.0 / DT)):
+        out = sc.ctl.step(sc.t, sc.obj, sc.gripper, BASELINE, gripper_empty=True)
+        sc.t += DT
+        assert out.phase is Phase.IMPEDANCE
+
+
 def _pulled_back(**config) -> Scene:
     sc = _gripped(**config)
     for _ in range(int(0.5 / DT)):
@@ -661,6 +695,7 @@ def test_without_free_time_the_retreat_waits_for_the_fingers() -> None:
     [
         ({"yield_lead": -0.001}, "yield_lead"),
         ({"free_time": -0.1}, "free_time"),
+        ({"lost_grip_time": -0.1}, "lost_grip_time"),
         ({"load_force": -1.0}, "load_force"),
         ({"probe_distance": -0.01}, "probe_distance"),
         ({"probe_force": 0.0}, "probe_force"),

@@ -80,6 +80,9 @@ def test_episode_config_validation():
         EpisodeConfig(perceive_every=0)
     with pytest.raises(ValueError, match="end_at"):
         EpisodeConfig(end_at="carry")  # type: ignore[arg-type]
+    for fraction in (0.0, 1.0):
+        with pytest.raises(ValueError, match="empty_gap must be a fraction of the cup's diameter"):
+            EpisodeConfig(empty_gap=fraction)
     with pytest.raises(ValueError, match="release_delay"):
         OperatorConfig(release_delay=(2.0, 1.0))
     with pytest.raises(ValueError, match="place_force"):

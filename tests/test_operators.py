@@ -108,6 +108,36 @@ def test_a_pull_back_gets_the_cup_back_within_a_second(episode) -> None:
     assert not episode.hand_contact and episode.peak_force <= LIMIT
 
 
+def test_the_gripper_opening_tells_a_held_cup_from_fingers_closed_on_nothing(episode, monkeypatch) -> None:
+    from robot_envs.scene import CupHandoverScene
+
+    episode.reset(seed=3, behaviour="never")
+    while not episode.done and episode.phase is not Phase.IMPEDANCE:
+        episode.tick()
+    for _ in range(10):  # the fingers settle on the cup
+        episode.tick()
+    diameter = 2.0 * episode.config.scene.cup.radius
+    assert episode.phase is Phase.IMPEDANCE and episode.scene.cup_grasped
+    assert diameter <= episode.scene.finger_gap <= diameter + 0.01  # the pads on the cup's body
+    # the gripper now reports its fingers closed on nothing (the cup slipped out): open, back off, track again
+    monkeypatch.setattr(CupHandoverScene, "finger_gap", property(lambda self: 0.3 * diameter))
+    t0 = episode.t
+    while not episode.done and episode.phase is Phase.IMPEDANCE:
+        episode.tick()
+    assert episode.phase is Phase.HAND_BACK, episode.outcome_reason
+    assert "closed on nothing" in episode.controller.log[-1].reason
+    assert episode.t - t0 == pytest.approx(HandoverConfig().lost_grip_time + 0.05, abs=1e-6)  # the tick that saw it
+    monkeypatch.undo()
+    # closed in free air, the pads come far closer than any cup would let them
+    episode.reset(seed=3, behaviour="never")
+    scene = episode.scene
+    action = np.zeros(scene.action_dim)
+    action[-1] = 1.0
+    for _ in range(40):
+        scene.step(action)
+    assert scene.finger_gap < 0.5 * diameter
+
+
 def test_env_reset_options_pick_the_operator() -> None:
     env = CupHandoverEnv()
     try:

@@ -51,7 +51,7 @@ class Phase(str, Enum):
     PLACE = "place"  # at the target: open the gripper
     DONE = "done"
     SAFETY_STOP = "safety_stop"  # latched: the arm holds until reset()
-    HAND_BACK = "hand_back"  # the operator pulled the cup back: open, back off, then track the cup again
+    HAND_BACK = "hand_back"  # the cup left the grip (pulled back, or slipped out): open, back off, track it again
 
 
 #: World axis that points up (against gravity): forces and positions are world-frame (x, y, z), z up
@@ -118,6 +118,10 @@ class HandoverConfig:
     :param free_time: In HAND_BACK, once Fz has stayed within ``release_band`` this long (s), the fingers have let
         go of the cup: the retreat starts then, without waiting out ``open_time``, and the yield's lead is taken
         back. ``None``: wait for the fingers (``open_time`` or the gripper's report)
+    :param lost_grip_time: Under impedance, the gripper reporting its fingers closed on nothing
+        (``gripper_empty`` of :meth:`HandoverController.step`) this long (s) means the cup has left the grip
+        without a pull the wrist felt (it slipped out of the fingertips while the operator moved it): the gripper
+        opens, backs off and tracks the cup again (HAND_BACK); ``None`` disables it
     :param retreat_distance: In HAND_BACK, once the fingers are open, the gripper backs off by this much against
         the approach (m) before it tracks the cup again
     :param retreat_speed: Speed of that retreat (m/s)
@@ -199,6 +203,7 @@ class HandoverConfig:
     yield_max_speed: float = 0.1
     yield_lead: float = 0.0
     free_time: float | None = 0.1
+    lost_grip_time: float | None = 0.25
     retreat_distance: float = 0.05
     retreat_speed: float = 0.05
     carry_speed: float = 0.02
@@ -253,6 +258,8 @@ class HandoverConfig:
                 check_positive(name, getattr(self, name), "force in newtons (or None)")
         if self.free_time is not None:
             check_non_negative("free_time", self.free_time, "time in seconds (or None)")
+        if self.lost_grip_time is not None:
+            check_non_negative("lost_grip_time", self.lost_grip_time, "time in seconds (or None)")
         if self.touch_force >= self.grip_force:
             raise ValueError(f"touch_force ({self.touch_force} N) must be below grip_force ({self.grip_force} N)")
         if self.grip_force >= self.force_limit:
@@ -318,7 +325,7 @@ class HandoverController:
     Phases (see :class:`Phase`)::
 
         CALIBRATE -> TRACK <-> APPROACH <-> SEEK_CONTACT <-> CONTACT -> GRIP -> IMPEDANCE <-> CARRY -> PLACE -> DONE
-        IMPEDANCE -> HAND_BACK -> TRACK (the operator pulled the cup back)
+        IMPEDANCE -> HAND_BACK -> TRACK (the operator pulled the cup back, or it slipped out of the fingers)
         any phase -> SAFETY_STOP (latched until reset())
 
     - CALIBRATE: hold still for ``baseline_ticks`` ticks and average the wrist force: the unloaded baseline.
@@ -333,7 +340,8 @@ class HandoverController:
       ``load_force`` set the cup's weight must also be on the wrist (downward, along gravity) for ``load_time``,
       and with ``probe_distance`` set a lift of that much must then meet no resistance (``probe_force``): a hand
       that holds the cup carries its weight and resists the lift, so it cannot pass for one that let go. A pull
-      along the approach (``pull_force`` for ``pull_time``) opens the gripper: HAND_BACK.
+      along the approach (``pull_force`` for ``pull_time``) opens the gripper: HAND_BACK; so do fingers that the
+      gripper reports closed on nothing for ``lost_grip_time`` (the cup slipped out).
     - CARRY moves the cup in a straight line to ``target`` at ``carry_speed`` (2 cm/s); PLACE opens the gripper.
       Before the touch-down is expected (the last leg down onto the target, or within ``place_height +
       touch_zone`` of it), a force against the motion (``carry_resist``) stops the carry and goes back to
@@ -385,6 +393,7 @@ class HandoverController:
         self._last_t: float | None = None
         self._load_since: float | None = None  # since when the cup's weight is on the wrist
         self._pull_since: float | None = None  # since when the operator pulls along the approach
+        self._empty_since: float | None = None  # since when the gripper reports its fingers closed on nothing
         self._probe_ref: np.ndarray | None = None  # contact force when the let-go probe began; None: no probe
         self._probe_lift = 0.0  # how far the probe has lifted the set-point (m)
         self._probe_evidence = ""  # what the let-go test had seen when the probe began
@@ -457,6 +466,7 @@ class HandoverController:
         flags: Sequence[int] | np.ndarray | None = None,
         displacement: Sequence[float] | np.ndarray | None = None,
         setpoint: Sequence[float] | np.ndarray | None = None,
+        gripper_empty: bool | None = None,
     ) -> HandoverOutput:
         """
         One control tick.
@@ -475,6 +485,8 @@ class HandoverController:
             impedance, let-go and carry are the state machine's as in the other modes
         :param setpoint: Velocity mode: the arm's current position set-point (m), which the separation monitoring
             measures from as well as from the gripper (``separation_gain``); ``None``: the gripper only
+        :param gripper_empty: Whether the gripper reports its fingers closed on nothing (its finger position past
+            where any cup would stop them); ``None`` when it does not report (a lost grip then goes unnoticed)
         :return: The tick's :class:`HandoverOutput`
         """
         check_time(t, self._last_t)
@@ -525,7 +537,7 @@ class HandoverController:
                 note = f"fingers closing: the wrist yields to {np.linalg.norm(contact):.1f} N"
         elif self.phase is Phase.IMPEDANCE:
             assert contact is not None and fz is not None
-            delta, note = self._impedance(t, gripper, contact, fz)
+            delta, note = self._impedance(t, gripper, contact, fz, gripper_empty)
         elif self.phase is Phase.HAND_BACK:
             assert fz is not None
             delta = self._hand_back(t, gripper, fz, gripper_closed)
@@ -746,11 +758,13 @@ class HandoverController:
 
     def _enter_impedance(self, t: float, gripper: np.ndarray, reason: str) -> None:
         self._grip_pos = gripper.copy()
-        self._band_since = self._load_since = self._pull_since = None
+        self._band_since = self._load_since = self._pull_since = self._empty_since = None
         self._probe_ref = None
         self._go(t, Phase.IMPEDANCE, reason)
 
-    def _impedance(self, t: float, gripper: np.ndarray, contact: np.ndarray, fz: float) -> tuple[np.ndarray, str]:
+    def _impedance(
+        self, t: float, gripper: np.ndarray, contact: np.ndarray, fz: float, empty: bool | None
+    ) -> tuple[np.ndarray, str]:
         cfg = self.config
         fz_dir = self.fz_direction
         dt = self.servo.config.dt
@@ -758,16 +772,18 @@ class HandoverController:
         if cfg.pull_force is not None and fz >= cfg.pull_force:
             self._pull_since = t if self._pull_since is None else self._pull_since
             if t - self._pull_since >= cfg.pull_time - 1e-9:
-                self._gripper = GripperCommand.OPEN
-                self._retreat = self._yielded = 0.0
-                self._yield_from = gripper.copy()
-                self._free_since = None
-                self._opened = False
                 why = f"Fz {fz:.1f} N pulling along the approach for {cfg.pull_time:g} s: the operator takes the cup back"
-                self._go(t, Phase.HAND_BACK, why)
-                return self._undo_probe(), ""
+                return self._give_back(t, gripper, why), ""
         else:
             self._pull_since = None
+        # the fingers closed on nothing: the cup slipped out; impedance on an empty gripper would wait forever
+        if cfg.lost_grip_time is not None and empty:
+            self._empty_since = t if self._empty_since is None else self._empty_since
+            if t - self._empty_since >= cfg.lost_grip_time - 1e-9:
+                why = f"the fingers closed on nothing for {cfg.lost_grip_time:g} s: the cup slipped out of the grip"
+                return self._give_back(t, gripper, why), ""
+        else:
+            self._empty_since = None
         if self._probe_ref is not None:
             return self._probe(t, contact)
         # the paper's rule (Sec. IV): |Fz| near zero for release_time
@@ -802,6 +818,16 @@ class HandoverController:
         speed = (push - cfg.stiffness * offset) / cfg.damping
         speed = max(-cfg.impedance_max_speed, min(cfg.impedance_max_speed, speed))
         return fz_dir * (speed * dt), ""
+
+    def _give_back(self, t: float, gripper: np.ndarray, reason: str) -> np.ndarray:
+        # open and go to HAND_BACK (which backs off and tracks the cup again); the probe's lift is undone
+        self._gripper = GripperCommand.OPEN
+        self._retreat = self._yielded = 0.0
+        self._yield_from = gripper.copy()
+        self._free_since = None
+        self._opened = False
+        self._go(t, Phase.HAND_BACK, reason)
+        return self._undo_probe()
 
     def _probe(self, t: float, contact: np.ndarray) -> tuple[np.ndarray, str]:
         # lift the cup a little: a released cup follows at no extra force, a holding hand pulls back
