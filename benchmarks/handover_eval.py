@@ -532,7 +532,8 @@ def report(out: Path, task: str) -> dict[str, Any]:
     for i in used_runs:
         n = sum(r["run"] == i for r in rows)
         lines.append(f"- run {i}: {n} episodes, commit `{runs[i]['commit']}`, `{runs[i].get('command', '')}`")
-    lines += ["", "Last run:", "", provenance_markdown(runs[used_runs[-1]])]
+    last = {k: v for k, v in runs[used_runs[-1]].items() if k != "labels"}  # the labels are the table's
+    lines += ["", "Last run:", "", provenance_markdown(last)]
     (out / "evaluation.md").write_text("\n".join(lines) + "\n")
     return result
 

@@ -250,3 +250,4 @@ def test_a_report_made_in_another_directory_names_the_agents_as_their_run_did(tm
     report(out, "v1")
     text = (out / "evaluation.md").read_text()
     assert "| NoisyPPO ppo_s2 (seed 2) |" in text and "- NoisyPPO ppo_s2 (seed 2): success 100%" in text
+    assert "- labels:" not in text  # not repeated in the provenance

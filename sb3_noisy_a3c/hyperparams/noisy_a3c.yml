@@ -114,19 +114,23 @@ robot_envs/CupHandover-v0:
   policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False, noise_init='kaiming')"
 
 # The continuous-control handover (robot_envs/CupHandover-v1): the agent sets the gripper's velocity per servo
-# axis (Box(-1, 1, (3,))), a Gaussian policy with noisy heads. First settings, not tuned and not yet trained:
-# the v0 block's scenes, rollout and network, gamma 0.99 for the longer credit of a velocity (a fast approach
-# pays off at the grip, about 140 steps in; as NoisyPPO's block), the recommended preset's raw advantages.
+# axis (Box(-1, 1, (3,))), a Gaussian policy with noisy heads. The v0 block's scenes, rollout and network, gamma
+# 0.99 for the longer credit of a velocity (a fast approach pays off at the grip, about 140 steps in; as
+# NoisyPPO's block), the recommended preset's raw advantages. Two changes from the first settings, each measured
+# on one seed first (docs/modules/control.md): the likelihood of the clipped action (clipped_gaussian: a mean
+# past a bound no longer walks on; seed 1 collapsed without it) and the learning rate decayed to 0 (lin_0.001:
+# with a constant 1e-3 the clipped seed 1 succeeded only while it learned). Seeds 0, 1 and 2 trained with both
+# (benchmarks/results/handover_rl/v1_noisy_a3c_clipped_lin_s*): 98, 100 and 99 % greedy on the 100 on-cue seeds.
 robot_envs/CupHandover-v1:
   n_envs: 4
   n_timesteps: !!float 2e5
   policy: 'NoisyMlpPolicy'
   n_steps: 16
-  learning_rate: !!float 1e-3
+  learning_rate: lin_0.001
   use_rms_prop: False
   gamma: 0.99
   gae_lambda: 0.95
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False, noise_init='kaiming', log_std_init=-1.0)"
+  policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False, noise_init='kaiming', log_std_init=-1.0, clipped_gaussian=True)"
