@@ -213,10 +213,13 @@ class EpisodeConfig:
         this from the grip site before the gripper opens (m)
     :param empty_gap: The gripper reports its fingers closed on nothing when the finger pads' gap
         (:attr:`~robot_envs.scene.CupHandoverScene.finger_gap`, the gripper's opening) is below this fraction of
-        the cup's diameter (the cup's size is the pipeline's too): pads closed on the cup's body stop at its
-        diameter plus their thickness (73 mm for the default 70 mm cup), on nothing they come to 16-34 mm
-        (the Robotiq 85's fingertips meet, or pass each other), on the cup's rim in between. The controller then
-        takes the cup for lost (``lost_grip_time``); ``None``: the gripper does not report
+        the cup's diameter (the cup's size is the pipeline's too), or its finger joint has closed past
+        ``empty_closure``: pads closed on the cup's body stop at its diameter plus their thickness (73 mm for the
+        default 70 mm cup, the joint at 0.31 rad), on its rim at 42-49 mm (0.41-0.47 rad); on nothing the
+        Robotiq 85's fingertips meet (16 mm, 0.49 rad) or slide past each other (27-40 mm, 0.66-0.73 rad). The
+        controller then takes the cup for lost (``lost_grip_time``); ``None``: the gripper does not report
+    :param empty_closure: The driven finger joint's reading (rad, :attr:`~robot_envs.scene.CupHandoverScene.
+        finger_closure`) past which the fingers hold nothing (with ``empty_gap``)
     """
 
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(horizon=2400))
@@ -239,6 +242,7 @@ class EpisodeConfig:
     end_at: Literal["place", "handover"] = "place"
     drop_distance: float = 0.06
     empty_gap: float | None = 0.5
+    empty_closure: float = 0.55
 
     def __post_init__(self) -> None:
         if abs(self.servo.dt * self.scene.control_freq - 1.0) > 1e-9:
@@ -272,6 +276,7 @@ class EpisodeConfig:
                 f"empty_gap must be a fraction of the cup's diameter in (0, 1) (or None), got {self.empty_gap}: at 1 "
                 "or more a gripper closed on the cup would report holding nothing"
             )
+        check_positive("empty_closure", self.empty_closure, "finger joint angle in rad")
         if self.end_at not in ("place", "handover"):
             raise ValueError(f"end_at must be 'place' or 'handover', got {self.end_at!r}")
 
@@ -492,7 +497,7 @@ class HandoverEpisode:
             flags=flags,
             displacement=displacement,
             setpoint=self._setpoint,
-            gripper_empty=None if cfg.empty_gap is None else scene.finger_gap < cfg.empty_gap * 2.0 * cfg.scene.cup.radius,
+            gripper_empty=self._gripper_empty(),
         )
         self._setpoint = self._setpoint + out.delta
         self._finger = 1.0 if out.gripper is GripperCommand.CLOSE else -1.0
@@ -707,6 +712,15 @@ class HandoverEpisode:
         m = self.scene.sim.model._model
         root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, self.scene.robots[0].robot_model.root_body)
         return {b for b in range(m.nbody) if m.body_rootid[b] == m.body_rootid[root]}
+
+    def _gripper_empty(self) -> bool | None:
+        # the gripper's own readings: its opening well below the cup's diameter, or its fingers closed past where
+        # any part of the cup would stop them
+        cfg = self.config
+        if cfg.empty_gap is None:
+            return None
+        scene = self.scene
+        return scene.finger_gap < cfg.empty_gap * 2.0 * cfg.scene.cup.radius or scene.finger_closure > cfg.empty_closure
 
     def _touches_hand(self) -> bool:
         m, d = self.scene.sim.model._model, self.scene.sim.data._data

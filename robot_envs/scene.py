@@ -518,6 +518,8 @@ class CupHandoverScene(ManipulationEnv):
         self._pad_geom_ids = tuple(
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, pads[side][0]) for side in ("left_fingerpad", "right_fingerpad")
         )
+        driver = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, robot.gripper[arm].joints[0])
+        self._finger_qpos_addr = int(m.jnt_qposadr[driver])
         self._force_sensor_site = m.sensor_objid[
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, robot.gripper[arm].important_sensors["force_ee"])
         ]
@@ -737,6 +739,15 @@ class CupHandoverScene(ManipulationEnv):
         d = self.sim.data._data
         left, right = self._pad_geom_ids
         return float(np.linalg.norm(d.geom_xpos[left] - d.geom_xpos[right]))
+
+    @property
+    def finger_closure(self) -> float:
+        """
+        The gripper's driven finger joint (rad; 0 open, 0.8 the Robotiq 85's limit): the position a gripper reports.
+        On the default cup's body the fingers stop at about 0.31, on its rim at 0.41-0.47; closed on nothing at
+        0.49 when the fingertips meet and 0.66-0.73 when they slide past each other.
+        """
+        return float(self.sim.data._data.qpos[self._finger_qpos_addr])
 
     @property
     def cup_grasped(self) -> bool:

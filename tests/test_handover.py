@@ -83,6 +83,8 @@ def test_episode_config_validation():
     for fraction in (0.0, 1.0):
         with pytest.raises(ValueError, match="empty_gap must be a fraction of the cup's diameter"):
             EpisodeConfig(empty_gap=fraction)
+    with pytest.raises(ValueError, match="empty_closure"):
+        EpisodeConfig(empty_closure=0.0)
     with pytest.raises(ValueError, match="release_delay"):
         OperatorConfig(release_delay=(2.0, 1.0))
     with pytest.raises(ValueError, match="place_force"):

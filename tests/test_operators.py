@@ -119,6 +119,7 @@ def test_the_gripper_opening_tells_a_held_cup_from_fingers_closed_on_nothing(epi
     diameter = 2.0 * episode.config.scene.cup.radius
     assert episode.phase is Phase.IMPEDANCE and episode.scene.cup_grasped
     assert diameter <= episode.scene.finger_gap <= diameter + 0.01  # the pads on the cup's body
+    assert episode.scene.finger_closure < episode.config.empty_closure
     # the gripper now reports its fingers closed on nothing (the cup slipped out): open, back off, track again
     monkeypatch.setattr(CupHandoverScene, "finger_gap", property(lambda self: 0.3 * diameter))
     t0 = episode.t
@@ -127,6 +128,15 @@ def test_the_gripper_opening_tells_a_held_cup_from_fingers_closed_on_nothing(epi
     assert episode.phase is Phase.HAND_BACK, episode.outcome_reason
     assert "closed on nothing" in episode.controller.log[-1].reason
     assert episode.t - t0 == pytest.approx(HandoverConfig().lost_grip_time + 0.05, abs=1e-6)  # the tick that saw it
+    monkeypatch.undo()
+    # the fingers closed past where any part of the cup would stop them (their tips slid past each other)
+    episode.reset(seed=3, behaviour="never")
+    while not episode.done and episode.phase is not Phase.IMPEDANCE:
+        episode.tick()
+    monkeypatch.setattr(CupHandoverScene, "finger_closure", property(lambda self: 0.7))
+    while not episode.done and episode.phase is Phase.IMPEDANCE:
+        episode.tick()
+    assert episode.phase is Phase.HAND_BACK and "closed on nothing" in episode.controller.log[-1].reason
     monkeypatch.undo()
     # closed in free air, the pads come far closer than any cup would let them
     episode.reset(seed=3, behaviour="never")
