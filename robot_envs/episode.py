@@ -497,7 +497,8 @@ class HandoverEpisode:
             flags=flags,
             displacement=displacement,
             setpoint=self._setpoint,
-            gripper_empty=self._gripper_empty(),
+            # read only where the controller uses it (under impedance)
+            gripper_empty=self._gripper_empty() if phase_before is Phase.IMPEDANCE else None,
         )
         self._setpoint = self._setpoint + out.delta
         self._finger = 1.0 if out.gripper is GripperCommand.CLOSE else -1.0
