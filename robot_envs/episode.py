@@ -203,6 +203,11 @@ class EpisodeConfig:
     :param ready_position: Where the grip site waits at the start, in the side-grasp orientation (m), world: behind
         the region the cup moves in (``HandConfig.region_low``), so that the gripper aligns before it approaches
     :param jump_gate: A detection further than this from the current estimate (m) is not taken for the cup
+    :param regain_gate_speed: After a hand-back the cup is looked for afresh, but a detection is taken for it only
+        within ``jump_gate`` of where it was last seen, a radius that grows at this speed (m/s) until the cup is
+        found again: next to the open fingers a dark part of the arm's wrist, 25 cm back, was taken for the cup and
+        the wrist turned 40 degrees to it in one tick, swinging the fingers into the operator's hand. The operator
+        moves the cup a few cm/s (the pull: 4 cm/s). ``None``: any detection after a hand-back is taken
     :param settle_ticks: Ticks at reset (not part of the episode) for the arm to move from robosuite's rest pose
         (gripper pointing down) to ``ready_position`` and turn into the side-grasp orientation
     :param place_depth: The carry aims the cup's centre this far below its standing height on the target (m), so
@@ -235,6 +240,7 @@ class EpisodeConfig:
     keep_estimate_radius: float = 0.06
     window_while_hidden: bool = True
     jump_gate: float = 0.05
+    regain_gate_speed: float | None = 0.1
     arm_init_qpos: tuple[float, ...] | None = (-0.486, -0.842, 2.556, -1.68, 1.103, 1.596)
     ready_position: tuple[float, float, float] = (-0.12, 0.0, 1.16)
     settle_ticks: int = 40
@@ -262,6 +268,8 @@ class EpisodeConfig:
         check_positive("carry_turn_rate", self.carry_turn_rate, "rate in rad/s")
         for name in ("keep_estimate_radius", "drop_distance", "jump_gate"):
             check_positive(name, getattr(self, name), "distance in metres")
+        if self.regain_gate_speed is not None:
+            check_positive("regain_gate_speed", self.regain_gate_speed, "speed in m/s, or None")
         for name in ("grasp_depth", "place_depth"):
             check_non_negative(name, getattr(self, name), "distance in metres")
         for name in ("orient_to_cup", "window_while_hidden"):
@@ -403,6 +411,7 @@ class HandoverEpisode:
         self._fixed_grasp = grasp_frame(forward, np.array([0.0, 0.0, 1.0]), self._side[:, 0])
         self._setpoint = self.scene.eef_position
         self._estimate: FloatArray | None = None
+        self._regain_from: tuple[FloatArray, float] | None = None  # after a hand-back: where and when last seen
         self._centre_estimate: FloatArray | None = None  # the cup's centre behind the tracking point
         self._rotation_estimate: FloatArray | None = None
         self._axis: FloatArray | None = None  # running estimate of the cup's axis (world, pointing up)
@@ -558,11 +567,15 @@ class HandoverEpisode:
         grip = self.scene.eef_position
         detected = pose if isinstance(pose, CupPose) and bool(np.all(np.isfinite(pose.position))) else None
         centre = None if detected is None else np.asarray(detected.position, dtype=np.float64)
-        if centre is not None and self._estimate is not None:
-            # validation gate: the cup moves a few cm/s; a detection that jumps further is something else (a dark
-            # part of the robot next to a cup the fingers hide)
-            jump = float(np.linalg.norm(self._tracking_point(centre) - self._estimate))
-            if not jump <= cfg.jump_gate:
+        # validation gate: the cup moves a few cm/s; a detection that jumps further is something else (a dark
+        # part of the robot next to a cup the fingers hide). After a hand-back, around where it was last seen
+        reference, gate = self._estimate, cfg.jump_gate
+        if reference is None and self._regain_from is not None and cfg.regain_gate_speed is not None:
+            reference, since = self._regain_from
+            gate = cfg.jump_gate + cfg.regain_gate_speed * (self.t - since)
+        if centre is not None and reference is not None:
+            jump = float(np.linalg.norm(self._tracking_point(centre) - reference))
+            if not jump <= gate:
                 detected = centre = None
         if detected is None:
             near = self._estimate is not None and float(np.linalg.norm(self._estimate - grip)) <= cfg.keep_estimate_radius
@@ -581,6 +594,7 @@ class HandoverEpisode:
             self._update_grasp(self._rotation_estimate[:, 1])
         self._centre_estimate = centre
         self._estimate = self._tracking_point(centre)
+        self._regain_from = None
         self._found = True
         self._hidden = False
 
@@ -611,7 +625,10 @@ class HandoverEpisode:
         if phase is Phase.HAND_BACK:
             if self.hand_back_t is None:
                 self.hand_back_t = self.t
-            # the cup leaves with the operator: look for it afresh, and measure its offset at the next grip
+            # the cup leaves with the operator: look for it afresh (near where it was), and measure its offset at
+            # the next grip
+            if self._estimate is not None:
+                self._regain_from = (self._estimate.copy(), self.t)
             self._estimate = None
             self._found = False
             self._hidden = False

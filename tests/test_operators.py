@@ -108,6 +108,42 @@ def test_a_pull_back_gets_the_cup_back_within_a_second(episode) -> None:
     assert not episode.hand_contact and episode.peak_force <= LIMIT
 
 
+def test_after_a_hand_back_a_detection_far_from_the_cup_is_not_taken_for_it(episode, monkeypatch) -> None:
+    import dataclasses
+
+    from scipy.spatial.transform import Rotation
+
+    from robot_envs.perception.pipeline import CupPose
+
+    with pytest.raises(ValueError, match="regain_gate_speed"):
+        EpisodeConfig(regain_gate_speed=0.0)
+    real, seen = episode.scene.perceive, []
+    monkeypatch.setattr(episode.scene, "perceive", lambda **kw: seen.append(real(**kw)) or seen[-1])
+    episode.reset(seed=3, behaviour="pull_back")
+    while not episode.done and episode.hand_back_t is None:
+        episode.tick()
+    poses = [p for p in seen if isinstance(p, CupPose)]
+    assert poses and episode.phase is Phase.HAND_BACK, episode.outcome_reason
+    # next to the open fingers the camera now reports a "cup" where a dark part of the arm's wrist is: 25 cm back
+    # toward the robot, its axis 45 degrees off (what the agents' pull-back replays showed)
+    offset = np.array([-0.24, -0.05, 0.08])
+    tilt = Rotation.from_rotvec([0.0, np.radians(45.0), 0.0]).as_matrix()
+    ghost = dataclasses.replace(poses[-1], position=episode.scene.cup_position + offset, rotation=tilt @ poses[-1].rotation)
+    monkeypatch.setattr(episode.scene, "perceive", lambda **_: ghost)
+    before = episode.grasp_orientation.copy()
+    t0, gate, speed = episode.t, episode.config.jump_gate, episode.config.regain_gate_speed
+    while not episode.done and episode.t - t0 < 1.0:
+        k = episode.tick()
+        assert not k.found and np.all(np.isnan(k.estimate)), k.t  # not taken for the cup
+    turned = Rotation.from_matrix(episode.grasp_orientation @ before.T).magnitude()
+    assert np.degrees(turned) < 1.0  # and the wrist did not turn to it
+    # the gate grows while the cup stays unseen: a cup that went far is found again
+    while not episode.done and not episode.ticks[-1].found and episode.t - t0 < 4.0:
+        episode.tick()
+    assert episode.ticks[-1].found
+    assert episode.t - t0 >= (np.linalg.norm(offset) - gate) / speed - 0.5
+
+
 def test_the_gripper_opening_tells_a_held_cup_from_fingers_closed_on_nothing(episode, monkeypatch) -> None:
     from robot_envs.scene import CupHandoverScene
 
