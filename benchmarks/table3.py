@@ -622,10 +622,29 @@ def aggregate_markdown(agg: dict[str, Any], budget: Budget | None = None) -> str
     return "\n".join(lines) + "\n"
 
 
-def collapse_markdown(rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dict[str, Any]]) -> str:
-    """Runs whose final greedy score ends below :data:`COLLAPSE_FRACTION` of the way from random to the reference."""
+def collapse_markdown(
+    rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dict[str, Any]], out: Path | None = None
+) -> str:
+    """
+    Runs whose final greedy score ends below :data:`COLLAPSE_FRACTION` of the way from random to the reference,
+    each with its last 100 training episodes' mean (the policy as it trained: noise on, actions sampled), read
+    from the run's CSV under ``out``: a greedy score below a training mean that is above random is the greedy
+    policy's, not a policy that has not learned.
+
+    :param rows: The runs (``runs.csv``)
+    :param budget: The budget
+    :param randoms: The random policy's scores
+    :param out: Results folder with the runs' CSVs; ``None``: greedy scores only
+    """
+
+    def training(env_id: str, preset: str, seed: int) -> str:
+        csv_file = None if out is None else run_path(out, env_id, preset, seed).with_suffix(".csv")
+        episodes = read_episodes(csv_file) if csv_file is not None and csv_file.exists() else []
+        return f", training {np.mean([e[2] for e in episodes[-100:]]):.1f}" if episodes else ""
+
     lines = [
-        f"| algorithm | runs below {COLLAPSE_FRACTION:.0%} of the way from random to the reference | which |",
+        f"| algorithm | runs below {COLLAPSE_FRACTION:.0%} of the way from random to the reference (greedy score"
+        f"{', last-100 training mean' if out is not None else ''}) | which |",
         "|---|---|---|",
     ]
     for p in _algorithms(rows):
@@ -636,7 +655,7 @@ def collapse_markdown(rows: list[dict[str, Any]], budget: Budget, randoms: dict[
                 if r["env_id"] == env_id and r["preset"] == p and r["status"] == "ok":
                     total += 1
                     if (r["eval_mean"] - low) / (high - low) < COLLAPSE_FRACTION:
-                        bad.append(f"{env_id} seed {r['seed']} ({r['eval_mean']:.1f})")
+                        bad.append(f"{env_id} seed {r['seed']} ({r['eval_mean']:.1f}{training(env_id, p, int(r['seed']))})")
         lines.append(f"| {p} | {len(bad)} of {total} | {', '.join(bad) or '-'} |")
     return "\n".join(lines) + "\n"
 
@@ -905,7 +924,7 @@ def main(argv: list[str] | None = None) -> int:
             aggregate_markdown(agg, budget),
             "## Collapsed runs",
             "",
-            collapse_markdown(rows, budget, randoms),
+            collapse_markdown(rows, budget, randoms, out),
             *(
                 ["## How the peers were built", "", *(f"- {p} on {e}: {how}" for p, e, how in peers_used), ""]
                 if peers_used

@@ -240,3 +240,24 @@ def test_a_normalised_block_builds_vecnormalize_and_evaluates_on_its_statistics(
     used = seen["env"]
     assert isinstance(used, VecNormalize) and not used.training and not used.norm_reward
     assert used.obs_rms is env.obs_rms and env.obs_rms.count > 64  # the training statistics
+
+
+def test_a_collapsed_run_shows_its_training_mean_beside_its_greedy_score(tmp_path):
+    from sb3_noisy_a3c.report import write_episodes
+
+    budget = table3.Budget(("CartPole-v1",), (100, 101), {"CartPole-v1": 1000}, "")
+    rows = [
+        {"env_id": "CartPole-v1", "preset": "a3c", "seed": 100, "status": "ok", "eval_mean": 20.0},
+        {"env_id": "CartPole-v1", "preset": "a3c", "seed": 101, "status": "ok", "eval_mean": 400.0},
+    ]
+    randoms = {"CartPole-v1": {"score": 22.0}}
+    csv_file = table3.run_path(tmp_path, "CartPole-v1", "a3c", 100).with_suffix(".csv")
+    csv_file.parent.mkdir(parents=True)
+    # 150 episodes: only the last 100 (return 300) count
+    write_episodes([(i, 0.0, 10.0 if i < 50 else 300.0, 10) for i in range(150)], csv_file)
+    table = table3.collapse_markdown(rows, budget, randoms, tmp_path)
+    assert "| a3c | 1 of 2 | CartPole-v1 seed 100 (20.0, training 300.0) |" in table
+    # without the runs' folder (or without a CSV), the greedy score alone
+    assert "CartPole-v1 seed 100 (20.0) |" in table3.collapse_markdown(rows, budget, randoms)
+    csv_file.unlink()
+    assert "CartPole-v1 seed 100 (20.0) |" in table3.collapse_markdown(rows, budget, randoms, tmp_path)
