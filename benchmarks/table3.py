@@ -31,12 +31,14 @@ that an update sees the same number of samples whatever K. The peers run as one 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import itertools
 import json
 import time
 import traceback
 import warnings
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -227,6 +229,19 @@ def normalisation(env_id: str, rows: list[dict[str, Any]], randoms: dict[str, di
     best = max((r["eval_mean"] for r in rows if r["env_id"] == env_id and r["status"] == "ok"), default=low + 1.0)
     # a game where no run beats the random policy yet would divide by ~0: one point is MinAtar's scoring unit
     return low, max(best, low + 1.0), "random policy (measured) to the best final score of the suite's runs (>= random + 1)"
+
+
+@contextlib.contextmanager
+def _seeded_bootstrap(seed: int = 0) -> Iterator[None]:
+    # rliable's stratified bootstrap draws from NumPy's global generator (its random_state does not reach the
+    # draws): seeded for each interval, so that a report made again from the same runs repeats its numbers; the
+    # caller's global state is put back
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
 
 
 def run_path(out: Path, env_id: str, preset: str, seed: int) -> Path:
@@ -556,7 +571,8 @@ def aggregate(rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dic
         if not scores:
             out["groups"][group] = entry
             continue
-        point, interval = rly.get_interval_estimates(scores, agg, reps=budget.bootstrap_reps)
+        with _seeded_bootstrap():
+            point, interval = rly.get_interval_estimates(scores, agg, reps=budget.bootstrap_reps)
         for p in scores:
             entry["runs_per_task"][p] = int(scores[p].shape[0])
             entry["presets"][p] = {
@@ -569,9 +585,10 @@ def aggregate(rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dic
         for x, y, why in improvement_pairs(list(scores), best):
             n = min(len(scores[x]), len(scores[y]))
             key = f"{x},{y}"
-            prob, prob_ci = rly.get_interval_estimates(
-                {key: (scores[x][:n], scores[y][:n])}, metrics.probability_of_improvement, reps=budget.bootstrap_reps
-            )
+            with _seeded_bootstrap():
+                prob, prob_ci = rly.get_interval_estimates(
+                    {key: (scores[x][:n], scores[y][:n])}, metrics.probability_of_improvement, reps=budget.bootstrap_reps
+                )
             entry["probability_of_improvement"][key] = {
                 "point": float(prob[key]),
                 "ci95": [float(prob_ci[key][0][0]), float(prob_ci[key][1][0])],
@@ -675,7 +692,8 @@ def plot_profiles(out: Path, rows: list[dict[str, Any]], budget: Budget, randoms
     taus = np.linspace(-0.25, 1.25, 61)
     for ax, (group, envs) in zip(axes[0], groups.items(), strict=True):
         scores = normalised_scores(rows, envs, randoms)
-        profiles, cis = rly.create_performance_profile(scores, taus, reps=min(budget.bootstrap_reps, 1000))
+        with _seeded_bootstrap():
+            profiles, cis = rly.create_performance_profile(scores, taus, reps=min(budget.bootstrap_reps, 1000))
         for p in scores:
             (line,) = ax.plot(taus, profiles[p], label=p)
             ax.fill_between(taus, cis[p][0], cis[p][1], color=line.get_color(), alpha=0.15)
@@ -748,7 +766,8 @@ def plot_sample_efficiency(
         def iqm_curve(x: np.ndarray) -> np.ndarray:
             return np.array([metrics.aggregate_iqm(x[..., i]) for i in range(x.shape[-1])])
 
-        point, interval = rly.get_interval_estimates(curves, iqm_curve, reps=min(budget.bootstrap_reps, 500))
+        with _seeded_bootstrap():
+            point, interval = rly.get_interval_estimates(curves, iqm_curve, reps=min(budget.bootstrap_reps, 500))
         for p in curves:
             (line,) = ax.plot(fractions, point[p], label=f"{p} ({curves[p].shape[0]} runs/task)")
             ax.fill_between(fractions, interval[p][0], interval[p][1], color=line.get_color(), alpha=0.15)

@@ -261,3 +261,18 @@ def test_a_collapsed_run_shows_its_training_mean_beside_its_greedy_score(tmp_pat
     assert "CartPole-v1 seed 100 (20.0) |" in table3.collapse_markdown(rows, budget, randoms)
     csv_file.unlink()
     assert "CartPole-v1 seed 100 (20.0) |" in table3.collapse_markdown(rows, budget, randoms, tmp_path)
+
+
+def test_the_statistics_repeat_when_made_again_from_the_same_runs():
+    budget = table3.Budget(("CartPole-v1",), (100, 101, 102, 103), {"CartPole-v1": 1000}, "", bootstrap_reps=200)
+    rng = np.random.default_rng(0)
+    rows = [
+        {"env_id": "CartPole-v1", "preset": p, "seed": s, "status": "ok", "eval_mean": float(rng.uniform(20, 500))}
+        for p in ("a3c", "noisy-gae-async")
+        for s in budget.seeds
+    ]
+    randoms = {"CartPole-v1": {"score": 22.0}}
+    first, again = table3.aggregate(rows, budget, randoms), table3.aggregate(rows, budget, randoms)
+    assert first == again
+    iqm = first["groups"]["all"]["presets"]["a3c"]["iqm"]["ci95"]
+    assert iqm[0] < iqm[1]  # a real interval, not a constant
