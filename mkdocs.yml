@@ -60,6 +60,7 @@ nav:
   - Guides:
       - Which setting for which task: settings.md
       - Callbacks and logging with parallel learners: callbacks.md
+      - Files from other people: security.md
   - Command line: cli.md
   - Benchmarks: benchmarks.md
   - API reference:

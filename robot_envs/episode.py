@@ -50,10 +50,11 @@ from scipy.spatial.transform import Rotation
 from robot_envs.control.grasp import approach_direction, grasp_frame, servo_frame
 from robot_envs.control.handover import GripperCommand, HandoverConfig, HandoverController, Phase
 from robot_envs.control.servo import ServoConfig
+from robot_envs.perception.detector import detector_for_colour
 from robot_envs.perception.geometry import FloatArray, ToolOffset, rot_y, tracking_point
 from robot_envs.perception.pipeline import CupPose
 from robot_envs.scene import CupHandoverScene, HandConfig, SceneConfig, rotation_vector
-from robot_envs.validation import check_int, check_non_negative, check_positive
+from robot_envs.validation import check_field_types, check_int, check_non_negative, check_positive
 
 #: The phases after the fingers have closed on the cup: the perception pipeline is no longer needed
 _HOLDING = (Phase.GRIP, Phase.IMPEDANCE, Phase.CARRY, Phase.PLACE, Phase.DONE)
@@ -119,6 +120,7 @@ class OperatorConfig:
     move_again_speed: float = 0.04
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         check_behaviour(self.behaviour)
         for name in ("offer_distance", "offer_speed", "offer_depth", "pull_distance", "pull_speed"):
             check_positive(name, getattr(self, name))
@@ -251,6 +253,7 @@ class EpisodeConfig:
     empty_closure: float = 0.55
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         if abs(self.servo.dt * self.scene.control_freq - 1.0) > 1e-9:
             raise ValueError(
                 f"servo.dt ({self.servo.dt} s) must be 1 / scene.control_freq ({1 / self.scene.control_freq:g} s)"
@@ -287,6 +290,13 @@ class EpisodeConfig:
         check_positive("empty_closure", self.empty_closure, "finger joint angle in rad")
         if self.end_at not in ("place", "handover"):
             raise ValueError(f"end_at must be 'place' or 'handover', got {self.end_at!r}")
+        # the episode perceives with the detector of the cup's colour: a cup no detector sees fails here, not at
+        # the first perception of an episode
+        try:
+            detector_for_colour(self.scene.cup.rgba)
+        except ValueError as exc:
+            reason = str(exc).split("; pass your own")[0]
+            raise ValueError(f"scene.cup.rgba: {reason}; the episode perceives the cup with that detector") from None
 
 
 class Outcome(str, Enum):

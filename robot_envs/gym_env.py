@@ -6,6 +6,7 @@ Paper: Sec. III-A (A3C makes the robot's servo decisions; Eq. 6-8 and Table I se
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -16,7 +17,7 @@ from gymnasium import spaces
 from robot_envs.control.handover import Phase
 from robot_envs.episode import EpisodeConfig, HandoverEpisode, Outcome, check_behaviour
 from robot_envs.scene import HandConfig, SceneConfig
-from robot_envs.validation import check_finite, check_positive
+from robot_envs.validation import check_field_types, check_finite, check_positive, config_from
 
 #: The phases in the order of the observation's one-hot block (the layout agents were trained on)
 PHASES: tuple[Phase, ...] = tuple(p for p in Phase if p is not Phase.HAND_BACK)
@@ -79,6 +80,7 @@ class RewardConfig:
     failure_pays_time: bool = False
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         for name in ("progress", "time", "grip", "success", "hand_contact", "drop", "safety_stop"):
             check_finite(f"RewardConfig.{name}", getattr(self, name))
         check_positive("RewardConfig.progress_scale", self.progress_scale, "distance in metres")
@@ -106,6 +108,7 @@ class CupHandoverEnvConfig:
     fine_scale: float = 0.01
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         for name in ("force_scale", "error_clip", "error_scale", "fine_scale"):
             check_positive(name, getattr(self, name))
 
@@ -253,13 +256,15 @@ class CupHandoverEnv(HandoverEnvBase):
       ``info``: ``phase``, ``outcome``, ``time_to_grasp`` (s), ``peak_force`` (N), ``t`` (s), ``operator``.
     - ``reset(options={"operator": name})`` picks the operator's behaviour (:data:`~robot_envs.episode.OPERATOR_BEHAVIOURS`).
 
-    :param config: Settings; ``None`` for the defaults
+    :param config: Settings: ``None`` for the defaults, or a mapping of the config's fields (nested mappings for
+        nested configs, as ``gym.make(..., config={"episode": {"perceive_every": 2}})`` or rl-zoo's ``--env-kwargs``
+        write them); checked here, before any scene is built
     :param render_mode: ``"rgb_array"`` renders the scene camera's colour image
     """
 
-    def __init__(self, config: CupHandoverEnvConfig | None = None, render_mode: str | None = None) -> None:
+    def __init__(self, config: CupHandoverEnvConfig | Mapping[str, Any] | None = None, render_mode: str | None = None) -> None:
         super().__init__(render_mode)
-        self.config = config if config is not None else CupHandoverEnvConfig()
+        self.config = config_from("config", config, CupHandoverEnvConfig)
         self.action_space = spaces.MultiDiscrete([3, 3, 3])
         clip, big = self.config.error_clip / self.config.error_scale, 100.0
         low = np.zeros(OBS_DIM, dtype=np.float32)
@@ -372,6 +377,7 @@ class VelocityRewardConfig:
     failure_pays_time: bool = True
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         for name in ("progress", "time", "grip", "success", "hand_contact", "drop", "safety_stop"):
             check_finite(f"VelocityRewardConfig.{name}", getattr(self, name))
 
@@ -400,6 +406,7 @@ class CupHandoverVelocityEnvConfig:
     fine_scale: float = 0.01
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         for name in ("max_speed", "force_scale", "error_clip", "error_scale", "fine_scale"):
             check_positive(name, getattr(self, name))
 
@@ -428,13 +435,17 @@ class CupHandoverVelocityEnv(HandoverEnvBase):
       ``info``: as ``CupHandover-v0``'s.
     - ``reset(options={"operator": name})`` picks the operator's behaviour (:data:`~robot_envs.episode.OPERATOR_BEHAVIOURS`).
 
-    :param config: Settings; ``None`` for the defaults
+    :param config: Settings: ``None`` for the defaults, or a mapping of the config's fields (nested mappings for
+        nested configs, as ``gym.make(..., config={"episode": {"perceive_every": 2}})`` or rl-zoo's ``--env-kwargs``
+        write them); checked here, before any scene is built
     :param render_mode: ``"rgb_array"`` renders the scene camera's colour image
     """
 
-    def __init__(self, config: CupHandoverVelocityEnvConfig | None = None, render_mode: str | None = None) -> None:
+    def __init__(
+        self, config: CupHandoverVelocityEnvConfig | Mapping[str, Any] | None = None, render_mode: str | None = None
+    ) -> None:
         super().__init__(render_mode)
-        self.config = config if config is not None else CupHandoverVelocityEnvConfig()
+        self.config = config_from("config", config, CupHandoverVelocityEnvConfig)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         clip, big = self.config.error_clip / self.config.error_scale, 100.0
         low = np.zeros(VELOCITY_OBS_DIM, dtype=np.float32)

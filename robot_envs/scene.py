@@ -37,7 +37,7 @@ from robot_envs.perception.geometry import (
 from robot_envs.perception.noise import SensorNoise
 from robot_envs.perception.pipeline import CupPose, PipelineConfig, perceive
 from robot_envs.perception.renderer import RenderQuality, RgbdRenderer
-from robot_envs.validation import check_int, check_non_negative, check_positive
+from robot_envs.validation import check_field_types, check_int, check_non_negative, check_positive
 
 Vec3 = tuple[float, float, float]
 #: How far beyond the operator's region perception still takes an object for the cup, metres
@@ -73,6 +73,7 @@ class CameraConfig:
     look_at: Vec3 = (0.05, 0.0, 1.30)
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
             raise ValueError(f"camera size must be 16..4096 pixels a side, got {self.width}x{self.height}")
         if not (1.0 < self.fovy_deg < 170.0):
@@ -115,11 +116,16 @@ class CupConfig:
     rgba: tuple[float, float, float, float] = (0.03, 0.03, 0.03, 1.0)
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         if not (0.01 <= self.radius <= 0.0425):
             raise ValueError(f"cup radius must be 0.01..0.0425 m (the gripper opens 85 mm), got {self.radius}")
         if not (self.half_height > self.radius):
             raise ValueError(f"half_height ({self.half_height}) must exceed the radius: the long side defines Y")
         check_positive("mass", self.mass, "mass in kg")
+        if len(self.rgba) != 4 or not all(0.0 <= c <= 1.0 for c in self.rgba):
+            raise ValueError(f"rgba must be 4 numbers (red, green, blue, alpha) in 0..1, got {self.rgba}")
+        for name, value in zip(("sliding", "torsional", "rolling"), self.friction, strict=True):
+            check_non_negative(f"friction ({name})", value)
 
 
 @dataclass(frozen=True)
@@ -153,6 +159,7 @@ class HandConfig:
     weld_solref: tuple[float, float] = (0.02, 1.0)
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         if np.any(np.asarray(self.region_low) > np.asarray(self.region_high)):
             raise ValueError(f"region_low {self.region_low} must not exceed region_high {self.region_high}")
         check_int("n_moves", self.n_moves, minimum=0)
@@ -183,6 +190,7 @@ class Distractor:
     rgba: tuple[float, float, float, float] = (0.03, 0.03, 0.03, 1.0)
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         sizes = {"box": 3, "cylinder": 2, "sphere": 1}
         if self.shape not in sizes:
             raise ValueError(f"unknown distractor shape {self.shape!r}; accepted: {', '.join(sizes)}")
@@ -252,6 +260,7 @@ class SceneConfig:
     distractors: tuple[Distractor, ...] = ()
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         if self.arm_controller not in ARM_CONTROLLERS:
             raise ValueError(f"unknown arm_controller {self.arm_controller!r}; accepted: {', '.join(ARM_CONTROLLERS)}")
         if not (1 <= self.control_freq <= 500):

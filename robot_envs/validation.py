@@ -10,11 +10,22 @@ count or a distance belongs is a mistake); numpy scalars count as numbers.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
+
+T = TypeVar("T")
+
+
+class ConfigTypeError(TypeError, ValueError):
+    """A config field of the wrong type: a ``TypeError``, and a ``ValueError`` for code that catches bad settings as such."""
 
 
 def is_finite_number(value: object) -> bool:
@@ -103,4 +114,166 @@ def check_time(t: object, last: float | None) -> None:
         raise ValueError(f"t must not decrease between ticks: got {t} after {last}; call reset() to start over")
 
 
-__all__ = ["as_vec3", "check_finite", "check_int", "check_non_negative", "check_positive", "check_time", "is_finite_number"]
+def _dataclass_in(annotation: Any) -> type | None:
+    """The dataclass an annotation names (``SceneConfig``, ``SceneConfig | None``), None for any other type."""
+    if isinstance(annotation, type) and dataclasses.is_dataclass(annotation):
+        return annotation
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        found = [a for a in typing.get_args(annotation) if isinstance(a, type) and dataclasses.is_dataclass(a)]
+        return found[0] if len(found) == 1 else None
+    return None
+
+
+def _is_tuple(annotation: Any) -> bool:
+    """Whether an annotation is a tuple type (or a tuple type or None)."""
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        return any(_is_tuple(a) for a in typing.get_args(annotation))
+    return annotation is tuple or typing.get_origin(annotation) is tuple
+
+
+def _type_error(annotation: Any, value: Any) -> str | None:
+    """What is wrong with ``value`` for ``annotation``, in words, or None when it fits (or the type is not checked)."""
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = [_type_error(a, value) for a in args if a is not type(None)]
+        return None if any(e is None for e in errors) else errors[0]
+    if origin is typing.Literal:
+        return None if value in args else f"one of {', '.join(map(repr, args))}"
+    if annotation is bool:
+        return None if isinstance(value, (bool, np.bool_)) else "True or False"
+    if annotation is int:
+        ok = isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+        return None if ok else "an integer"
+    if annotation is float:
+        return None if is_finite_number(value) else "a finite number"
+    if annotation is str:
+        return None if isinstance(value, str) else "a string"
+    if annotation is tuple or origin is tuple:
+        if not isinstance(value, tuple):
+            return "a tuple" + (f" of {len(args)}" if args and args[-1] is not Ellipsis else "")
+        if len(args) == 2 and args[1] is Ellipsis:
+            items = [(args[0], v) for v in value]
+        elif args:
+            if len(value) != len(args):
+                return f"a tuple of {len(args)}"
+            items = list(zip(args, value, strict=True))
+        else:
+            items = []
+        for item_type, item in items:
+            error = _type_error(item_type, item)
+            if error is not None:
+                return f"a tuple of {error.removeprefix('a ').removeprefix('an ')}s"
+        return None
+    expected = _dataclass_in(annotation)
+    if expected is not None:
+        return None if isinstance(value, expected) else f"a {expected.__name__}"
+    return None  # types this check does not know (arrays, callables): the config's own checks judge them
+
+
+def check_field_types(config: object) -> None:
+    """
+    Every field of a config dataclass holds a value of its declared type: a number where a ``float`` is
+    declared (finite, not a bool), an integer for ``int``, ``True``/``False`` for ``bool``, a tuple of the declared
+    length and item types, one of the values of a ``Literal``, another config dataclass where one is declared
+    (``EpisodeConfig(scene={"horizon": 10})`` fails here, naming the field, not later inside the simulator).
+    Call it first in ``__post_init__``: the value checks that follow can then compare and compute.
+
+    :param config: A dataclass instance
+    :raises ConfigTypeError: The first field whose value does not fit, with what is accepted and what was given
+    """
+    hints = typing.get_type_hints(type(config))
+    for item in dataclasses.fields(config):  # type: ignore[arg-type]
+        value = getattr(config, item.name)
+        error = _type_error(hints.get(item.name), value)
+        if error is not None:
+            hint = ""
+            if isinstance(value, Mapping) and _dataclass_in(hints.get(item.name)) is not None:
+                hint = "; a mapping of its fields is accepted by the env's config argument"
+            raise ConfigTypeError(
+                f"{type(config).__name__}.{item.name} must be {error}, got {type(value).__name__} {value!r}{hint}"
+            )
+
+
+def field_paths(cls: type, key: str, prefix: str = "", depth: int = 4) -> list[str]:
+    """
+    Where a field named ``key`` lives in a config dataclass and the configs nested in it, as dotted paths:
+    ``field_paths(CupHandoverEnvConfig, "horizon")`` -> ``["episode.scene.horizon"]``.
+
+    :param cls: A config dataclass
+    :param key: The field's name
+    :param prefix: The path of ``cls`` itself
+    :param depth: How many levels of nesting to search
+    """
+    found: list[str] = []
+    hints = typing.get_type_hints(cls)
+    for item in dataclasses.fields(cls):
+        if item.name == key and prefix:
+            found.append(f"{prefix}{key}")
+        nested = _dataclass_in(hints.get(item.name))
+        if nested is not None and depth > 0:
+            found += field_paths(nested, key, f"{prefix}{item.name}.", depth - 1)
+    return found
+
+
+def config_from(name: str, value: object, cls: type[T], base: T | None = None) -> T:
+    """
+    A config dataclass from what a user passes (``gym.make(..., config=...)``, rl-zoo's ``--env-kwargs``):
+    ``None`` gives the defaults, an instance of ``cls`` is taken as it is, and a mapping of ``cls``'s field
+    names sets those fields of the defaults, every other field keeping its default. A nested mapping sets fields
+    of the nested config's default (``{"episode": {"perceive_every": 2}}`` changes the env's own episode in that
+    one field); lists become tuples where a field is a tuple, as YAML writes them.
+
+    :param name: The argument's name, for error messages
+    :param value: None, a ``cls`` or a mapping
+    :param cls: The config dataclass
+    :param base: The config whose fields a mapping changes (default: ``cls()``)
+    :raises TypeError: Anything else, or a field of the wrong type (the config's own check)
+    :raises ValueError: A key that is not a field of ``cls`` (the message lists the fields and says where a field
+        of that name lives in the nested configs), or a bad value (the config's own check)
+    """
+    if value is None:
+        return base if base is not None else cls()
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, Mapping):
+        raise TypeError(
+            f"{name} must be a {cls.__name__}, a mapping of its fields or None, got {type(value).__name__} {value!r}"
+        )
+    fields = {item.name for item in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = [key for key in value if key not in fields]
+    if unknown:
+        found = [path for key in unknown for path in field_paths(cls, key)]
+        hint = f" (it is {' or '.join(found)})" if found else ""
+        raise ValueError(
+            f"{name}: {cls.__name__} has no field {', '.join(map(repr, unknown))}{hint}; "
+            f"its fields: {', '.join(sorted(fields))}"
+        )
+    start = base if base is not None else cls()
+    hints = typing.get_type_hints(cls)
+    kwargs: dict[str, Any] = {}
+    for key, item in value.items():
+        nested = _dataclass_in(hints.get(key))
+        if nested is not None and isinstance(item, Mapping):
+            default = getattr(start, key)
+            item = config_from(f"{name}.{key}", item, nested, default if isinstance(default, nested) else None)
+        elif isinstance(item, list) and _is_tuple(hints.get(key)):
+            item = tuple(tuple(x) if isinstance(x, list) else x for x in item)
+        kwargs[key] = item
+    return dataclasses.replace(start, **kwargs)  # type: ignore[type-var]
+
+
+__all__ = [
+    "ConfigTypeError",
+    "as_vec3",
+    "check_field_types",
+    "check_finite",
+    "check_int",
+    "check_non_negative",
+    "check_positive",
+    "check_time",
+    "config_from",
+    "field_paths",
+    "is_finite_number",
+]

@@ -168,8 +168,10 @@ def _check_train_numbers(args: argparse.Namespace) -> None:
     check_int("--seed", args.seed, minimum=0)
     check_int("--n-envs", args.n_envs)
     check_int("--n-workers", args.n_workers)
-    check_int("--eval-episodes", args.eval_episodes)
+    check_int("--eval-episodes", args.eval_episodes, minimum=0)
     check_int("--eval-freq", args.eval_freq, off=-1)
+    if args.eval_freq > 0 and args.eval_episodes == 0:
+        raise CliError("--eval-freq evaluates during training: it needs --eval-episodes >= 1, got 0")
     check_int("--save-freq", args.save_freq, off=-1)
     check_int("--log-interval", args.log_interval, off=-1)
     check_int("--num-threads", args.num_threads, off=-1)
@@ -263,8 +265,44 @@ def cmd_train(args: argparse.Namespace) -> int:
     if train_norm is not None:  # the statistics the policy needs, beside the model (`eval` reads them)
         train_norm.save(str(vecnormalize_path(output)))
         print(f"saved {vecnormalize_path(output)}")
-    _print_evaluation(model, args.env, args.eval_episodes, args.seed + 10_000, env_kwargs, model.get_env())
+    episodes = eval_episodes(args.env, args.eval_episodes)
+    if episodes == 0 and args.eval_episodes is None:
+        print(
+            f"no closing evaluation: an episode of {args.env} takes up to a minute on 2 cores; --eval-episodes N runs "
+            f"N of them, `noisy-a3c eval {output.with_suffix('.zip')} --env {args.env}` evaluates the saved model"
+        )
+    elif episodes == 0:
+        print("no closing evaluation (--eval-episodes 0)")
+    else:
+        print(
+            f"evaluating on {args.env}: {episodes} episode{'s' * (episodes > 1)} of the greedy policy "
+            "(--eval-episodes N changes it, --eval-episodes 0 skips it)",
+            flush=True,
+        )
+        _print_evaluation(model, args.env, episodes, args.seed + 10_000, env_kwargs, model.get_env())
     return 0
+
+
+#: Episodes of ``train``'s evaluations when ``--eval-episodes`` is not given
+DEFAULT_EVAL_EPISODES = 10
+#: ... and for envs whose episodes take most of a minute of wall-clock, by namespace of the env id: the robot
+#: env's run up to 60 s of simulated time with the camera in the loop, about 50 s on 2 cores for an untrained
+#: agent, so its closing evaluation is asked for, not run by default (its training evaluations, ``--eval-freq``,
+#: take one episode)
+SLOW_ENV_EVAL_EPISODES = {"robot_envs": 0}
+
+
+def eval_episodes(env_id: str, given: int | None) -> int:
+    """
+    The episodes of ``train``'s evaluations: ``--eval-episodes`` when given, else
+    :data:`DEFAULT_EVAL_EPISODES`, or fewer for a slow env (:data:`SLOW_ENV_EVAL_EPISODES`).
+
+    :param env_id: The env id as given to ``--env``
+    :param given: ``--eval-episodes`` (None: not given)
+    """
+    if given is not None:
+        return given
+    return SLOW_ENV_EVAL_EPISODES.get(env_id.split("/")[0] if "/" in env_id else "", DEFAULT_EVAL_EPISODES)
 
 
 def vecnormalize_path(model_path: Path) -> Path:
@@ -289,7 +327,7 @@ def _callbacks(
         callbacks.append(
             EvalCallback(
                 eval_env,
-                n_eval_episodes=args.eval_episodes,
+                n_eval_episodes=eval_episodes(args.env, args.eval_episodes) or 1,
                 eval_freq=max(args.eval_freq // n_envs, 1),
                 best_model_save_path=folder,
                 log_path=folder,
@@ -537,7 +575,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--save-freq", type=int, default=-1, help="checkpoint every N env steps into OUTPUT_checkpoints/ (default -1: off)"
     )
     train.add_argument(
-        "--eval-episodes", type=int, default=10, help="episodes of each evaluation and of the final one (default 10)"
+        "--eval-episodes",
+        type=int,
+        default=None,
+        help="episodes of each evaluation and of the closing one, 0 for no closing evaluation "
+        "(default 10; for the robot envs, whose episodes take up to a minute each, 1 during training and no closing one)",
     )
     train.add_argument("--log-interval", type=int, default=-1, help="log every N updates (default -1: the algorithm's)")
     train.add_argument("--num-threads", type=int, default=-1, help="torch threads (default -1: torch's)")

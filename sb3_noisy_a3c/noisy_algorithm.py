@@ -16,6 +16,7 @@ from stable_baselines3.common.type_aliases import RolloutBufferSamples
 from stable_baselines3.common.utils import update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_noisy_a3c.common.saved_by import SAVED_BY_KEY, check_saved_by, class_name
 from sb3_noisy_a3c.common.validation import check_choice
 from sb3_noisy_a3c.parallel.common import LR_SCALINGS, lr_factor
 from sb3_noisy_a3c.policies import NoiseDraw, NoisyActorCriticPolicy
@@ -168,6 +169,22 @@ class NoisyAlgorithmMixin:
     def _rollout_loop(self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int) -> bool:
         """The loop that fills the buffer: SB3's, unless the algorithm has a faster one for ``env``."""
         return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)  # type: ignore[misc]
+
+    def save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
+        """SB3's ``save``, with the saving class named in the file's data (``load`` of another class then says so)."""
+        setattr(self, SAVED_BY_KEY, class_name(type(self)))
+        super().save(path, exclude, include)  # type: ignore[misc]
+
+    @classmethod
+    def load(cls, path: Any, *args: Any, **kwargs: Any) -> Any:
+        """
+        SB3's ``load``, refusing a file another algorithm saved (SB3 builds the calling class from any file, with
+        the other algorithm's settings, or fails on a bare ``AssertionError``): the error names the class that saved
+        it. Files of this class and of its SB3 base (``A2C`` for ``NoisyA3C``, ``PPO`` for ``NoisyPPO``) load.
+        See :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load` for the arguments.
+        """
+        check_saved_by(cls, path)
+        return super().load(path, *args, **kwargs)  # type: ignore[misc]
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_step_noise"]  # type: ignore[misc]  # the rollout's, not the model's

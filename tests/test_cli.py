@@ -100,7 +100,7 @@ def test_train_ppo_and_preset(tmp_path, capsys):
         (["train", "--env", "CartPole-v1", "--save-freq", "-3"], "--save-freq must be an integer >= 1, or -1 for off"),
         (["train", "--env", "CartPole-v1", "--num-threads", "0"], "--num-threads must be an integer >= 1, or -1"),
         (["train", "--env", "CartPole-v1", "--log-interval", "0"], "--log-interval must be an integer >= 1, or -1"),
-        (["train", "--env", "CartPole-v1", "--eval-episodes", "0"], "--eval-episodes must be an integer >= 1"),
+        (["train", "--env", "CartPole-v1", "--eval-episodes", "-1"], "--eval-episodes must be an integer >= 0"),
         (["train", "--env", "CartPole-v1", "--seed", "-1"], "--seed must be an integer >= 0, got -1"),
         (["train", "--env", "CartPole-v1", "--device", "gpu"], "--device must be auto or a torch device"),
         (["train", "--env", "CartPole-v1", "--gym-packages", "no_such_module"], "cannot import 'no_such_module'"),

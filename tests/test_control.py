@@ -437,7 +437,7 @@ def test_handover_rejects_bad_inputs() -> None:
     ("kwargs", "match"),
     [
         ({"dt": 0.0}, "dt must be"),
-        ({"area_bounds": (0.03, 0.12, 0.3)}, "four"),
+        ({"area_bounds": (0.03, 0.12, 0.3)}, "four|a tuple of 4"),
         ({"area_bounds": (0.03, 0.3, 0.12, 0.54)}, "strictly increasing"),
         ({"speed_ranges": ((0.1, 0.2),) * 4}, "five"),
         ({"speed_ranges": ((0.2, 0.1),) * 5}, "StepMin <= StepMax"),

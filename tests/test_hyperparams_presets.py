@@ -41,7 +41,7 @@ def test_policy_kwargs_string_is_parsed(tmp_path):
         ("- 1\n- 2\n", "must map env ids"),
         ("Other-v0: {n_envs: 2}\n", "no block for 'E-v0'"),
         ("E-v0: 3\n", "must be a mapping"),
-        ("E-v0: {policy_kwargs: \"__import__('os').system('true')\"}\n", "not allowed"),
+        ("E-v0: {policy_kwargs: \"__import__('os').system('true')\"}\n", "is not accepted"),
         ('E-v0: {policy_kwargs: "dict(net_arch=[32]"}\n', "cannot parse"),
         ("E-v0: {learning_rate: lin_fast}\n", "linear schedule"),
     ],

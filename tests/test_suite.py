@@ -92,7 +92,7 @@ def test_normalize_accepts_rl_zoos_forms():
         normalize_kwargs(3)
     with pytest.raises(ValueError, match="VecNormalize takes no 'norm_action'; accepted: training, norm_obs"):
         normalize_kwargs({"norm_action": True})
-    with pytest.raises(ValueError, match="cannot read 'dict\\(norm_obs='"):
+    with pytest.raises(ValueError, match="normalize: cannot parse 'dict\\(norm_obs='"):
         normalize_kwargs("dict(norm_obs=")
 
 

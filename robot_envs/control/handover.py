@@ -29,6 +29,7 @@ import numpy as np
 from robot_envs.control.servo import AXIS_NAMES, ServoConfig, ServoOutput, ServoStatus, SteppedServo
 from robot_envs.validation import (
     as_vec3,
+    check_field_types,
     check_int,
     check_non_negative,
     check_positive,
@@ -224,6 +225,7 @@ class HandoverConfig:
     grip_yield_damping: float | None = 50.0
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         check_int("baseline_ticks", self.baseline_ticks, minimum=1)
         if self.force_baseline is not None:
             fb = tuple(self.force_baseline)

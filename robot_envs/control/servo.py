@@ -22,7 +22,7 @@ from enum import Enum
 
 import numpy as np
 
-from robot_envs.validation import as_vec3, check_non_negative, check_positive, check_time, is_finite_number
+from robot_envs.validation import as_vec3, check_field_types, check_non_negative, check_positive, check_time, is_finite_number
 
 #: The paper's Table I area bounds on |e| (mm): Area1 < 30, Area2 30-120, Area3 120-300, Area4 300-540, Area5 > 540
 TABLE_I_BOUNDS_MM: tuple[float, float, float, float] = (30.0, 120.0, 300.0, 540.0)
@@ -135,6 +135,7 @@ class ServoConfig:
     gate_agent: bool = True
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         check_positive("dt", self.dt, "number of seconds (e.g. 0.05)")
         bounds = tuple(self.area_bounds)
         if len(bounds) != 4 or not all(is_finite_number(b) and b > 0 for b in bounds):

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot_envs.perception.geometry import FloatArray, box_center_angle
+from robot_envs.validation import check_field_types
 
 
 @dataclass(frozen=True)
@@ -132,6 +133,7 @@ class RegionCupDetector:
     what = "cup-coloured"
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         if not (0.0 < self.opening_ratio < 1.0):
             raise ValueError(f"opening_ratio must lie in (0, 1), got {self.opening_ratio}")
         if not (1.0 <= self.aspect_range[0] < self.aspect_range[1]):
@@ -269,6 +271,7 @@ class DarkCupDetector(RegionCupDetector):
     what = "dark"
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         super().__post_init__()
         if not (0 < self.max_value <= 255):
             raise ValueError(f"max_value must be 1..255, got {self.max_value}")
@@ -300,6 +303,7 @@ class ColourCupDetector(RegionCupDetector):
     what = "cup-coloured"
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         super().__post_init__()
         if not (0.0 < self.hue_tolerance_deg < 90.0):
             raise ValueError(f"hue_tolerance_deg must lie in (0, 90), got {self.hue_tolerance_deg}")

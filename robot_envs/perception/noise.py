@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from robot_envs.validation import check_non_negative
+from robot_envs.validation import check_field_types, check_non_negative
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,7 @@ class SensorNoise:
     rgb_sigma: float = 3.0
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         for name in ("depth_sigma_1m", "depth_step", "rgb_sigma"):
             check_non_negative(name, getattr(self, name))
 

@@ -30,6 +30,7 @@ from robot_envs.perception.geometry import (
     tracking_point,
 )
 from robot_envs.perception.noise import SensorNoise
+from robot_envs.validation import check_field_types
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,7 @@ class PipelineConfig:
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         if self.workspace is not None and np.any(np.asarray(self.workspace[0]) > np.asarray(self.workspace[1])):
             raise ValueError(f"workspace must be (low, high) corners with low <= high, got {self.workspace}")
         if not (self.cup_radius > 0 and self.cup_half_height > 0):

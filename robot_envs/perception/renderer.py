@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from robot_envs.perception.camera import Frame, Roi
 from robot_envs.perception.geometry import CameraIntrinsics
+from robot_envs.validation import check_field_types
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,7 @@ class RenderQuality:
     cull: bool = True
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         if self.msaa_samples not in (0, 2, 4, 8, 16):
             raise ValueError(f"msaa_samples must be one of 0, 2, 4, 8, 16, got {self.msaa_samples}")
 

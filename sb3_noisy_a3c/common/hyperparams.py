@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
 from typing import Any
 
-import torch as th
 import yaml
-from torch import nn
+
+from sb3_noisy_a3c.common.notation import parse_kwargs
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent.parent / "hyperparams"
 #: Keys of an rl-zoo block that describe the run, not the algorithm's constructor. ``env_wrapper``
@@ -40,8 +39,9 @@ def parse_value(key: str, value: Any) -> Any:
     """
     Turn rl-zoo's string notations into Python values.
 
-    ``"lin_0.001"`` becomes a linear schedule; ``policy_kwargs: "dict(net_arch=[64], activation_fn=nn.ReLU)"``
-    is evaluated with only ``dict``, ``nn``, ``th``, ``RMSpropTFLike`` and ``MinAtarCNN`` in scope.
+    ``"lin_0.001"`` becomes a linear schedule; a string of a ``*_kwargs`` key, such as ``policy_kwargs:
+    "dict(net_arch=[64], activation_fn=nn.ReLU)"``, is read by :func:`~sb3_noisy_a3c.common.notation.parse_kwargs`:
+    literals, ``dict(...)`` and the registry's class names, nothing that runs code.
 
     :param key: The hyperparameter's name (for error messages)
     :param value: The value read from YAML
@@ -51,42 +51,8 @@ def parse_value(key: str, value: Any) -> Any:
             return _linear_schedule(float(value[4:]))
         except ValueError:
             raise ValueError(f"{key}: {value!r} is not a linear schedule 'lin_<float>'") from None
-    if key == "policy_kwargs" and isinstance(value, str):
-        try:
-            tree = ast.parse(value, mode="eval")
-        except SyntaxError as exc:
-            raise ValueError(f"policy_kwargs: cannot parse {value!r}: {exc.msg}") from None
-        from stable_baselines3.common.sb2_compat.rmsprop_tf_like import RMSpropTFLike
-
-        from sb3_noisy_a3c.common.torch_layers import MinAtarCNN
-
-        # the names rl-zoo's own files use, and the package's features extractor for MinAtar's grids
-        names = {"dict": dict, "nn": nn, "th": th, "RMSpropTFLike": RMSpropTFLike, "MinAtarCNN": MinAtarCNN}
-        allowed = (
-            ast.Expression,
-            ast.Call,
-            ast.keyword,
-            ast.Constant,
-            ast.List,
-            ast.Tuple,
-            ast.Dict,
-            ast.Load,
-            ast.UnaryOp,
-            ast.USub,
-            ast.Attribute,
-            ast.Name,
-        )
-        for node in ast.walk(tree):
-            if not isinstance(node, allowed):
-                raise ValueError(f"policy_kwargs: {type(node).__name__} is not allowed in {value!r}")
-            if isinstance(node, ast.Name) and node.id not in names:
-                raise ValueError(f"policy_kwargs: name {node.id!r} is not allowed in {value!r}; use {', '.join(names)}")
-            if isinstance(node, ast.Attribute) and node.attr.startswith("_"):
-                raise ValueError(f"policy_kwargs: attribute {node.attr!r} is not allowed in {value!r}")
-        try:
-            return eval(compile(tree, "<policy_kwargs>", "eval"), {"__builtins__": {}}, names)
-        except Exception as exc:  # an attribute that does not exist, a call with bad arguments
-            raise ValueError(f"policy_kwargs: cannot evaluate {value!r}: {exc}") from None
+    if key.endswith("_kwargs") and isinstance(value, str):  # rl-zoo's notation, read as data (never eval)
+        return parse_kwargs(key, value)
     return value
 
 
@@ -143,15 +109,9 @@ def normalize_kwargs(value: Any, gamma: float = 0.99) -> dict[str, Any] | None:
     """
     if isinstance(value, str):
         try:
-            tree = ast.parse(value, mode="eval").body
-            if isinstance(tree, ast.Call) and isinstance(tree.func, ast.Name) and tree.func.id == "dict" and not tree.args:
-                value = {kw.arg: ast.literal_eval(kw.value) for kw in tree.keywords}
-            else:
-                value = ast.literal_eval(value)
-        except (SyntaxError, ValueError):
-            raise ValueError(
-                f"normalize: cannot read {value!r}; accepted: true, false or a dict of VecNormalize arguments"
-            ) from None
+            value = parse_kwargs("normalize", value)
+        except ValueError as exc:
+            raise ValueError(f"{exc}; normalize takes true, false or a dict of VecNormalize arguments") from None
     if value is True:
         value = {}
     if value is False or value is None:
