@@ -1,10 +1,14 @@
-"""Atari learning runs: NoisyA3C and SB3 A2C on the same games and budget, their curves and a table over seeds.
+"""Atari learning runs: the package's algorithms and SB3's on the same games and budget, curves and a table over seeds.
+
+Candidates: a NoisyA3C preset (default: the recommended one) on the package's C++ vector env and ``atari`` block;
+``noisy-ppo``, NoisyPPO with its packaged ``atari`` block (rl-zoo's PPO settings, noisy heads) on the same env;
+the peers ``sb3-a2c`` and ``sb3-ppo``, SB3's A2C and PPO with rl-zoo's ``atari`` blocks (read from the installed
+``rl_zoo3``) on SB3's own pipeline (``make_atari_env`` + ``VecFrameStack(4)``).
 
 Three commands::
 
-    # one run: a NoisyA3C preset (default: the recommended one) on the package's C++ vector env and ``atari``
-    # block, or the peer ``sb3-a2c`` (SB3's A2C with rl-zoo's ``atari`` block on SB3's make_atari_env pipeline)
-    python -m benchmarks.atari_learning run --env PongNoFrameskip-v4 --candidate noisy-gae-async --seed 0
+    # one run of one candidate
+    python -m benchmarks.atari_learning run --env PongNoFrameskip-v4 --candidate noisy-ppo --seed 0 --stop-at 18
     # a queue of runs, each in its own process, each resumed from its latest checkpoint, finished ones skipped
     python -m benchmarks.atari_learning campaign --envs PongNoFrameskip-v4 BreakoutNoFrameskip-v4 \\
         --candidates noisy-gae-async sb3-a2c --seeds 0 1 2
@@ -17,7 +21,12 @@ Every finished game's true (unclipped, whole-game) score goes to an SB3 Monitor 
 (``<game>_<candidate>_s<seed>.{json,md,png}``) and a checkpoint (``.../checkpoints/``, not committed: the latest two
 are kept), so a run cut short keeps its curve and ``--resume`` (which ``campaign`` always passes) goes on from
 the latest checkpoint: the games start anew from the seed, and the CSV's games that ended after the checkpoint
-are dropped. ``report`` writes ``benchmarks/results/atari/atari_learning.{md,json,png}``: per game and candidate
+are dropped. ``--stop-at SCORE`` ends a run once the mean of its last 100 games reaches SCORE (``campaign`` passes
+:data:`STOP_AT`, Pong's 18, unless ``--no-stop``): the agent steps and the training wall-clock at that point go to
+the summary (``reached``) and are the run's figure. The Monitor CSV has a ``train_s`` column, the run's training
+wall-clock (summed over segments) at each game's end, for curves against time. At the end of a run, the policy
+plays ``--eval-episodes`` games with sampled actions (rl-zoo's protocol for Atari) on envs seeded ``seed + 10000``.
+``report`` writes ``benchmarks/results/atari/atari_learning.{md,json,png}``: per game and candidate
 the mean of the last 100 games at each checkpoint step (median over seeds, and each seed's), and the curves of
 the mean of the last 100 games against agent steps (median over seeds, the seeds' range shaded).
 """
@@ -37,22 +46,30 @@ from typing import Any
 import gymnasium
 import numpy as np
 import pandas
-from stable_baselines3 import A2C
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_atari_env
-from stable_baselines3.common.vec_env import VecFrameStack
+from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
 from sb3_noisy_a3c.common.callbacks import MonitorWriter, latest_checkpoint
-from sb3_noisy_a3c.common.envs import is_atari
+from sb3_noisy_a3c.common.envs import is_atari, make_env
+from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import build_model
+from sb3_noisy_a3c.ppo import NoisyPPO
 from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 ATARI_DIR = RESULTS_DIR / "atari"
-#: The peer this script trains itself (SB3's A2C on SB3's Atari pipeline); every other candidate is a preset
-PEER = "sb3-a2c"
+#: The peers this script trains itself (SB3's A2C and PPO on SB3's Atari pipeline, rl-zoo's ``atari`` blocks)
+PEERS = ("sb3-a2c", "sb3-ppo")
+#: The first peer (the report's tables list the peers last)
+PEER = PEERS[0]
+#: NoisyPPO with its packaged ``atari`` block on the package's vector env
+NOISY_PPO = "noisy-ppo"
+#: Where ``campaign`` stops a run (mean of the last 100 games): Pong counts as solved at 18 (rl-zoo's and
+#: the issue's mark; a game is won 21-x)
+STOP_AT: dict[str, float] = {"PongNoFrameskip-v4": 18.0}
 #: Mean score of a uniformly random policy over whole games, for the plots (Mnih et al. 2015, Extended Data)
 RANDOM_PLAY: dict[str, float] = {"BreakoutNoFrameskip-v4": 1.7, "PongNoFrameskip-v4": -20.7}
 #: The report's table columns (agent steps); the budget is added
@@ -72,9 +89,12 @@ def run_path(env_id: str, candidate: str, seed: int, root: Path = ATARI_DIR) -> 
 
 
 def check_candidate(candidate: str) -> None:
-    """Refuse a candidate that is neither the peer nor a preset, naming what is accepted."""
-    if candidate != PEER and candidate not in ALL_PRESETS:
-        raise SystemExit(f"unknown candidate {candidate!r}; accepted: {PEER} or a preset ({', '.join(ALL_PRESETS)})")
+    """Refuse a candidate that is neither a peer, NoisyPPO nor a preset, naming what is accepted."""
+    if candidate not in PEERS and candidate != NOISY_PPO and candidate not in ALL_PRESETS:
+        raise SystemExit(
+            f"unknown candidate {candidate!r}; accepted: {', '.join(PEERS)}, {NOISY_PPO} or a NoisyA3C preset "
+            f"({', '.join(ALL_PRESETS)})"
+        )
 
 
 def check_env(env_id: str) -> None:
@@ -87,22 +107,85 @@ def check_env(env_id: str) -> None:
         raise SystemExit(f"{env_id!r} is not an ALE game; accepted: ids such as PongNoFrameskip-v4 or ALE/Pong-v5")
 
 
-def build_peer(env_id: str, seed: int, n_envs: int | None = None) -> tuple[A2C, str]:
+def build_peer(env_id: str, seed: int, n_envs: int | None = None, peer: str = PEER) -> tuple[BaseAlgorithm, str]:
     """
-    SB3's A2C with rl-zoo's ``atari`` block (read from the installed ``rl_zoo3``) on SB3's own Atari pipeline,
-    ``VecFrameStack(make_atari_env(...), 4)``, whose Monitor sits under the AtariWrapper and so reports whole
-    games' unclipped scores.
+    SB3's A2C or PPO with rl-zoo's ``atari`` block (read from the installed ``rl_zoo3``) on SB3's own Atari
+    pipeline, ``VecFrameStack(make_atari_env(...), 4)``, whose Monitor sits under the AtariWrapper and so reports
+    whole games' unclipped scores.
 
     :param env_id: ALE game id
     :param seed: Seed of the envs and the model
     :param n_envs: Envs (default: the block's)
+    :param peer: One of :data:`PEERS`
     :return: The model and where its settings come from, in words
     """
+    from benchmarks.peers import PEERS as PEER_CLASSES
     from benchmarks.peers import peer_settings
 
-    settings = peer_settings(PEER, env_id)
+    settings = peer_settings(peer, env_id)
+    algo_class, _ = PEER_CLASSES[peer]
     env = VecFrameStack(make_atari_env(env_id, n_envs=n_envs or settings.n_envs, seed=seed), n_stack=4)
-    return A2C(settings.policy, env, seed=seed, **settings.kwargs), settings.source + ", make_atari_env + VecFrameStack(4)"
+    model = algo_class(settings.policy, env, seed=seed, **settings.kwargs)
+    return model, settings.source + ", make_atari_env + VecFrameStack(4)"
+
+
+def build_noisy_ppo(env_id: str, seed: int, n_envs: int | None = None) -> tuple[NoisyPPO, str]:
+    """
+    NoisyPPO with the packaged ``noisy_ppo.yml`` ``atari`` block (rl-zoo's PPO settings with noisy heads) on the
+    package's C++ vector env (:func:`~sb3_noisy_a3c.common.envs.make_env`: SB3's Atari preprocessing, 4 frames).
+
+    :param env_id: ALE game id
+    :param seed: Seed of the envs and the model
+    :param n_envs: Envs (default: the block's)
+    :return: The model and its settings, in words
+    """
+    run, kwargs = split_hyperparams(load_hyperparams(env_id, algo="noisy_ppo", atari=True))
+    env = make_env(env_id, n_envs or int(run.get("n_envs", 8)), seed)
+    model = NoisyPPO(str(run.get("policy", "NoisyCnnPolicy")), env, seed=seed, **kwargs)
+    return model, f"NoisyPPO, the package's noisy_ppo.yml `atari` block, {model.n_envs} envs"
+
+
+def build_candidate(env_id: str, candidate: str, seed: int, n_envs: int | None = None) -> tuple[BaseAlgorithm, str]:
+    """
+    Any candidate's untrained model and its settings in words.
+
+    :param env_id: ALE game id
+    :param candidate: One of :data:`PEERS`, :data:`NOISY_PPO` or a NoisyA3C preset
+    :param seed: Seed of the envs and the model
+    :param n_envs: Envs (default: the candidate's block's)
+    """
+    if candidate in PEERS:
+        return build_peer(env_id, seed, n_envs, candidate)
+    if candidate == NOISY_PPO:
+        return build_noisy_ppo(env_id, seed, n_envs)
+    model, _ = build_model(env_id, candidate, seed, n_envs=n_envs)
+    return model, f"NoisyA3C, preset {candidate}, the package's `atari` block, {model.n_envs} envs"
+
+
+class _StopAt(BaseCallback):
+    """
+    Track the mean of the last 100 games; note the agent steps and training wall-clock at which it first reaches
+    ``score`` and (``stop=True``) end the training there.
+    """
+
+    def __init__(self, score: float | None, games: list[float], clock: Any, stop: bool = True) -> None:
+        super().__init__()
+        self.score, self.clock, self.stop = score, clock, stop
+        self.games = list(games)
+        self.reached: dict[str, float] | None = None
+
+    def _on_step(self) -> bool:
+        for info in self.locals.get("infos", []):
+            episode = info.get("episode")
+            if episode is not None:
+                self.games.append(float(episode["r"]))
+        if self.score is None or self.reached is not None or len(self.games) < 100:
+            return True
+        mean = float(np.mean(self.games[-100:]))
+        if mean >= self.score:
+            self.reached = {"score": self.score, "mean": mean, "steps": self.num_timesteps, "wall_s": self.clock()}
+            return not self.stop
+        return True
 
 
 class _Saver(BaseCallback):
@@ -229,7 +312,11 @@ def run(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.atari_learning run", description=run.__doc__)
     parser.add_argument("--env", default="BreakoutNoFrameskip-v4")
     parser.add_argument(
-        "--candidate", "--preset", dest="candidate", default=RECOMMENDED_PRESET, help=f"a preset, or {PEER} (the peer)"
+        "--candidate",
+        "--preset",
+        dest="candidate",
+        default=RECOMMENDED_PRESET,
+        help=f"a NoisyA3C preset, {NOISY_PPO}, or a peer ({', '.join(PEERS)})",
     )
     parser.add_argument("--timesteps", type=int, default=2_000_000)
     parser.add_argument("--seed", type=int, default=0)
@@ -239,21 +326,25 @@ def run(argv: Sequence[str] | None = None) -> None:
         "--resume", action="store_true", help="continue from the latest checkpoint in OUT/checkpoints up to --timesteps"
     )
     parser.add_argument("--n-envs", type=int, default=None, help="games (per learner; default: the block's)")
+    parser.add_argument(
+        "--stop-at", type=float, default=None, help="end the run once the mean of the last 100 games reaches this score"
+    )
+    parser.add_argument(
+        "--eval-episodes", type=int, default=10, help="games with sampled actions at the end of the run (0: none)"
+    )
     args = parser.parse_args(argv)
     check_env(args.env)
     check_candidate(args.candidate)
-    if args.timesteps <= 0 or args.save_every <= 0:
-        parser.error(f"--timesteps and --save-every must be positive, got {args.timesteps} and {args.save_every}")
+    if args.timesteps <= 0 or args.save_every <= 0 or args.eval_episodes < 0:
+        parser.error(
+            f"--timesteps and --save-every must be positive and --eval-episodes >= 0, got {args.timesteps}, "
+            f"{args.save_every} and {args.eval_episodes}"
+        )
     out = args.out or run_path(args.env, args.candidate, args.seed)
     out.mkdir(parents=True, exist_ok=True)
     folder = out / "checkpoints"
     latest = latest_checkpoint(folder, "model") if args.resume else None
-    model: BaseAlgorithm
-    if args.candidate == PEER:
-        model, settings = build_peer(args.env, args.seed, args.n_envs)
-    else:
-        model, _ = build_model(args.env, args.candidate, args.seed, n_envs=args.n_envs)
-        settings = f"NoisyA3C, preset {args.candidate}, the package's `atari` block, {model.n_envs} envs"
+    model, settings = build_candidate(args.env, args.candidate, args.seed, args.n_envs)
     earlier: dict[str, Any] = {}
     if latest is not None:  # the games start anew from the seed; the model goes on where it was saved
         model = type(model).load(latest, env=model.get_env(), device=model.device)
@@ -263,8 +354,8 @@ def run(argv: Sequence[str] | None = None) -> None:
             earlier = {}
         print(f"continuing from {latest} ({model.num_timesteps:,} steps)", flush=True)
     first_step = int(model.num_timesteps)
-    if first_step >= args.timesteps:
-        print(f"{out} has {first_step:,} of {args.timesteps:,} steps already", flush=True)
+    if first_step >= args.timesteps or earlier.get("reached"):
+        print(f"{out} has {first_step:,} of {args.timesteps:,} steps already (or reached its score)", flush=True)
         return
     info = provenance()  # of the code as it starts: later edits of the checkout do not change this run
     wall_before = float(earlier.get("wall_s", 0.0))
@@ -272,8 +363,13 @@ def run(argv: Sequence[str] | None = None) -> None:
     segments = int(earlier.get("segments", 0)) + 1
     start = time.perf_counter()
 
-    def save(steps: int) -> None:
-        wall = wall_before + time.perf_counter() - start
+    def clock() -> float:
+        return wall_before + time.perf_counter() - start
+
+    stopper = _StopAt(args.stop_at, [g[2] for g in read_games(out) if g[0] <= first_step] if latest else [], clock)
+
+    def save(steps: int, evaluation: dict[str, Any] | None = None) -> None:
+        wall = clock()
         timed = steps - (first_step - steps_before)  # the steps that the summed wall-clock covers
         summary = {
             "env_id": args.env,
@@ -285,26 +381,70 @@ def run(argv: Sequence[str] | None = None) -> None:
             "steps_per_s": timed / wall if wall > 0 else None,
             "segments": segments,
             "settings": settings,
+            "stop_at": args.stop_at,
+            "reached": stopper.reached,
+            "sampled_eval": evaluation,
             "provenance": info,
         }
         write(out, summary)
 
     callbacks = [
-        MonitorWriter(out / "monitor.csv", override_existing=latest is None, resume_at=first_step),
+        MonitorWriter(out / "monitor.csv", override_existing=latest is None, resume_at=first_step, clock=clock),
         _Saver(args.save_every, folder, save, first_step),
+        stopper,
     ]
     model.learn(args.timesteps - first_step, callback=callbacks, reset_num_timesteps=latest is None)
     if not (folder / f"model_{model.num_timesteps}_steps.zip").exists():
         model.save(folder / f"model_{model.num_timesteps}_steps.zip")
         prune_checkpoints(folder)
-    save(model.num_timesteps)
+    save(model.num_timesteps)  # the training's figures first: the evaluation below is not training time
+    evaluation = sampled_evaluation(model, args.env, args.candidate, args.seed, args.eval_episodes)
+    save(model.num_timesteps, evaluation)
     print(out.with_suffix(".md").read_text(), flush=True)
 
 
+def sampled_evaluation(model: BaseAlgorithm, env_id: str, candidate: str, seed: int, episodes: int) -> dict[str, Any] | None:
+    """
+    The policy's score with sampled actions (rl-zoo's protocol for Atari), whole games, on 4 envs seeded
+    ``seed + 10000`` with the candidate's own pipeline; None for ``episodes=0``.
+
+    :param model: The trained model
+    :param env_id: ALE game id
+    :param candidate: The candidate (its pipeline: SB3's for the peers, the package's otherwise)
+    :param seed: The run's seed
+    :param episodes: Games to play
+    """
+    if episodes <= 0:
+        return None
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    n_envs = min(4, episodes)
+    env: VecEnv
+    if candidate in PEERS:
+        env = VecFrameStack(make_atari_env(env_id, n_envs=n_envs, seed=seed + 10_000), n_stack=4)
+    else:
+        env = make_env(env_id, n_envs, seed + 10_000)
+    start = time.perf_counter()
+    # whole games: the Monitor (SB3's under its AtariWrapper, or the package's env) reports the game's score
+    scores, _ = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=False, return_episode_rewards=True)
+    env.close()
+    values = [float(v) for v in scores]  # type: ignore[union-attr]
+    return {
+        "episodes": episodes,
+        "mean": float(np.mean(values)),
+        "std": float(np.std(values)),
+        "scores": values,
+        "wall_s": time.perf_counter() - start,
+    }
+
+
 def finished(out: Path, budget: int) -> bool:
-    """Whether the run at ``out`` has reached ``budget`` steps."""
+    """Whether the run at ``out`` has reached ``budget`` steps, or the score it was to stop at."""
     summary = out.with_suffix(".json")
-    return summary.exists() and json.loads(summary.read_text()).get("steps", 0) >= budget
+    if not summary.exists():
+        return False
+    data = json.loads(summary.read_text())
+    return bool(data.get("steps", 0) >= budget or data.get("reached"))
 
 
 def campaign(argv: Sequence[str] | None = None) -> None:
@@ -312,6 +452,8 @@ def campaign(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.atari_learning campaign", description=campaign.__doc__)
     parser.add_argument("--envs", nargs="+", default=["PongNoFrameskip-v4", "BreakoutNoFrameskip-v4"])
     parser.add_argument("--candidates", nargs="+", default=[RECOMMENDED_PRESET, PEER])
+    parser.add_argument("--eval-episodes", type=int, default=10, help="games with sampled actions at each run's end")
+    parser.add_argument("--no-stop", action="store_true", help=f"run every game to the budget (default: stop at {STOP_AT})")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--timesteps", type=int, default=2_000_000)
     parser.add_argument("--save-every", type=int, default=100_000)
@@ -331,6 +473,9 @@ def campaign(argv: Sequence[str] | None = None) -> None:
         command = [sys.executable, "-m", "benchmarks.atari_learning", "run", "--env", env_id, "--candidate", candidate]
         command += ["--seed", str(seed), "--timesteps", str(args.timesteps), "--save-every", str(args.save_every)]
         command += ["--out", str(out), "--resume"] + ([] if args.n_envs is None else ["--n-envs", str(args.n_envs)])
+        command += ["--eval-episodes", str(args.eval_episodes)]
+        if env_id in STOP_AT and not args.no_stop:
+            command += ["--stop-at", str(STOP_AT[env_id])]
         print(" ".join(command), flush=True)
         code = subprocess.call(command)
         if code != 0:
@@ -357,7 +502,7 @@ def report(argv: Sequence[str] | None = None) -> None:
     if not runs:
         raise SystemExit(f"no runs in {args.root}; start some with `python -m benchmarks.atari_learning run`")
     games = sorted({r["env_id"] for r in runs})
-    candidates = sorted({r["candidate"] for r in runs}, key=lambda c: (c == PEER, c))
+    candidates = sorted({r["candidate"] for r in runs}, key=lambda c: (c in PEERS, c))
     budget = max(r["budget"] for r in runs)
     marks = sorted({*REPORT_STEPS, budget})
     table: dict[str, dict[str, Any]] = {}

@@ -199,10 +199,13 @@ def test_atari_learning_writes_a_monitor_csv_of_true_scores_and_resumes(tmp_path
     monkeypatch.setattr(atari_learning, "build_model", lambda *a, **k: build(*a, **k, overrides={"n_steps": 50}))
     out = tmp_path / "breakout"
     argv = ["--env", "BreakoutNoFrameskip-v4", "--n-envs", "2", "--save-every", "200", "--out", str(out)]
-    atari_learning.main([*argv, "--timesteps", "800"])
+    atari_learning.main([*argv, "--timesteps", "800", "--eval-episodes", "2"])
     df = load_results(str(out))
     summary = (out.with_suffix(".json")).read_text()
     assert len(df) >= 1 and f'"games": {len(df)}' in summary
+    # the training wall-clock at each game, and the closing evaluation with sampled actions
+    assert df["train_s"].is_monotonic_increasing and 0 < df["train_s"].iloc[-1] <= json.loads(summary)["wall_s"]
+    assert len(json.loads(summary)["sampled_eval"]["scores"]) == 2
     assert all(float(s).is_integer() and s >= 0 for s in df["r"])  # whole games' unclipped scores
     assert latest_checkpoint(out / "checkpoints", "model") == out / "checkpoints" / "model_800_steps.zip"
     atari_learning.main([*argv, "--timesteps", "1600", "--resume"])
@@ -210,6 +213,41 @@ def test_atari_learning_writes_a_monitor_csv_of_true_scores_and_resumes(tmp_path
     assert len(more) > len(df) and more["env_steps"].is_monotonic_increasing and more["env_steps"].iloc[-1] <= 1600
     assert latest_checkpoint(out / "checkpoints", "model") == out / "checkpoints" / "model_1600_steps.zip"
     assert len(list((out / "checkpoints").glob("*.zip"))) == atari_learning.KEEP_CHECKPOINTS
+
+
+def test_atari_learning_builds_the_ppo_candidates_with_their_atari_blocks():
+    pytest.importorskip("ale_py")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    from benchmarks import atari_learning
+    from sb3_noisy_a3c import NoisyPPO
+    from sb3_noisy_a3c.common.atari import AtariVecEnv
+
+    noisy, settings = atari_learning.build_candidate("PongNoFrameskip-v4", "noisy-ppo", 0, n_envs=2)
+    peer, peer_settings = atari_learning.build_candidate("PongNoFrameskip-v4", "sb3-ppo", 0, n_envs=2)
+    assert type(noisy) is NoisyPPO and type(peer) is PPO and "noisy_ppo.yml `atari` block" in settings
+    assert isinstance(noisy.get_env(), AtariVecEnv) and isinstance(peer.get_env().venv, VecFrameStack)  # SB3 transposes
+    assert "rl-zoo's ppo.yml `atari` block" in peer_settings and "make_atari_env" in peer_settings
+    for model in (noisy, peer):  # rl-zoo's PPO settings for Atari on both
+        assert (model.n_steps, model.n_epochs, model.batch_size) == (128, 4, 256)
+        assert model.clip_range(1.0) == pytest.approx(0.1) and model.lr_schedule(0.5) == pytest.approx(1.25e-4)
+    assert noisy.observation_space.shape == peer.observation_space.shape
+
+
+def test_atari_learning_stops_at_a_score_and_notes_where(monkeypatch):
+    from benchmarks.atari_learning import _StopAt
+
+    stopper = _StopAt(18.0, [17.0] * 99, clock=lambda: 12.5)
+    stopper.num_timesteps = 4000  # type: ignore[misc]
+    stopper.locals = {"infos": [{"episode": {"r": 17.0}}]}
+    assert stopper._on_step() and stopper.reached is None  # 100 games, mean 17
+    stopper.locals = {"infos": [{"episode": {"r": 21.0}}] * 30 + [{}]}
+    assert stopper._on_step() is False  # mean of the last 100: 18.2
+    assert stopper.reached == {"score": 18.0, "mean": pytest.approx(18.2), "steps": 4000, "wall_s": 12.5}
+    watcher = _StopAt(None, [], clock=lambda: 0.0)
+    watcher.locals = {"infos": [{"episode": {"r": 21.0}}] * 100}
+    assert watcher._on_step() and watcher.reached is None  # no score: never stops
 
 
 def test_a_resumed_monitor_csv_drops_the_games_after_its_checkpoint(tmp_path):
@@ -227,7 +265,7 @@ def test_atari_learning_trains_the_sb3_peer_on_sb3s_pipeline_and_reports_over_se
     from benchmarks import atari_learning
 
     argv = ["--envs", "BreakoutNoFrameskip-v4", "--candidates", "sb3-a2c", "--timesteps", "800", "--save-every", "400"]
-    argv += ["--n-envs", "2"]  # a few whole games in 800 steps
+    argv += ["--n-envs", "2", "--eval-episodes", "1"]  # a few whole games in 800 steps
     atari_learning.campaign([*argv, "--seeds", "0", "--root", str(tmp_path)])
     run = atari_learning.run_path("BreakoutNoFrameskip-v4", "sb3-a2c", 0, tmp_path)
     summary = json.loads(run.with_suffix(".json").read_text())
@@ -239,7 +277,9 @@ def test_atari_learning_trains_the_sb3_peer_on_sb3s_pipeline_and_reports_over_se
     assert load_results(str(run)).equals(df)
     table = (tmp_path / "atari_learning.md").read_text()
     assert "| breakout | sb3-a2c | 0 (" in table and (tmp_path / "atari_learning.png").stat().st_size > 0
-    with pytest.raises(SystemExit, match="unknown candidate 'nope'; accepted: sb3-a2c or a preset"):
+    with pytest.raises(
+        SystemExit, match="unknown candidate 'nope'; accepted: sb3-a2c, sb3-ppo, noisy-ppo or a NoisyA3C preset"
+    ):
         atari_learning.main(["run", "--candidate", "nope"])
     with pytest.raises(SystemExit, match="not an ALE game"):
         atari_learning.main(["run", "--env", "CartPole-v1"])

@@ -32,7 +32,10 @@ def _phases(ep: HandoverEpisode) -> list[Phase]:
 
 def test_behaviour_is_validated_with_the_accepted_values() -> None:
     assert OPERATOR_BEHAVIOURS == ("on_cue", "hold_5s", "hold_15s", "never", "pull_back", "move_again")
-    with pytest.raises(ValueError, match="must be one of 'on_cue', 'hold_5s', 'hold_15s', 'never', 'pull_back', 'move_again', got str 'sometimes'"):
+    with pytest.raises(
+        ValueError,
+        match="must be one of 'on_cue', 'hold_5s', 'hold_15s', 'never', 'pull_back', 'move_again', got str 'sometimes'",
+    ):
         OperatorConfig(behaviour="sometimes")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="pull_delay"):
         OperatorConfig(pull_delay=(1.0, 0.5))

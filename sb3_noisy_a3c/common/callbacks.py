@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -116,16 +117,24 @@ class MonitorWriter(BaseCallback):
         the file's clock, as ``load_results`` orders them by time)
     :param resume_at: With ``override_existing=False``, the env steps of the checkpoint the run resumes from: the
         rows of games that ended after it are dropped, since the resumed run plays those steps again
+    :param clock: A function giving the run's own clock in seconds (for example its training wall-clock summed
+        over the segments of a resumed run), written at each game's end to a ``train_s`` column; None: no column
     :param verbose: Verbosity level
     """
 
     def __init__(
-        self, filename: str | Path, override_existing: bool = True, resume_at: int | None = None, verbose: int = 0
+        self,
+        filename: str | Path,
+        override_existing: bool = True,
+        resume_at: int | None = None,
+        clock: Callable[[], float] | None = None,
+        verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
         self.filename = str(filename)
         self.override_existing = override_existing
         self.resume_at = resume_at
+        self.clock = clock
         self.writer: ResultsWriter | None = None
         self.t_start = time.time()
 
@@ -136,7 +145,8 @@ class MonitorWriter(BaseCallback):
             truncate_monitor(path, self.resume_at)
         self.t_start = time.time() if previous is None else previous
         header: dict[str, float | str] = {"t_start": self.t_start, "env_id": "see the run's summary"}
-        self.writer = ResultsWriter(path, header=header, extra_keys=("env_steps",), override_existing=previous is None)
+        extra = ("env_steps", "train_s") if self.clock is not None else ("env_steps",)
+        self.writer = ResultsWriter(path, header=header, extra_keys=extra, override_existing=previous is None)
 
     def _on_step(self) -> bool:
         assert self.writer is not None, "the writer opens when training starts"
@@ -144,6 +154,8 @@ class MonitorWriter(BaseCallback):
             episode = info.get("episode")
             if episode is not None:
                 row = {"r": float(episode["r"]), "l": int(episode["l"]), "t": round(time.time() - self.t_start, 6)}
+                if self.clock is not None:
+                    row["train_s"] = round(self.clock(), 3)
                 self.writer.write_row({**row, "env_steps": self.num_timesteps})
         return True
 
