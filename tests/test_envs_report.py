@@ -309,6 +309,29 @@ def test_throughputs_ceiling_times_each_part_of_an_update_cycle_and_the_report_n
     assert "| noisy-a3c | 160 [150, 200] | 1.45 |" in table and "| 20.0 | 200 | 80% |" in table
 
 
+def test_throughputs_arithmetic_limit_counts_the_policys_flops_for_both_update_styles():
+    pytest.importorskip("ale_py")
+    from benchmarks import throughput
+
+    a2c = throughput.measure_arithmetic("PongNoFrameskip-v4", "a2c", n_envs=2, n_steps=2, seed=0, peak_size=256)
+    ppo = throughput.measure_arithmetic("PongNoFrameskip-v4", "ppo", n_envs=2, n_steps=2, seed=0, peak_size=256)
+    # NatureCNN: about 18.7 MFLOP forward per frame, about 49.5 forward and backward (no input gradient)
+    assert 18e6 < a2c["flops_per_step"]["rollout"] < 19.5e6 and 48e6 < a2c["flops_per_step"]["update"] < 51e6
+    assert ppo["flops_per_step"]["update"] == pytest.approx(4 * a2c["flops_per_step"]["update"], rel=0.01)
+    assert a2c["peak_gflops"] > 0
+    rounds = [
+        {"candidate": "sb3-ppo", "steps_per_s": 100.0, "share_env": 0.1, "share_inference": 0.2, "share_update": 0.7},
+        {"candidate": "noisy-ppo", "steps_per_s": 150.0, "share_env": 0.1, "share_inference": 0.2, "share_update": 0.7},
+    ]
+    fake = {**ppo, "peak_gflops": 60.0}
+    summary = throughput.summarise([{**r, "peak_rss_mib": 400.0} for r in rounds] + [fake])
+    flops = ppo["flops_per_step"]["total"]
+    assert summary["noisy-ppo"]["share_of_peak"] == pytest.approx(150.0 * flops / 60e9)
+    assert summary["arithmetic"]["limit_steps_per_s"] == pytest.approx(60e9 / flops)
+    table = throughput.format_table(summary, "PongNoFrameskip-v4", 8, 128, 1)
+    assert "| noisy-ppo | 150 [150, 150] | 1.50 |" in table and "Arithmetic limit: one agent step costs" in table
+
+
 def test_the_foreach_rmsprop_of_the_atari_ablation_is_sb3s_step_exactly():
     import torch
 
