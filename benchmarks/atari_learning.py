@@ -40,6 +40,7 @@ import sys
 import time
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -53,11 +54,11 @@ from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
 from sb3_noisy_a3c.common.callbacks import MonitorWriter, latest_checkpoint
 from sb3_noisy_a3c.common.envs import is_atari, make_env
-from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
+from sb3_noisy_a3c.common.hyperparams import load_hyperparams, parse_value, split_hyperparams
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import build_model
 from sb3_noisy_a3c.ppo import NoisyPPO
-from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET
+from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET, get_preset
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 ATARI_DIR = RESULTS_DIR / "atari"
@@ -70,6 +71,62 @@ NOISY_PPO = "noisy-ppo"
 #: Where ``campaign`` stops a run (mean of the last 100 games): Pong counts as solved at 18 (rl-zoo's and
 #: the issue's mark; a game is won 21-x)
 STOP_AT: dict[str, float] = {"PongNoFrameskip-v4": 18.0}
+#: Suffix of a ladder rung's twin without noise (plain SB3 CnnPolicy, every other setting identical)
+NO_NOISE = "-nonoise"
+
+
+@dataclass(frozen=True)
+class Rung:
+    """
+    One rung of the A3C-family ladder on Atari: the rung below it with one change.
+
+    :param name: The candidate's name
+    :param change: What it changes from the rung below, in words
+    :param overrides: The change, as NoisyA3C keyword arguments (rl-zoo notations allowed: ``lin_7e-4``,
+        ``policy_kwargs`` strings); ``n_envs`` sets the envs
+    """
+
+    name: str
+    change: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+#: The A3C-family ladder (one change per rung, each on top of the one before), from the recommended preset on the
+#: package's ``atari`` block (rl-zoo's A2C settings with noisy heads); run on Pong's first 1-2M agent steps, tuning
+#: seeds only. A rung's twin ``<name>-nonoise`` drops the noise and keeps everything else.
+ATARI_LADDER: tuple[Rung, ...] = (
+    Rung("atari-r0", f"{RECOMMENDED_PRESET} on the package's atari block: 16 envs, n_steps 5, RMSpropTFLike 7e-4"),
+    Rung("atari-r1", "rollouts of 20 steps, not 5 (A3C's t_max in ikostrikov/pytorch-a3c)", {"n_steps": 20}),
+    Rung("atari-r2", "the learning rate decays linearly to 0 over the budget", {"learning_rate": "lin_7e-4"}),
+    Rung(
+        "atari-r3",
+        "Adam at 2.5e-4 decaying linearly (PPO's Atari optimiser), not RMSpropTFLike",
+        {
+            "learning_rate": "lin_2.5e-4",
+            "policy_kwargs": "dict(optimizer_class=th.optim.Adam, optimizer_kwargs=dict(eps=1e-5))",
+        },
+    ),
+    Rung("atari-r4", "value-loss weight 0.5, not 0.25", {"vf_coef": 0.5}),
+    Rung("atari-r5", "advantages standardised in each rollout", {"normalize_advantage": True}),
+    Rung("atari-r6", "32 envs, not 16", {"n_envs": 32}),
+)
+RUNGS: dict[str, Rung] = {r.name: r for r in ATARI_LADDER}
+
+
+def rung_settings(name: str) -> tuple[dict[str, Any], str]:
+    """
+    The NoisyA3C keyword arguments of a ladder rung (every change up to it, parsed) and what the rung changed.
+
+    :param name: A rung's name (:data:`ATARI_LADDER`), without the ``-nonoise`` suffix
+    """
+    kwargs: dict[str, Any] = {}
+    for rung in ATARI_LADDER:
+        kwargs.update({k: parse_value(k, v) for k, v in rung.overrides.items()})
+        if rung.name == name:
+            return kwargs, rung.change
+    raise ValueError(f"unknown rung {name!r}; accepted: {', '.join(RUNGS)}")
+
+
 #: Mean score of a uniformly random policy over whole games, for the plots (Mnih et al. 2015, Extended Data)
 RANDOM_PLAY: dict[str, float] = {"BreakoutNoFrameskip-v4": 1.7, "PongNoFrameskip-v4": -20.7}
 #: The report's table columns (agent steps); the budget is added
@@ -90,10 +147,11 @@ def run_path(env_id: str, candidate: str, seed: int, root: Path = ATARI_DIR) -> 
 
 def check_candidate(candidate: str) -> None:
     """Refuse a candidate that is neither a peer, NoisyPPO nor a preset, naming what is accepted."""
-    if candidate not in PEERS and candidate != NOISY_PPO and candidate not in ALL_PRESETS:
+    rung = candidate.removesuffix(NO_NOISE)
+    if candidate not in PEERS and candidate != NOISY_PPO and candidate not in ALL_PRESETS and rung not in RUNGS:
         raise SystemExit(
-            f"unknown candidate {candidate!r}; accepted: {', '.join(PEERS)}, {NOISY_PPO} or a NoisyA3C preset "
-            f"({', '.join(ALL_PRESETS)})"
+            f"unknown candidate {candidate!r}; accepted: {', '.join(PEERS)}, {NOISY_PPO}, a rung of the Atari ladder "
+            f"({', '.join(RUNGS)}, each also with {NO_NOISE}) or a NoisyA3C preset ({', '.join(ALL_PRESETS)})"
         )
 
 
@@ -158,6 +216,17 @@ def build_candidate(env_id: str, candidate: str, seed: int, n_envs: int | None =
         return build_peer(env_id, seed, n_envs, candidate)
     if candidate == NOISY_PPO:
         return build_noisy_ppo(env_id, seed, n_envs)
+    rung = candidate.removesuffix(NO_NOISE)
+    if rung in RUNGS:
+        overrides, change = rung_settings(rung)
+        preset = get_preset(RECOMMENDED_PRESET)
+        if candidate.endswith(NO_NOISE):  # the same settings, SB3's plain CnnPolicy
+            preset = replace(preset, name=f"{preset.name}{NO_NOISE}", noisy=False)
+        envs = n_envs or overrides.pop("n_envs", None)
+        overrides.pop("n_envs", None)
+        model, _ = build_model(env_id, preset, seed, overrides=overrides, n_envs=envs)
+        noise = "no noise" if candidate.endswith(NO_NOISE) else "noisy heads"
+        return model, f"NoisyA3C, Atari ladder rung {rung} ({noise}, {model.n_envs} envs): {change}"
     model, _ = build_model(env_id, candidate, seed, n_envs=n_envs)
     return model, f"NoisyA3C, preset {candidate}, the package's `atari` block, {model.n_envs} envs"
 
@@ -235,6 +304,15 @@ def read_games(run: Path) -> list[tuple[int, float, float, int]]:
         (int(steps), float(t), float(score), int(length))
         for steps, t, score, length in zip(df["env_steps"], df["t"], df["r"], df["l"], strict=True)
     ]
+
+
+def read_clock(run: Path) -> np.ndarray | None:
+    """The training wall-clock (s) at each game's end, from the Monitor CSV's ``train_s`` column (None without one)."""
+    path = run / "monitor.csv"
+    if not path.exists():
+        return None
+    df = pandas.read_csv(path, comment="#")
+    return df["train_s"].to_numpy(dtype=float) if "train_s" in df else None
 
 
 def write(out: Path, summary: dict[str, Any]) -> None:
@@ -489,7 +567,8 @@ def load_runs(root: Path) -> list[dict[str, Any]]:
     for path in sorted(root.glob("*_s*.json")):
         summary = json.loads(path.read_text())
         if "candidate" in summary:
-            runs.append({**summary, "episodes": read_games(path.with_suffix(""))})
+            folder = path.with_suffix("")
+            runs.append({**summary, "episodes": read_games(folder), "clock": read_clock(folder)})
     return runs
 
 
@@ -513,8 +592,10 @@ def report(argv: Sequence[str] | None = None) -> None:
         "budget; a run still under way counts only at the budgets it has reached. Written by",
         "`python -m benchmarks.atari_learning report` from the runs in this folder.",
         "",
-        "| game | candidate | seeds (steps reached) | " + " | ".join(f"{n / 1e6:g}M" for n in marks) + " |",
-        "|---|---|---|" + "---|" * len(marks),
+        "| game | candidate | seeds (steps reached) | "
+        + " | ".join(f"{n / 1e6:g}M" for n in marks)
+        + " | reached the stop score at (agent steps, training hours) | sampled-action evaluation |",
+        "|---|---|---|" + "---|" * (len(marks) + 2),
     ]
     for env_id in games:
         for candidate in candidates:
@@ -528,9 +609,21 @@ def report(argv: Sequence[str] | None = None) -> None:
                 values = [v for v in means if v is not None]
                 row["at"][n] = {"median": float(np.median(values)) if values else None, "seeds": values}
                 cells.append(f"{np.median(values):.2f} [{', '.join(f'{v:.1f}' for v in values)}]" if values else "-")
+            row["reached"] = {r["seed"]: r.get("reached") for r in mine}
+            row["sampled_eval"] = {r["seed"]: (r.get("sampled_eval") or {}).get("mean") for r in mine}
             table[f"{env_id}/{candidate}"] = row
             reached = ", ".join(f"{r['seed']} ({r['steps'] / 1e6:.2g}M)" for r in mine)
-            lines.append(f"| {game_name(env_id)} | {candidate} | {reached} | " + " | ".join(cells) + " |")
+            lines.append(
+                f"| {game_name(env_id)} | {candidate} | {reached} | " + " | ".join(cells) + f" | {_reached_cell(mine)} | "
+                f"{_eval_cell(mine)} |"
+            )
+    lines += [
+        "",
+        "The stop score is the mean of the last 100 games at which a run ended (Pong: 18); training hours are the",
+        "run's own wall-clock, summed over its segments, on a machine that may have been doing other work (the",
+        "speed figures are benchmarks/results/throughput*.md). The sampled-action evaluation: mean score of the",
+        "final policy over the run's closing games with sampled actions (rl-zoo's protocol for Atari).",
+    ]
     lines += ["", "Settings of each candidate:", ""]
     for candidate in candidates:
         first = next(r for r in runs if r["candidate"] == candidate)
@@ -548,39 +641,68 @@ def report(argv: Sequence[str] | None = None) -> None:
     print("\n".join(lines), flush=True)
 
 
+def _reached_cell(runs: list[dict[str, Any]]) -> str:
+    """Per seed, where the run reached its stop score ("-" for none that did)."""
+    cells = [
+        f"{r['seed']}: {r['reached']['steps'] / 1e6:.2f}M, {r['reached']['wall_s'] / 3600:.2f} h"
+        for r in runs
+        if r.get("reached")
+    ]
+    return "; ".join(cells) or "-"
+
+
+def _eval_cell(runs: list[dict[str, Any]]) -> str:
+    """Median over seeds of the sampled-action evaluation (each seed's in brackets)."""
+    means = [r["sampled_eval"]["mean"] for r in runs if r.get("sampled_eval")]
+    return f"{np.median(means):.2f} [{', '.join(f'{v:.1f}' for v in means)}]" if means else "-"
+
+
+def _band(curves: list[tuple[np.ndarray, np.ndarray]], end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """On a grid to ``end``: the min, median and max over seeds of curves given as (x, y), each from its first x."""
+    grid = np.linspace(0, end, 200)
+    stacked = np.array([np.where(grid >= x[0], np.interp(grid, x, y), np.nan) for x, y in curves])
+    with warnings.catch_warnings():  # grid points before any seed's first game: NaN, not a warning
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return grid, np.nanmin(stacked, 0), np.nanmedian(stacked, 0), np.nanmax(stacked, 0)
+
+
 def plot_report(path: Path, runs: list[dict[str, Any]], games: list[str], candidates: list[str]) -> None:
-    """One panel per game: per candidate the median over seeds of the mean of the last 100 games, seeds' range shaded."""
+    """
+    One column per game: per candidate the median over seeds of the mean of the last 100 games, seeds' range
+    shaded, against agent steps (top) and against the runs' training hours (bottom; the runs with a ``train_s``
+    column).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(games), figsize=(6 * len(games), 4), squeeze=False)
-    for ax, env_id in zip(axes[0], games, strict=True):
-        for colour, candidate in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], candidates, strict=False):
+    fig, axes = plt.subplots(2, len(games), figsize=(6 * len(games), 7.5), squeeze=False)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for column, env_id in enumerate(games):
+        for colour, candidate in zip(colours * 3, candidates, strict=False):
             mine = [r for r in runs if r["env_id"] == env_id and r["candidate"] == candidate and r["episodes"]]
             if not mine:
                 continue
-            end = min(r["steps"] for r in mine)
-            grid = np.linspace(0, end, 200)
-            # each seed's mean of the last 100 games at each grid step (from its first game on)
-            curves = []
-            for r in mine:
-                x, y = rolling_last_100(r["episodes"])
-                curves.append(np.where(grid >= x[0], np.interp(grid, x, y), np.nan))
-            stacked = np.array(curves)
-            with warnings.catch_warnings():  # grid steps before any seed's first game: NaN, not a warning
-                warnings.simplefilter("ignore", RuntimeWarning)
-                low, mid, high = np.nanmin(stacked, 0), np.nanmedian(stacked, 0), np.nanmax(stacked, 0)
-            ax.plot(grid, mid, color=colour, label=f"{candidate} ({len(mine)} seed{'s' * (len(mine) > 1)})")
-            if len(mine) > 1:
-                ax.fill_between(grid, low, high, color=colour, alpha=0.2)
-        if env_id in RANDOM_PLAY:
-            ax.axhline(RANDOM_PLAY[env_id], color="grey", lw=0.8, ls=":", label="random play")
-        ax.set_title(env_id)
-        ax.set_xlabel("agent steps (4 frames each)")
-        ax.set_ylabel("mean score of the last 100 games")
-        ax.legend(fontsize=8)
+            label = f"{candidate} ({len(mine)} seed{'s' * (len(mine) > 1)})"
+            by_steps = [rolling_last_100(r["episodes"]) for r in mine]
+            timed = [(r["clock"] / 3600, rolling_last_100(r["episodes"])[1]) for r in mine if r.get("clock") is not None]
+            panels = [(axes[0][column], by_steps, min(r["steps"] for r in mine))]
+            if timed:
+                panels.append((axes[1][column], timed, min(float(x[-1]) for x, _ in timed)))
+            for ax, curves, end in panels:
+                grid, low, mid, high = _band(curves, end)
+                ax.plot(grid, mid, color=colour, label=label)
+                if len(curves) > 1:
+                    ax.fill_between(grid, low, high, color=colour, alpha=0.2)
+        for row, xlabel in enumerate(("agent steps (4 frames each)", "training hours (2 CPU cores)")):
+            ax = axes[row][column]
+            if env_id in RANDOM_PLAY:
+                ax.axhline(RANDOM_PLAY[env_id], color="grey", lw=0.8, ls=":", label="random play")
+            ax.set_title(env_id)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("mean score of the last 100 games")
+            ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -235,6 +235,32 @@ def test_atari_learning_builds_the_ppo_candidates_with_their_atari_blocks():
     assert noisy.observation_space.shape == peer.observation_space.shape
 
 
+def test_atari_ladder_rungs_change_one_thing_each_and_the_twin_drops_only_the_noise():
+    pytest.importorskip("ale_py")
+    from stable_baselines3.common.policies import ActorCriticCnnPolicy
+
+    from benchmarks import atari_learning
+    from sb3_noisy_a3c.policies import NoisyActorCriticPolicy
+
+    first, *rest = atari_learning.ATARI_LADDER
+    assert atari_learning.rung_settings(first.name) == ({}, first.change)  # the recommended preset as it is
+    seen: set[str] = set()
+    for rung in rest:
+        kwargs, change = atari_learning.rung_settings(rung.name)
+        # one change a rung (an optimiser comes with its learning rate), on top of every change below it
+        assert change == rung.change and 1 <= len(rung.overrides) <= 2 and seen <= set(kwargs)
+        seen |= set(rung.overrides)
+    noisy, settings = atari_learning.build_candidate("PongNoFrameskip-v4", "atari-r1", 0, n_envs=2)
+    plain, plain_settings = atari_learning.build_candidate("PongNoFrameskip-v4", "atari-r1-nonoise", 0, n_envs=2)
+    assert isinstance(noisy.policy, NoisyActorCriticPolicy) and type(plain.policy) is ActorCriticCnnPolicy
+    assert "rollouts of 20 steps" in settings and "no noise" in plain_settings
+    for key in ("n_steps", "gae_lambda", "ent_coef", "vf_coef", "normalize_advantage", "advantage", "max_grad_norm"):
+        assert getattr(noisy, key) == getattr(plain, key) == getattr(noisy, key), key
+    assert noisy.n_steps == 20 and type(noisy.policy.optimizer) is type(plain.policy.optimizer)
+    with pytest.raises(SystemExit, match="a rung of the Atari ladder"):
+        atari_learning.check_candidate("atari-r99")
+
+
 def test_atari_learning_stops_at_a_score_and_notes_where(monkeypatch):
     from benchmarks.atari_learning import _StopAt
 
@@ -278,7 +304,7 @@ def test_atari_learning_trains_the_sb3_peer_on_sb3s_pipeline_and_reports_over_se
     table = (tmp_path / "atari_learning.md").read_text()
     assert "| breakout | sb3-a2c | 0 (" in table and (tmp_path / "atari_learning.png").stat().st_size > 0
     with pytest.raises(
-        SystemExit, match="unknown candidate 'nope'; accepted: sb3-a2c, sb3-ppo, noisy-ppo or a NoisyA3C preset"
+        SystemExit, match="unknown candidate 'nope'; accepted: sb3-a2c, sb3-ppo, noisy-ppo, a rung of the Atari ladder"
     ):
         atari_learning.main(["run", "--candidate", "nope"])
     with pytest.raises(SystemExit, match="not an ALE game"):
