@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.pool import worker_pool
+from sb3_noisy_a3c.parallel.pool import worker_pool
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results" / "defaults"
 ALGOS: tuple[str, ...] = ("NoisyA3C", "A2C", "PPO")

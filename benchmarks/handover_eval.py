@@ -48,7 +48,6 @@ import numpy as np
 
 from benchmarks.handover_operators import PEAK_LIMIT_N, TARGETS, episode_row, metrics, target_met
 from benchmarks.handover_rl import ENVS, EVAL_SEED, _load_training, algo_class
-from benchmarks.pool import worker_pool
 from benchmarks.table2 import CONDITIONS
 from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, check_behaviour
 from robot_envs.gym_env import (
@@ -60,6 +59,7 @@ from robot_envs.gym_env import (
     HandoverEnvBase,
 )
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+from sb3_noisy_a3c.parallel.pool import worker_pool
 
 RESULTS = Path(__file__).resolve().parent / "results" / "handover_eval"
 SCRIPTED = "scripted"

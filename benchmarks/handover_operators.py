@@ -33,10 +33,10 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.handover_rl import metrics as handover_metrics
-from benchmarks.pool import worker_pool
 from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, check_behaviour
 from robot_envs.scene import SceneConfig
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+from sb3_noisy_a3c.parallel.pool import worker_pool
 
 RESULTS = Path(__file__).resolve().parent / "results" / "handover_operators"
 SEED = 2000

@@ -417,6 +417,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from sb3_noisy_a3c.presets import get_preset
 
     check_int("--threads", args.threads)
+    check_int("--jobs", args.jobs, minimum=0)
     check_int("-n/--timesteps", args.timesteps)
     check_int("--eval-episodes", args.eval_episodes)
     for seed in args.seeds:
@@ -425,9 +426,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
         get_preset(name)
     check_env_id(args.env)
     th.set_num_threads(args.threads)
+    runs = 2 * len(args.seeds)
+    jobs = min(runs, args.jobs or max(1, (os.cpu_count() or 1) // args.threads))
+    rounds = -(-runs // jobs)
     print(
-        f"Training {args.candidate} and {args.baseline} on {args.env}, seeds {' '.join(map(str, args.seeds))} "
-        f"({args.threads} torch thread(s); on 2 cores a CartPole-v0 run takes about 10 s)",
+        f"Training {args.candidate} and {args.baseline} on {args.env}, seeds {' '.join(map(str, args.seeds))}: {runs} runs "
+        f"in {jobs} process(es) of {args.threads} torch thread(s)"
+        + (f"; a CartPole-v0 run takes about 15 s, so about {15 * rounds} s in all" if args.env == "CartPole-v0" else ""),
         flush=True,
     )
     _, _, table, paths = compare(
@@ -440,6 +445,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         n_eval_episodes=args.eval_episodes,
         hyperparams_file=args.conf_file,
         log=lambda line: print(line, flush=True),
+        jobs=jobs,
+        threads=args.threads,
     )
     print()
     print(table)
@@ -499,7 +506,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="seeds (default: 100-104, held out from the hyperparameter tuning)",
     )
     compare.add_argument(
-        "--threads", "--num-threads", type=int, default=1, help="torch threads (default 1, fastest for small MLPs)"
+        "--threads", "--num-threads", type=int, default=1, help="torch threads of each run (default 1, fastest for small MLPs)"
+    )
+    compare.add_argument(
+        "--jobs",
+        "-j",
+        type=int,
+        default=0,
+        help="runs trained at once, each in its own process (default 0: one per core / threads)",
     )
     compare.add_argument(
         "-n", "--timesteps", "--n-timesteps", type=int, default=None, help="env steps per run (default: the YAML's)"

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecNormalize
@@ -162,6 +163,13 @@ def run_one(
     )
 
 
+def _run_task(task: tuple[Any, ...]) -> RunResult:
+    """One run of :func:`compare` on its own thread count (a pool worker's task)."""
+    *arguments, threads = task
+    th.set_num_threads(threads)
+    return run_one(*arguments)
+
+
 def compare(
     env_id: str = "CartPole-v0",
     baseline: str = "a3c",
@@ -172,9 +180,15 @@ def compare(
     n_eval_episodes: int = 20,
     hyperparams_file: str | Path | None = None,
     log: Any = print,
+    jobs: int = 1,
+    threads: int = 1,
 ) -> tuple[list[RunResult], dict[str, Any], str, dict[str, Path]]:
     """
     Train a standard and an improved variant over seeds, print Table III and write a plot.
+
+    The runs are independent: with ``jobs > 1`` they go to that many worker processes
+    (:func:`~sb3_noisy_a3c.parallel.pool.worker_pool`), each run on ``threads`` torch threads, and the results
+    are the same as one after the other (each run's seed fixes it whatever process trains it).
 
     :param env_id: Environment id
     :param baseline: Standard preset
@@ -185,20 +199,38 @@ def compare(
     :param n_eval_episodes: Evaluation episodes per run
     :param hyperparams_file: rl-zoo YAML file
     :param log: Function that prints progress lines
+    :param jobs: Worker processes the runs are spread over (1: one after the other, in this process)
+    :param threads: Torch threads of each run
     :return: Runs, summary, Markdown table, paths written
     """
-    results = []
     for preset in (baseline, candidate):
         get_preset(preset)
-    for preset in (baseline, candidate):
-        for seed in seeds:
-            r = run_one(env_id, preset, seed, timesteps, n_eval_episodes, hyperparams_file)
-            reached = f"{r.steps_to_threshold:,}" if r.steps_to_threshold is not None else "not reached"
-            log(
-                f"{preset:>15} seed {seed}: score {r.eval_mean:6.1f} ± {r.eval_std:5.1f}, "
-                f"steps to boundary {reached}, {r.timesteps:,} steps in {r.wall_s:.1f} s"
-            )
-            results.append(r)
+    if jobs < 1 or threads < 1:
+        raise ValueError(f"jobs and threads must be at least 1, got {jobs} and {threads}")
+    tasks = [
+        (env_id, p, seed, timesteps, n_eval_episodes, hyperparams_file, threads)
+        for p in (baseline, candidate)
+        for seed in seeds
+    ]
+    results = []
+
+    def report(r: RunResult) -> None:
+        reached = f"{r.steps_to_threshold:,}" if r.steps_to_threshold is not None else "not reached"
+        log(
+            f"{r.preset:>15} seed {r.seed}: score {r.eval_mean:6.1f} ± {r.eval_std:5.1f}, "
+            f"steps to boundary {reached}, {r.timesteps:,} steps in {r.wall_s:.1f} s"
+        )
+        results.append(r)
+
+    if jobs == 1:
+        for task in tasks:
+            report(_run_task(task))
+    else:
+        from sb3_noisy_a3c.parallel.pool import worker_pool
+
+        with worker_pool(min(jobs, len(tasks))) as pool:
+            for r in pool.imap(_run_task, tasks):  # in the tasks' order, each as soon as it and those before it end
+                report(r)
     summary = summarise(results, baseline, candidate)
     table = format_table(env_id, summary, baseline, candidate)
     paths = write_results(results, summary, table, out_dir)

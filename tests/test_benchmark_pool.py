@@ -1,4 +1,4 @@
-"""benchmarks.pool: a killed sweep leaves no worker process behind, and a finished one ends."""
+"""sb3_noisy_a3c.parallel.pool: a killed sweep leaves no worker process behind, and a finished one ends."""
 
 import os
 import signal
@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SWEEP = """
 import os, sys, time
 from pathlib import Path
-from benchmarks.pool import worker_pool
+from sb3_noisy_a3c.parallel.pool import worker_pool
 
 def work(path):
     Path(path).write_text(str(os.getpid()))
@@ -28,7 +28,7 @@ if __name__ == "__main__":
 
 SWEEP_WITH_REPLACED_WORKERS = """
 import time
-from benchmarks.pool import worker_pool
+from sb3_noisy_a3c.parallel.pool import worker_pool
 
 def work(seconds):
     time.sleep(seconds)

@@ -235,6 +235,22 @@ def test_compare_writes_table_and_plot(tmp_path, capsys):
     assert "- commit: `" in table and "- command: `" in table
 
 
+def test_compare_spreads_its_runs_over_processes_with_the_same_results(tmp_path, capsys):
+    from sb3_noisy_a3c.experiments import compare
+
+    common = dict(env_id="CartPole-v1", seeds=[0, 1], timesteps=400, n_eval_episodes=2, log=lambda line: None)
+    serial, _, _, _ = compare(**common, out_dir=tmp_path / "serial", jobs=1)
+    pooled, _, _, _ = compare(**common, out_dir=tmp_path / "pooled", jobs=2)
+    assert [(r.preset, r.seed) for r in pooled] == [(r.preset, r.seed) for r in serial]  # the tasks' order
+    for a, b in zip(serial, pooled, strict=True):  # each run's seed fixes it, whatever process trains it
+        untimed = [(e[0], *e[2:]) for e in a.episodes]  # (env steps, return, length): the wall-clock differs
+        assert a.eval_mean == b.eval_mean and untimed == [(e[0], *e[2:]) for e in b.episodes]
+    with pytest.raises(ValueError, match="jobs and threads must be at least 1"):
+        compare(**common, out_dir=tmp_path / "bad", jobs=0)
+    assert main(["compare", "--env", "CartPole-v1", "--jobs", "-1"]) == 2
+    assert "--jobs must be an integer >= 0, got -1" in capsys.readouterr().err
+
+
 def test_module_entry_point():
     result = subprocess.run([sys.executable, "-m", "sb3_noisy_a3c", "--version"], capture_output=True, text=True)
     assert result.returncode == 0 and "noisy-a3c" in result.stdout

@@ -1,4 +1,4 @@
-"""The process pool of the benchmarks' sweeps: no worker outlives the command that started it."""
+"""A process pool for independent runs (the main job's seeds, the benchmarks' sweeps): no worker outlives the command."""
 
 from __future__ import annotations
 
