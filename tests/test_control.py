@@ -570,7 +570,7 @@ def test_a_carry_held_back_before_the_touch_down_returns_to_impedance() -> None:
 def test_a_touch_down_on_the_last_leg_still_places() -> None:
     sc = _gripped(place_height=0.04, place_force=4.0)
     sc.run_until(Phase.CARRY, contact=0.0)
-    while not sc.ctl._descending:
+    while not sc.ctl._carry.descending:
         sc.tick(contact=0.0)
     out = sc.tick(contact=np.array([0.0, 0.0, 5.0]))  # the table pushes up
     assert out.phase is Phase.PLACE and out.gripper is GripperCommand.OPEN and "touch-down" in out.reason

@@ -20,7 +20,7 @@ order (x, y, z).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -317,6 +317,66 @@ class HandoverOutput:
 _PRE_GRIP = (Phase.TRACK, Phase.APPROACH, Phase.SEEK_CONTACT, Phase.CONTACT)
 
 
+@dataclass
+class _ContactState:
+    """CONTACT's state."""
+
+    pressed: float = 0.0  # how far CONTACT has pressed on (m)
+
+
+@dataclass
+class _LetGoState:
+    """IMPEDANCE's state: the let-go test (quiet Fz, the cup's weight, the probe), the pull and the lost grip."""
+
+    band_since: float | None = None  # since when |Fz| is within release_band
+    load_since: float | None = None  # since when the cup's weight is on the wrist
+    pull_since: float | None = None  # since when the operator pulls along the approach
+    empty_since: float | None = None  # since when the gripper reports its fingers closed on nothing
+    probe_ref: np.ndarray | None = None  # contact force when the let-go probe began; None: no probe
+    probe_lift: float = 0.0  # how far the probe has lifted the set-point (m)
+    probe_evidence: str = ""  # what the let-go test had seen when the probe began
+
+
+@dataclass
+class _CarryState:
+    """CARRY's state."""
+
+    descending: bool  # on the carry's last leg, straight down onto the target
+    load: np.ndarray | None = None  # contact force when the carry began (the cup's weight)
+
+
+@dataclass
+class _HandBackState:
+    """HAND_BACK's state."""
+
+    yield_from: np.ndarray | None = None  # the gripper when HAND_BACK began
+    yielded: float = 0.0  # how far HAND_BACK's yield has moved the set-point along the approach (m)
+    free_since: float | None = None  # since when Fz is quiet in HAND_BACK
+    opened: bool = False  # the fingers have let the cup go
+    retreat: float = 0.0  # how far HAND_BACK has backed off (m)
+
+
+@dataclass
+class _Reading:
+    """One tick's measurements and commands, checked, as the phase handlers read them."""
+
+    t: float
+    object_pos: Sequence[float] | np.ndarray | None
+    gripper: np.ndarray
+    raw: np.ndarray  # the wrist force as read (N)
+    contact: np.ndarray | None  # raw minus the unloaded baseline (None before it is known)
+    fz: float | None  # contact along fz_direction
+    gripper_closed: bool | None
+    gripper_empty: bool | None
+    flags: Sequence[int] | np.ndarray | None
+    displacement: np.ndarray | None
+    setpoint: Sequence[float] | np.ndarray | None
+
+
+#: What a phase handler returns: the set-point's displacement (m), a note, the servo's output where it ran
+_Move = tuple[np.ndarray, str, ServoOutput | None]
+
+
 class HandoverController:
     """
     The human-to-robot cup handover of Sec. IV as a state machine over per-tick measurements.
@@ -388,23 +448,13 @@ class HandoverController:
         self.safety_reason: str | None = None
         self._gripper = GripperCommand.OPEN
         self._since = 0.0  # time the current phase (or sub-condition) began
-        self._band_since: float | None = None
         self._grip_pos: np.ndarray | None = None
-        self._carry_load: np.ndarray | None = None  # contact force when the carry began (the cup's weight)
-        self._descending = self.config.place_height == 0.0  # the carry's last leg, straight down onto the target
         self._last_t: float | None = None
-        self._load_since: float | None = None  # since when the cup's weight is on the wrist
-        self._pull_since: float | None = None  # since when the operator pulls along the approach
-        self._empty_since: float | None = None  # since when the gripper reports its fingers closed on nothing
-        self._probe_ref: np.ndarray | None = None  # contact force when the let-go probe began; None: no probe
-        self._probe_lift = 0.0  # how far the probe has lifted the set-point (m)
-        self._probe_evidence = ""  # what the let-go test had seen when the probe began
-        self._retreat = 0.0  # how far HAND_BACK has backed off (m)
-        self._yield_from: np.ndarray | None = None  # the gripper when HAND_BACK began
-        self._yielded = 0.0  # how far HAND_BACK's yield has moved the set-point along the approach (m)
-        self._free_since: float | None = None  # since when Fz is quiet in HAND_BACK
-        self._opened = False  # HAND_BACK: the fingers have let the cup go
-        self._pressed = 0.0  # how far CONTACT has pressed on (m)
+        # each phase's own state, started afresh here (and, for HAND_BACK, each time it begins)
+        self._contact = _ContactState()
+        self._let_go = _LetGoState()
+        self._carry = _CarryState(descending=self.config.place_height == 0.0)
+        self._back = _HandBackState()
         self._velocity = False  # whether an agent has set the set-point's velocity in this handover (velocity mode)
         self._frame = np.eye(3)  # the servo's axes in the world (columns)
         self._origin = np.zeros(3)  # and its origin
@@ -504,9 +554,6 @@ class HandoverController:
             raise ValueError(f"object_pos must be a 3-vector (x, y, z) in metres or None, got shape {np.shape(object_pos)}")
         self._last_t = t
         n_log = len(self.log)
-        delta = np.zeros(3)
-        note = ""
-        servo_out: ServoOutput | None = None
 
         if self.phase is not Phase.SAFETY_STOP:
             if not np.all(np.isfinite(raw)):
@@ -515,79 +562,11 @@ class HandoverController:
                 self._stop(t, f"wrist force {np.linalg.norm(raw):.1f} N above the {self.config.force_limit:g} N limit")
 
         contact = None if self._baseline is None or not np.all(np.isfinite(raw)) else raw - self._baseline
-        fz_dir = self.fz_direction
-        fz = None if contact is None else float(contact @ fz_dir)
-
-        if self.phase is Phase.SAFETY_STOP:
-            note = self.safety_reason or ""
-        elif self.phase is Phase.CALIBRATE:
-            note = self._calibrate(t, raw)
-            contact = None if self._baseline is None else raw - self._baseline
-            fz = None if contact is None else float(contact @ fz_dir)
-        elif self.phase in _PRE_GRIP:
-            assert contact is not None and fz is not None
-            self._velocity = self._velocity or displacement is not None
-            sp = None if setpoint is None else as_vec3(setpoint, "setpoint")
-            delta, note, servo_out = self._pre_grip(t, object_pos, gripper, contact, flags, displacement, sp)
-        elif self.phase is Phase.GRIP:
-            if gripper_closed or (gripper_closed is None and t - self._since >= self.config.close_time - 1e-9):
-                self._enter_impedance(t, gripper, "gripper closed on the cup: impedance control zeroes Fz")
-            elif self._velocity and self.config.grip_yield_damping is not None and contact is not None:
-                # the wrist complies while the fingers close: they centre it on the cup rather than push the cup
-                velocity = _capped(contact / self.config.grip_yield_damping, self.config.yield_max_speed)
-                delta = velocity * self.servo.config.dt
-                note = f"fingers closing: the wrist yields to {np.linalg.norm(contact):.1f} N"
-        elif self.phase is Phase.IMPEDANCE:
-            assert contact is not None and fz is not None
-            delta, note = self._impedance(t, gripper, contact, fz, gripper_empty)
-        elif self.phase is Phase.HAND_BACK:
-            assert fz is not None
-            delta = self._hand_back(t, gripper, fz, gripper_closed)
-        elif self.phase is Phase.CARRY:
-            via = self.target + np.array([0.0, 0.0, self.config.place_height])
-            if not self._descending and float(np.linalg.norm(via - gripper)) <= self.config.place_tolerance:
-                self._descending = True  # above the target: straight down from here
-            goal = self.target if self._descending else via
-            to_target = goal - gripper
-            dist = float(np.linalg.norm(to_target))
-            if self._carry_load is None and contact is not None:
-                self._carry_load = contact.copy()
-            change = None if contact is None or self._carry_load is None else contact - self._carry_load
-            # against the motion: the force change opposes the direction the cup is carried in
-            against = 0.0 if change is None or dist == 0.0 else -float(change @ to_target) / dist
-            # where the table can be met: the last leg, or near the target
-            expected = self._descending or float(np.linalg.norm(self.target - gripper)) <= (
-                self.config.place_height + self.config.touch_zone
-            )
-            touched = (
-                expected
-                and self.config.place_force is not None
-                and change is not None
-                and float(np.linalg.norm(change)) >= self.config.place_force
-            )
-            held_back = not expected and self.config.carry_resist is not None and against >= self.config.carry_resist
-            if held_back:
-                # not the table (that is met on the last leg, along gravity): a hand still holds the cup
-                self._carry_load = None
-                self._descending = self.config.place_height == 0.0
-                why = f"{against:.1f} N against the carry before the touch-down: the cup is held, back to impedance"
-                self._enter_impedance(t, gripper, why)
-            elif touched:
-                assert contact is not None and self._carry_load is not None
-                self._gripper = GripperCommand.OPEN
-                change = float(np.linalg.norm(contact - self._carry_load))
-                self._go(t, Phase.PLACE, f"touch-down: contact force changed by {change:.1f} N: opening the gripper")
-            elif self._descending and dist <= self.config.place_tolerance:
-                delta = to_target  # the last, short correction onto the target
-                self._gripper = GripperCommand.OPEN
-                self._go(t, Phase.PLACE, f"at the target ({dist * 1000:.1f} mm): opening the gripper")
-            else:
-                # straight line at carry_speed, the last step ends on the target
-                delta = to_target * min(1.0, self.config.carry_speed * self.servo.config.dt / dist)
-        elif self.phase is Phase.PLACE:
-            opened = gripper_closed is False
-            if opened or (gripper_closed is None and t - self._since >= self.config.open_time - 1e-9):
-                self._go(t, Phase.DONE, "gripper open: cup placed")
+        fz = None if contact is None else float(contact @ self.fz_direction)
+        reading = _Reading(
+            t, object_pos, gripper, raw, contact, fz, gripper_closed, gripper_empty, flags, displacement, setpoint
+        )
+        delta, note, servo_out = self._handlers[self.phase](reading)
 
         transitioned = len(self.log) > n_log
         reason = self.log[-1].reason if transitioned else note
@@ -599,12 +578,109 @@ class HandoverController:
             gripper=self._gripper,
             reason=reason,
             transitioned=transitioned,
-            contact_force=contact,
-            fz=fz,
+            contact_force=reading.contact,
+            fz=reading.fz,
             servo=servo_out,
         )
 
-    # phases
+    # phases: one handler each (:attr:`_handlers`), reading the tick and returning the set-point's move
+
+    @property
+    def _handlers(self) -> dict[Phase, Callable[[_Reading], _Move]]:
+        return {
+            Phase.SAFETY_STOP: self._on_safety_stop,
+            Phase.CALIBRATE: self._on_calibrate,
+            **{phase: self._on_pre_grip for phase in _PRE_GRIP},
+            Phase.GRIP: self._on_grip,
+            Phase.IMPEDANCE: self._on_impedance,
+            Phase.HAND_BACK: self._on_hand_back,
+            Phase.CARRY: self._on_carry,
+            Phase.PLACE: self._on_place,
+            Phase.DONE: self._on_done,
+        }
+
+    def _on_safety_stop(self, r: _Reading) -> _Move:
+        return np.zeros(3), self.safety_reason or "", None  # latched: hold
+
+    def _on_done(self, r: _Reading) -> _Move:
+        return np.zeros(3), "", None
+
+    def _on_calibrate(self, r: _Reading) -> _Move:
+        note = self._calibrate(r.t, r.raw)
+        r.contact = None if self._baseline is None else r.raw - self._baseline  # the baseline may be known now
+        r.fz = None if r.contact is None else float(r.contact @ self.fz_direction)
+        return np.zeros(3), note, None
+
+    def _on_pre_grip(self, r: _Reading) -> _Move:
+        assert r.contact is not None and r.fz is not None
+        self._velocity = self._velocity or r.displacement is not None
+        sp = None if r.setpoint is None else as_vec3(r.setpoint, "setpoint")
+        return self._pre_grip(r.t, r.object_pos, r.gripper, r.contact, r.flags, r.displacement, sp)
+
+    def _on_grip(self, r: _Reading) -> _Move:
+        if r.gripper_closed or (r.gripper_closed is None and r.t - self._since >= self.config.close_time - 1e-9):
+            self._enter_impedance(r.t, r.gripper, "gripper closed on the cup: impedance control zeroes Fz")
+        elif self._velocity and self.config.grip_yield_damping is not None and r.contact is not None:
+            # the wrist complies while the fingers close: they centre it on the cup rather than push the cup
+            velocity = _capped(r.contact / self.config.grip_yield_damping, self.config.yield_max_speed)
+            note = f"fingers closing: the wrist yields to {np.linalg.norm(r.contact):.1f} N"
+            return velocity * self.servo.config.dt, note, None
+        return np.zeros(3), "", None
+
+    def _on_impedance(self, r: _Reading) -> _Move:
+        assert r.contact is not None and r.fz is not None
+        delta, note = self._impedance(r.t, r.gripper, r.contact, r.fz, r.gripper_empty)
+        return delta, note, None
+
+    def _on_hand_back(self, r: _Reading) -> _Move:
+        assert r.fz is not None
+        return self._hand_back(r.t, r.gripper, r.fz, r.gripper_closed), "", None
+
+    def _on_carry(self, r: _Reading) -> _Move:
+        cfg, gripper, contact, carry = self.config, r.gripper, r.contact, self._carry
+        via = self.target + np.array([0.0, 0.0, cfg.place_height])
+        if not carry.descending and float(np.linalg.norm(via - gripper)) <= cfg.place_tolerance:
+            carry.descending = True  # above the target: straight down from here
+        goal = self.target if carry.descending else via
+        to_target = goal - gripper
+        dist = float(np.linalg.norm(to_target))
+        if carry.load is None and contact is not None:
+            carry.load = contact.copy()
+        change = None if contact is None or carry.load is None else contact - carry.load
+        # against the motion: the force change opposes the direction the cup is carried in
+        against = 0.0 if change is None or dist == 0.0 else -float(change @ to_target) / dist
+        # where the table can be met: the last leg, or near the target
+        expected = carry.descending or float(np.linalg.norm(self.target - gripper)) <= cfg.place_height + cfg.touch_zone
+        touched = (
+            expected
+            and cfg.place_force is not None
+            and change is not None
+            and float(np.linalg.norm(change)) >= cfg.place_force
+        )
+        if not expected and cfg.carry_resist is not None and against >= cfg.carry_resist:
+            # not the table (that is met on the last leg, along gravity): a hand still holds the cup
+            self._carry = _CarryState(descending=cfg.place_height == 0.0)
+            why = f"{against:.1f} N against the carry before the touch-down: the cup is held, back to impedance"
+            self._enter_impedance(r.t, gripper, why)
+        elif touched:
+            assert contact is not None and carry.load is not None
+            self._gripper = GripperCommand.OPEN
+            moved = float(np.linalg.norm(contact - carry.load))
+            self._go(r.t, Phase.PLACE, f"touch-down: contact force changed by {moved:.1f} N: opening the gripper")
+        elif carry.descending and dist <= cfg.place_tolerance:
+            self._gripper = GripperCommand.OPEN
+            self._go(r.t, Phase.PLACE, f"at the target ({dist * 1000:.1f} mm): opening the gripper")
+            return to_target, "", None  # the last, short correction onto the target
+        else:
+            # straight line at carry_speed, the last step ends on the target
+            return to_target * min(1.0, cfg.carry_speed * self.servo.config.dt / dist), "", None
+        return np.zeros(3), "", None
+
+    def _on_place(self, r: _Reading) -> _Move:
+        opened = r.gripper_closed is False
+        if opened or (r.gripper_closed is None and r.t - self._since >= self.config.open_time - 1e-9):
+            self._go(r.t, Phase.DONE, "gripper open: cup placed")
+        return np.zeros(3), "", None
 
     def _calibrate(self, t: float, raw: np.ndarray) -> str:
         cfg = self.config
@@ -631,14 +707,38 @@ class HandoverController:
         displacement: np.ndarray | None = None,
         setpoint: np.ndarray | None = None,
     ) -> tuple[np.ndarray, str, ServoOutput | None]:
-        cfg = self.config
-        scfg = self.servo.config
+        # TRACK, APPROACH, SEEK_CONTACT, CONTACT: the contact and grip decisions first, then the servo's move (the
+        # stepped servo's own, an agent's flags through it) or, in velocity mode, the agent's own move
         force = float(np.linalg.norm(contact))
         obj = None if object_pos is None else np.asarray(object_pos, dtype=float)
         found = obj is not None and obj.shape == (3,) and bool(np.all(np.isfinite(obj)))
         in_zone = found and obj is not None and self._in_grasp_zone(obj - gripper)
+        decided = self._contact_decision(t, force, found, in_zone, velocity=displacement is not None)
+        if decided is not None:
+            delta, note = decided
+            return delta, note, None
+        touching = force >= self.config.touch_force
+        # the servo works in its own axes (set_frame): positions in, displacement out
+        frame, origin = self._frame, self._origin
+        obj_s = frame.T @ (obj - origin) if found and obj is not None else None
+        out = self.servo.step(t, obj_s, frame.T @ (gripper - origin), flags)
+        if displacement is None:
+            delta = frame @ out.delta
+        else:  # velocity mode: the agent's move, not the servo's step (the servo keeps only its phase bookkeeping)
+            delta = self._velocity_move(displacement, obj if found else None, gripper, contact, setpoint)
+            if touching:
+                speed = self.config.contact_speed
+                return delta, f"contact force {force:.2f} N away from the cup: moving at most {speed:g} m/s", out
+        if out.status is ServoStatus.NOT_FOUND:
+            return delta, "object not found: holding", out
+        return delta, self._follow_servo(t, out), out
 
-        velocity = displacement is not None
+    def _contact_decision(
+        self, t: float, force: float, found: bool, in_zone: bool, velocity: bool
+    ) -> tuple[np.ndarray, str] | None:
+        # the grip at grip_force in the grasp zone, CONTACT's hold and press, the first contact: the move and note
+        # where they decide the tick, None where the servo (or the agent) moves
+        cfg = self.config
         if velocity and self.phase is Phase.CONTACT and force >= cfg.touch_force and not in_zone:
             # the cup left the grasp zone while the arm pressed (the operator moved it): back to the agent
             self._go(t, Phase.TRACK, f"contact force {force:.2f} N outside the grasp zone: the agent moves off")
@@ -648,60 +748,64 @@ class HandoverController:
             if in_zone:
                 self._gripper = GripperCommand.CLOSE
                 self._go(t, Phase.GRIP, f"contact force {force:.2f} N over the baseline >= {cfg.grip_force:g} N at the cup")
-                return np.zeros(3), "", None
+                return np.zeros(3), ""
             where = "object not found" if not found else "gripper outside the grasp zone"
             if not velocity:
-                return np.zeros(3), f"contact force {force:.2f} N but {where}: not closing, holding", None
-
+                return np.zeros(3), f"contact force {force:.2f} N but {where}: not closing, holding"
         if self.phase is Phase.CONTACT:
             if force < 0.5 * cfg.touch_force:  # hysteresis against a force hovering at touch_force
                 self._go(t, Phase.SEEK_CONTACT, f"contact force fell to {force:.2f} N: seeking contact again")
-            elif t - self._since >= cfg.press_after - 1e-9 and self._pressed < cfg.press_distance - 1e-12:
+            elif t - self._since >= cfg.press_after - 1e-9 and self._contact.pressed < cfg.press_distance - 1e-12:
                 # the operator does not push the cup in: press on gently toward the grip threshold
-                step = min(cfg.press_speed * self.servo.config.dt, cfg.press_distance - self._pressed)
-                self._pressed += step
-                return step * self.approach_direction, "in contact: pressing on toward the grip threshold", None
-            return np.zeros(3), "in contact: holding for the grip threshold", None
-        touching = force >= cfg.touch_force
-        if touching:
+                step = min(cfg.press_speed * self.servo.config.dt, cfg.press_distance - self._contact.pressed)
+                self._contact.pressed += step
+                return step * self.approach_direction, "in contact: pressing on toward the grip threshold"
+            return np.zeros(3), "in contact: holding for the grip threshold"
+        if force >= cfg.touch_force:
             if self.phase is Phase.SEEK_CONTACT or (velocity and in_zone):
-                self._pressed = 0.0
+                self._contact = _ContactState()
                 self._go(t, Phase.CONTACT, f"first contact: force {force:.2f} N over the baseline and rising")
-                return np.zeros(3), "", None
+                return np.zeros(3), ""
             if not velocity:
-                return np.zeros(3), f"contact force {force:.2f} N away from the cup: holding", None
+                return np.zeros(3), f"contact force {force:.2f} N away from the cup: holding"
             # velocity mode: an agent held at a touch could never move off it again (the set-point frozen against
             # the obstacle): it keeps control, slowly
+        return None
 
-        # the servo works in its own axes (set_frame): positions in, displacement out
-        frame, origin = self._frame, self._origin
-        obj_s = frame.T @ (obj - origin) if found and obj is not None else None
-        out = self.servo.step(t, obj_s, frame.T @ (gripper - origin), flags)
-        # velocity mode: the agent's move, not the servo's step (the servo keeps only its phase bookkeeping)
-        if displacement is None:
-            delta = frame @ out.delta
-        elif touching:
+    def _velocity_move(
+        self,
+        displacement: np.ndarray,
+        obj: np.ndarray | None,
+        gripper: np.ndarray,
+        contact: np.ndarray,
+        setpoint: np.ndarray | None,
+    ) -> np.ndarray:
+        # velocity mode's strategy: the agent's displacement (servo axes), within the robot's own limits
+        cfg, dt, frame = self.config, self.servo.config.dt, self._frame
+        force = float(np.linalg.norm(contact))
+        if force >= cfg.touch_force:
             # not into the contact (the force the obstacle exerts points out of it), and slowly
             delta, into = frame @ displacement, -contact / force
-            delta = _capped(delta - max(float(delta @ into), 0.0) * into, cfg.contact_speed * scfg.dt)
+            delta = _capped(delta - max(float(delta @ into), 0.0) * into, cfg.contact_speed * dt)
             if setpoint is not None:
                 # a set-point that lags ahead of the gripper into the obstacle keeps pressing: take that lead back
                 delta = delta - max(float((setpoint - gripper) @ into), 0.0) * into
-            return delta, f"contact force {force:.2f} N away from the cup: moving at most {cfg.contact_speed:g} m/s", out
-        else:
-            error = None
-            if found and obj is not None:
-                # from the nearer of the gripper and its set-point: the arm lags the set-point, which is where it goes
-                error = obj - gripper if setpoint is None else min(obj - gripper, obj - setpoint, key=np.linalg.norm)
-            limit = self._separation_limit(error)
-            delta = _capped(frame @ displacement, limit * scfg.dt)
-            if setpoint is not None:
-                # an arm that cannot follow (its workspace's edge, an obstacle) is not pulled ever harder
-                delta = gripper + _capped(setpoint + delta - gripper, cfg.setpoint_lead) - setpoint
-            if found and obj is not None:
-                delta = self._funnelled(delta, obj - gripper, None if setpoint is None else setpoint - gripper)
-        if out.status is ServoStatus.NOT_FOUND:
-            return delta, "object not found: holding", out
+            return delta
+        error = None
+        if obj is not None:
+            # from the nearer of the gripper and its set-point: the arm lags the set-point, which is where it goes
+            error = obj - gripper if setpoint is None else min(obj - gripper, obj - setpoint, key=np.linalg.norm)
+        delta = _capped(frame @ displacement, self._separation_limit(error) * dt)
+        if setpoint is not None:
+            # an arm that cannot follow (its workspace's edge, an obstacle) is not pulled ever harder
+            delta = gripper + _capped(setpoint + delta - gripper, cfg.setpoint_lead) - setpoint
+        if obj is not None:
+            delta = self._funnelled(delta, obj - gripper, None if setpoint is None else setpoint - gripper)
+        return delta
+
+    def _follow_servo(self, t: float, out: ServoOutput) -> str:
+        # the phase the servo's status means (tracking, approaching, seeking contact in Area1), and the tick's note
+        scfg = self.servo.config
         e_app = abs(float(out.error[scfg.approach_axis]))
         if out.status is ServoStatus.APPROACHING:
             wanted = Phase.SEEK_CONTACT if e_app < scfg.area_bounds[0] else Phase.APPROACH
@@ -721,8 +825,7 @@ class HandoverController:
                 Phase.SEEK_CONTACT: f"approach error {e_app * 1000:.1f} mm in Area1: seeking first contact",
             }
             self._go(t, wanted, reasons[wanted])
-        note = "" if out.status is ServoStatus.APPROACHING else out.status.value
-        return delta, note, out
+        return "" if out.status is ServoStatus.APPROACHING else out.status.value
 
     def _separation_limit(self, error: np.ndarray | None) -> float:
         # speed and separation monitoring: the closer the perceived cup, the slower the set-point may move
@@ -760,47 +863,47 @@ class HandoverController:
 
     def _enter_impedance(self, t: float, gripper: np.ndarray, reason: str) -> None:
         self._grip_pos = gripper.copy()
-        self._band_since = self._load_since = self._pull_since = self._empty_since = None
-        self._probe_ref = None
+        self._let_go.band_since = self._let_go.load_since = self._let_go.pull_since = self._let_go.empty_since = None
+        self._let_go.probe_ref = None
         self._go(t, Phase.IMPEDANCE, reason)
 
     def _impedance(
         self, t: float, gripper: np.ndarray, contact: np.ndarray, fz: float, empty: bool | None
     ) -> tuple[np.ndarray, str]:
-        cfg = self.config
+        cfg, lg = self.config, self._let_go
         fz_dir = self.fz_direction
         dt = self.servo.config.dt
         # the operator pulls the cup away along the approach: give it back rather than pull against them
         if cfg.pull_force is not None and fz >= cfg.pull_force:
-            self._pull_since = t if self._pull_since is None else self._pull_since
-            if t - self._pull_since >= cfg.pull_time - 1e-9:
+            lg.pull_since = t if lg.pull_since is None else lg.pull_since
+            if t - lg.pull_since >= cfg.pull_time - 1e-9:
                 why = f"Fz {fz:.1f} N pulling along the approach for {cfg.pull_time:g} s: the operator takes the cup back"
                 return self._give_back(t, gripper, why), ""
         else:
-            self._pull_since = None
+            lg.pull_since = None
         # the fingers closed on nothing: the cup slipped out; impedance on an empty gripper would wait forever
         if cfg.lost_grip_time is not None and empty:
-            self._empty_since = t if self._empty_since is None else self._empty_since
-            if t - self._empty_since >= cfg.lost_grip_time - 1e-9:
+            lg.empty_since = t if lg.empty_since is None else lg.empty_since
+            if t - lg.empty_since >= cfg.lost_grip_time - 1e-9:
                 why = f"the fingers closed on nothing for {cfg.lost_grip_time:g} s: the cup slipped out of the grip"
                 return self._give_back(t, gripper, why), ""
         else:
-            self._empty_since = None
-        if self._probe_ref is not None:
+            lg.empty_since = None
+        if lg.probe_ref is not None:
             return self._probe(t, contact)
         # the paper's rule (Sec. IV): |Fz| near zero for release_time
         if abs(fz) <= cfg.release_band:
-            self._band_since = t if self._band_since is None else self._band_since
+            lg.band_since = t if lg.band_since is None else lg.band_since
         else:
-            self._band_since = None
-        quiet = self._band_since is not None and t - self._band_since >= cfg.release_time - 1e-9
+            lg.band_since = None
+        quiet = lg.band_since is not None and t - lg.band_since >= cfg.release_time - 1e-9
         # the cup's weight on the wrist, along gravity: while a hand holds the cup it carries the weight itself
         weight = -float(contact[UP_AXIS])
         if cfg.load_force is None or weight >= cfg.load_force:
-            self._load_since = t if self._load_since is None else self._load_since
+            lg.load_since = t if lg.load_since is None else lg.load_since
         else:
-            self._load_since = None
-        loaded = cfg.load_force is None or (self._load_since is not None and t - self._load_since >= cfg.load_time - 1e-9)
+            lg.load_since = None
+        loaded = cfg.load_force is None or (lg.load_since is not None and t - lg.load_since >= cfg.load_time - 1e-9)
         if quiet and loaded:
             evidence = f"|Fz| <= {cfg.release_band:g} N for {cfg.release_time:g} s"
             if cfg.load_force is not None:
@@ -808,9 +911,9 @@ class HandoverController:
             if cfg.probe_distance == 0.0:
                 self._go(t, Phase.CARRY, f"{evidence}: the operator let go")
                 return np.zeros(3), ""
-            self._probe_ref = contact.copy()
-            self._probe_lift = 0.0
-            self._probe_evidence = evidence
+            lg.probe_ref = contact.copy()
+            lg.probe_lift = 0.0
+            lg.probe_evidence = evidence
             return self._probe(t, contact)
         assert self._grip_pos is not None
         offset = float((gripper - self._grip_pos) @ fz_dir)
@@ -824,32 +927,27 @@ class HandoverController:
     def _give_back(self, t: float, gripper: np.ndarray, reason: str) -> np.ndarray:
         # open and go to HAND_BACK (which backs off and tracks the cup again); the probe's lift is undone
         self._gripper = GripperCommand.OPEN
-        self._retreat = self._yielded = 0.0
-        self._yield_from = gripper.copy()
-        self._free_since = None
-        self._opened = False
+        self._back = _HandBackState(yield_from=gripper.copy())
         self._go(t, Phase.HAND_BACK, reason)
         return self._undo_probe()
 
     def _probe(self, t: float, contact: np.ndarray) -> tuple[np.ndarray, str]:
         # lift the cup a little: a released cup follows at no extra force, a holding hand pulls back
-        cfg = self.config
-        assert self._probe_ref is not None
-        change = float(np.linalg.norm(contact - self._probe_ref))
+        cfg, lg = self.config, self._let_go
+        assert lg.probe_ref is not None
+        change = float(np.linalg.norm(contact - lg.probe_ref))
         if change >= cfg.probe_force:
-            lift = self._probe_lift
+            lift = lg.probe_lift
             delta = self._undo_probe()
-            self._band_since = self._load_since = None  # the let-go test starts over
+            lg.band_since = lg.load_since = None  # the let-go test starts over
             return delta, f"a {lift * 1000:.1f} mm lift met {change:.1f} N: the operator still holds the cup"
-        if self._probe_lift >= cfg.probe_distance - 1e-12:
-            self._probe_ref = None
-            why = (
-                f"{self._probe_evidence}, and a {cfg.probe_distance * 1000:g} mm lift met {change:.1f} N: the operator let go"
-            )
+        if lg.probe_lift >= cfg.probe_distance - 1e-12:
+            lg.probe_ref = None
+            why = f"{lg.probe_evidence}, and a {cfg.probe_distance * 1000:g} mm lift met {change:.1f} N: the operator let go"
             self._go(t, Phase.CARRY, why)
             return np.zeros(3), ""
-        step = min(cfg.probe_speed * self.servo.config.dt, cfg.probe_distance - self._probe_lift)
-        self._probe_lift += step
+        step = min(cfg.probe_speed * self.servo.config.dt, cfg.probe_distance - lg.probe_lift)
+        lg.probe_lift += step
         delta = np.zeros(3)
         delta[UP_AXIS] = step
         return delta, "probing the let-go: lifting the cup"
@@ -857,30 +955,30 @@ class HandoverController:
     def _undo_probe(self) -> np.ndarray:
         # back down by what the probe lifted, so that a holding operator is not left pulled on
         delta = np.zeros(3)
-        delta[UP_AXIS] = -self._probe_lift
-        self._probe_lift = 0.0
-        self._probe_ref = None
+        delta[UP_AXIS] = -self._let_go.probe_lift
+        self._let_go.probe_lift = 0.0
+        self._let_go.probe_ref = None
         return delta
 
     def _hand_back(self, t: float, gripper: np.ndarray, fz: float, gripper_closed: bool | None) -> np.ndarray:
         # open (already commanded) and go with the pull while the fingers open; then back off along the approach,
         # away from the operator's hand, and start over
-        cfg = self.config
+        cfg, back = self.config, self._back
         scfg = self.servo.config
         fz_dir = self.fz_direction
-        assert self._yield_from is not None
+        assert back.yield_from is not None
         delta = np.zeros(3)
-        if not self._opened:
+        if not back.opened:
             # how far the yield's set-point leads the gripper along the approach since HAND_BACK began
-            lead = self._yielded - float((gripper - self._yield_from) @ fz_dir)
+            lead = back.yielded - float((gripper - back.yield_from) @ fz_dir)
             if abs(fz) <= cfg.release_band:
-                self._free_since = t if self._free_since is None else self._free_since
+                back.free_since = t if back.free_since is None else back.free_since
             else:
-                self._free_since = None
-            free = cfg.free_time is not None and self._free_since is not None and t - self._free_since >= cfg.free_time - 1e-9
+                back.free_since = None
+            free = cfg.free_time is not None and back.free_since is not None and t - back.free_since >= cfg.free_time - 1e-9
             waited = gripper_closed is False or (gripper_closed is None and t - self._since >= cfg.open_time - 1e-9)
             if free or waited:
-                self._opened = True
+                back.opened = True
                 # take back what the set-point leads the gripper by: it would carry the open fingers on into the cup
                 return -fz_dir * max(lead, 0.0)
             # admittance from the measured position: the set-point follows the pull but never runs further than
@@ -888,11 +986,11 @@ class HandoverController:
             speed = max(-cfg.yield_max_speed, min(cfg.yield_max_speed, fz / cfg.yield_damping))
             step = speed * scfg.dt
             step = min(step, max(cfg.yield_lead - lead, 0.0)) if step > 0 else max(step, min(-cfg.yield_lead - lead, 0.0))
-            self._yielded += step
+            back.yielded += step
             delta = fz_dir * step
-        elif self._retreat < cfg.retreat_distance - 1e-12:
-            step = min(cfg.retreat_speed * scfg.dt, cfg.retreat_distance - self._retreat)
-            self._retreat += step
+        elif back.retreat < cfg.retreat_distance - 1e-12:
+            step = min(cfg.retreat_speed * scfg.dt, cfg.retreat_distance - back.retreat)
+            back.retreat += step
             delta = -step * self.approach_direction
         else:
             self.servo.reset()
