@@ -13,7 +13,7 @@ has let go and the robot holds the cup alone.
 
 A cell is (controller, operator behaviour, condition). The behaviours are
 :data:`~robot_envs.episode.OPERATOR_BEHAVIOURS`; the conditions are those of Table II
-(:data:`benchmarks.table2.CONDITIONS`: the cameras ``right`` (the default scene), ``left`` and ``oblique``, the
+(:data:`robot_envs.settings.CONDITIONS`: the cameras ``right`` (the default scene), ``left`` and ``oblique``, the
 ``red-cup`` and ``blue-cup``, the black cup with ``look-alikes`` in view, the red cup with red ones), each put into
 the task's default episode (camera, cup and objects in view; everything else the env's default). A controller is
 ``scripted`` (the stepped servo's automatic mode, Eq. 7, on the env's own episode), ``proportional`` (v1 only: the
@@ -40,7 +40,6 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -48,8 +47,7 @@ import numpy as np
 
 from benchmarks.handover_operators import PEAK_LIMIT_N, TARGETS, episode_row, metrics, target_met
 from benchmarks.handover_rl import ENVS, EVAL_SEED, _load_training, algo_class
-from benchmarks.table2 import CONDITIONS
-from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, check_behaviour
+from robot_envs.episode import OPERATOR_BEHAVIOURS, check_behaviour
 from robot_envs.gym_env import (
     VELOCITY_OBS_LAYOUT,
     CupHandoverEnv,
@@ -58,6 +56,7 @@ from robot_envs.gym_env import (
     CupHandoverVelocityEnvConfig,
     HandoverEnvBase,
 )
+from robot_envs.settings import CONDITIONS, episode_for
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.parallel.pool import worker_pool
 
@@ -71,23 +70,6 @@ DEFAULT_CONDITION = "right"
 #: What the RL agents must reach on the default scene with the on-cue operator
 RL_TARGET = {"success_rate": 0.95, "time_to_grasp_ratio": 0.8}
 ALGO_NAMES = {"noisy_a3c": "NoisyA3C", "noisy_ppo": "NoisyPPO"}
-
-
-def episode_for(task: str, condition: str) -> EpisodeConfig:
-    """
-    The task's default episode with a condition's camera, cup and objects in view.
-
-    :param task: ``v0`` or ``v1`` (:data:`benchmarks.handover_rl.ENVS`)
-    :param condition: A name of :data:`benchmarks.table2.CONDITIONS`
-    """
-    if task not in ENVS:
-        raise ValueError(f"unknown task {task!r}; accepted: {', '.join(ENVS)}")
-    if condition not in CONDITIONS:
-        raise ValueError(f"unknown condition {condition!r}; accepted: {', '.join(CONDITIONS)}")
-    base = (CupHandoverVelocityEnvConfig() if task == "v1" else CupHandoverEnvConfig()).episode
-    cond = CONDITIONS[condition]
-    scene = replace(base.scene, camera=cond.camera, cup=cond.cup, distractors=cond.distractors)
-    return replace(base, scene=scene)
 
 
 def make_env(task: str, condition: str) -> HandoverEnvBase:
@@ -273,7 +255,7 @@ def run(
     :param task: ``v0`` or ``v1``
     :param controllers: ``scripted`` and run folders
     :param behaviours: Operator behaviours
-    :param conditions: Names of :data:`benchmarks.table2.CONDITIONS`
+    :param conditions: Names of :data:`robot_envs.settings.CONDITIONS`
     :param episodes: Seeds per cell (``EVAL_SEED``, ``EVAL_SEED + 1``, ...)
     :param out: The results folder
     :param jobs: Episodes at once, in worker processes

@@ -28,13 +28,12 @@ import argparse
 import json
 import os
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from benchmarks.handover_rl import metrics as handover_metrics
 from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, check_behaviour
-from robot_envs.scene import SceneConfig
+from robot_envs.settings import GRASPS, episode_with_moves
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.parallel.pool import worker_pool
 
@@ -50,26 +49,6 @@ TARGETS: dict[str, str] = {
     "move_again": "success >= 95 %",
 }
 PEAK_LIMIT_N = 30.0
-
-
-def episode_config(moves: int, grasp: str = "oriented", tilt_range_deg: tuple[float, float] | None = None) -> EpisodeConfig:
-    """
-    The episode's defaults with ``moves`` moves of the hand.
-
-    :param moves: Straight moves of the hand's path before the offer
-    :param grasp: ``"oriented"`` (the gripper orients to the perceived cup, the default) or ``"fixed"`` (the fixed
-        side grasp along world +x)
-    :param tilt_range_deg: The cup's tilt range (degrees); ``None`` for the episode's default
-    """
-    if grasp not in GRASPS:
-        raise ValueError(f"unknown grasp {grasp!r}; accepted: {', '.join(GRASPS)}")
-    default = EpisodeConfig()
-    tilt = default.scene.hand.tilt_range_deg if tilt_range_deg is None else (tilt_range_deg[0], tilt_range_deg[1])
-    hand = replace(default.scene.hand, n_moves=moves, tilt_range_deg=tilt)
-    return EpisodeConfig(scene=SceneConfig(horizon=default.scene.horizon, hand=hand), orient_to_cup=grasp == "oriented")
-
-
-GRASPS = ("oriented", "fixed")
 
 
 def holder(ep: HandoverEpisode) -> str:
@@ -262,7 +241,7 @@ def main() -> None:
             parser.error(str(err))
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     try:
-        config = episode_config(args.moves, args.grasp, None if args.tilt is None else (args.tilt[0], args.tilt[1]))
+        config = episode_with_moves(args.moves, args.grasp, None if args.tilt is None else (args.tilt[0], args.tilt[1]))
     except ValueError as err:
         parser.error(str(err))
     seeds = list(range(SEED, SEED + args.episodes))

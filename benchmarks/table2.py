@@ -30,23 +30,15 @@ from typing import Any
 
 import numpy as np
 
-from robot_envs import CameraConfig, CupConfig, CupHandoverScene, SceneConfig
+from robot_envs import CupHandoverScene, SceneConfig
 from robot_envs.perception import CupPose, SensorNoise
-from robot_envs.scene import LEFT_CAMERA, look_alikes
+from robot_envs.settings import CAMERAS, CONDITIONS
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 FIRST_SEED = 2000  # held out from the seeds the tests use
 #: the issue's targets: (mean centre px, max centre px, mean angle deg, mean world position mm)
 TARGETS = {"clean": (1.0, 3.0, 0.5, 5.0), "noisy": (2.0, 3.0, 1.0, 10.0)}
-RED, BLUE = (0.75, 0.08, 0.06, 1.0), (0.10, 0.20, 0.80, 1.0)
-#: the camera conditions, by name
-CAMERAS: dict[str, CameraConfig] = {
-    "right": CameraConfig(),
-    "left": LEFT_CAMERA,
-    # in front of the operator, above and to the right, looking down: Eq. (1)'s side-on view no longer holds
-    "oblique": CameraConfig(position=(1.0, -0.7, 1.5), look_at=(0.05, 0.0, 1.16)),
-}
 #: the paper's Table II (network output, manual annotation) for the black cup, full-HD Kinect V2 images
 PAPER_TABLE2 = [
     (573.53, 246.22, -2.23, 573.44, 245.12, -2.24),
@@ -111,16 +103,6 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         # nothing found: NaN, which prints as such and fails every target
         out[key] = {"mean": statistics.fmean(values), "max": max(values)} if values else {"mean": math.nan, "max": math.nan}
     return out
-
-
-#: every condition: its scene (camera, cup, objects in view)
-CONDITIONS: dict[str, SceneConfig] = {
-    **{name: SceneConfig(camera=camera) for name, camera in CAMERAS.items()},
-    "red-cup": SceneConfig(cup=CupConfig(rgba=RED)),
-    "blue-cup": SceneConfig(cup=CupConfig(rgba=BLUE)),
-    "look-alikes": SceneConfig(distractors=look_alikes()),
-    "red-look-alikes": SceneConfig(cup=CupConfig(rgba=RED), distractors=look_alikes(RED)),
-}
 
 
 def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CONDITIONS)) -> dict[str, Any]:

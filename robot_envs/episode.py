@@ -146,7 +146,8 @@ class OperatorConfig:
         return float(rng.uniform(*self.release_delay))
 
 
-def _handover_defaults() -> HandoverConfig:
+def handover_defaults() -> HandoverConfig:
+    """The handover state machine of the episodes: :class:`~robot_envs.control.HandoverConfig` with the settings below."""
     # grasp zone: the operator pushes the cup 1-2 cm into the fingers while the camera cannot see it; impedance
     # 0.3 s after the close command: the closing fingers squeeze the cup against the operator's grip, and holding
     # the arm still for 0.6 s let that squeeze pass the 30 N limit in 4 of 100 episodes
@@ -231,7 +232,7 @@ class EpisodeConfig:
 
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(horizon=2400))
     servo: ServoConfig = field(default_factory=lambda: ServoConfig(approach_axis=0, still_tolerance=0.01))
-    handover: HandoverConfig = field(default_factory=_handover_defaults)
+    handover: HandoverConfig = field(default_factory=handover_defaults)
     operator: OperatorConfig = field(default_factory=OperatorConfig)
     perceive_every: int = 2
     grasp_depth: float = 0.01

@@ -16,7 +16,7 @@ from gymnasium import spaces
 
 from robot_envs.control.handover import Phase
 from robot_envs.episode import EpisodeConfig, HandoverEpisode, Outcome, check_behaviour
-from robot_envs.scene import HandConfig, SceneConfig
+from robot_envs.settings import v0_episode, v1_episode
 from robot_envs.validation import check_field_types, check_finite, check_positive, config_from
 
 #: The phases in the order of the observation's one-hot block (the layout agents were trained on)
@@ -35,15 +35,6 @@ OBS_LAYOUT: dict[str, tuple[int, int]] = {
     "phase": (13, 13 + len(PHASES)),
 }
 OBS_DIM = OBS_LAYOUT["phase"][1]
-
-
-def _rl_episode() -> EpisodeConfig:
-    # one move of the hand, a 60 s limit (room for an operator who holds 15 s), perception every 4 ticks, ending
-    # once the robot holds the cup alone. The v0 task as it was published: the fixed side grasp (the agent's flags
-    # move along world axes), tilts within +-20 degrees, robosuite's controllers on every physics substep and the
-    # full frame after every miss (the dynamics and frames its agents were trained on)
-    scene = SceneConfig(horizon=1200, control_every=1, hand=HandConfig(n_moves=1, tilt_range_deg=(-20.0, 20.0)))
-    return EpisodeConfig(scene=scene, perceive_every=4, end_at="handover", orient_to_cup=False, window_while_hidden=False)
 
 
 @dataclass(frozen=True)
@@ -100,7 +91,7 @@ class CupHandoverEnvConfig:
         centimetre, where the 5 mm alignment gate is decided, on a scale an MLP resolves
     """
 
-    episode: EpisodeConfig = field(default_factory=_rl_episode)
+    episode: EpisodeConfig = field(default_factory=v0_episode)
     reward: RewardConfig = field(default_factory=RewardConfig)
     force_scale: float = 10.0
     error_clip: float = 1.0
@@ -341,12 +332,6 @@ VELOCITY_OBS_LAYOUT: dict[str, tuple[int, int]] = {
 VELOCITY_OBS_DIM = VELOCITY_OBS_LAYOUT["phase"][1]
 
 
-def _velocity_episode() -> EpisodeConfig:
-    # the episode's defaults (the gripper oriented to the perceived cup, the scene's +-35 degrees of tilt), one move
-    # of the hand, a 60 s limit, perception every 2 ticks, ending once the robot holds the cup alone
-    return EpisodeConfig(scene=SceneConfig(horizon=1200, hand=HandConfig(n_moves=1)), perceive_every=2, end_at="handover")
-
-
 @dataclass(frozen=True)
 class VelocityRewardConfig:
     """
@@ -397,7 +382,7 @@ class CupHandoverVelocityEnvConfig:
     :param fine_scale: The fine copy of the error is ``tanh(e / fine_scale)``
     """
 
-    episode: EpisodeConfig = field(default_factory=_velocity_episode)
+    episode: EpisodeConfig = field(default_factory=v1_episode)
     reward: VelocityRewardConfig = field(default_factory=VelocityRewardConfig)
     max_speed: float = 0.15
     force_scale: float = 10.0

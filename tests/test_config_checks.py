@@ -134,3 +134,20 @@ def test_train_says_how_many_evaluation_episodes_and_how_to_skip(tmp_path, capsy
     assert "--eval-episodes must be an integer >= 0" in capsys.readouterr().err
     assert main([*argv, "--eval-episodes", "0", "--eval-freq", "4"]) == 2
     assert "--eval-freq evaluates during training: it needs --eval-episodes >= 1" in capsys.readouterr().err
+
+
+def test_named_settings_are_the_envs_defaults_and_put_a_task_in_a_condition():
+    from robot_envs.settings import CAMERAS, CONDITIONS, episode_for, episode_with_moves, task_episode
+
+    assert CupHandoverEnvConfig().episode == task_episode("v0") and CupHandoverVelocityEnvConfig().episode == task_episode(
+        "v1"
+    )
+    oblique = episode_for("v1", "oblique")
+    assert oblique.scene.camera == CAMERAS["oblique"] and oblique.perceive_every == task_episode("v1").perceive_every
+    assert episode_for("v0", "red-cup").scene.cup == CONDITIONS["red-cup"].cup
+    assert episode_with_moves(3, "fixed").scene.hand.n_moves == 3 and not episode_with_moves(3, "fixed").orient_to_cup
+    for bad, message in [(("v2", "right"), "unknown task 'v2'"), (("v1", "upside-down"), "unknown condition")]:
+        with pytest.raises(ValueError, match=message):
+            episode_for(*bad)
+    with pytest.raises(ValueError, match="unknown grasp"):
+        episode_with_moves(1, "sideways")

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.handover_eval import SCRIPTED, episode_for, main, report, summarise
+from benchmarks.handover_eval import SCRIPTED, main, report, summarise
 from robot_envs.gym_env import CupHandoverEnvConfig
+from robot_envs.settings import episode_for
 
 
 def _row(controller: str, behaviour: str, condition: str, seed: int, outcome: str = "success", grasp: float = 10.0) -> dict:

@@ -1,0 +1,118 @@
+"""The named episode settings: what a ``CupHandover-v0`` or ``-v1`` episode is, and the evaluation conditions.
+
+One place for the settings that were layered over four (the controller's defaults, the episode's, the gym envs'
+and the benchmarks'): the gym envs take their default episodes from here, and the benchmarks their conditions.
+
+- :func:`v0_episode`: ``robot_envs/CupHandover-v0`` (the discrete servo flags), as it was published: one move of the
+  hand, a 60 s limit, perception every 4 ticks, the fixed side grasp, tilts within +-20 degrees, robosuite's
+  controllers on every physics substep and the full frame after every miss.
+- :func:`v1_episode`: ``robot_envs/CupHandover-v1`` (the gripper's velocity): the episode's defaults (the gripper
+  oriented to the perceived cup, tilts within +-35 degrees), one move of the hand, a 60 s limit, perception every
+  2 ticks.
+- Both end successfully once the operator has let go and the robot holds the cup (the carry after it has no
+  decision in it). The scripted episode (:class:`~robot_envs.episode.EpisodeConfig`'s own defaults) carries the cup
+  to the target and places it; its handover state machine is :func:`~robot_envs.episode.handover_defaults`.
+- :data:`CONDITIONS`: the scenes of the evaluations (Table II's pose accuracy, the handover evaluation): the
+  cameras ``right`` (the default), ``left`` and ``oblique``, red and blue cups, look-alike objects in view.
+  :func:`episode_for` puts a task's episode in one of them; :func:`episode_with_moves` is the scripted
+  episode with a given number of the hand's moves (the operator-behaviour benchmark).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from robot_envs.episode import EpisodeConfig
+from robot_envs.scene import LEFT_CAMERA, CameraConfig, CupConfig, HandConfig, SceneConfig, look_alikes
+
+#: The tasks by name: the gym envs' default episodes
+TASKS = ("v0", "v1")
+#: The cup colours of the conditions (0..1 per channel)
+RED, BLUE = (0.75, 0.08, 0.06, 1.0), (0.10, 0.20, 0.80, 1.0)
+#: The camera conditions, by name
+CAMERAS: dict[str, CameraConfig] = {
+    "right": CameraConfig(),
+    "left": LEFT_CAMERA,
+    # in front of the operator, above and to the right, looking down: Eq. (1)'s side-on view no longer holds
+    "oblique": CameraConfig(position=(1.0, -0.7, 1.5), look_at=(0.05, 0.0, 1.16)),
+}
+#: Every condition: its scene (camera, cup, objects in view)
+CONDITIONS: dict[str, SceneConfig] = {
+    **{name: SceneConfig(camera=camera) for name, camera in CAMERAS.items()},
+    "red-cup": SceneConfig(cup=CupConfig(rgba=RED)),
+    "blue-cup": SceneConfig(cup=CupConfig(rgba=BLUE)),
+    "look-alikes": SceneConfig(distractors=look_alikes()),
+    "red-look-alikes": SceneConfig(cup=CupConfig(rgba=RED), distractors=look_alikes(RED)),
+}
+#: The grasps of :func:`episode_with_moves`
+GRASPS = ("oriented", "fixed")
+
+
+def v0_episode() -> EpisodeConfig:
+    """``robot_envs/CupHandover-v0``'s episode (see the module's docstring)."""
+    scene = SceneConfig(horizon=1200, control_every=1, hand=HandConfig(n_moves=1, tilt_range_deg=(-20.0, 20.0)))
+    return EpisodeConfig(scene=scene, perceive_every=4, end_at="handover", orient_to_cup=False, window_while_hidden=False)
+
+
+def v1_episode() -> EpisodeConfig:
+    """``robot_envs/CupHandover-v1``'s episode (see the module's docstring)."""
+    return EpisodeConfig(scene=SceneConfig(horizon=1200, hand=HandConfig(n_moves=1)), perceive_every=2, end_at="handover")
+
+
+def task_episode(task: str) -> EpisodeConfig:
+    """
+    A task's default episode.
+
+    :param task: One of :data:`TASKS`
+    """
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; accepted: {', '.join(TASKS)}")
+    return v1_episode() if task == "v1" else v0_episode()
+
+
+def episode_for(task: str, condition: str) -> EpisodeConfig:
+    """
+    A task's default episode with a condition's camera, cup and objects in view.
+
+    :param task: One of :data:`TASKS`
+    :param condition: A name of :data:`CONDITIONS`
+    """
+    base = task_episode(task)
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown condition {condition!r}; accepted: {', '.join(CONDITIONS)}")
+    cond = CONDITIONS[condition]
+    return replace(base, scene=replace(base.scene, camera=cond.camera, cup=cond.cup, distractors=cond.distractors))
+
+
+def episode_with_moves(
+    moves: int, grasp: str = "oriented", tilt_range_deg: tuple[float, float] | None = None
+) -> EpisodeConfig:
+    """
+    The scripted episode's defaults with ``moves`` moves of the hand.
+
+    :param moves: Straight moves of the hand's path before the offer
+    :param grasp: ``"oriented"`` (the gripper orients to the perceived cup, the default) or ``"fixed"`` (the fixed
+        side grasp along world +x)
+    :param tilt_range_deg: The cup's tilt range (degrees); ``None`` for the episode's default
+    """
+    if grasp not in GRASPS:
+        raise ValueError(f"unknown grasp {grasp!r}; accepted: {', '.join(GRASPS)}")
+    default = EpisodeConfig()
+    tilt = default.scene.hand.tilt_range_deg if tilt_range_deg is None else (tilt_range_deg[0], tilt_range_deg[1])
+    hand = replace(default.scene.hand, n_moves=moves, tilt_range_deg=tilt)
+    return EpisodeConfig(scene=SceneConfig(horizon=default.scene.horizon, hand=hand), orient_to_cup=grasp == "oriented")
+
+
+__all__ = [
+    "BLUE",
+    "CAMERAS",
+    "CONDITIONS",
+    "GRASPS",
+    "RED",
+    "TASKS",
+    "episode_for",
+    "episode_with_moves",
+    "task_episode",
+    "v0_episode",
+    "v1_episode",
+]
