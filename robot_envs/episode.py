@@ -28,12 +28,13 @@ Each control tick (``dt = 1 / control_freq``):
    The carry aims below the cup's standing height on the target; the gripper opens when the wrist feels the
    touch-down (``HandoverConfig.place_force``). The two finger pads hold the cup like a hinge about their closing
    axis, so a tilted cup touches down rim first and swings upright on the table;
-4. the operator: the hand follows its random path; once it has ended and the gripper is at the cup, the operator
-   pushes the cup into the gripper (first contact, force rising); when the fingers have closed on it they hold
-   still and let go after a delay, then withdraw. How long they hold, and what else they do, is the operator's
-   behaviour (:data:`OPERATOR_BEHAVIOURS`, ``OperatorConfig.behaviour``): let go on cue (after 0.3-1.2 s), hold
-   for 5 s or 15 s, never let go, pull the cup back once after the grip (and hand it over when the robot comes
-   again), or move the cup once more while the gripper approaches.
+4. the operator (:class:`~robot_envs.operator.ScriptedOperator`): the hand follows its random path; once it has
+   ended and the gripper is at the cup, the operator pushes the cup into the gripper (first contact, force
+   rising); when the fingers have closed on it they hold still and let go after a delay, then withdraw. How long
+   they hold, and what else they do, is the operator's behaviour (:data:`OPERATOR_BEHAVIOURS`,
+   ``OperatorConfig.behaviour``): let go on cue (after 0.3-1.2 s), hold for 5 s or 15 s, never let go, pull the
+   cup back once after the grip (and hand it over when the robot comes again), or move the cup once more while
+   the gripper approaches.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Literal, get_args
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -50,6 +51,13 @@ from scipy.spatial.transform import Rotation
 from robot_envs.control.grasp import approach_direction, grasp_frame, servo_frame
 from robot_envs.control.handover import GripperCommand, HandoverConfig, HandoverController, Phase
 from robot_envs.control.servo import ServoConfig
+from robot_envs.operator import (
+    OPERATOR_BEHAVIOURS,
+    OperatorBehaviour,
+    OperatorConfig,
+    ScriptedOperator,
+    check_behaviour,
+)
 from robot_envs.perception.detector import detector_for_colour
 from robot_envs.perception.geometry import FloatArray, ToolOffset, rot_y, tracking_point
 from robot_envs.perception.pipeline import CupPose
@@ -58,92 +66,6 @@ from robot_envs.validation import check_field_types, check_int, check_non_negati
 
 #: The phases after the fingers have closed on the cup: the perception pipeline is no longer needed
 _HOLDING = (Phase.GRIP, Phase.IMPEDANCE, Phase.CARRY, Phase.PLACE, Phase.DONE)
-
-
-#: What the simulated operator does once the robot has the cup in its fingers (or while it approaches)
-OperatorBehaviour = Literal["on_cue", "hold_5s", "hold_15s", "never", "pull_back", "move_again"]
-#: The accepted values of ``OperatorConfig.behaviour``:
-#:
-#: - ``"on_cue"``: lets go after ``release_delay`` (0.3-1.2 s), before the paper's 2 s let-go wait has passed
-#: - ``"hold_5s"``, ``"hold_15s"``: keeps holding for 5 s or 15 s, then lets go
-#: - ``"never"``: never lets go
-#: - ``"pull_back"``: after the grip, pulls the cup back along the approach, away from the robot (once); when the
-#:   robot has let go of it and comes again, hands it over on cue
-#: - ``"move_again"``: while the gripper approaches, moves the cup once more to a new spot, then hands it over on cue
-OPERATOR_BEHAVIOURS: tuple[str, ...] = get_args(OperatorBehaviour)
-_HOLD_S = {"hold_5s": 5.0, "hold_15s": 15.0, "never": math.inf}
-
-
-def check_behaviour(behaviour: object) -> str:
-    """
-    :param behaviour: An operator behaviour's name
-    :return: The name, if it is one of :data:`OPERATOR_BEHAVIOURS`; otherwise a ``ValueError`` lists them
-    """
-    if not isinstance(behaviour, str) or behaviour not in OPERATOR_BEHAVIOURS:
-        raise ValueError(f"unknown operator behaviour {behaviour!r}; accepted: {', '.join(OPERATOR_BEHAVIOURS)}")
-    return behaviour
-
-
-@dataclass(frozen=True)
-class OperatorConfig:
-    """
-    The operator's part of the handover, after the hand's random path (``HandConfig``).
-
-    :param behaviour: What the operator does, one of :data:`OPERATOR_BEHAVIOURS` (default ``"on_cue"``)
-
-    :param offer_distance: The operator starts pushing the cup into the gripper once the grip site is within this
-        distance of the cup's centre (m) and the hand's path has ended
-    :param offer_speed: Speed of that push into the fingers, against the gripper's approach (m/s)
-    :param offer_depth: How far the operator pushes at most (m)
-    :param release_delay: (min, max) of the uniform delay between the fingers closing on the cup and the operator
-        letting go (s) when the operator lets go on cue; below the controller's 2 s let-go wait
-    :param pull_delay: ``"pull_back"``: (min, max) of the uniform delay between the fingers closing and the pull (s)
-    :param pull_distance: ``"pull_back"``: how far the hand pulls the cup back along the approach (m)
-    :param pull_speed: ``"pull_back"``: speed of that pull (m/s)
-    :param move_again_distance: ``"move_again"``: the hand moves the cup again once the grip site comes within this
-        distance of it (m), after the hand's path has ended and before the offer
-    :param move_again_shift: ``"move_again"``: the move's largest displacement per world axis (m): uniform in
-        [0, x] away from the robot and in [-y, y], [-z, z]
-    :param move_again_speed: ``"move_again"``: speed of that move (m/s)
-    """
-
-    behaviour: OperatorBehaviour = "on_cue"
-    offer_distance: float = 0.03
-    offer_speed: float = 0.01
-    offer_depth: float = 0.04
-    release_delay: tuple[float, float] = (0.3, 1.2)
-    pull_delay: tuple[float, float] = (0.5, 1.0)
-    pull_distance: float = 0.08
-    pull_speed: float = 0.04
-    move_again_distance: float = 0.08
-    move_again_shift: tuple[float, float, float] = (0.03, 0.06, 0.04)
-    move_again_speed: float = 0.04
-
-    def __post_init__(self) -> None:
-        check_field_types(self)
-        check_behaviour(self.behaviour)
-        for name in ("offer_distance", "offer_speed", "offer_depth", "pull_distance", "pull_speed"):
-            check_positive(name, getattr(self, name))
-        for name in ("move_again_distance", "move_again_speed"):
-            check_positive(name, getattr(self, name))
-        for name in ("release_delay", "pull_delay"):
-            lo, hi = getattr(self, name)
-            if not (0 <= lo <= hi):
-                raise ValueError(f"{name} must be (min, max) seconds with 0 <= min <= max, got {(lo, hi)}")
-        if len(self.move_again_shift) != 3 or min(self.move_again_shift) < 0:
-            raise ValueError(f"move_again_shift must be three distances >= 0 (m), got {self.move_again_shift}")
-
-    def hold_time(self, rng: np.random.Generator, behaviour: str | None = None) -> float:
-        """
-        How long the operator holds the cup after the fingers closed on it before letting go (s; ``inf``: never).
-
-        :param rng: Draws the on-cue delay
-        :param behaviour: The behaviour; ``None`` for ``self.behaviour``
-        """
-        name = check_behaviour(self.behaviour if behaviour is None else behaviour)
-        if name in _HOLD_S:
-            return _HOLD_S[name]
-        return float(rng.uniform(*self.release_delay))
 
 
 def handover_defaults() -> HandoverConfig:
@@ -311,14 +233,6 @@ class Outcome(str, Enum):
     TIMEOUT = "timeout"  # the time limit (a truncation)
 
 
-class _Operator(str, Enum):
-    PATH = "path"
-    OFFER = "offer"
-    HOLD = "hold"
-    PULL = "pull"  # pulling the cup back (``"pull_back"``)
-    RELEASED = "released"
-
-
 @dataclass(frozen=True)
 class Tick:
     """
@@ -378,6 +292,7 @@ class HandoverEpisode:
         self._robot_bodies = self._robot_body_ids()
         self.ticks: list[Tick] = []
         self.behaviour: str = self.config.operator.behaviour
+        self.operator = ScriptedOperator(self.config.operator, self.config.servo.approach_axis)
         self._init_state()
 
     # ------------------------------------------------------------------ episode
@@ -430,11 +345,7 @@ class HandoverEpisode:
         self._found = False
         self._hidden = False  # the last pass missed the cup and kept its estimate (the gripper hides it)
         self._cup_offset: FloatArray | None = None  # estimated cup centre minus grip site when the fingers closed
-        self._operator = _Operator.PATH
-        self._release_at = math.inf
-        self._pull_at = math.inf
-        self.move_again_t: float | None = None  # when the operator moved the cup again during the approach
-        self.pull_t: float | None = None  # when the operator began pulling the cup back
+        self.operator.reset(self.behaviour)
         self.hand_back_t: float | None = None  # when the controller opened the gripper for it (HAND_BACK)
         self._finger = -1.0
         self.time_to_grasp: float | None = None
@@ -447,6 +358,16 @@ class HandoverEpisode:
         if not hasattr(self, "_rest_rot"):
             self._rest_rot = self.scene.eef_rotation
         return self._rest_rot
+
+    @property
+    def move_again_t(self) -> float | None:
+        """When the operator moved the cup again during the approach (s), if they did."""
+        return self.operator.move_again_t
+
+    @property
+    def pull_t(self) -> float | None:
+        """When the operator began pulling the cup back (s), if they did."""
+        return self.operator.pull_t
 
     @property
     def done(self) -> bool:
@@ -680,53 +601,7 @@ class HandoverEpisode:
         return np.asarray(Rotation.from_rotvec(cross / s * math.atan2(s, c)).as_matrix(), dtype=np.float64)
 
     def _operate(self) -> None:
-        # the scripted operator: path, push the cup into the gripper, hold, let go (or not) as the behaviour says
-        cfg = self.config.operator
-        scene = self.scene
-        ax = self.config.servo.approach_axis
-        if self._operator is _Operator.PATH:
-            ended = scene.hand.clock >= scene.hand.end_time
-            gap = float(np.linalg.norm(scene.eef_position - scene.cup_position))
-            if scene.cup_grasped:
-                self._hold()
-            elif self.behaviour == "move_again" and self.move_again_t is None and ended and gap <= cfg.move_again_distance:
-                # the gripper is on its way: the operator moves the cup once more (away from the robot or sideways)
-                self.move_again_t = self.t
-                span = np.asarray(cfg.move_again_shift)
-                shift = self.rng.uniform(-span, span)
-                shift[ax] = abs(shift[ax])  # never toward the gripper
-                scene.hand.move_to(scene.hand.position() + shift, cfg.move_again_speed)
-            elif ended and gap <= cfg.offer_distance:
-                push = -cfg.offer_depth * self._servo_frame[:, ax]  # into the fingers, against the gripper's approach
-                scene.hand.move_to(scene.hand.position() + push, cfg.offer_speed)
-                self._operator = _Operator.OFFER
-        elif self._operator is _Operator.OFFER:
-            if scene.cup_grasped:
-                self._hold()
-        elif self._operator is _Operator.HOLD:
-            if self.t >= self._pull_at:
-                pull = np.zeros(3)
-                pull[ax] = cfg.pull_distance  # away from the robot, the cup in the gripper
-                scene.hand.move_to(scene.hand.position() + pull, cfg.pull_speed)
-                self._pull_at = math.inf
-                self.pull_t = self.t
-                self._operator = _Operator.PULL
-            elif self.t >= self._release_at:
-                scene.release()
-                self._operator = _Operator.RELEASED
-        elif self._operator is _Operator.PULL and scene.hand.clock >= scene.hand.end_time:
-            self._operator = _Operator.PATH  # holds the cup where the pull ended; offers it when the robot comes
-
-    def _hold(self) -> None:
-        # the fingers have closed on the cup: hold still, then pull back (once) or let go after the behaviour's wait
-        cfg = self.config.operator
-        self.scene.hand.hold()
-        if self.behaviour == "pull_back" and self.pull_t is None:
-            self._pull_at = self.t + float(self.rng.uniform(*cfg.pull_delay))
-            self._release_at = math.inf
-        else:
-            self._release_at = self.t + cfg.hold_time(self.rng, self.behaviour)
-        self._operator = _Operator.HOLD
+        self.operator.step(self.t, self.scene, self.rng, self._servo_frame)
 
     def _drive(self, setpoint: FloatArray, finger: float) -> None:
         scene = self.scene
