@@ -1,5 +1,5 @@
-"""One handover episode in the scene: perception, the stepped servo and the handover state machine driving the arm,
-and the operator's scripted hand.
+"""One handover episode in the scene: the cup tracker, the stepped servo and the handover state machine driving the
+arm, and the operator's scripted hand; the episode drives the arm and judges the outcome.
 
 Paper: Sec. III-A (Eq. 6-8, Table I: the stepped servo) and Sec. IV, Fig. 9-10 (first contact, the 3 N grip,
 Fz-zeroing impedance control, 2 s of zero force means the operator let go, transfer at 2 cm/s).
@@ -12,7 +12,8 @@ component of the wrist force.
 
 Each control tick (``dt = 1 / control_freq``):
 
-1. perception (every ``perceive_every`` ticks before the grip): the cup's centre and axis from the camera
+1. perception (every ``perceive_every`` ticks before the grip, :class:`~robot_envs.tracker.CupTracker`): the
+   cup's centre and axis from the camera
    (Eq. 1-3). The gripper orients to the cup (``orient_to_cup``): it approaches perpendicular to the perceived
    axis, on the perpendicular nearest world +x (the side grasp), its fingers closing on the cup's sides
    (:func:`~robot_envs.control.grasp.grasp_frame`, Eq. 4), and the servo's axes turn with it (the approach axis
@@ -39,16 +40,13 @@ Each control tick (``dt = 1 / control_freq``):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Literal
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from robot_envs.control.grasp import approach_direction, grasp_frame, servo_frame
 from robot_envs.control.handover import GripperCommand, HandoverConfig, HandoverController, Phase
 from robot_envs.control.servo import ServoConfig
 from robot_envs.operator import (
@@ -59,9 +57,9 @@ from robot_envs.operator import (
     check_behaviour,
 )
 from robot_envs.perception.detector import detector_for_colour
-from robot_envs.perception.geometry import FloatArray, ToolOffset, rot_y, tracking_point
-from robot_envs.perception.pipeline import CupPose
+from robot_envs.perception.geometry import FloatArray
 from robot_envs.scene import CupHandoverScene, HandConfig, SceneConfig, rotation_vector
+from robot_envs.tracker import CupTracker
 from robot_envs.validation import check_field_types, check_int, check_non_negative, check_positive
 
 #: The phases after the fingers have closed on the cup: the perception pipeline is no longer needed
@@ -293,6 +291,7 @@ class HandoverEpisode:
         self.ticks: list[Tick] = []
         self.behaviour: str = self.config.operator.behaviour
         self.operator = ScriptedOperator(self.config.operator, self.config.servo.approach_axis)
+        self.tracker = CupTracker(self.config, self.controller)
         self._init_state()
 
     # ------------------------------------------------------------------ episode
@@ -322,28 +321,8 @@ class HandoverEpisode:
         self.ticks = []
         self.outcome = Outcome.RUNNING
         self.outcome_reason = ""
-        self._side = rot_y(-math.pi / 2) @ self._initial_rotation()  # approach (grip-site Z) along world +x
-        self._ori = self._side.copy()
-        forward = np.zeros(3)
-        forward[self.config.servo.approach_axis] = 1.0
-        self._forward = forward  # the side grasp's approach: world +x
-        # the servo frame turns about the middle of the cup's region: about the world's origin, a metre away, turning
-        # it would move a still cup's servo coordinates by centimetres per degree, and the servo would pause for the "move"
-        hand = self.config.scene.hand
-        self._frame_origin = 0.5 * (
-            np.asarray(hand.region_low, dtype=np.float64) + np.asarray(hand.region_high, dtype=np.float64)
-        )
-        # the fixed side grasp's frame for Eq. 5: Z exactly along the approach
-        self._fixed_grasp = grasp_frame(forward, np.array([0.0, 0.0, 1.0]), self._side[:, 0])
         self._setpoint = self.scene.eef_position
-        self._estimate: FloatArray | None = None
-        self._regain_from: tuple[FloatArray, float] | None = None  # after a hand-back: where and when last seen
-        self._centre_estimate: FloatArray | None = None  # the cup's centre behind the tracking point
-        self._rotation_estimate: FloatArray | None = None
-        self._axis: FloatArray | None = None  # running estimate of the cup's axis (world, pointing up)
-        self._servo_frame = np.eye(3)
-        self._found = False
-        self._hidden = False  # the last pass missed the cup and kept its estimate (the gripper hides it)
+        self.tracker.reset(self._initial_rotation())
         self._cup_offset: FloatArray | None = None  # estimated cup centre minus grip site when the fingers closed
         self.operator.reset(self.behaviour)
         self.hand_back_t: float | None = None  # when the controller opened the gripper for it (HAND_BACK)
@@ -351,13 +330,17 @@ class HandoverEpisode:
         self.time_to_grasp: float | None = None
         self.peak_force = 0.0
         self.hand_contact = False
-        self.n_perceived = 0
 
     def _initial_rotation(self) -> FloatArray:
         # the arm's rest orientation (gripper pointing down) is the same at every reset without joint noise
         if not hasattr(self, "_rest_rot"):
             self._rest_rot = self.scene.eef_rotation
         return self._rest_rot
+
+    @property
+    def n_perceived(self) -> int:
+        """Passes of the camera pipeline in this episode."""
+        return self.tracker.n_perceived
 
     @property
     def move_again_t(self) -> float | None:
@@ -381,7 +364,7 @@ class HandoverEpisode:
     @property
     def estimate(self) -> FloatArray | None:
         """The servo's current object position (m), or ``None``."""
-        return None if self._estimate is None else self._estimate.copy()
+        return None if self.tracker.estimate is None else self.tracker.estimate.copy()
 
     @property
     def setpoint(self) -> FloatArray:
@@ -391,22 +374,22 @@ class HandoverEpisode:
     @property
     def grasp_orientation(self) -> FloatArray:
         """The orientation the gripper is driven to (columns: the grip site's axes in the world)."""
-        return self._ori.copy()
+        return self.tracker.ori.copy()
 
     @property
     def servo_frame(self) -> FloatArray:
         """The servo's axes in the world (columns: x, y, z; the approach is x): what an agent's flags move along."""
-        return self._servo_frame.copy()
+        return self.tracker.servo_frame.copy()
 
     @property
     def cup_axis_estimate(self) -> FloatArray | None:
         """The running estimate of the cup's axis (unit, world, upward), or ``None`` before the first detection."""
-        return None if self._axis is None else self._axis.copy()
+        return None if self.tracker.axis is None else self.tracker.axis.copy()
 
     @property
     def found(self) -> bool:
         """Whether the current estimate comes from a detection (fresh or kept at the grasp)."""
-        return self._found
+        return self.tracker.found
 
     def tick(self, flags: np.ndarray | tuple[int, int, int] | None = None, displacement: np.ndarray | None = None) -> Tick:
         """
@@ -431,7 +414,7 @@ class HandoverEpisode:
         # with a steady sag of 1-2 cm under gravity: integrating the displacements takes that error out
         out = ctl.step(
             self.t,
-            self._estimate,
+            self.tracker.estimate,
             scene.eef_position,
             raw,
             gripper_closed=None,
@@ -446,7 +429,7 @@ class HandoverEpisode:
         if out.transitioned:
             self._on_transition(out.phase)
         if ctl.phase in (Phase.CARRY, Phase.PLACE, Phase.DONE):
-            self._turn_level(cfg.carry_turn_rate * cfg.servo.dt)
+            self.tracker.turn_level(cfg.carry_turn_rate * cfg.servo.dt)
         self._operate()
         self._drive(self._setpoint, self._finger)
         self.t = round(self.t + cfg.servo.dt, 9)
@@ -458,14 +441,14 @@ class HandoverEpisode:
         if self._touches_hand():
             self.hand_contact = True
         self._judge()
-        est = np.full(3, np.nan) if self._estimate is None else self._estimate.copy()
+        est = np.full(3, np.nan) if self.tracker.estimate is None else self.tracker.estimate.copy()
         record = Tick(
             t=self.t,
             phase=ctl.phase,
             gripper_pos=scene.eef_position,
             setpoint=self._setpoint.copy(),
             estimate=est,
-            found=self._found,
+            found=self.tracker.found,
             cup_pos=scene.cup_position,
             force=force,
             fz=float("nan") if out.fz is None else out.fz,
@@ -488,68 +471,6 @@ class HandoverEpisode:
         self.scene.close()
 
     # ------------------------------------------------------------------ parts of a tick
-    def _perceive(self) -> None:
-        cfg = self.config
-        renderer = self.scene.rgbd_renderer
-        window = renderer.roi
-        # while the gripper hides the cup, look for it in the window where it was last seen
-        hidden = self._hidden and cfg.window_while_hidden
-        pose = self.scene.perceive(full_frame_fallback=not hidden)
-        self.n_perceived += 1
-        grip = self.scene.eef_position
-        detected = pose if isinstance(pose, CupPose) and bool(np.all(np.isfinite(pose.position))) else None
-        centre = None if detected is None else np.asarray(detected.position, dtype=np.float64)
-        # validation gate: the cup moves a few cm/s; a detection that jumps further is something else (a dark
-        # part of the robot next to a cup the fingers hide). After a hand-back, around where it was last seen
-        reference, gate = self._estimate, cfg.jump_gate
-        if reference is None and self._regain_from is not None and cfg.regain_gate_speed is not None:
-            reference, since = self._regain_from
-            gate = cfg.jump_gate + cfg.regain_gate_speed * (self.t - since)
-        if centre is not None and reference is not None:
-            jump = float(np.linalg.norm(self._tracking_point(centre) - reference))
-            if not jump <= gate:
-                detected = centre = None
-        if detected is None:
-            near = self._estimate is not None and float(np.linalg.norm(self._estimate - grip)) <= cfg.keep_estimate_radius
-            if not near:  # too far to be the gripper hiding it: hold still (the controller's "not found")
-                self._estimate = None
-                self._found = False
-                self._hidden = False
-            else:
-                self._hidden = True
-                if window is not None and cfg.window_while_hidden:
-                    renderer.roi = window
-            return
-        assert centre is not None
-        self._rotation_estimate = np.asarray(detected.rotation, dtype=np.float64)
-        if cfg.orient_to_cup:
-            self._update_grasp(self._rotation_estimate[:, 1])
-        self._centre_estimate = centre
-        self._estimate = self._tracking_point(centre)
-        self._regain_from = None
-        self._found = True
-        self._hidden = False
-
-    def _update_grasp(self, axis: FloatArray) -> None:
-        # the running axis estimate (pointing up, so that the axis' sign does not flip the average), the grasp
-        # orientation perpendicular to it (Eq. 4: the gripper frame takes the grasp frame), the servo's axes with it
-        cfg = self.config
-        up = axis / np.linalg.norm(axis) * (1.0 if axis[2] >= 0.0 else -1.0)
-        if self._axis is None:
-            self._axis = up
-        else:
-            mixed = (1.0 - cfg.axis_gain) * self._axis + cfg.axis_gain * up
-            self._axis = mixed / np.linalg.norm(mixed)
-        approach = approach_direction(self._axis, self._forward, cfg.max_approach_tilt_deg)
-        self._ori = grasp_frame(approach, self._axis, self._side[:, 0])
-        self._servo_frame = servo_frame(self._ori, cfg.servo.approach_axis)
-        self.controller.set_frame(self._servo_frame, self._frame_origin)
-
-    def _tracking_point(self, centre: FloatArray) -> FloatArray:
-        # Eq. 5 with the grip site as the gripper frame: D lies grasp_depth past the cup's centre along the approach
-        tool = ToolOffset(flange_to_gripper=0.0, gripper_to_object=-self.config.grasp_depth)
-        return tracking_point(centre, self._ori if self.config.orient_to_cup else self._fixed_grasp, tool)[0]
-
     def _on_transition(self, phase: Phase) -> None:
         cfg = self.config
         if phase is Phase.GRIP and self.time_to_grasp is None:
@@ -559,56 +480,29 @@ class HandoverEpisode:
                 self.hand_back_t = self.t
             # the cup leaves with the operator: look for it afresh (near where it was), and measure its offset at
             # the next grip
-            if self._estimate is not None:
-                self._regain_from = (self._estimate.copy(), self.t)
-            self._estimate = None
-            self._found = False
-            self._hidden = False
+            self.tracker.forget(self.t)
             self._cup_offset = None
         if phase is Phase.IMPEDANCE and self._cup_offset is None:  # from GRIP, not back from a held carry
             # carry target: the cup's centre below the target spot's standing height; the grip site keeps its offset
-            assert self._centre_estimate is not None
-            self._cup_offset = self._centre_estimate - self.scene.eef_position
+            assert self.tracker.centre_estimate is not None
+            self._cup_offset = self.tracker.centre_estimate - self.scene.eef_position
             # the cup swings about the pads' line; standing upright, its centre is the offset turned upright
-            upright_offset = self._upright_rotation() @ self._cup_offset
+            upright_offset = self.tracker.upright_rotation() @ self._cup_offset
             goal = self.scene.target_position - np.array([0.0, 0.0, cfg.place_depth])
             self.controller.target = goal - upright_offset
 
-    def _turn_level(self, max_angle: float) -> None:
-        # turn the commanded orientation toward the level side grasp by at most max_angle (rad)
-        rel = rotation_vector(self._side @ self._ori.T)
-        angle = float(np.linalg.norm(rel))
-        if angle <= max_angle:
-            self._ori = self._side.copy()
-        else:
-            step = Rotation.from_rotvec(rel * (max_angle / angle)).as_matrix()
-            self._ori = np.asarray(step, dtype=np.float64) @ self._ori
-
-    def _upright_rotation(self) -> FloatArray:
-        # the smallest rotation that turns the estimated cup axis (object Y; the running estimate if the gripper
-        # oriented to it, which is the turn the carry makes) onto world +z
-        if self._axis is not None:
-            axis = self._axis
-        elif self._rotation_estimate is None:
-            return np.eye(3)
-        else:
-            axis = self._rotation_estimate[:, 1] / np.linalg.norm(self._rotation_estimate[:, 1])
-        up = np.array([0.0, 0.0, 1.0])
-        cross = np.cross(axis, up)
-        s, c = float(np.linalg.norm(cross)), float(axis @ up)
-        if s < 1e-9:
-            return np.eye(3)
-        return np.asarray(Rotation.from_rotvec(cross / s * math.atan2(s, c)).as_matrix(), dtype=np.float64)
+    def _perceive(self) -> None:
+        self.tracker.perceive(self.t, self.scene)
 
     def _operate(self) -> None:
-        self.operator.step(self.t, self.scene, self.rng, self._servo_frame)
+        self.operator.step(self.t, self.scene, self.rng, self.tracker.servo_frame)
 
     def _drive(self, setpoint: FloatArray, finger: float) -> None:
         scene = self.scene
         action = np.zeros(scene.action_dim)
         # OSC_POSE deltas (base axes = world axes here), scaled to 5 cm and 0.5 rad per step
         action[:3] = np.clip((setpoint - scene.eef_position) / 0.05, -1.0, 1.0)
-        action[3:6] = np.clip(rotation_vector(self._ori @ scene.eef_rotation.T) / 0.5, -1.0, 1.0)
+        action[3:6] = np.clip(rotation_vector(self.tracker.ori @ scene.eef_rotation.T) / 0.5, -1.0, 1.0)
         action[6] = finger
         scene.step(action)
 
