@@ -18,7 +18,10 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_noisy_a3c.common.saved_by import SAVED_BY_KEY, check_saved_by, class_name
 from sb3_noisy_a3c.common.validation import check_choice
-from sb3_noisy_a3c.parallel.common import LR_SCALINGS, lr_factor
+from sb3_noisy_a3c.noisy.layers import NoiseConfig
+from sb3_noisy_a3c.parallel import check_parallel_options, prepare_learners
+from sb3_noisy_a3c.parallel.common import LR_SCALINGS, lr_factor, pickle_env
+from sb3_noisy_a3c.parallel.split import WORKER_ENVS, split_plan
 from sb3_noisy_a3c.policies import NoiseDraw, NoisyActorCriticPolicy
 
 NOISE_RESAMPLE: tuple[str, ...] = ("rollout", "step")
@@ -52,6 +55,10 @@ class NoisyAlgorithmMixin:
     noise_resample: str
     lr_scaling: str
     lr_schedule: Any
+    n_workers: int
+    update: str
+    worker_threads: int | None
+    worker_envs: str
     _current_progress_remaining: float
     rollout_buffer: RolloutBuffer
     device: th.device
@@ -59,6 +66,62 @@ class NoisyAlgorithmMixin:
     learns_on_step_noise: ClassVar[bool] = False
     #: With ``noise_resample="step"``: the rollout's noise draws and the draw of each (step, env)
     _step_noise: tuple[list[NoiseDraw], np.ndarray] | None = None
+
+    def _init_noisy_options(
+        self,
+        env: Any,
+        policy_kwargs: dict[str, Any],
+        noise_resample: str,
+        n_workers: int,
+        update: str,
+        worker_threads: int | None,
+        worker_envs: str,
+        lr_scaling: str,
+        update_modes: tuple[str, ...] | None = None,
+    ) -> None:
+        """
+        The checks and settings the noisy algorithms share, before SB3's constructor runs: the noise settings of
+        ``policy_kwargs`` (a ``ValueError`` names the accepted values), the noise's resampling, the parallel
+        learners, the learning-rate scaling and the action space.
+
+        :param env: The environment (its action space is checked)
+        :param policy_kwargs: The policy's keyword arguments (only the noise settings are read)
+        :param noise_resample: ``"rollout"`` or ``"step"``
+        :param n_workers: Learners
+        :param update: How the learners combine their gradients
+        :param worker_threads: Torch threads per learner, or None
+        :param worker_envs: ``"copy"`` or ``"split"``
+        :param lr_scaling: How the averaged learners' learning rate follows the global batch
+        :param update_modes: The update modes the algorithm supports (None: every mode)
+        """
+        NoiseConfig(**{k: v for k, v in policy_kwargs.items() if k in NoiseConfig.__dataclass_fields__})
+        self._init_noise_options(noise_resample)
+        if update_modes is None:
+            check_parallel_options(n_workers, update, worker_threads)
+        else:
+            check_parallel_options(n_workers, update, worker_threads, update_modes)
+        self.n_workers, self.update, self.worker_threads = n_workers, update, worker_threads
+        check_choice("worker_envs", worker_envs, WORKER_ENVS)
+        self.worker_envs = worker_envs
+        self._init_lr_scaling(lr_scaling)
+        self._parallel: Any = None  # the running parallel mechanism, if any (never saved)
+        #: After parallel training: the weights checksum of every replica, by rank (all equal)
+        self.replica_checksums: list[str] = []
+        self._check_action_space(env)
+
+    def _check_learners_can_start(self, policy: str | type[BasePolicy]) -> None:
+        """
+        After SB3's constructor: the policy fits the observation space, and with several learners the env reaches
+        them and ``worker_envs`` can split it; then the learners' start-up is prepared.
+
+        :param policy: The policy as given
+        """
+        self._check_policy_for_space(policy)
+        env = getattr(self, "env", None)
+        if self.n_workers > 1 and env is not None:
+            pickle_env(env)  # an env that cannot reach the workers fails here, not in a worker
+            split_plan(self)  # so does an impossible worker_envs="split"
+        prepare_learners(self.n_workers)
 
     def _init_noise_options(self, noise_resample: str) -> None:
         check_choice("noise_resample", noise_resample, NOISE_RESAMPLE)

@@ -24,25 +24,20 @@ from torch.nn import functional as F
 
 from sb3_noisy_a3c.a3c.pipeline import collect_rollouts_pipelined, supports_pipeline
 from sb3_noisy_a3c.common.validation import check_choice, check_int, check_positive, check_probability
-from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.noisy_algorithm import NoisyAlgorithmMixin
 from sb3_noisy_a3c.parallel import (
     LearnArgs,
-    ParallelContext,
     check_parallel_options,
     learn_parallel,
-    prepare_learners,
     wants_parallel,
 )
-from sb3_noisy_a3c.parallel.common import deferred_sigint, pickle_env
-from sb3_noisy_a3c.parallel.split import WORKER_ENVS, split_plan
+from sb3_noisy_a3c.parallel.common import deferred_sigint
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
 
 SelfNoisyA3C = TypeVar("SelfNoisyA3C", bound="NoisyA3C")
 
 ADVANTAGES: tuple[str, ...] = ("gae", "nstep")
 ADVANTAGE_NORMS: tuple[str | bool, ...] = ("running", "batch", False)
-_NOISE_KEYS = tuple(NoiseConfig.__dataclass_fields__)
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -206,21 +201,10 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
             raise ValueError(f"sde_sample_freq must be an int >= -1 (-1: once per rollout), got {sde_sample_freq!r}")
         # a copy: SB3 adds its optimizer to policy_kwargs, which would leak into the caller's dict
         policy_kwargs = dict(policy_kwargs or {})
-        noise_kwargs = {k: v for k, v in policy_kwargs.items() if k in _NOISE_KEYS}
-        NoiseConfig(**noise_kwargs)  # raises a ValueError naming the accepted values
-        self._init_noise_options(noise_resample)
-        check_parallel_options(n_workers, update, worker_threads)
-        self.n_workers = n_workers
-        self.update = update
-        self.worker_threads = worker_threads
-        check_choice("worker_envs", worker_envs, WORKER_ENVS)
-        self.worker_envs = worker_envs
-        self._init_lr_scaling(lr_scaling)
+        self._init_noisy_options(
+            env, policy_kwargs, noise_resample, n_workers, update, worker_threads, worker_envs, lr_scaling
+        )
         self.pipeline = pipeline
-        self._parallel: ParallelContext | None = None  # the running parallel mechanism, if any (never saved)
-        #: After averaged training: the weights checksum of every replica, by rank (all equal)
-        self.replica_checksums: list[str] = []
-        self._check_action_space(env)
         self.advantage = advantage
 
         super().__init__(
@@ -249,16 +233,12 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
             _init_setup_model=False,
         )
         self.normalize_advantage = normalize_advantage  # type: ignore[assignment]  # a mode, not a flag
-        self._check_policy_for_space(policy)
         if n_workers > 1 and update == "async" and self.device.type != "cpu":
             raise ValueError(
                 f"update='async' (Hogwild) needs the model in CPU shared memory, but device is {self.device}; "
                 "use device='cpu', or update='averaged' for GPUs"
             )
-        if n_workers > 1 and self.env is not None:
-            pickle_env(self.env)  # an env that cannot reach the workers fails here, not in a worker
-            split_plan(self)  # so does an impossible worker_envs="split"
-        prepare_learners(n_workers)
+        self._check_learners_can_start(policy)
         if _init_setup_model:
             self._setup_model()
 

@@ -13,19 +13,13 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Rollout
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
-from sb3_noisy_a3c.common.validation import check_choice
-from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.noisy_algorithm import NoisyAlgorithmMixin
 from sb3_noisy_a3c.parallel import (
     LearnArgs,
-    ParallelContext,
     check_parallel_options,
     learn_parallel,
-    prepare_learners,
     wants_parallel,
 )
-from sb3_noisy_a3c.parallel.common import pickle_env
-from sb3_noisy_a3c.parallel.split import WORKER_ENVS, split_plan
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
 
 SelfNoisyPPO = TypeVar("SelfNoisyPPO", bound="NoisyPPO")
@@ -96,27 +90,13 @@ class NoisyPPO(NoisyAlgorithmMixin, PPO):
         **kwargs: Any,
     ) -> None:
         policy_kwargs = kwargs["policy_kwargs"] = dict(kwargs.get("policy_kwargs") or {})  # not the caller's dict
-        NoiseConfig(**{k: v for k, v in policy_kwargs.items() if k in NoiseConfig.__dataclass_fields__})
-        self._init_noise_options(noise_resample)
         _check_ppo_update(update)
-        check_parallel_options(n_workers, update, worker_threads, PPO_UPDATE_MODES)
-        self.n_workers = n_workers
-        self.update = update
-        self.worker_threads = worker_threads
-        check_choice("worker_envs", worker_envs, WORKER_ENVS)
-        self.worker_envs = worker_envs
-        self._init_lr_scaling(lr_scaling)
-        self._parallel: ParallelContext | None = None  # the running parallel mechanism, if any (never saved)
-        #: After parallel training: the weights checksum of every replica, by rank (all equal)
-        self.replica_checksums: list[str] = []
-        self._check_action_space(env)
+        self._init_noisy_options(
+            env, policy_kwargs, noise_resample, n_workers, update, worker_threads, worker_envs, lr_scaling, PPO_UPDATE_MODES
+        )
         setup = kwargs.pop("_init_setup_model", True)
         super().__init__(policy, env, *args, _init_setup_model=False, **kwargs)  # type: ignore[misc]
-        self._check_policy_for_space(policy)
-        if n_workers > 1 and self.env is not None:
-            pickle_env(self.env)  # an env that cannot reach the workers fails here, not in a worker
-            split_plan(self)  # so does an impossible worker_envs="split"
-        prepare_learners(n_workers)
+        self._check_learners_can_start(policy)
         if setup:
             self._setup_model()
 
