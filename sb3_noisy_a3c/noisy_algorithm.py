@@ -20,7 +20,8 @@ from sb3_noisy_a3c.common.saved_by import SAVED_BY_KEY, check_saved_by, class_na
 from sb3_noisy_a3c.common.validation import check_choice
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.parallel import check_parallel_options, prepare_learners
-from sb3_noisy_a3c.parallel.common import LR_SCALINGS, lr_factor, pickle_env
+from sb3_noisy_a3c.parallel.common import LR_SCALINGS, lr_factor
+from sb3_noisy_a3c.parallel.payload import pickle_env
 from sb3_noisy_a3c.parallel.split import WORKER_ENVS, split_plan
 from sb3_noisy_a3c.policies import NoiseDraw, NoisyActorCriticPolicy
 

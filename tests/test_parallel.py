@@ -26,7 +26,8 @@ from torch import nn
 from sb3_noisy_a3c import NoisyA3C
 from sb3_noisy_a3c.parallel import WorkerError
 from sb3_noisy_a3c.parallel.averaged import AveragedContext
-from sb3_noisy_a3c.parallel.common import free_port, learner_context, threads_per_worker, weights_checksum
+from sb3_noisy_a3c.parallel.payload import weights_checksum
+from sb3_noisy_a3c.parallel.processes import free_port, learner_context, threads_per_worker
 
 pytestmark = pytest.mark.timeout(180)
 HERE = Path(__file__).resolve().parent

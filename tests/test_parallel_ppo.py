@@ -10,7 +10,7 @@ from stable_baselines3.common.callbacks import EvalCallback, StopTrainingOnRewar
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_noisy_a3c import NoisyPPO
-from sb3_noisy_a3c.parallel.common import weights_checksum
+from sb3_noisy_a3c.parallel.payload import weights_checksum
 
 pytestmark = pytest.mark.timeout(180)
 TINY = dict(net_arch=[16])

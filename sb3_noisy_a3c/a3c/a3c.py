@@ -31,7 +31,7 @@ from sb3_noisy_a3c.parallel import (
     learn_parallel,
     wants_parallel,
 )
-from sb3_noisy_a3c.parallel.common import deferred_sigint
+from sb3_noisy_a3c.parallel.processes import deferred_sigint
 from sb3_noisy_a3c.policies import NoisyActorCriticCnnPolicy, NoisyActorCriticPolicy, NoisyMultiInputActorCriticPolicy
 
 SelfNoisyA3C = TypeVar("SelfNoisyA3C", bound="NoisyA3C")

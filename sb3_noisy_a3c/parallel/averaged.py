@@ -25,32 +25,30 @@ import torch.distributed as dist
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.type_aliases import MaybeCallback
 
-from sb3_noisy_a3c.parallel.common import (
-    SEED_STRIDE,
-    STOP_GRACE_S,
-    GlobalProgressBar,
-    GlobalSteps,
-    LearnArgs,
-    WorkerError,
-    WorkerReport,
-    base_seed,
+from sb3_noisy_a3c.parallel.callbacks import GlobalProgressBar, GlobalSteps
+from sb3_noisy_a3c.parallel.common import SEED_STRIDE, LearnArgs, WorkerError, base_seed
+from sb3_noisy_a3c.parallel.payload import (
     build_replica,
-    deferred_sigint,
-    describe_exit,
-    drain_reports,
-    free_port,
-    learner_context,
     model_bytes,
     null_logger,
     pickle_env,
     read_payload,
     remove_payload,
+    weights_checksum,
+    write_payload,
+)
+from sb3_noisy_a3c.parallel.processes import (
+    STOP_GRACE_S,
+    WorkerReport,
+    deferred_sigint,
+    describe_exit,
+    drain_reports,
+    free_port,
+    learner_context,
     report_failure,
     stop_processes,
     threads_per_worker,
-    weights_checksum,
     worker_guard,
-    write_payload,
 )
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
 from sb3_noisy_a3c.parallel.split import env_shares, learner_share, split_plan

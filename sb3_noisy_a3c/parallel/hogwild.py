@@ -32,26 +32,19 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_noisy_a3c.parallel.common import (
+from sb3_noisy_a3c.parallel.callbacks import GlobalProgressBar
+from sb3_noisy_a3c.parallel.common import LearnArgs, WorkerError, base_seed
+from sb3_noisy_a3c.parallel.payload import build_replica, model_bytes, pickle_env, read_payload, remove_payload, write_payload
+from sb3_noisy_a3c.parallel.processes import (
     STOP_GRACE_S,
-    GlobalProgressBar,
-    LearnArgs,
-    WorkerError,
     WorkerReport,
-    base_seed,
-    build_replica,
     describe_exit,
     drain_reports,
     learner_context,
-    model_bytes,
-    pickle_env,
-    read_payload,
-    remove_payload,
     report_failure,
     stop_processes,
     threads_per_worker,
     worker_guard,
-    write_payload,
 )
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
 from sb3_noisy_a3c.parallel.split import env_shares, split_plan

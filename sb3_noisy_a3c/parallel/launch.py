@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from sb3_noisy_a3c.parallel.averaged import learn_averaged, torchrun_world
-from sb3_noisy_a3c.parallel.common import LearnArgs, check_main_guard, start_learner_server
+from sb3_noisy_a3c.parallel.common import LearnArgs
+from sb3_noisy_a3c.parallel.guard import check_main_guard
 from sb3_noisy_a3c.parallel.hogwild import learn_async
+from sb3_noisy_a3c.parallel.processes import start_learner_server
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm
 
 

@@ -10,7 +10,7 @@ from collections.abc import Iterator
 from multiprocessing.pool import Pool
 from types import FrameType
 
-from sb3_noisy_a3c.parallel.common import exit_with_parent
+from sb3_noisy_a3c.parallel.processes import exit_with_parent
 
 
 def _die_with_parent(parent: int) -> None:

@@ -29,7 +29,7 @@ from stable_baselines3.common.vec_env import (
 
 from sb3_noisy_a3c.common.atari import AtariVecEnv
 from sb3_noisy_a3c.common.validation import check_choice
-from sb3_noisy_a3c.parallel.common import dumps_env
+from sb3_noisy_a3c.parallel.payload import dumps_env
 
 #: ``worker_envs`` values: split the model's envs between the learners, give each a copy of all, or
 #: split when the envs can be split evenly and copy otherwise
