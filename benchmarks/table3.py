@@ -3,6 +3,7 @@
     python -m benchmarks.table3 --budget quick      # CartPole-v0, all six presets, 5 seeds (minutes)
     python -m benchmarks.table3 --budget medium     # the suite: classic control and MinAtar, with SB3 peers (hours)
     python -m benchmarks.table3 --budget medium --report   # its tables and figures from the runs on disk so far
+    python -m benchmarks.table3 --budget long       # the suite at rl-zoo's budgets, held-out seeds 200-204 (tens of hours)
     python -m benchmarks.table3 --budget paper      # + Pong and Breakout at 10M steps (days, see --help)
 
 The suite (``medium``) is where the variants separate and nothing saturates: CartPole-v1, LunarLander-v3 and
@@ -138,6 +139,17 @@ class Budget:
         return self.env_seeds.get(env_id, self.seeds)
 
 
+#: Seeds that no choice of the package has seen (its presets, YAML blocks and defaults were chosen on seeds 0-15
+#: and 100-104): the ``long`` budget's claims come from them
+HELD_OUT_SEEDS: tuple[int, ...] = (200, 201, 202, 203, 204)
+#: The ``long`` budget's env steps per task: at least rl-zoo's own budget for its A2C or PPO agent on the task
+LONG_TIMESTEPS: dict[str, int] = {
+    "CartPole-v1": 200_000,
+    "LunarLander-v3": 1_000_000,
+    "MountainCar-v0": 1_000_000,
+    **{e: 1_000_000 for e in MINATAR},
+}
+
 BUDGETS: dict[str, Budget] = {
     "smoke": Budget(
         ("CartPole-v0",), (100,), {"CartPole-v0": 600}, "seconds (for the tests)", bootstrap_reps=200
@@ -158,6 +170,15 @@ BUDGETS: dict[str, Budget] = {
         bootstrap_reps=2000,
         env_seeds={e: (100, 101, 102) for e in MINATAR},
         presets=("a3c", "improved-indep", *PEERS),
+    ),
+    "long": Budget(
+        (*CLASSIC, *MINATAR),
+        HELD_OUT_SEEDS,
+        LONG_TIMESTEPS,
+        "tens of hours on 2 cores (200 runs of 200k-1M steps: a3c, the recommended preset, improved-indep and the SB3 "
+        "peers, 5 held-out seeds on every task; not yet timed): the budgets where the best peer learns each task",
+        bootstrap_reps=2000,
+        presets=("a3c", "noisy-gae-async", "improved-indep", *PEERS),
     ),
     "paper": Budget(
         ("CartPole-v0", "PongNoFrameskip-v4", "BreakoutNoFrameskip-v4"),
