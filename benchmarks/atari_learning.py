@@ -582,8 +582,7 @@ def report(argv: Sequence[str] | None = None) -> None:
         raise SystemExit(f"no runs in {args.root}; start some with `python -m benchmarks.atari_learning run`")
     games = sorted({r["env_id"] for r in runs})
     candidates = sorted({r["candidate"] for r in runs}, key=lambda c: (c in PEERS, c))
-    budget = max(r["budget"] for r in runs)
-    marks = sorted({*REPORT_STEPS, budget})
+    marks = sorted({*REPORT_STEPS, *(r["budget"] for r in runs)})  # every run's budget: none hides another's
     table: dict[str, dict[str, Any]] = {}
     lines = [
         "# Atari learning runs: mean score of the last 100 games",
@@ -594,8 +593,8 @@ def report(argv: Sequence[str] | None = None) -> None:
         "",
         "| game | candidate | seeds (steps reached) | "
         + " | ".join(f"{n / 1e6:g}M" for n in marks)
-        + " | reached the stop score at (agent steps, training hours) | sampled-action evaluation |",
-        "|---|---|---|" + "---|" * (len(marks) + 2),
+        + " | at the steps reached | reached the stop score at (agent steps, training hours) | sampled-action evaluation |",
+        "|---|---|---|" + "---|" * (len(marks) + 3),
     ]
     for env_id in games:
         for candidate in candidates:
@@ -613,9 +612,12 @@ def report(argv: Sequence[str] | None = None) -> None:
             row["sampled_eval"] = {r["seed"]: (r.get("sampled_eval") or {}).get("mean") for r in mine}
             table[f"{env_id}/{candidate}"] = row
             reached = ", ".join(f"{r['seed']} ({r['steps'] / 1e6:.2g}M)" for r in mine)
+            latest = [v for v in (last_mean(r["episodes"]) for r in mine) if v is not None]
+            row["latest"] = {"median": float(np.median(latest)) if latest else None, "seeds": latest}
+            now = f"{np.median(latest):.2f} [{', '.join(f'{v:.1f}' for v in latest)}]" if latest else "-"
             lines.append(
-                f"| {game_name(env_id)} | {candidate} | {reached} | " + " | ".join(cells) + f" | {_reached_cell(mine)} | "
-                f"{_eval_cell(mine)} |"
+                f"| {game_name(env_id)} | {candidate} | {reached} | " + " | ".join(cells) + f" | {now} | "
+                f"{_reached_cell(mine)} | {_eval_cell(mine)} |"
             )
     lines += [
         "",

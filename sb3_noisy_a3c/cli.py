@@ -432,7 +432,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(
         f"Training {args.candidate} and {args.baseline} on {args.env}, seeds {' '.join(map(str, args.seeds))}: {runs} runs "
         f"in {jobs} process(es) of {args.threads} torch thread(s)"
-        + (f"; a CartPole-v0 run takes about 15 s, so about {15 * rounds} s in all" if args.env == "CartPole-v0" else ""),
+        + (
+            f"; a CartPole-v0 run takes about 25 s beside another, so about {25 * rounds + 30} s in all on 2 cores"
+            if args.env == "CartPole-v0"
+            else ""
+        ),
         flush=True,
     )
     _, _, table, paths = compare(

@@ -91,7 +91,7 @@ def test_a_crashed_run_is_recorded_and_reported_missing(tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--budget", "huge"], "unknown budget 'huge'; accepted: smoke, quick, medium, paper"),
+        (["--budget", "huge"], "unknown budget 'huge'; accepted: smoke, quick, medium, long, paper"),
         (["--presets", "best"], "unknown preset 'best'; accepted: ladder, a3c, a3c-gae"),
         (["--envs", "Acrobot-v1"], "unknown environment 'Acrobot-v1'; accepted: CartPole-v0"),
     ],
