@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import ast
 import inspect
+import os
 import sys
 from pathlib import Path
+from typing import Any
 
 
 def _guarded_lines(path: str) -> list[tuple[int, int]] | None:
@@ -40,8 +42,15 @@ def unguarded_main() -> str | None:
     path = getattr(sys.modules.get("__main__"), "__file__", None)
     if path is None:  # an interactive session or ``python -c``: nothing is run again
         return None
+    main_file = os.path.abspath(str(path))
+
+    def is_main_script(code: Any, name: object) -> bool:
+        # the main script's own top level: code exec'd under __name__ == "__main__" from elsewhere (a test running
+        # a README snippet, say) is not what the learners run again
+        return code.co_name == "<module>" and name == "__main__" and os.path.abspath(code.co_filename) == main_file
+
     frame = inspect.currentframe()
-    while frame is not None and not (frame.f_code.co_name == "<module>" and frame.f_globals.get("__name__") == "__main__"):
+    while frame is not None and not is_main_script(frame.f_code, frame.f_globals.get("__name__")):
         frame = frame.f_back
     if frame is None:  # the main script is not on the stack (a thread, a callback of an event loop)
         return None
