@@ -222,8 +222,8 @@ def build_candidate(env_id: str, candidate: str, seed: int, n_envs: int | None =
         preset = get_preset(RECOMMENDED_PRESET)
         if candidate.endswith(NO_NOISE):  # the same settings, SB3's plain CnnPolicy
             preset = replace(preset, name=f"{preset.name}{NO_NOISE}", noisy=False)
-        envs = n_envs or overrides.pop("n_envs", None)
-        overrides.pop("n_envs", None)
+        envs = overrides.pop("n_envs", None)  # a rung's envs, unless the caller gives them
+        envs = n_envs or envs
         model, _ = build_model(env_id, preset, seed, overrides=overrides, n_envs=envs)
         noise = "no noise" if candidate.endswith(NO_NOISE) else "noisy heads"
         return model, f"NoisyA3C, Atari ladder rung {rung} ({noise}, {model.n_envs} envs): {change}"

@@ -20,7 +20,7 @@ from sb3_noisy_a3c.common.saved_by import SAVED_BY_KEY, check_saved_by, class_na
 from sb3_noisy_a3c.common.validation import check_choice
 from sb3_noisy_a3c.noisy.layers import NoiseConfig
 from sb3_noisy_a3c.parallel import check_parallel_options, prepare_learners
-from sb3_noisy_a3c.parallel.common import LR_SCALINGS, lr_factor
+from sb3_noisy_a3c.parallel.common import LR_SCALINGS, UPDATE_MODES, lr_factor
 from sb3_noisy_a3c.parallel.payload import pickle_env
 from sb3_noisy_a3c.parallel.split import WORKER_ENVS, split_plan
 from sb3_noisy_a3c.policies import NoiseDraw, NoisyActorCriticPolicy
@@ -97,10 +97,7 @@ class NoisyAlgorithmMixin:
         """
         NoiseConfig(**{k: v for k, v in policy_kwargs.items() if k in NoiseConfig.__dataclass_fields__})
         self._init_noise_options(noise_resample)
-        if update_modes is None:
-            check_parallel_options(n_workers, update, worker_threads)
-        else:
-            check_parallel_options(n_workers, update, worker_threads, update_modes)
+        check_parallel_options(n_workers, update, worker_threads, update_modes or UPDATE_MODES)
         self.n_workers, self.update, self.worker_threads = n_workers, update, worker_threads
         check_choice("worker_envs", worker_envs, WORKER_ENVS)
         self.worker_envs = worker_envs

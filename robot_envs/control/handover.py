@@ -426,6 +426,7 @@ class HandoverController:
         self.config = config if config is not None else HandoverConfig()
         self.servo = SteppedServo(servo)
         self.target = as_vec3(target, "target")
+        self._handlers = self._phase_handlers()  # built once: step dispatches on every tick
         self.reset()
 
     def reset(self, target: Sequence[float] | np.ndarray | None = None) -> None:
@@ -585,8 +586,7 @@ class HandoverController:
 
     # phases: one handler each (:attr:`_handlers`), reading the tick and returning the set-point's move
 
-    @property
-    def _handlers(self) -> dict[Phase, Callable[[_Reading], _Move]]:
+    def _phase_handlers(self) -> dict[Phase, Callable[[_Reading], _Move]]:
         return {
             Phase.SAFETY_STOP: self._on_safety_stop,
             Phase.CALIBRATE: self._on_calibrate,

@@ -84,11 +84,18 @@ def check_saved_by(cls: type, path: str | pathlib.Path | io.BufferedIOBase) -> N
     :param path: The file (or a file-like object, read and rewound)
     :raises ValueError: The file was saved by a class that is neither ``cls`` nor one of its bases
     """
-    from stable_baselines3.common.save_util import load_from_zip_file
+    import contextlib
+    import zipfile
+
+    from stable_baselines3.common.save_util import json_to_data, open_path
 
     start = path.tell() if isinstance(path, io.IOBase) else None
-    try:
-        data, _, _ = load_from_zip_file(path, load_data=True, device="cpu", print_system_info=False)
+    try:  # only the attributes ("data"), not the weights: SB3's load reads those next
+        # a file object is the caller's to close: ZipFile leaves a passed file open
+        with contextlib.ExitStack() as stack:
+            file = path if start is not None else stack.enter_context(open_path(path, "r", verbose=0, suffix="zip"))
+            archive = stack.enter_context(zipfile.ZipFile(file))
+            data = json_to_data(archive.read("data").decode()) if "data" in archive.namelist() else {}
     except Exception:  # not a zip, or not SB3's: SB3's own load says why
         return
     finally:
