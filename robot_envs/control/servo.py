@@ -284,18 +284,7 @@ class SteppedServo:
 
         error = obj - gripper  # Eq. (6)
         moved = self._update_stillness(t, obj)
-        aligned = all(abs(error[i]) <= cfg.align_tolerance for i in cfg.lateral_axes)
-        if not aligned or moved:
-            self._ready_since = None
-        elif self._ready_since is None:
-            self._ready_since = t
-        ready = self._ready_since is not None and t - self._ready_since >= cfg.still_time - 1e-9
-        if not aligned:
-            status = ServoStatus.ALIGNING
-        elif not ready:
-            status = ServoStatus.WAITING
-        else:
-            status = ServoStatus.APPROACHING
+        status = self._gate(t, error, moved)
 
         used = [0, 0, 0]
         areas = [0, 0, 0]
@@ -330,6 +319,21 @@ class SteppedServo:
             status=status,
             object_moved=moved,
         )
+
+    def _gate(self, t: float, error: np.ndarray, moved: bool) -> ServoStatus:
+        # point 4 of the class docstring: X and Z aligned, then the object still for still_time, before the approach
+        cfg = self.config
+        aligned = all(abs(error[i]) <= cfg.align_tolerance for i in cfg.lateral_axes)
+        if not aligned or moved:
+            self._ready_since = None
+        elif self._ready_since is None:
+            self._ready_since = t
+        ready = self._ready_since is not None and t - self._ready_since >= cfg.still_time - 1e-9
+        if not aligned:
+            return ServoStatus.ALIGNING
+        if not ready:
+            return ServoStatus.WAITING
+        return ServoStatus.APPROACHING
 
     def _update_stillness(self, t: float, obj: np.ndarray) -> bool:
         if self._anchor is None or float(np.linalg.norm(obj - self._anchor)) > self.config.still_tolerance:
