@@ -27,31 +27,19 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_noisy_a3c.parallel.callbacks import GlobalProgressBar, GlobalSteps
 from sb3_noisy_a3c.parallel.common import SEED_STRIDE, LearnArgs, WorkerError, base_seed
-from sb3_noisy_a3c.parallel.payload import (
-    build_replica,
-    model_bytes,
-    null_logger,
-    pickle_env,
-    read_payload,
-    remove_payload,
-    weights_checksum,
-    write_payload,
-)
+from sb3_noisy_a3c.parallel.payload import build_replica, null_logger, read_payload, weights_checksum
+from sb3_noisy_a3c.parallel.pool import LearnerPool, learner_envs, learner_job
 from sb3_noisy_a3c.parallel.processes import (
     STOP_GRACE_S,
-    WorkerReport,
     deferred_sigint,
-    describe_exit,
-    drain_reports,
     free_port,
     learner_context,
     report_failure,
-    stop_processes,
     threads_per_worker,
     worker_guard,
 )
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
-from sb3_noisy_a3c.parallel.split import env_shares, learner_share, split_plan
+from sb3_noisy_a3c.parallel.split import learner_share, split_plan
 
 #: The keys of a finished episode (SB3's Monitor) that travel inside the gradient messages
 EPISODE_KEYS: tuple[str, ...] = ("r", "l", "t")
@@ -309,15 +297,16 @@ def _join_group(device: th.device, port: int, rank: int, world: int, timeout_s: 
 
 def _worker_main(
     rank: int,
-    world: int,
-    port: int,
     payload: str,
     status_queue: Any,
     error_queue: Any,
     main_pid: int,
     environ: dict[str, str],
+    world: int,
+    port: int,
 ) -> None:
-    """Entry point of a learner process (rank >= 1); ``payload`` is the path of its start-up file."""
+    """Entry point of a learner process (rank >= 1, started by :meth:`LearnerPool.start`); ``payload`` is the
+    path of its start-up file."""
     worker_guard(rank, error_queue, main_pid, environ)
     try:
         job = read_payload(payload)
@@ -333,34 +322,31 @@ def _worker_main(
         raise SystemExit(1) from None
 
 
-def _wait_ready(processes: list[Any], status_queue: Any, error_queue: Any, reports: dict[int, WorkerReport]) -> None:
+def _wait_ready(pool: LearnerPool) -> None:
+    """Wait until every spawned learner has said it is ready (on ``pool.messages``), or raise a :class:`WorkerError`."""
     ready: set[int] = set()
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
-    while len(ready) < len(processes):
+    while len(ready) < len(pool.learners):
         try:
-            _, rank = status_queue.get(timeout=0.2)
+            _, rank = pool.messages.get(timeout=0.2)
             ready.add(rank)
         except queue.Empty:
             pass
-        drain_reports(error_queue, reports)
-        for rank, proc in enumerate(processes, start=1):
-            reason = describe_exit(rank, proc, reports)
-            if reason is not None or (not proc.is_alive() and rank not in ready):
-                raise WorkerError(reason or f"worker {rank} (pid {proc.pid}) stopped before it was ready")
+        failures = pool.failures()
+        for rank, proc in pool.learners.items():
+            if rank in failures or (not proc.is_alive() and rank not in ready):
+                raise WorkerError(failures.get(rank) or f"worker {rank} (pid {proc.pid}) stopped before it was ready")
         if time.monotonic() > deadline:
-            raise WorkerError(
-                f"workers {sorted(set(range(1, len(processes) + 1)) - ready)} did not start within {STARTUP_TIMEOUT_S:.0f} s"
-            )
+            raise WorkerError(f"workers {sorted(set(pool.learners) - ready)} did not start within {STARTUP_TIMEOUT_S:.0f} s")
 
 
-def _diagnose(processes: list[Any], error_queue: Any, reports: dict[int, WorkerReport]) -> str | None:
+def _diagnose(pool: LearnerPool) -> str | None:
     # give a dying worker a moment to report and exit, then name it
     deadline = time.monotonic() + 3.0
     while time.monotonic() < deadline:
-        drain_reports(error_queue, reports)
-        reasons = [r for rank, p in enumerate(processes, start=1) if (r := describe_exit(rank, p, reports))]
-        if reasons:
-            return "; ".join(reasons)
+        failures = pool.failures()
+        if failures:
+            return "; ".join(failures.values())
         time.sleep(0.1)
     return None
 
@@ -381,65 +367,40 @@ def learn_averaged(model: ParallelAlgorithm, args: LearnArgs) -> None:
     world = model.n_workers
     seed = base_seed(model)
     overrides = split_plan(model)
-    shares = None if overrides is None else env_shares(model.env, world)
-    job = {
-        "algorithm": type(model),  # the workers run the caller's class, subclasses included
-        "env": pickle_env(model.env) if shares is None else shares,
-        "overrides": overrides or {},
-        "model": model_bytes(model),
-        "device": str(model.device),
-        "seed": seed,
-        "threads": threads_per_worker(world, model.worker_threads),
-        # the other learners run no callbacks, log nothing and show no progress bar
-        "args": LearnArgs(args.total_timesteps, None, args.log_interval, "worker", args.reset_num_timesteps, False),
-    }
-    context = learner_context()
-    status_queue, error_queue = context.Queue(), context.Queue()
+    envs = learner_envs(model, overrides)
+    # the other learners run no callbacks, log nothing and show no progress bar
+    quiet = LearnArgs(args.total_timesteps, None, args.log_interval, "worker", args.reset_num_timesteps, False)
+    job = learner_job(model, envs, overrides, seed, device=str(model.device), args=quiet)
     port = free_port()
-    payload = write_payload(job)
-    processes = [
-        context.Process(
-            target=_worker_main,
-            args=(rank, world, port, payload, status_queue, error_queue, os.getpid(), dict(os.environ)),
-            daemon=True,
-            name=f"noisy-a3c-learner-{rank}",
-        )
-        for rank in range(1, world)
-    ]
-    reports: dict[int, WorkerReport] = {}
+    pool = LearnerPool(learner_context(), job, "noisy-a3c-learner")
     previous_threads = th.get_num_threads()
     initialised = False
     try:
-        for proc in processes:
-            proc.start()
-        _wait_ready(processes, status_queue, error_queue, reports)
-        remove_payload(payload)  # every learner has read it
+        pool.start(_worker_main, range(1, world), world, port)
+        _wait_ready(pool)
+        pool.remove_payload()  # every learner has read it
         th.set_num_threads(threads_per_worker(world, model.worker_threads))
         _join_group(model.device, port, 0, world, JOIN_TIMEOUT_S)  # the others are waiting in theirs
         initialised = True
-        if shares is None:
+        if isinstance(envs, bytes):
             _run_rank(model, _context(model, 0, world), args)
         else:
-            own = cloudpickle.loads(shares[0])  # a copy: the caller's envs stay as they were
+            own = cloudpickle.loads(envs[0])  # a copy: the caller's envs stay as they were
             own.seed(seed)
             with learner_share(model, own, overrides or {}):
                 _run_rank(model, _context(model, 0, world, split=True), args)
     except (RuntimeError, ConnectionError) as exc:
         if isinstance(exc, WorkerError):
             raise
-        reason = _diagnose(processes, error_queue, reports)
+        reason = _diagnose(pool)
         if reason is None:
             raise
         raise WorkerError(f"averaged-gradient training failed: {reason}") from exc
     finally:
         if initialised:
             dist.destroy_process_group()
-        stop_processes(processes, grace_s=STOP_GRACE_S if initialised else 0.0)
-        remove_payload(payload)
+        pool.close(grace_s=STOP_GRACE_S if initialised else 0.0)
         th.set_num_threads(previous_threads)
-        for q in (status_queue, error_queue):
-            q.close()
-            q.cancel_join_thread()
 
 
 def _learn_under_torchrun(model: ParallelAlgorithm, rank: int, world: int, args: LearnArgs) -> None:

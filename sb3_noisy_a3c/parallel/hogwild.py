@@ -21,7 +21,6 @@ from __future__ import annotations
 import contextlib
 import copy
 import inspect
-import os
 import queue
 import time
 import warnings
@@ -34,20 +33,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_noisy_a3c.parallel.callbacks import GlobalProgressBar
 from sb3_noisy_a3c.parallel.common import LearnArgs, WorkerError, base_seed
-from sb3_noisy_a3c.parallel.payload import build_replica, model_bytes, pickle_env, read_payload, remove_payload, write_payload
-from sb3_noisy_a3c.parallel.processes import (
-    STOP_GRACE_S,
-    WorkerReport,
-    describe_exit,
-    drain_reports,
-    learner_context,
-    report_failure,
-    stop_processes,
-    threads_per_worker,
-    worker_guard,
-)
+from sb3_noisy_a3c.parallel.payload import build_replica, read_payload
+from sb3_noisy_a3c.parallel.pool import LearnerPool, learner_envs, learner_job
+from sb3_noisy_a3c.parallel.processes import STOP_GRACE_S, learner_context, report_failure, worker_guard
 from sb3_noisy_a3c.parallel.protocol import ParallelAlgorithm, Reduced
-from sb3_noisy_a3c.parallel.split import env_shares, split_plan
+from sb3_noisy_a3c.parallel.split import split_plan
 
 #: Seconds between two looks of the main process at the workers
 POLL_S = 0.05
@@ -286,16 +276,16 @@ class _CallbackDriver:
 def _worker_main(
     rank: int,
     payload: str,
-    shared_params: Sequence[th.Tensor],
-    shared_states: list[dict],
-    counter: Any,
-    stop: Any,
     reports: Any,
     error_queue: Any,
     main_pid: int,
     environ: dict[str, str],
+    shared_params: Sequence[th.Tensor],
+    shared_states: list[dict],
+    counter: Any,
+    stop: Any,
 ) -> None:
-    """Entry point of an asynchronous learner; ``payload`` is the path of its start-up file."""
+    """Entry point of an asynchronous learner (see :meth:`LearnerPool.start`); ``payload`` is the path of its start-up file."""
     worker_guard(rank, error_queue, main_pid, environ)
     try:
         job = read_payload(payload)
@@ -321,6 +311,20 @@ def _worker_main(
             reports.join_thread()
 
 
+def _main_callbacks(args: LearnArgs, learners_per_call: int) -> list[Any]:
+    """
+    The callbacks the main process runs: the caller's, and the progress bar if asked for.
+
+    :param args: ``learn()``'s arguments
+    :param learners_per_call: Learners whose steps one ``on_step`` stands for (1 when they split the envs)
+    """
+    callback = args.callback
+    items: list[Any] = list(callback) if isinstance(callback, list) else ([] if callback is None else [callback])
+    if args.progress_bar:
+        items.append(GlobalProgressBar(learners_per_call))  # on_step: per_call steps
+    return items
+
+
 def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
     """
     Train ``model`` with ``model.n_workers`` asynchronous Hogwild learners.
@@ -330,113 +334,110 @@ def learn_async(model: ParallelAlgorithm, args: LearnArgs) -> None:
         ``K * n_envs`` global steps, and ``log_interval`` counts the updates of any worker
     """
     world = model.n_workers
-    log_interval = args.log_interval
     overrides = split_plan(model)
-    env_payload: bytes | list[bytes] = pickle_env(model.env) if overrides is None else env_shares(model.env, world)
+    envs = learner_envs(model, overrides)
     # global env steps per step of every learner: each steps a copy of the model's envs, or its share of them
     per_call = model.n_envs * world if overrides is None else model.n_envs
-    callback = args.callback
-    items: list[Any] = list(callback) if isinstance(callback, list) else ([] if callback is None else [callback])
-    if args.progress_bar:
-        items.append(GlobalProgressBar(world if overrides is None else 1))  # on_step: per_call steps
+    items = _main_callbacks(args, world if overrides is None else 1)
     total_timesteps, cb = model._setup_learn(
         args.total_timesteps, items or None, args.reset_num_timesteps, args.tb_log_name, False
     )
     seed = base_seed(model)
-    policy = model.policy
-    shared_states = share_optimizer_state(policy.optimizer)
-    policy.share_memory()
-    shared_params = list(policy.parameters())
-    job = {
-        "algorithm": type(model),  # the workers run the caller's class, subclasses included
-        "env": env_payload,
-        "overrides": overrides or {},
-        "model": model_bytes(model),
-        "seed": seed,
-        "threads": threads_per_worker(world, model.worker_threads),
-        "total_timesteps": total_timesteps,
-    }
+    shared_states = share_optimizer_state(model.policy.optimizer)
+    model.policy.share_memory()
+    shared_params = list(model.policy.parameters())
+    job = learner_job(model, envs, overrides, seed, total_timesteps=total_timesteps)
     context = learner_context()
     counter = _StepCounter(context, world, model.num_timesteps)
     stop = context.RawValue("b", 0)
-    report_queue, error_queue = context.Queue(), context.Queue()
-    failures: dict[int, WorkerReport] = {}
     # as in averaged mode: one on_step per step of every learner (K x n_envs global steps)
     driver = _CallbackDriver(model, cb, world, per_call)
-    updates = 0
     cb.on_training_start(locals(), globals())
-    payload = write_payload(job)
-    processes = [
-        context.Process(
-            target=_worker_main,
-            args=(
-                rank,
-                payload,
-                shared_params,
-                shared_states,
-                counter,
-                stop,
-                report_queue,
-                error_queue,
-                os.getpid(),
-                dict(os.environ),
-            ),
-            daemon=True,
-            name=f"noisy-a3c-hogwild-{rank}",
-        )
-        for rank in range(world)
-    ]
+    pool = LearnerPool(context, job, "noisy-a3c-hogwild")
     try:
-        for proc in processes:
-            proc.start()
-        running = True
-        while running:
-            time.sleep(POLL_S)
-            updates += _collect_reports(model, report_queue, cb, driver)
-            global_steps = counter.total()
-            running = driver.advance(global_steps)
-            if log_interval is not None and updates >= log_interval:
-                model.dump_logs(model._n_updates)
-                updates = 0
-            drain_reports(error_queue, failures)
-            for rank, proc in enumerate(processes):
-                reason = describe_exit(rank, proc, failures)
-                if reason is not None:
-                    raise WorkerError(f"asynchronous training failed: {reason}")
-            if global_steps >= total_timesteps or all(not p.is_alive() for p in processes):
-                running = False
+        pool.start(_worker_main, range(world), shared_params, shared_states, counter, stop)
+        _follow(model, pool, counter, driver, total_timesteps, args.log_interval)
         stop.value = 1
-        # keep reading while the workers finish: a worker blocks on exit until its reports are read
-        deadline = time.monotonic() + STOP_GRACE_S
-        while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
-            _collect_reports(model, report_queue, cb, driver)
-            time.sleep(POLL_S)
-        _collect_reports(model, report_queue, cb, driver)
-        drain_reports(error_queue, failures)
-        for rank, proc in enumerate(processes):
-            reason = describe_exit(rank, proc, failures)
-            if reason is not None:
-                raise WorkerError(f"asynchronous training failed: {reason}")
-        driver.advance(counter.total())  # the steps the workers took after the last poll, with their episodes
-        late = [f"worker {rank} (pid {p.pid})" for rank, p in enumerate(processes) if p.is_alive()]
-        if late:
-            warnings.warn(f"{', '.join(late)} did not stop within {STOP_GRACE_S:.0f} s and were terminated", stacklevel=2)
+        _wind_down(model, pool, counter, driver)
         model.num_timesteps = max(counter.total(), model.num_timesteps)
         cb.on_training_end()
     finally:
         stop.value = 1
-        stop_processes(processes)
-        remove_payload(payload)
-        for q in (report_queue, error_queue):
-            q.close()
-            q.cancel_join_thread()
+        pool.close()
 
 
-def _collect_reports(model: ParallelAlgorithm, report_queue: Any, callback: BaseCallback, driver: _CallbackDriver) -> int:
+def _raise_failure(pool: LearnerPool) -> None:
+    """Raise a :class:`WorkerError` naming the first learner that failed, if one has."""
+    failures = pool.failures()
+    if failures:
+        raise WorkerError(f"asynchronous training failed: {next(iter(failures.values()))}")
+
+
+def _follow(
+    model: ParallelAlgorithm,
+    pool: LearnerPool,
+    counter: _StepCounter,
+    driver: _CallbackDriver,
+    total_timesteps: int,
+    log_interval: int | None,
+) -> None:
+    """
+    In the main process, while the learners train: take their reports, run the callbacks and log,
+    until the global total is reached, a callback stops training or every learner has ended.
+
+    :param model: The main model
+    :param pool: The learners
+    :param counter: The global step count
+    :param driver: The callbacks' driver
+    :param total_timesteps: Global steps to reach
+    :param log_interval: Updates between log dumps, or None
+    """
+    updates = 0
+    running = True
+    while running:
+        time.sleep(POLL_S)
+        updates += _collect_reports(model, pool.messages, driver)
+        global_steps = counter.total()
+        running = driver.advance(global_steps)
+        if log_interval is not None and updates >= log_interval:
+            model.dump_logs(model._n_updates)
+            updates = 0
+        _raise_failure(pool)
+        if global_steps >= total_timesteps or not pool.running():
+            running = False
+
+
+def _wind_down(model: ParallelAlgorithm, pool: LearnerPool, counter: _StepCounter, driver: _CallbackDriver) -> None:
+    """
+    Once the learners were told to stop: read their last reports while they finish and run the
+    callbacks for the steps they took after the last poll, with their episodes.
+
+    :param model: The main model
+    :param pool: The learners
+    :param counter: The global step count
+    :param driver: The callbacks' driver
+    """
+    # keep reading while the workers finish: a worker blocks on exit until its reports are read
+    deadline = time.monotonic() + STOP_GRACE_S
+    while pool.running() and time.monotonic() < deadline:
+        _collect_reports(model, pool.messages, driver)
+        time.sleep(POLL_S)
+    _collect_reports(model, pool.messages, driver)
+    _raise_failure(pool)
+    driver.advance(counter.total())
+    late = pool.running()
+    if late:  # stacklevel 3: the caller of learn_async
+        warnings.warn(f"{', '.join(late)} did not stop within {STOP_GRACE_S:.0f} s and were terminated", stacklevel=3)
+
+
+def _collect_reports(model: ParallelAlgorithm, report_queue: Any, driver: _CallbackDriver) -> int:
     """
     Move the workers' finished episodes into the main model's buffer and the callbacks' queue (the
     driver's), and their training statistics into the logger.
 
+    :param model: The main model
+    :param report_queue: The workers' reports (:class:`Report`)
+    :param driver: The callbacks' driver (its callback hears of every rollout's end)
     :return: The number of updates reported
     """
     updates = 0
@@ -458,7 +459,7 @@ def _collect_reports(model: ParallelAlgorithm, report_queue: Any, callback: Base
             for key, value in train_stats.items():
                 stats.setdefault(key, []).append(value)
         if train_stats or episodes:
-            callback.on_rollout_end()
+            driver.callback.on_rollout_end()
     model._n_updates += updates
     for key, values in stats.items():
         if key != "train/n_updates":
