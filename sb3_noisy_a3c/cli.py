@@ -177,18 +177,21 @@ def _check_train_numbers(args: argparse.Namespace) -> None:
     check_int("--num-threads", args.num_threads, off=-1)
 
 
-def cmd_train(args: argparse.Namespace) -> int:
+def _train_hyperparams(
+    args: argparse.Namespace, trained_agent: Path | None, world: int
+) -> tuple[dict[str, Any], str, dict[str, Any], dict[str, Any] | None]:
+    """
+    ``train``'s settings: the YAML block, then the preset, then ``-params``, then the command's flags.
+
+    :param args: The parsed command line
+    :param trained_agent: The checked ``-i`` model, or None
+    :param world: The number of processes (``WORLD_SIZE`` under torchrun, else 1)
+    :return: The run settings (``n_envs``, ``n_timesteps``, ...), the policy, the algorithm's keyword
+        arguments and ``VecNormalize``'s (None: no normalisation)
+    """
     from sb3_noisy_a3c.common.hyperparams import load_hyperparams, normalize_kwargs, split_hyperparams
     from sb3_noisy_a3c.presets import get_preset
 
-    # everything the user typed is checked before anything is built
-    _check_train_numbers(args)
-    check_device(args.device)
-    env_kwargs = _parse_env_kwargs(args.env_kwargs)
-    algo_cls = _algo_class(args.algo)
-    import_gym_packages(args.gym_packages)
-    check_env_id(args.env)
-    trained_agent = None if args.trained_agent is None else _check_model_file(Path(args.trained_agent), "-i")
     hyperparams = load_hyperparams(args.env, args.conf_file, args.algo, atari=is_atari(args.env))
     overrides = _parse_overrides(args.hyperparams)
     hyperparams.update(overrides)  # run settings (n_envs, ...) too
@@ -207,7 +210,6 @@ def cmd_train(args: argparse.Namespace) -> int:
         policy, kwargs = get_preset(args.preset).apply(policy, kwargs)
         # -params win over the preset too (policy_kwargs went in before it: the preset's noise applies to it)
         kwargs.update({k: v for k, v in overrides.items() if k in kwargs and k != "policy_kwargs"})
-    rank, world = int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1"))
     if trained_agent is not None and (overrides or args.preset or args.n_workers or args.update or world > 1):
         raise CliError(
             "-i/--trained-agent continues the saved model with its own hyperparameters; accepted with it: "
@@ -220,22 +222,53 @@ def cmd_train(args: argparse.Namespace) -> int:
             kwargs["update"] = args.update
     if args.device is not None:
         kwargs["device"] = args.device
-    n_envs = args.n_envs if args.n_envs is not None else int(run.get("n_envs", 1))
-    timesteps = args.timesteps if args.timesteps is not None else int(run.get("n_timesteps", 100_000))
-    output = Path(args.output or Path(args.log_folder) / args.algo / f"{args.env}_{args.seed}")
-    if args.num_threads > 0:
-        import torch as th
+    return run, policy, kwargs, normalize
 
-        th.set_num_threads(args.num_threads)
+
+def _train_env(
+    args: argparse.Namespace,
+    n_envs: int,
+    rank: int,
+    env_kwargs: dict[str, Any],
+    trained_agent: Path | None,
+    normalize: dict[str, Any] | None,
+) -> Any:
+    """
+    ``train``'s VecEnv: this process's envs (seeded apart from other ranks'), normalised as asked, or
+    with the saved statistics of the model it continues.
+
+    :param args: The parsed command line
+    :param n_envs: Envs of this process
+    :param rank: This process's rank (0 without torchrun)
+    :param env_kwargs: ``--env-kwargs``
+    :param trained_agent: The checked ``-i`` model, or None
+    :param normalize: ``VecNormalize``'s keyword arguments, or None
+    """
     env = make_env(args.env, n_envs, args.seed + rank * 10_007, vec_env=args.vec_env, env_kwargs=env_kwargs or None)
     stats = None if trained_agent is None else vecnormalize_path(trained_agent)
     if stats is not None and stats.exists():  # continue with the saved model's statistics, as rl-zoo does
         env = VecNormalize.load(str(stats), env)
     elif normalize is not None:
         env = VecNormalize(env, **normalize)
+    return env
+
+
+def _train_model(
+    args: argparse.Namespace, algo_cls: Any, policy: str, kwargs: dict[str, Any], env: Any, trained_agent: Path | None
+) -> Any:
+    """
+    The model ``train`` trains: a new one, or the ``-i`` model loaded onto ``env``.
+
+    :param args: The parsed command line
+    :param algo_cls: The algorithm's class
+    :param policy: The policy of a new model
+    :param kwargs: The algorithm's keyword arguments of a new model
+    :param env: The training VecEnv
+    :param trained_agent: The checked ``-i`` model, or None
+    """
     try:
         if trained_agent is not None:
-            model = algo_cls.load(
+            return algo_cls.load(
                 trained_agent,
                 env=env,
                 seed=args.seed,
@@ -243,21 +276,20 @@ def cmd_train(args: argparse.Namespace) -> int:
                 verbose=args.verbose,
                 **({} if args.device is None else {"device": args.device}),
             )
-        else:
-            model = algo_cls(policy, env, seed=args.seed, tensorboard_log=args.tensorboard_log, verbose=args.verbose, **kwargs)
+        return algo_cls(policy, env, seed=args.seed, tensorboard_log=args.tensorboard_log, verbose=args.verbose, **kwargs)
     except TypeError as exc:
         raise CliError(f"bad hyperparameter for {args.algo}: {exc}") from None
-    callbacks = _callbacks(args, output, n_envs, env_kwargs, model.get_env())
-    learn_kwargs: dict[str, Any] = {} if args.log_interval < 1 else {"log_interval": args.log_interval}
-    model.learn(
-        timesteps,
-        callback=callbacks or None,
-        progress_bar=not args.no_progress_bar and rank == 0,
-        reset_num_timesteps=trained_agent is None,
-        **learn_kwargs,
-    )
-    if rank > 0:  # under torchrun, rank 0 saves and reports
-        return 0
+
+
+def _save_and_evaluate(args: argparse.Namespace, model: Any, output: Path, env_kwargs: dict[str, Any]) -> None:
+    """
+    Save the trained model (and its ``VecNormalize`` statistics) at ``output``, then run the closing evaluation.
+
+    :param args: The parsed command line
+    :param model: The trained model
+    :param output: The model's path, without ``.zip``
+    :param env_kwargs: ``--env-kwargs``
+    """
     output.parent.mkdir(parents=True, exist_ok=True)
     model.save(output)
     print(f"saved {output.with_suffix('.zip')}")
@@ -280,6 +312,46 @@ def cmd_train(args: argparse.Namespace) -> int:
             flush=True,
         )
         _print_evaluation(model, args.env, episodes, args.seed + 10_000, env_kwargs, model.get_env())
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """
+    ``noisy-a3c train``: train one model, save it and evaluate it.
+
+    :param args: The parsed command line
+    :return: The exit status
+    """
+    # everything the user typed is checked before anything is built
+    _check_train_numbers(args)
+    check_device(args.device)
+    env_kwargs = _parse_env_kwargs(args.env_kwargs)
+    algo_cls = _algo_class(args.algo)
+    import_gym_packages(args.gym_packages)
+    check_env_id(args.env)
+    trained_agent = None if args.trained_agent is None else _check_model_file(Path(args.trained_agent), "-i")
+    rank, world = int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1"))
+    run, policy, kwargs, normalize = _train_hyperparams(args, trained_agent, world)
+    n_envs = args.n_envs if args.n_envs is not None else int(run.get("n_envs", 1))
+    timesteps = args.timesteps if args.timesteps is not None else int(run.get("n_timesteps", 100_000))
+    output = Path(args.output or Path(args.log_folder) / args.algo / f"{args.env}_{args.seed}")
+    if args.num_threads > 0:
+        import torch as th
+
+        th.set_num_threads(args.num_threads)
+    env = _train_env(args, n_envs, rank, env_kwargs, trained_agent, normalize)
+    model = _train_model(args, algo_cls, policy, kwargs, env, trained_agent)
+    callbacks = _callbacks(args, output, n_envs, env_kwargs, model.get_env())
+    learn_kwargs: dict[str, Any] = {} if args.log_interval < 1 else {"log_interval": args.log_interval}
+    model.learn(
+        timesteps,
+        callback=callbacks or None,
+        progress_bar=not args.no_progress_bar and rank == 0,
+        reset_num_timesteps=trained_agent is None,
+        **learn_kwargs,
+    )
+    if rank > 0:  # under torchrun, rank 0 saves and reports
+        return 0
+    _save_and_evaluate(args, model, output, env_kwargs)
     return 0
 
 
@@ -483,16 +555,12 @@ def _add_common_env_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``noisy-a3c`` argument parser (its options follow rl_zoo3's ``train.py`` where they do the same job)."""
-    parser = _Parser(
-        prog="noisy-a3c",
-        description="NoisyA3C for Stable-Baselines3. Without a command: compare the recommended preset "
-        f"({RECOMMENDED_PRESET}) with standard A3C on CartPole-v0 (Table III).",
-    )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="{compare,train,eval,zoo}")
+def _add_compare_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """
+    ``noisy-a3c compare``: two presets over seeds (Table III).
 
+    :param sub: The subcommands of ``noisy-a3c``
+    """
     compare = sub.add_parser("compare", help="train two presets over seeds, print Table III and write a plot")
     compare.add_argument("--env", default="CartPole-v0", help="Gymnasium id (default: CartPole-v0, the paper's)")
     compare.add_argument("--baseline", default="a3c", choices=list(ALL_PRESETS), help="preset of the baseline (default: a3c)")
@@ -527,6 +595,13 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--conf-file", "-conf", default=None, help="rl-zoo YAML hyperparameter file")
     compare.set_defaults(func=cmd_compare)
 
+
+def _add_train_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """
+    ``noisy-a3c train``: what to train and how (its output options: :func:`_add_train_output_options`).
+
+    :param sub: The subcommands of ``noisy-a3c``
+    """
     train = sub.add_parser("train", help="train one model and save it")
     train.add_argument("--env", required=True, help="Gymnasium id, e.g. CartPole-v0 or robot_envs/CupHandover-v0")
     train.add_argument("--algo", default="noisy_a3c", choices=list(ALGOS), help="algorithm (default: noisy_a3c)")
@@ -579,6 +654,16 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument(
         "-i", "--trained-agent", default=None, help="saved model (.zip) to continue training (its own hyperparameters)"
     )
+    _add_train_output_options(train)
+    train.set_defaults(func=cmd_train)
+
+
+def _add_train_output_options(train: argparse.ArgumentParser) -> None:
+    """
+    ``train``'s options for what it writes: the model's path, evaluations, checkpoints, logs and threads.
+
+    :param train: The ``train`` parser
+    """
     train.add_argument(
         "-f", "--log-folder", default="logs", help="folder of the saved model, LOG_FOLDER/ALGO/ENV_SEED.zip (default logs)"
     )
@@ -603,8 +688,14 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--num-threads", type=int, default=-1, help="torch threads (default -1: torch's)")
     train.add_argument("--no-progress-bar", action="store_true", help="no progress bar")
     train.add_argument("--verbose", type=int, default=0, choices=[0, 1, 2], help="SB3's verbosity (default 0)")
-    train.set_defaults(func=cmd_train)
 
+
+def _add_zoo_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """
+    ``noisy-a3c zoo``: rl_zoo3's scripts with the package's algorithms.
+
+    :param sub: The subcommands of ``noisy-a3c``
+    """
     zoo = sub.add_parser(
         "zoo", help="run rl_zoo3's train, enjoy, optimize, record-video or push-to-hub with noisy_a3c and noisy_ppo"
     )
@@ -617,6 +708,13 @@ def build_parser() -> argparse.ArgumentParser:
     zoo.add_argument("zoo_args", nargs=argparse.REMAINDER, help="rl_zoo3's own flags (--env, -n, --seed, -f, ...)")
     zoo.set_defaults(func=cmd_zoo)
 
+
+def _add_eval_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """
+    ``noisy-a3c eval``: evaluate a saved model.
+
+    :param sub: The subcommands of ``noisy-a3c``
+    """
     ev = sub.add_parser("eval", help="evaluate a saved model")
     ev.add_argument("path", help="saved model (.zip)")
     ev.add_argument("--env", required=True, help="Gymnasium id, e.g. CartPole-v0 or robot_envs/CupHandover-v0")
@@ -628,6 +726,22 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--device", default="cpu", help="torch device (default cpu)")
     _add_common_env_options(ev)
     ev.set_defaults(func=cmd_eval)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``noisy-a3c`` argument parser (its options follow rl_zoo3's ``train.py`` where they do the same job)."""
+    parser = _Parser(
+        prog="noisy-a3c",
+        description="NoisyA3C for Stable-Baselines3. Without a command: compare the recommended preset "
+        f"({RECOMMENDED_PRESET}) with standard A3C on CartPole-v0 (Table III).",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="{compare,train,eval,zoo}")
+
+    _add_compare_parser(sub)
+    _add_train_parser(sub)
+    _add_zoo_parser(sub)
+    _add_eval_parser(sub)
     return parser
 
 
