@@ -27,7 +27,7 @@ Each control tick (``dt = 1 / control_freq``):
    push and the OSC's steady error under gravity is taken out); ``OSC_POSE`` tracks the set-point and the grasp
    orientation.
    The carry aims below the cup's standing height on the target; the gripper opens when the wrist feels the
-   touch-down (``HandoverConfig.place_force``). The two finger pads hold the cup like a hinge about their closing
+   touch-down (``HandoverConfig.carry.place_force``). The two finger pads hold the cup like a hinge about their closing
    axis, so a tilted cup touches down rim first and swings upright on the table;
 4. the operator (:class:`~robot_envs.operator.ScriptedOperator`): the hand follows its random path; once it has
    ended and the gripper is at the cup, the operator pushes the cup into the gripper (first contact, force
@@ -47,7 +47,15 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from robot_envs.control.handover import GripperCommand, HandoverConfig, HandoverController, Phase
+from robot_envs.control.handover import (
+    CarryConfig,
+    GraspConfig,
+    GripperCommand,
+    HandoverConfig,
+    HandoverController,
+    LetGoConfig,
+    Phase,
+)
 from robot_envs.control.servo import ServoConfig
 from robot_envs.operator import (
     OPERATOR_BEHAVIOURS,
@@ -75,16 +83,9 @@ def handover_defaults() -> HandoverConfig:
     # press: an operator whose push ended before the grip threshold gets the cup pressed on by up to 15 mm
     # slack: the operator's push (up to 4 cm) moves the hidden cup toward the palm, ahead of the kept estimate
     return HandoverConfig(
-        grasp_tolerance=0.025,
-        close_time=0.3,
-        open_time=0.6,
-        place_tolerance=0.003,
-        place_height=0.04,
-        place_force=4.0,
-        load_force=1.0,
-        probe_distance=0.005,
-        press_distance=0.015,
-        grasp_slack=0.02,
+        grasp=GraspConfig(grasp_tolerance=0.025, grasp_slack=0.02, press_distance=0.015, close_time=0.3, open_time=0.6),
+        let_go=LetGoConfig(load_force=1.0, probe_distance=0.005),
+        carry=CarryConfig(place_tolerance=0.003, place_height=0.04, place_force=4.0),
     )
 
 

@@ -403,7 +403,7 @@ class CupHandoverVelocityEnv(HandoverEnvBase):
     - Action: ``Box(-1, 1, (3,))``: the gripper's velocity per servo axis (:attr:`HandoverEpisode.servo_frame`:
       x is the approach, perpendicular to the perceived cup's axis), in units of ``max_speed``; values outside
       [-1, 1] are clipped. It acts in TRACK, APPROACH and SEEK_CONTACT, with no gate: the agent decides when to
-      approach, within the robot's own limits (:class:`~robot_envs.control.HandoverConfig`'s
+      approach, within the robot's own limits (:class:`~robot_envs.control.VelocityConfig`, ``HandoverConfig.velocity``:
       ``separation_gain``, ``contact_speed``, ``setpoint_lead``, and the approach funnel ``funnel_slope``: near the
       cup only from the approach side). From a contact at the cup on, the state machine
       (grip at 3 N in the grasp zone, impedance control, the let-go test, the carry) acts alone, as with the
@@ -412,7 +412,7 @@ class CupHandoverVelocityEnv(HandoverEnvBase):
       ``error`` (the pipeline's grasp point minus the measured grip site, servo axes, / ``error_scale``, 0 when not
       found), ``error_fine`` (``tanh(error / fine_scale)``), ``cup_axis`` (the perceived axis, servo axes),
       ``velocity`` (the set-point's last move / ``max_speed``: the action after the robot's speed limits, see
-      ``HandoverConfig.separation_gain`` and ``contact_speed``), ``force`` (wrist force minus the unloaded
+      ``HandoverConfig.velocity.separation_gain`` and ``contact_speed``), ``force`` (wrist force minus the unloaded
       baseline, servo axes, / ``force_scale``), ``gripper`` (grip site, world, m) and ``phase`` (one-hot over
       :data:`PHASES`).
     - Reward: :class:`VelocityRewardConfig`, term by term.

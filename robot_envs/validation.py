@@ -230,9 +230,16 @@ def config_from(name: str, value: object, cls: type[T], base: T | None = None) -
     :param cls: The config dataclass
     :param base: The config whose fields a mapping changes (default: ``cls()``)
     :raises TypeError: Anything else, or a field of the wrong type (the config's own check)
-    :raises ValueError: A key that is not a field of ``cls`` (the message lists the fields and says where a field
-        of that name lives in the nested configs), or a bad value (the config's own check)
+    :raises ValueError: A key that is not a field of the config it is given for (the message lists that config's
+        fields and says where a field of that name lives, as a path from ``cls``: a key one level off,
+        ``{"episode": {"handover": {"grip_force": 3}}}``, is named ``episode.handover.force.grip_force``), or a bad
+        value (the config's own check)
     """
+    return _config_from(name, value, cls, base, cls, "")
+
+
+def _config_from(name: str, value: object, cls: type[T], base: T | None, root: type, path: str) -> T:
+    """:func:`config_from` for the config at ``path`` (dotted, ``""`` for ``root``) of the user's ``root`` config."""
     if value is None:
         return base if base is not None else cls()
     if isinstance(value, cls):
@@ -244,7 +251,9 @@ def config_from(name: str, value: object, cls: type[T], base: T | None = None) -
     fields = {item.name for item in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = [key for key in value if key not in fields]
     if unknown:
-        found = [path for key in unknown for path in field_paths(cls, key)]
+        # searched from the root: a key misplaced at any level is named by the path the user writes
+        top = {item.name for item in dataclasses.fields(root)}
+        found = [p for key in unknown for p in ([key] if path and key in top else []) + field_paths(root, key)]
         hint = f" (it is {' or '.join(found)})" if found else ""
         raise ValueError(
             f"{name}: {cls.__name__} has no field {', '.join(map(repr, unknown))}{hint}; "
@@ -257,7 +266,9 @@ def config_from(name: str, value: object, cls: type[T], base: T | None = None) -
         nested = _dataclass_in(hints.get(key))
         if nested is not None and isinstance(item, Mapping):
             default = getattr(start, key)
-            item = config_from(f"{name}.{key}", item, nested, default if isinstance(default, nested) else None)
+            item = _config_from(
+                f"{name}.{key}", item, nested, default if isinstance(default, nested) else None, root, f"{path}{key}."
+            )
         elif isinstance(item, list) and _is_tuple(hints.get(key)):
             item = tuple(tuple(x) if isinstance(x, list) else x for x in item)
         kwargs[key] = item

@@ -9,6 +9,7 @@ import pytest
 from stable_baselines3 import A2C, DQN, PPO
 
 import robot_envs  # noqa: F401  (registers the envs)
+from robot_envs.control import HandoverConfig
 from robot_envs.episode import EpisodeConfig
 from robot_envs.gym_env import CupHandoverEnvConfig, CupHandoverVelocityEnvConfig
 from robot_envs.scene import CameraConfig, CupConfig, SceneConfig
@@ -45,6 +46,20 @@ def _no_scene(monkeypatch):
         ({"episode": {"end_at": "never"}}, TypeError, "end_at must be one of 'place', 'handover'"),
         ({"reward": {"success": float("nan")}}, TypeError, "success must be a finite number"),
         ({"episode": {"orient_to_cup": 1}}, TypeError, "orient_to_cup must be True or False"),
+        # the handover's settings live in sub-configs: a flat key is named by where it lives now
+        (
+            {"episode": {"handover": {"grip_force": 3.0}}},
+            ValueError,
+            "HandoverConfig has no field 'grip_force' (it is episode.handover.force.grip_force)",
+        ),
+        (
+            {"episode": {"handover": {"force": {"carry_speed": 0.01}}}},
+            ValueError,
+            "ForceConfig has no field 'carry_speed' (it is episode.handover.carry.carry_speed)",
+        ),
+        ({"funnel_slope": None}, ValueError, "(it is episode.handover.velocity.funnel_slope)"),
+        ({"episode": {"handover": {"force": {"grip_force": 0.2}}}}, ValueError, "touch_force (0.5 N) must be below"),
+        ({"episode": {"handover": {"velocity": 3}}}, TypeError, "HandoverConfig.velocity must be a VelocityConfig"),
     ],
 )
 def test_bad_env_config_fails_at_construction(env_id, config, error, message):
@@ -63,6 +78,17 @@ def test_a_mapping_changes_only_its_fields_of_the_envs_own_defaults():
     moved = config_from("config", {"episode": {"scene": {"camera": {"position": [0.05, -0.9, 1.3]}}}}, CupHandoverEnvConfig)
     assert moved.episode.scene.camera.position == (0.05, -0.9, 1.3)
     assert field_paths(CupHandoverEnvConfig, "rgba") == ["episode.scene.cup.rgba"]
+    assert field_paths(CupHandoverEnvConfig, "grip_force") == ["episode.handover.force.grip_force"]
+
+
+def test_a_nested_mapping_sets_the_handovers_sub_configs() -> None:
+    handover = {"force": {"grip_force": 4.0}, "velocity": {"funnel_slope": None}, "carry": {"place_height": 0.05}}
+    config = config_from("config", {"episode": {"handover": handover}}, CupHandoverVelocityEnvConfig)
+    got, default = config.episode.handover, CupHandoverVelocityEnvConfig().episode.handover
+    assert got.force.grip_force == 4.0 and got.velocity.funnel_slope is None and got.carry.place_height == 0.05
+    # every other field keeps the episode's own handover (handover_defaults), not HandoverConfig's
+    assert got.force.touch_force == default.force.touch_force and got.carry.place_force == default.carry.place_force
+    assert got.grasp == default.grasp != HandoverConfig().grasp and got.let_go == default.let_go
 
 
 def test_configs_check_nested_types_and_the_cup_detector():

@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
 from robot_envs.control import (
+    CarryConfig,
+    ForceConfig,
+    GraspConfig,
     GripperCommand,
+    HandBackConfig,
     HandoverConfig,
     HandoverController,
+    LetGoConfig,
     Phase,
     ServoConfig,
     ServoStatus,
@@ -248,8 +255,8 @@ class Scene:
         raise AssertionError(f"did not reach {phase} (stuck in {self.ctl.phase}: {out.reason})")
 
 
-def _scene(target=(0.3, 0.1, 0.2), **config) -> Scene:
-    ctl = HandoverController(target, HandoverConfig(**config), CFG)
+def _scene(target=(0.3, 0.1, 0.2), config: HandoverConfig | None = None) -> Scene:
+    ctl = HandoverController(target, config, CFG)
     return Scene(ctl, np.array([0.01, 0.05, -0.008]), np.zeros(3))
 
 
@@ -266,7 +273,7 @@ def _at_the_cup() -> Scene:
 
 def test_baseline_is_measured_first() -> None:
     sc = _scene()
-    for _ in range(sc.ctl.config.baseline_ticks - 1):
+    for _ in range(sc.ctl.config.force.baseline_ticks - 1):
         out = sc.tick()
         assert out.phase is Phase.CALIBRATE and np.all(out.delta == 0) and out.gripper is GripperCommand.OPEN
     out = sc.tick()
@@ -277,10 +284,10 @@ def test_baseline_is_measured_first() -> None:
 
 def test_unsteady_calibration_starts_over() -> None:
     sc = _scene()
-    for k in range(sc.ctl.config.baseline_ticks):
+    for k in range(sc.ctl.config.force.baseline_ticks):
         out = sc.tick(contact=2.0 if k == 3 else 0.0)
     assert out.phase is Phase.CALIBRATE and "not steady" in out.reason
-    for _ in range(sc.ctl.config.baseline_ticks):
+    for _ in range(sc.ctl.config.force.baseline_ticks):
         out = sc.tick()
     assert out.phase is Phase.TRACK
 
@@ -306,16 +313,16 @@ def test_full_handover_sequence_and_carry_speed() -> None:
     assert out.gripper is GripperCommand.CLOSE
     # the operator still holds and pushes: the set-point yields along +Y, proportional to the force
     out = sc.tick(contact=2.0)
-    assert out.delta[1] == pytest.approx(2.0 / sc.ctl.config.damping * DT)
+    assert out.delta[1] == pytest.approx(2.0 / sc.ctl.config.let_go.damping * DT)
     assert out.delta[0] == out.delta[2] == 0.0
     out = sc.tick(contact=-1.0)
-    assert out.delta[1] == pytest.approx(-1.0 / sc.ctl.config.damping * DT)
+    assert out.delta[1] == pytest.approx(-1.0 / sc.ctl.config.let_go.damping * DT)
     for _ in range(int(3.0 / DT)):  # held force outside the band: still impedance
         assert sc.tick(contact=1.2).phase is Phase.IMPEDANCE
     # let go: near-zero force for 2 s
     released = sc.t
     out = sc.run_until(Phase.CARRY, contact=0.1)
-    assert out.t - released == pytest.approx(sc.ctl.config.release_time, abs=1e-9)
+    assert out.t - released == pytest.approx(sc.ctl.config.let_go.release_time, abs=1e-9)
     # carry: 2 cm/s in a straight line to the target, the cup's weight in the reading does not matter
     start, t0 = sc.gripper.copy(), sc.t
     steps = []
@@ -413,7 +420,7 @@ def test_no_close_outside_the_grasp_zone() -> None:
 
 
 def test_scalar_fz_and_known_baseline() -> None:
-    ctl = HandoverController([0, 0, 0], HandoverConfig(force_baseline=(0.0, 1.5, 0.0)), CFG)
+    ctl = HandoverController([0, 0, 0], HandoverConfig(force=ForceConfig(force_baseline=(0.0, 1.5, 0.0))), CFG)
     assert ctl.phase is Phase.TRACK
     out = ctl.step(0.0, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 4.6)  # scalar: Fz along the approach axis (Y)
     assert out.fz == pytest.approx(3.1) and out.phase is Phase.GRIP
@@ -454,33 +461,34 @@ def test_servo_config_validation(kwargs: dict, match: str) -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("cls", "kwargs", "match"),
     [
-        ({"baseline_ticks": 0}, "baseline_ticks"),
-        ({"force_baseline": (1.0, 2.0)}, "force_baseline"),
-        ({"grip_force": -3.0}, "grip_force"),
-        ({"touch_force": 4.0}, "touch_force"),
-        ({"force_limit": 2.0}, "force_limit"),
-        ({"damping": 0.0}, "damping"),
-        ({"carry_speed": float("nan")}, "carry_speed"),
-        ({"release_time": -2.0}, "release_time"),
-        ({"grasp_tolerance": 0.0}, "grasp_tolerance"),
+        (ForceConfig, {"baseline_ticks": 0}, "baseline_ticks"),
+        (ForceConfig, {"force_baseline": (1.0, 2.0)}, "force_baseline"),
+        (ForceConfig, {"grip_force": -3.0}, "grip_force"),
+        (ForceConfig, {"touch_force": 4.0}, "touch_force"),
+        (ForceConfig, {"force_limit": 2.0}, "force_limit"),
+        (LetGoConfig, {"damping": 0.0}, "damping"),
+        (CarryConfig, {"carry_speed": float("nan")}, "carry_speed"),
+        (LetGoConfig, {"release_time": -2.0}, "release_time"),
+        (GraspConfig, {"grasp_tolerance": 0.0}, "grasp_tolerance"),
     ],
 )
-def test_handover_config_validation(kwargs: dict, match: str) -> None:
+def test_handover_config_validation(cls: type, kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
-        HandoverConfig(**kwargs)
+        cls(**kwargs)
 
 
 def test_defaults_are_the_papers() -> None:
     s, h = ServoConfig(), HandoverConfig()
     assert s.area_bounds == (0.030, 0.120, 0.300, 0.540)  # Table I, mm -> m
     assert s.still_time == 2.0 and s.approach_axis == 1
-    assert h.grip_force == 3.0 and h.release_time == 2.0 and h.carry_speed == 0.02 and h.force_limit == 30.0
+    assert h.force.grip_force == 3.0 and h.let_go.release_time == 2.0 and h.carry.carry_speed == 0.02
+    assert h.force.force_limit == 30.0
 
 
 def test_agent_flags_pass_through_the_handover() -> None:
-    ctl = HandoverController([0, 0, 0], HandoverConfig(force_baseline=(0.0, 1.5, 0.0)), CFG)
+    ctl = HandoverController([0, 0, 0], HandoverConfig(force=ForceConfig(force_baseline=(0.0, 1.5, 0.0))), CFG)
     out = ctl.step(0.0, [0.1, 0.2, 0.0], [0.0, 0.0, 0.0], BASELINE, flags=[0, 0, 0])
     assert out.phase is Phase.TRACK and np.all(out.delta == 0)
     out = ctl.step(DT, [0.1, 0.2, 0.0], [0.0, 0.0, 0.0], BASELINE, flags=[-1, 1, 0])
@@ -490,7 +498,8 @@ def test_agent_flags_pass_through_the_handover() -> None:
 
 def test_impedance_stiffness_pulls_back_toward_the_grip_position() -> None:
     k, b = 100.0, 200.0
-    sc = Scene(HandoverController((0.3, 0.1, 0.2), HandoverConfig(stiffness=k, damping=b), CFG), np.zeros(3), np.zeros(3))
+    ctl = HandoverController((0.3, 0.1, 0.2), HandoverConfig(let_go=LetGoConfig(stiffness=k, damping=b)), CFG)
+    sc = Scene(ctl, np.zeros(3), np.zeros(3))
     sc.run_until(Phase.SEEK_CONTACT)
     sc.tick(contact=3.5)
     sc.run_until(Phase.IMPEDANCE, contact=3.5)
@@ -512,8 +521,9 @@ def test_reset_sets_a_new_target() -> None:
 WEIGHT = np.array([0.0, 0.0, -1.5])  # the cup's weight on the wrist once nobody else holds it up
 
 
-def _gripped(**config) -> Scene:
-    ctl = HandoverController((0.3, 0.1, 0.2), HandoverConfig(**config), CFG)
+def _gripped(**sub: Any) -> Scene:
+    # sub: HandoverConfig's sub-configs (let_go=LetGoConfig(...), ...), the others at their defaults
+    ctl = HandoverController((0.3, 0.1, 0.2), HandoverConfig(**sub), CFG)
     sc = Scene(ctl, np.zeros(3), np.zeros(3))
     sc.run_until(Phase.SEEK_CONTACT)
     sc.tick(contact=3.5)
@@ -523,7 +533,7 @@ def _gripped(**config) -> Scene:
 
 def test_quiet_fz_alone_is_not_a_let_go_when_the_weight_test_is_on() -> None:
     # impedance zeroes Fz whether or not the operator holds: a holding hand keeps the cup's weight off the wrist
-    sc = _gripped(load_force=1.0, probe_distance=0.005)
+    sc = _gripped(let_go=LetGoConfig(load_force=1.0, probe_distance=0.005))
     for _ in range(int(20.0 / DT)):
         assert sc.tick(contact=0.0).phase is Phase.IMPEDANCE
     # the operator lets go: the weight arrives, a free 5 mm lift follows, then the carry
@@ -541,7 +551,7 @@ def test_quiet_fz_alone_is_not_a_let_go_when_the_weight_test_is_on() -> None:
 
 def test_a_resisted_lift_undoes_itself_and_the_let_go_test_starts_over() -> None:
     # an operator who presses the cup down fakes the weight, but resists the lift
-    sc = _gripped(load_force=1.0, probe_distance=0.005)
+    sc = _gripped(let_go=LetGoConfig(load_force=1.0, probe_distance=0.005))
     start = sc.gripper.copy()
     out = sc.run_until(Phase.IMPEDANCE, contact=WEIGHT)
     while "probing" not in out.reason:
@@ -556,7 +566,7 @@ def test_a_resisted_lift_undoes_itself_and_the_let_go_test_starts_over() -> None
 
 
 def test_a_carry_held_back_before_the_touch_down_returns_to_impedance() -> None:
-    sc = _gripped(place_height=0.04, place_force=4.0)
+    sc = _gripped(carry=CarryConfig(place_height=0.04, place_force=4.0))
     out = sc.run_until(Phase.CARRY, contact=0.0)
     for _ in range(10):
         out = sc.tick(contact=0.0)
@@ -568,7 +578,7 @@ def test_a_carry_held_back_before_the_touch_down_returns_to_impedance() -> None:
 
 
 def test_a_touch_down_on_the_last_leg_still_places() -> None:
-    sc = _gripped(place_height=0.04, place_force=4.0)
+    sc = _gripped(carry=CarryConfig(place_height=0.04, place_force=4.0))
     sc.run_until(Phase.CARRY, contact=0.0)
     while not sc.ctl._carry.descending:
         sc.tick(contact=0.0)
@@ -601,7 +611,7 @@ def test_a_pull_back_opens_at_once_backs_off_and_tracks_again() -> None:
 def test_fingers_closed_on_nothing_open_back_off_and_track_again() -> None:
     # the cup slipped out of the fingertips while the operator moved it: no pull reached the wrist (the let-go
     # test is put off, so that the quiet Fz of an empty gripper is not taken for a let-go here)
-    sc = _gripped(release_time=100.0)
+    sc = _gripped(let_go=LetGoConfig(release_time=100.0))
     at_grip = sc.gripper.copy()
 
     def empty_tick(empty: bool | None):
@@ -625,15 +635,15 @@ def test_fingers_closed_on_nothing_open_back_off_and_track_again() -> None:
 
 
 def test_a_lost_grip_goes_unnoticed_when_disabled() -> None:
-    sc = _gripped(lost_grip_time=None, release_time=100.0)
+    sc = _gripped(hand_back=HandBackConfig(lost_grip_time=None), let_go=LetGoConfig(release_time=100.0))
     for _ in range(int(2.0 / DT)):
         out = sc.ctl.step(sc.t, sc.obj, sc.gripper, BASELINE, gripper_empty=True)
         sc.t += DT
         assert out.phase is Phase.IMPEDANCE
 
 
-def _pulled_back(**config) -> Scene:
-    sc = _gripped(**config)
+def _pulled_back(**sub: Any) -> Scene:
+    sc = _gripped(**sub)
     for _ in range(int(0.5 / DT)):
         sc.tick(contact=0.0)
     sc.run_until(Phase.HAND_BACK, contact=20.0)
@@ -642,7 +652,7 @@ def _pulled_back(**config) -> Scene:
 
 def test_the_hand_back_yield_follows_the_measured_gripper_not_its_own_set_point() -> None:
     # an arm that lags (here: one that does not move at all) must not have its set-point run on into the cup
-    sc = _pulled_back(yield_lead=0.004, open_time=0.6)
+    sc = _pulled_back(hand_back=HandBackConfig(yield_lead=0.004), grasp=GraspConfig(open_time=0.6))
     stalled = sc.gripper.copy()
     led = 0.0
     for _ in range(int(0.4 / DT)):
@@ -654,11 +664,11 @@ def test_the_hand_back_yield_follows_the_measured_gripper_not_its_own_set_point(
     # a gripper that follows gets the yield back at full speed
     moved = stalled + np.array([0.0, 0.01, 0.0])  # now 6 mm ahead of the set-point
     out = sc.ctl.step(sc.t, sc.obj, moved, BASELINE + np.array([0.0, 20.0, 0.0]))
-    assert out.delta[1] == pytest.approx(sc.ctl.config.yield_max_speed * DT)
+    assert out.delta[1] == pytest.approx(sc.ctl.config.hand_back.yield_max_speed * DT)
 
 
 def test_the_retreat_starts_once_the_pull_is_gone_and_takes_the_lead_back() -> None:
-    sc = _pulled_back(yield_lead=0.004, open_time=0.6, free_time=0.1)
+    sc = _pulled_back(hand_back=HandBackConfig(yield_lead=0.004, free_time=0.1), grasp=GraspConfig(open_time=0.6))
     t0, stalled = sc.t, sc.gripper.copy()
     for _ in range(2):  # the set-point runs 4 mm ahead of a stalled arm
         sc.ctl.step(sc.t, sc.obj, stalled, BASELINE + np.array([0.0, 20.0, 0.0]))
@@ -677,33 +687,33 @@ def test_the_retreat_starts_once_the_pull_is_gone_and_takes_the_lead_back() -> N
 
 
 def test_without_free_time_the_retreat_waits_for_the_fingers() -> None:
-    sc = _pulled_back(open_time=0.6, free_time=None)
+    sc = _pulled_back(hand_back=HandBackConfig(free_time=None), grasp=GraspConfig(open_time=0.6))
     t0 = sc.t - DT
     out = sc.tick(contact=0.0)
     while out.delta[1] >= 0:
         out = sc.tick(contact=0.0)
     assert out.t - t0 >= 0.6 - 1e-9
     # a gripper that reports open ends the wait at once
-    sc = _pulled_back(open_time=0.6, free_time=None)
+    sc = _pulled_back(hand_back=HandBackConfig(free_time=None), grasp=GraspConfig(open_time=0.6))
     out = sc.tick(contact=0.0, closed=False)
     out = sc.tick(contact=0.0, closed=False)
     assert out.delta[1] < 0
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("cls", "kwargs", "match"),
     [
-        ({"yield_lead": -0.001}, "yield_lead"),
-        ({"free_time": -0.1}, "free_time"),
-        ({"lost_grip_time": -0.1}, "lost_grip_time"),
-        ({"load_force": -1.0}, "load_force"),
-        ({"probe_distance": -0.01}, "probe_distance"),
-        ({"probe_force": 0.0}, "probe_force"),
-        ({"pull_force": 0.0}, "pull_force"),
-        ({"carry_resist": float("nan")}, "carry_resist"),
-        ({"yield_damping": 0.0}, "yield_damping"),
+        (HandBackConfig, {"yield_lead": -0.001}, "yield_lead"),
+        (HandBackConfig, {"free_time": -0.1}, "free_time"),
+        (HandBackConfig, {"lost_grip_time": -0.1}, "lost_grip_time"),
+        (LetGoConfig, {"load_force": -1.0}, "load_force"),
+        (LetGoConfig, {"probe_distance": -0.01}, "probe_distance"),
+        (LetGoConfig, {"probe_force": 0.0}, "probe_force"),
+        (HandBackConfig, {"pull_force": 0.0}, "pull_force"),
+        (CarryConfig, {"carry_resist": float("nan")}, "carry_resist"),
+        (HandBackConfig, {"yield_damping": 0.0}, "yield_damping"),
     ],
 )
-def test_let_go_config_validation(kwargs: dict, match: str) -> None:
+def test_let_go_config_validation(cls: type, kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
-        HandoverConfig(**kwargs)
+        cls(**kwargs)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_envs.control import HandoverConfig, HandoverController, Phase, ServoConfig
+from robot_envs.control import ForceConfig, GraspConfig, HandoverConfig, HandoverController, Phase, ServoConfig
 from robot_envs.control.grasp import approach_direction, grasp_frame, servo_frame
 from robot_envs.perception.geometry import ToolOffset, rot_y, tracking_point
 
@@ -82,8 +82,9 @@ def test_the_servo_frame_puts_the_approach_on_the_servos_approach_axis() -> None
     np.testing.assert_allclose(servo_frame(np.column_stack([Y, Z, X]), 0), np.eye(3), atol=1e-12)
 
 
-def _controller(**handover: float) -> HandoverController:
-    cfg = HandoverConfig(force_baseline=(0.0, 0.0, 0.0), **handover)  # type: ignore[arg-type]
+def _controller(grasp: GraspConfig | None = None) -> HandoverController:
+    force = ForceConfig(force_baseline=(0.0, 0.0, 0.0))
+    cfg = HandoverConfig(force=force) if grasp is None else HandoverConfig(force=force, grasp=grasp)
     return HandoverController((0.0, 0.3, 1.0), cfg, ServoConfig(approach_axis=0, still_time=0.0))
 
 
@@ -135,7 +136,7 @@ def _seek_contact(ctl: HandoverController, obj: np.ndarray, gripper: np.ndarray)
 
 
 def test_contact_presses_on_when_the_operator_does_not_push() -> None:
-    ctl = _controller(press_distance=0.01, press_after=0.5, press_speed=0.01)
+    ctl = _controller(GraspConfig(press_distance=0.01, press_after=0.5, press_speed=0.01))
     gripper = np.array([0.0, 0.0, 1.0])
     obj = gripper + np.array([0.005, 0.0, 0.0])
     t = _seek_contact(ctl, obj, gripper)
@@ -227,7 +228,7 @@ def test_a_cup_tilted_35_degrees_is_handed_over(tilt: float) -> None:
 
 def test_grasp_slack_accepts_an_estimate_ahead_along_the_approach_only() -> None:
     def grips(slack: float, error: np.ndarray) -> bool:
-        ctl = _controller(grasp_tolerance=0.025, grasp_slack=slack)
+        ctl = _controller(GraspConfig(grasp_tolerance=0.025, grasp_slack=slack))
         gripper = np.array([0.0, 0.0, 1.0])
         t = _seek_contact(ctl, gripper + np.array([0.01, 0.0, 0.0]), gripper)
         ctl.step(t, gripper + error, gripper, np.array([-3.5, 0.0, 0.0]))  # 3.5 N along the approach

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robot_envs import ENV_ID, HandConfig, SceneConfig
-from robot_envs.control import HandoverConfig, Phase, ServoConfig
+from robot_envs.control import CarryConfig, ForceConfig, GraspConfig, HandoverConfig, Phase, ServoConfig
 from robot_envs.episode import EpisodeConfig, HandoverEpisode, OperatorConfig, Outcome
 from robot_envs.gym_env import OBS_DIM, OBS_LAYOUT, PHASES, CupHandoverEnv, CupHandoverEnvConfig, RewardConfig
 
@@ -38,7 +38,7 @@ def test_scripted_handover_succeeds(episode, seed):
     assert grip < let_go < carry
     assert episode.time_to_grasp == pytest.approx(grip)
     assert not episode.hand_contact
-    assert 3.0 <= episode.peak_force < HandoverConfig().force_limit
+    assert 3.0 <= episode.peak_force < HandoverConfig().force.force_limit
     assert episode.scene._check_success()
 
 
@@ -54,7 +54,7 @@ def test_safety_stop_triggers_and_holds():
     # the squeeze of the closing fingers against the operator's grip (about 13 N) passes an 8 N limit
     cfg = EpisodeConfig(
         scene=SceneConfig(horizon=1200, hand=HandConfig(n_moves=0, tilt_range_deg=(0.0, 0.0))),
-        handover=HandoverConfig(grasp_tolerance=0.025, force_limit=8.0),
+        handover=HandoverConfig(grasp=GraspConfig(grasp_tolerance=0.025), force=ForceConfig(force_limit=8.0)),
     )
     ep = HandoverEpisode(cfg)
     try:
@@ -88,7 +88,7 @@ def test_episode_config_validation():
     with pytest.raises(ValueError, match="release_delay"):
         OperatorConfig(release_delay=(2.0, 1.0))
     with pytest.raises(ValueError, match="place_force"):
-        HandoverConfig(place_force=-1.0)
+        CarryConfig(place_force=-1.0)
 
 
 @pytest.fixture(scope="module")

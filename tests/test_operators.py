@@ -11,7 +11,7 @@ from robot_envs.control import HandoverConfig, Phase
 from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, OperatorConfig, Outcome
 from robot_envs.gym_env import CupHandoverEnv
 
-LIMIT = HandoverConfig().force_limit  # 30 N, the peak force bound too
+LIMIT = HandoverConfig().force.force_limit  # 30 N, the peak force bound too
 
 
 def _config(horizon: int, moves: int = 0) -> EpisodeConfig:
@@ -166,7 +166,7 @@ def test_the_gripper_opening_tells_a_held_cup_from_fingers_closed_on_nothing(epi
         episode.tick()
     assert episode.phase is Phase.HAND_BACK, episode.outcome_reason
     assert "closed on nothing" in episode.controller.log[-1].reason
-    assert episode.t - t0 == pytest.approx(HandoverConfig().lost_grip_time + 0.05, abs=1e-6)  # the tick that saw it
+    assert episode.t - t0 == pytest.approx(HandoverConfig().hand_back.lost_grip_time + 0.05, abs=1e-6)  # the tick that saw it
     monkeypatch.undo()
     # the fingers closed past where any part of the cup would stop them (their tips slid past each other)
     episode.reset(seed=3, behaviour="never")

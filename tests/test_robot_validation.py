@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robot_envs.control import HandoverConfig, HandoverController, ServoConfig
+from robot_envs.control import ForceConfig, HandoverController, ServoConfig
 from robot_envs.hand import HandScript
 from robot_envs.validation import (
     as_vec3,
@@ -63,7 +63,7 @@ def test_vectors_and_tick_times() -> None:
 def test_configs_refuse_flags_for_numbers() -> None:
     # a bool is an int to Python: each of these was accepted as 1 (or 0) where a number belongs
     with pytest.raises(ValueError, match="baseline_ticks"):
-        HandoverConfig(baseline_ticks=True)  # type: ignore[arg-type]
+        ForceConfig(baseline_ticks=True)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="dt"):
         ServoConfig(dt=True)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="approach_axis"):

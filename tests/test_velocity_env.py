@@ -10,7 +10,17 @@ import numpy as np
 import pytest
 
 from robot_envs import VELOCITY_ENV_ID
-from robot_envs.control import HandoverConfig, HandoverController, Phase, ServoConfig
+from robot_envs.control import (
+    ForceConfig,
+    HandoverConfig,
+    HandoverController,
+    Phase,
+    PreGripTick,
+    ServoConfig,
+    ServoMode,
+    VelocityConfig,
+    VelocityMode,
+)
 from robot_envs.control.grasp import approach_direction, grasp_frame, servo_frame
 from robot_envs.gym_env import (
     VELOCITY_OBS_DIM,
@@ -24,12 +34,16 @@ from robot_envs.gym_env import (
 def _config(funnel_slope: float | None) -> CupHandoverVelocityEnvConfig:
     # CupHandover-v1's defaults with the approach funnel's slope set (None: no funnel)
     episode = CupHandoverVelocityEnvConfig().episode
-    handover = replace(episode.handover, funnel_slope=funnel_slope)
+    handover = replace(episode.handover, velocity=replace(episode.handover.velocity, funnel_slope=funnel_slope))
     return CupHandoverVelocityEnvConfig(episode=replace(episode, handover=handover))
 
 
+#: A known unloaded wrist force of zero: no calibration ticks
+ZERO = ForceConfig(force_baseline=(0.0, 0.0, 0.0))
+
+
 def _controller(funnel_slope: float | None = 0.5) -> HandoverController:
-    cfg = HandoverConfig(force_baseline=(0.0, 0.0, 0.0), funnel_slope=funnel_slope)
+    cfg = HandoverConfig(force=ZERO, velocity=VelocityConfig(funnel_slope=funnel_slope))
     return HandoverController((0.0, 0.3, 1.0), cfg, ServoConfig(approach_axis=0, still_time=0.0))
 
 
@@ -59,7 +73,7 @@ def test_velocity_mode_at_a_touch_away_from_the_cup_the_agent_moves_slowly_and_n
     for k in range(3):
         ctl.step(0.05 * k, obj, gripper, np.zeros(3), displacement=np.zeros(3))
     assert ctl.phase is Phase.TRACK
-    largest = ctl.config.contact_speed * ctl.servo.config.dt
+    largest = ctl.config.velocity.contact_speed * ctl.servo.config.dt
     push = np.array([-4.0, 0.0, 0.0])  # the obstacle pushes the gripper back along -x: it lies along +x
     for k, wanted in enumerate(([0.004, 0.003, 0.0], [0.004, 0.0, 0.0], [-0.004, 0.0, 0.0])):
         out = ctl.step(0.2 + 0.05 * k, obj, gripper, push, displacement=np.array(wanted))
@@ -111,16 +125,16 @@ def test_velocity_mode_the_wrist_yields_while_the_fingers_close_and_the_servo_ho
     gripper = np.array([0.0, 0.0, 1.0])
     ctl = _controller()
     t = _to_grip(ctl, gripper, velocity=True)
-    cfg, dt = ctl.config, ctl.servo.config.dt
+    cfg, dt = ctl.config.velocity, ctl.servo.config.dt
     assert cfg.grip_yield_damping is not None
     squeeze = np.array([-1.0, 2.5, 0.0])  # 2.7 N: 5.4 cm/s at 50 N s/m
     out = ctl.step(t, gripper + np.array([0.005, 0.0, 0.0]), gripper, squeeze)
     assert ctl.phase is Phase.GRIP, out.reason
     np.testing.assert_allclose(out.delta, squeeze / cfg.grip_yield_damping * dt, atol=1e-12)
     out = ctl.step(t + 0.05, None, gripper, squeeze * 10.0)  # 27 N: capped at the largest yield speed
-    assert np.linalg.norm(out.delta) == pytest.approx(cfg.yield_max_speed * dt)
+    assert np.linalg.norm(out.delta) == pytest.approx(ctl.config.hand_back.yield_max_speed * dt)
     np.testing.assert_allclose(out.delta / np.linalg.norm(out.delta), squeeze / np.linalg.norm(squeeze), atol=1e-12)
-    holder = HandoverController((0.0, 0.3, 1.0), HandoverConfig(force_baseline=(0.0, 0.0, 0.0), grip_yield_damping=None))
+    holder = HandoverController((0.0, 0.3, 1.0), HandoverConfig(force=ZERO, velocity=VelocityConfig(grip_yield_damping=None)))
     t = _to_grip(holder, gripper, velocity=True)
     out = holder.step(t, None, gripper, squeeze)
     assert holder.phase is Phase.GRIP and np.allclose(out.delta, 0.0)
@@ -129,13 +143,13 @@ def test_velocity_mode_the_wrist_yields_while_the_fingers_close_and_the_servo_ho
     out = servo.step(t, None, gripper, squeeze)
     assert servo.phase is Phase.GRIP and np.allclose(out.delta, 0.0)  # automatic mode: the set-point holds
     with pytest.raises(ValueError, match="grip_yield_damping"):
-        HandoverConfig(grip_yield_damping=0.0)
+        VelocityConfig(grip_yield_damping=0.0)
 
 
 def test_velocity_mode_slows_the_set_point_with_the_perceived_separation() -> None:
     # speed and separation monitoring: at most separation_gain x distance, never under separation_floor
     ctl = _controller()
-    cfg, dt = ctl.config, ctl.servo.config.dt
+    cfg, dt = ctl.config.velocity, ctl.servo.config.dt
     assert cfg.separation_gain is not None
     gripper = np.array([0.0, 0.0, 1.0])
     fast = np.array([0.0075, 0.0, 0.0])  # 0.15 m/s
@@ -160,10 +174,10 @@ def test_velocity_mode_slows_the_set_point_with_the_perceived_separation() -> No
     out = ctl.step(0.35, None, gripper, np.zeros(3), displacement=fast)  # no cup perceived: the floor
     assert np.linalg.norm(out.delta) == pytest.approx(cfg.separation_floor * dt)
     with pytest.raises(ValueError, match="separation_gain"):
-        HandoverConfig(separation_gain=0.0)
+        VelocityConfig(separation_gain=0.0)
     with pytest.raises(ValueError, match="contact_speed"):
-        HandoverConfig(contact_speed=-1.0)
-    unlimited = HandoverController((0.0, 0.3, 1.0), HandoverConfig(force_baseline=(0.0, 0.0, 0.0), separation_gain=None))
+        VelocityConfig(contact_speed=-1.0)
+    unlimited = HandoverController((0.0, 0.3, 1.0), HandoverConfig(force=ZERO, velocity=VelocityConfig(separation_gain=None)))
     for k in range(3):
         unlimited.step(0.05 * k, gripper + np.array([0.04, 0.0, 0.0]), gripper, np.zeros(3), displacement=np.zeros(3))
     out = unlimited.step(0.2, gripper + np.array([0.04, 0.0, 0.0]), gripper, np.zeros(3), displacement=fast)
@@ -173,7 +187,7 @@ def test_velocity_mode_slows_the_set_point_with_the_perceived_separation() -> No
 def test_velocity_mode_comes_near_the_cup_only_through_the_approach_funnel() -> None:
     # the set-point advances along the approach (x here) no closer than (lateral offset - width) / slope
     ctl = _controller()
-    cfg = ctl.config
+    cfg = ctl.config.velocity
     assert cfg.funnel_slope == 0.5 and cfg.funnel_width == 0.01
     gripper = np.array([0.0, 0.0, 1.0])
     for k in range(3):
@@ -198,7 +212,7 @@ def test_velocity_mode_comes_near_the_cup_only_through_the_approach_funnel() -> 
     np.testing.assert_allclose(delta, [-0.03, 0.0, 0.0], atol=1e-12)
     free = HandoverController(
         (0.0, 0.3, 1.0),
-        HandoverConfig(force_baseline=(0.0, 0.0, 0.0), funnel_slope=None),
+        HandoverConfig(force=ZERO, velocity=VelocityConfig(funnel_slope=None)),
         ServoConfig(approach_axis=0, still_time=0.0),
     )
     for k in range(3):
@@ -206,9 +220,28 @@ def test_velocity_mode_comes_near_the_cup_only_through_the_approach_funnel() -> 
     out = free.step(0.2, gripper + np.array([0.10, 0.06, 0.0]), gripper, np.zeros(3), displacement=np.array([0.002, 0.0, 0.0]))
     np.testing.assert_allclose(out.delta, [0.002, 0.0, 0.0], atol=1e-12)  # no funnel: straight in
     with pytest.raises(ValueError, match="funnel_slope"):
-        HandoverConfig(funnel_slope=0.0)
+        VelocityConfig(funnel_slope=0.0)
     with pytest.raises(ValueError, match="funnel_width"):
-        HandoverConfig(funnel_width=-0.01)
+        VelocityConfig(funnel_width=-0.01)
+
+
+def test_velocity_mode_is_a_strategy_of_its_own() -> None:
+    # the controller delegates the move before the grip to its mode: the agent's displacement, within the limits of
+    # VelocityConfig, from the mode alone; the servo mode takes the servo's step and holds at a touch
+    ctl = _controller()
+    assert isinstance(ctl.velocity_mode, VelocityMode) and not ctl.velocity_mode.holds_at_touch
+    assert isinstance(ctl.servo_mode, ServoMode) and ctl.servo_mode.holds_at_touch
+    gripper, cup, move = np.array([0.0, 0.0, 1.0]), np.array([0.04, 0.0, 1.0]), np.array([0.0075, 0.0, 0.0])
+    for k in range(4):
+        out = ctl.step(0.05 * k, cup, gripper, np.zeros(3), displacement=move)
+    assert out.servo is not None
+    tick = PreGripTick(out.servo, np.eye(3), gripper, cup, np.zeros(3), move)
+    mode = VelocityMode(VelocityConfig(), ctl.servo.config, touch_force=0.5, yield_max_speed=0.1)
+    delta, note = mode.move(tick)
+    np.testing.assert_array_equal(delta, out.delta)  # 0.5 / s x 4 cm: 1 mm of the 7.5 asked
+    assert note == "" and np.linalg.norm(delta) == pytest.approx(0.5 * 0.04 * 0.05)
+    np.testing.assert_array_equal(ctl.servo_mode.move(tick)[0], out.servo.delta)
+    assert ctl.servo_mode.grip_move(np.ones(3)) is None
 
 
 def test_velocity_mode_refuses_flags_with_it_and_a_bad_displacement() -> None:

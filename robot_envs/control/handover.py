@@ -5,7 +5,7 @@ Fz, 2 s of zero force means the operator has let go, transfer to the target at 2
 the stepped servo of :mod:`robot_envs.control.servo` (Sec. III-A, Eq. 6-8, Table I).
 
 The paper's let-go rule alone cannot tell an operator who let go from one who keeps holding: the impedance
-control drives Fz to zero in both cases. With ``load_force`` and ``probe_distance`` set, the let-go also needs
+control drives Fz to zero in both cases. With ``let_go.load_force`` and ``probe_distance`` set, the let-go also needs
 evidence a holding hand cannot give: the cup's weight on the wrist along gravity, then a small lift that meets no
 resistance. A carry that meets resistance against its motion before the touch-down yields back to impedance, and
 an operator who pulls the cup back gets it (HAND_BACK).
@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Protocol
 
 import numpy as np
 
@@ -65,10 +66,11 @@ class GripperCommand(str, Enum):
 
 
 @dataclass(frozen=True)
-class HandoverConfig:
+class ForceConfig:
     """
-    Settings of the handover state machine (Sec. IV). SI units; forces are the force the environment exerts
-    on the end effector, in the world frame.
+    The wrist force of the handover (Sec. IV): the unloaded baseline (CALIBRATE), the contact and grip thresholds
+    over it (the phases before the grip) and the safety limit (every phase). Forces are the force the environment
+    exerts on the end effector, in the world frame (N).
 
     :param baseline_ticks: Ticks averaged, holding still with no contact, to measure the unloaded wrist force
         (the Panda's sensor reads about 5 N with nothing touching it, the UR5e's about 1.5 N)
@@ -79,19 +81,77 @@ class HandoverConfig:
         creeping in and waits for the grip threshold. Not given by the paper
     :param grip_force: Contact force over the baseline (N) at which the gripper closes; paper Sec. IV: 3 N
     :param force_limit: Wrist force magnitude (N, raw reading) that stops the arm (latched SAFETY_STOP)
+    """
+
+    baseline_ticks: int = 10
+    force_baseline: tuple[float, float, float] | None = None
+    baseline_spread: float = 0.5
+    touch_force: float = 0.5
+    grip_force: float = 3.0
+    force_limit: float = 30.0
+
+    def __post_init__(self) -> None:
+        check_field_types(self)
+        check_int("baseline_ticks", self.baseline_ticks, minimum=1)
+        if self.force_baseline is not None:
+            fb = tuple(self.force_baseline)
+            if len(fb) != 3 or not all(is_finite_number(v) for v in fb):
+                raise ValueError(f"force_baseline must be a finite 3-vector in newtons or None to measure it, got {fb}")
+        for name in ("baseline_spread", "touch_force", "grip_force", "force_limit"):
+            check_positive(name, getattr(self, name))
+        if self.touch_force >= self.grip_force:
+            raise ValueError(f"touch_force ({self.touch_force} N) must be below grip_force ({self.grip_force} N)")
+        if self.grip_force >= self.force_limit:
+            raise ValueError(f"grip_force ({self.grip_force} N) must be below force_limit ({self.force_limit} N)")
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """
+    Where and how the gripper takes the cup (CONTACT, GRIP) and lets it go (PLACE, HAND_BACK).
+
     :param grasp_tolerance: Largest distance (m) between the gripper and the cup's tracking point at which the
         gripper may close, so that it never closes on the operator's hand
     :param grasp_slack: An estimate up to this much further along the approach than ``grasp_tolerance`` (m) still
         counts as in the grasp zone: a force along the approach means the cup is at the palm, and an estimate ahead
         of it is one the camera could not update while the operator pushed the cup into the hidden fingers. 0
         (default): a sphere of ``grasp_tolerance``
+    :param press_after: In CONTACT, once the force has stayed below the grip threshold this long (s), the gripper
+        presses on along the approach (an operator who holds the cup still and does not push it in)
+    :param press_speed: Speed of that press (m/s)
+    :param press_distance: How far it presses at most (m); 0 (default): no press, the arm holds for the operator's
+        push as in the paper
     :param close_time: Time (s) to wait for the fingers to close when the gripper does not report its state
     :param open_time: Time (s) to wait for the fingers to open when the gripper does not report its state
+    """
+
+    grasp_tolerance: float = 0.015
+    grasp_slack: float = 0.0
+    press_after: float = 1.0
+    press_speed: float = 0.005
+    press_distance: float = 0.0
+    close_time: float = 0.5
+    open_time: float = 0.5
+
+    def __post_init__(self) -> None:
+        check_field_types(self)
+        check_positive("grasp_tolerance", self.grasp_tolerance)
+        check_positive("press_speed", self.press_speed)
+        for name in ("grasp_slack", "press_after", "press_distance", "close_time", "open_time"):
+            check_non_negative(name, getattr(self, name))
+
+
+@dataclass(frozen=True)
+class LetGoConfig:
+    """
+    IMPEDANCE: the admittance that zeroes Fz while the operator holds the cup, and the test that they let go.
+
     :param stiffness: K of the admittance law (N/m); 0 (default) leaves the set-point wherever the force is
         zero, so Fz goes to zero; K > 0 pulls it back toward the grip position and leaves F = K * offset
     :param damping: B of the admittance law (N s/m): the set-point moves at (Fz - K * offset) / B
     :param impedance_max_speed: Largest set-point speed under admittance (m/s)
-    :param release_band: |Fz| (N, over the baseline) that counts as zero for the let-go test
+    :param release_band: |Fz| (N, over the baseline) that counts as zero for the let-go test (and for HAND_BACK's
+        ``free_time``)
     :param release_time: How long |Fz| must stay in the band to mean the operator has let go (s); paper: 2 s.
         With ``load_force`` / ``probe_distance`` set this is one input of the let-go test, not the whole of it
     :param load_force: Least downward contact force along gravity (N, over the baseline) that means the gripper
@@ -105,89 +165,8 @@ class HandoverConfig:
     :param probe_speed: Speed of that lift (m/s)
     :param probe_force: A change of the contact force by this much (N) during the lift means a hand still holds the
         cup: the lift is undone and the let-go test starts over
-    :param pull_force: Under impedance, a force of at least this much (N) pulling the gripper along the approach
-        (away from the robot, +Fz: the gripper approaches along the approach axis' positive direction) for
-        ``pull_time`` means the operator takes the cup back: the gripper opens (HAND_BACK); ``None`` disables it
-    :param pull_time: How long the pull must last (s)
-    :param yield_damping: In HAND_BACK, while the fingers open (``open_time``), the set-point follows the pull at
-        Fz / this (N s/m), so that the force does not build up against the operator
-    :param yield_max_speed: Largest set-point speed of that yield (m/s)
-    :param yield_lead: How far that yield's set-point may run ahead of the measured gripper along the approach (m,
-        counted from where HAND_BACK began): the arm lags its set-point, and a set-point ahead of it drives the palm
-        after the cup and the opening fingers into it. 0 (default): the set-point follows the gripper as the
-        operator's pull moves it, and ``yield_damping`` only caps that follow
-    :param free_time: In HAND_BACK, once Fz has stayed within ``release_band`` this long (s), the fingers have let
-        go of the cup: the retreat starts then, without waiting out ``open_time``, and the yield's lead is taken
-        back. ``None``: wait for the fingers (``open_time`` or the gripper's report)
-    :param lost_grip_time: Under impedance, the gripper reporting its fingers closed on nothing
-        (``gripper_empty`` of :meth:`HandoverController.step`) this long (s) means the cup has left the grip
-        without a pull the wrist felt (it slipped out of the fingertips while the operator moved it): the gripper
-        opens, backs off and tracks the cup again (HAND_BACK); ``None`` disables it
-    :param retreat_distance: In HAND_BACK, once the fingers are open, the gripper backs off by this much against
-        the approach (m) before it tracks the cup again
-    :param retreat_speed: Speed of that retreat (m/s)
-    :param carry_speed: Speed of the transfer to the target (m/s); paper Sec. IV: 2 cm/s
-    :param place_tolerance: Distance to the target (m) at which the cup counts as placed
-    :param place_height: The carry first goes to this height above the target (m), then straight down onto it,
-        so that a touch-down (``place_force``) happens above the target and not on the way; 0 for a straight line
-    :param place_force: Where the touch-down is expected (``touch_zone``: on the last leg straight down onto the
-        target, the whole carry when ``place_height`` is 0, or near the target), a change of the contact force by
-        this much (N) from its value when the carry began (the cup's weight) means the cup has touched down on the
-        surface: the gripper opens there. ``None`` (default) opens at the target only
-    :param carry_resist: Before the touch-down is expected, a contact force change of this much (N) against the
-        carry's motion means something holds the cup back (an operator who has not let go): the carry stops and
-        the controller goes back to impedance, without opening; ``None`` disables it
-    :param press_after: In CONTACT, once the force has stayed below the grip threshold this long (s), the gripper
-        presses on along the approach (an operator who holds the cup still and does not push it in)
-    :param press_speed: Speed of that press (m/s)
-    :param press_distance: How far it presses at most (m); 0 (default): no press, the arm holds for the operator's
-        push as in the paper
-    :param separation_gain: Velocity mode only (an agent sets the set-point's velocity): speed and separation
-        monitoring. The set-point moves at most at this gain times the perceived distance to the cup's tracking point
-        (1/s: m/s per m), never slower than ``separation_floor``, so that a move that would meet the cup fast is slowed
-        on the way in whatever the agent asks. The distance is the smaller of the gripper's and the set-point's (the
-        arm lags its set-point by about 0.3 s of motion: a fast set-point is already closer than the gripper).
-        ``None``: no limit
-    :param separation_floor: The least speed limit of that monitoring (m/s), also the limit while the cup is not
-        perceived at all
-    :param contact_speed: Velocity mode only: while something other than the cup in the grasp zone touches the
-        gripper (a contact force of at least ``touch_force`` outside the grasp zone), the agent keeps moving the
-        set-point, at most this fast (m/s) and never further into the contact (the part of its move along the
-        force into the obstacle is taken out, and so is a lead of the set-point over the gripper into it), to slide
-        off or back away; the other modes hold. A contact inside the grasp zone starts CONTACT (the state machine
-        presses on to the grip) in any phase before it
-    :param setpoint_lead: Velocity mode only: the set-point never runs further than this from the measured gripper
-        (m). The arm trails its set-point by a few cm (the sag under gravity, about 0.3 s of motion); an agent that
-        keeps commanding into the edge of the workspace or an obstacle would otherwise integrate the set-point away
-        without bound
-    :param funnel_slope: Velocity mode only: the gripper comes near the cup only from the approach side. While the
-        perceived tracking point is a lateral distance l off the gripper's approach line, the set-point advances along
-        the approach no closer to it than ``(l - funnel_width) / funnel_slope`` (m): a funnel whose mouth widens by
-        ``funnel_slope`` m sideways per m back from the grasp point. Outside it the agent still moves sideways and
-        back at will; a set-point already ahead of that bound is taken back to the gripper's level. A straight run
-        at a cup offset sideways would otherwise sweep the open fingers into its side or into the operator's palm
-        (which is not perceived). ``None``: no funnel
-    :param funnel_width: The funnel's half-width at the grasp point (m)
-    :param grip_yield_damping: Velocity mode only: while the fingers close (GRIP), the set-point follows the contact
-        force at force / this (N s/m, at most ``yield_max_speed``), so that the wrist centres on a cup the fingers
-        meet off-centre instead of pushing it against the operator's hand (a fast arrival closes with the cup up to
-        ``grasp_tolerance`` off the fingers' midline, and the closing finger then meets a held cup: 34 N on the
-        wrist within 0.25 s). ``None``: hold, as the other modes do
-    :param touch_zone: The touch-down is expected on the last leg, or once the gripper is within
-        ``place_height + touch_zone`` of the target (m): a cup gripped lower than estimated meets the table
-        before the last leg
     """
 
-    baseline_ticks: int = 10
-    force_baseline: tuple[float, float, float] | None = None
-    baseline_spread: float = 0.5
-    touch_force: float = 0.5
-    grip_force: float = 3.0
-    force_limit: float = 30.0
-    grasp_tolerance: float = 0.015
-    grasp_slack: float = 0.0
-    close_time: float = 0.5
-    open_time: float = 0.5
     stiffness: float = 0.0
     damping: float = 200.0
     impedance_max_speed: float = 0.05
@@ -198,24 +177,147 @@ class HandoverConfig:
     probe_distance: float = 0.0
     probe_speed: float = 0.01
     probe_force: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_field_types(self)
+        for name in ("damping", "impedance_max_speed", "release_band", "probe_speed", "probe_force"):
+            check_positive(name, getattr(self, name))
+        for name in ("stiffness", "release_time", "load_time", "probe_distance"):
+            check_non_negative(name, getattr(self, name))
+        if self.load_force is not None:
+            check_positive("load_force", self.load_force, "force in newtons (or None)")
+
+
+@dataclass(frozen=True)
+class HandBackConfig:
+    """
+    When the cup goes back to the operator (a pull or a lost grip under impedance) and how (HAND_BACK: open, yield,
+    back off).
+
+    :param pull_force: Under impedance, a force of at least this much (N) pulling the gripper along the approach
+        (away from the robot, +Fz: the gripper approaches along the approach axis' positive direction) for
+        ``pull_time`` means the operator takes the cup back: the gripper opens (HAND_BACK); ``None`` disables it
+    :param pull_time: How long the pull must last (s)
+    :param lost_grip_time: Under impedance, the gripper reporting its fingers closed on nothing
+        (``gripper_empty`` of :meth:`HandoverController.step`) this long (s) means the cup has left the grip
+        without a pull the wrist felt (it slipped out of the fingertips while the operator moved it): the gripper
+        opens, backs off and tracks the cup again (HAND_BACK); ``None`` disables it
+    :param yield_damping: In HAND_BACK, while the fingers open (``open_time``), the set-point follows the pull at
+        Fz / this (N s/m), so that the force does not build up against the operator
+    :param yield_max_speed: Largest set-point speed of that yield (m/s), and of the velocity mode's yield while the
+        fingers close (:attr:`VelocityConfig.grip_yield_damping`)
+    :param yield_lead: How far that yield's set-point may run ahead of the measured gripper along the approach (m,
+        counted from where HAND_BACK began): the arm lags its set-point, and a set-point ahead of it drives the palm
+        after the cup and the opening fingers into it. 0 (default): the set-point follows the gripper as the
+        operator's pull moves it, and ``yield_damping`` only caps that follow
+    :param free_time: In HAND_BACK, once Fz has stayed within the let-go's ``release_band`` this long (s), the
+        fingers have let go of the cup: the retreat starts then, without waiting out ``open_time``, and the yield's
+        lead is taken back. ``None``: wait for the fingers (``open_time`` or the gripper's report)
+    :param retreat_distance: In HAND_BACK, once the fingers are open, the gripper backs off by this much against
+        the approach (m) before it tracks the cup again
+    :param retreat_speed: Speed of that retreat (m/s)
+    """
+
     pull_force: float | None = 3.0
     pull_time: float = 0.1
+    lost_grip_time: float | None = 0.25
     yield_damping: float = 50.0
     yield_max_speed: float = 0.1
     yield_lead: float = 0.0
     free_time: float | None = 0.1
-    lost_grip_time: float | None = 0.25
     retreat_distance: float = 0.05
     retreat_speed: float = 0.05
+
+    def __post_init__(self) -> None:
+        check_field_types(self)
+        for name in ("yield_damping", "yield_max_speed", "retreat_speed"):
+            check_positive(name, getattr(self, name))
+        for name in ("pull_time", "yield_lead", "retreat_distance"):
+            check_non_negative(name, getattr(self, name))
+        if self.pull_force is not None:
+            check_positive("pull_force", self.pull_force, "force in newtons (or None)")
+        for name in ("free_time", "lost_grip_time"):
+            if getattr(self, name) is not None:
+                check_non_negative(name, getattr(self, name), "time in seconds (or None)")
+
+
+@dataclass(frozen=True)
+class CarryConfig:
+    """
+    CARRY and its touch-down: the transfer to the target once the operator has let go (Sec. IV: 2 cm/s).
+
+    :param carry_speed: Speed of the transfer to the target (m/s); paper Sec. IV: 2 cm/s
+    :param place_tolerance: Distance to the target (m) at which the cup counts as placed
+    :param place_height: The carry first goes to this height above the target (m), then straight down onto it,
+        so that a touch-down (``place_force``) happens above the target and not on the way; 0 for a straight line
+    :param place_force: Where the touch-down is expected (``touch_zone``: on the last leg straight down onto the
+        target, the whole carry when ``place_height`` is 0, or near the target), a change of the contact force by
+        this much (N) from its value when the carry began (the cup's weight) means the cup has touched down on the
+        surface: the gripper opens there. ``None`` (default) opens at the target only
+    :param touch_zone: The touch-down is expected on the last leg, or once the gripper is within
+        ``place_height + touch_zone`` of the target (m): a cup gripped lower than estimated meets the table
+        before the last leg
+    :param carry_resist: Before the touch-down is expected, a contact force change of this much (N) against the
+        carry's motion means something holds the cup back (an operator who has not let go): the carry stops and
+        the controller goes back to impedance, without opening; ``None`` disables it
+    """
+
     carry_speed: float = 0.02
     place_tolerance: float = 0.002
     place_height: float = 0.0
     place_force: float | None = None
-    carry_resist: float | None = 2.0
     touch_zone: float = 0.03
-    press_after: float = 1.0
-    press_speed: float = 0.005
-    press_distance: float = 0.0
+    carry_resist: float | None = 2.0
+
+    def __post_init__(self) -> None:
+        check_field_types(self)
+        for name in ("carry_speed", "place_tolerance"):
+            check_positive(name, getattr(self, name))
+        for name in ("place_height", "touch_zone"):
+            check_non_negative(name, getattr(self, name))
+        for name in ("place_force", "carry_resist"):
+            if getattr(self, name) is not None:
+                check_positive(name, getattr(self, name), "force in newtons (or None)")
+
+
+@dataclass(frozen=True)
+class VelocityConfig:
+    """
+    The velocity mode's own limits (an agent sets the set-point's velocity, :class:`VelocityMode`): speed and
+    separation monitoring, contacts away from the cup, the set-point's lead, the approach funnel, the wrist's yield
+    while the fingers close. The other modes never read them.
+
+    :param separation_gain: Speed and separation monitoring: the set-point moves at most at this gain times the
+        perceived distance to the cup's tracking point (1/s: m/s per m), never slower than ``separation_floor``, so
+        that a move that would meet the cup fast is slowed on the way in whatever the agent asks. The distance is
+        the smaller of the gripper's and the set-point's (the arm lags its set-point by about 0.3 s of motion: a
+        fast set-point is already closer than the gripper). ``None``: no limit
+    :param separation_floor: The least speed limit of that monitoring (m/s), also the limit while the cup is not
+        perceived at all
+    :param contact_speed: While something other than the cup in the grasp zone touches the gripper (a contact force
+        of at least ``touch_force`` outside the grasp zone), the agent keeps moving the set-point, at most this fast
+        (m/s) and never further into the contact (the part of its move along the force into the obstacle is taken
+        out, and so is a lead of the set-point over the gripper into it), to slide off or back away; the other
+        modes hold. A contact inside the grasp zone starts CONTACT (the state machine presses on to the grip) in
+        any phase before it
+    :param setpoint_lead: The set-point never runs further than this from the measured gripper (m). The arm trails
+        its set-point by a few cm (the sag under gravity, about 0.3 s of motion); an agent that keeps commanding
+        into the edge of the workspace or an obstacle would otherwise integrate the set-point away without bound
+    :param funnel_slope: The gripper comes near the cup only from the approach side. While the perceived tracking
+        point is a lateral distance l off the gripper's approach line, the set-point advances along the approach no
+        closer to it than ``(l - funnel_width) / funnel_slope`` (m): a funnel whose mouth widens by ``funnel_slope``
+        m sideways per m back from the grasp point. Outside it the agent still moves sideways and back at will; a
+        set-point already ahead of that bound is taken back to the gripper's level. A straight run at a cup offset
+        sideways would otherwise sweep the open fingers into its side or into the operator's palm (which is not
+        perceived). ``None``: no funnel
+    :param funnel_width: The funnel's half-width at the grasp point (m)
+    :param grip_yield_damping: While the fingers close (GRIP), the set-point follows the contact force at force /
+        this (N s/m, at most the hand-back's ``yield_max_speed``), so that the wrist centres on a cup the fingers
+        meet off-centre instead of pushing it against the operator's hand (a fast arrival closes with the cup up to
+        ``grasp_tolerance`` off the fingers' midline, and the closing finger then meets a held cup: 34 N on the
+        wrist within 0.25 s). ``None``: hold, as the other modes do
+    """
+
     separation_gain: float | None = 0.5
     separation_floor: float = 0.01
     contact_speed: float = 0.01
@@ -226,21 +328,6 @@ class HandoverConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)
-        check_int("baseline_ticks", self.baseline_ticks, minimum=1)
-        if self.force_baseline is not None:
-            fb = tuple(self.force_baseline)
-            if len(fb) != 3 or not all(is_finite_number(v) for v in fb):
-                raise ValueError(f"force_baseline must be a finite 3-vector in newtons or None to measure it, got {fb}")
-        positive = (
-            *("baseline_spread", "touch_force", "grip_force", "force_limit", "grasp_tolerance", "damping"),
-            *("impedance_max_speed", "release_band", "carry_speed", "place_tolerance"),
-            *("probe_speed", "probe_force", "retreat_speed", "yield_damping", "yield_max_speed"),
-        )
-        for name in positive:
-            check_positive(name, getattr(self, name))
-        for name in ("close_time", "open_time", "stiffness", "release_time", "place_height", "grasp_slack"):
-            check_non_negative(name, getattr(self, name))
-        check_positive("press_speed", self.press_speed)
         for name in ("separation_floor", "contact_speed"):
             check_positive(name, getattr(self, name), "speed in m/s")
         check_positive("setpoint_lead", self.setpoint_lead, "distance in metres")
@@ -251,27 +338,205 @@ class HandoverConfig:
         check_positive("funnel_width", self.funnel_width, "distance in metres")
         if self.grip_yield_damping is not None:
             check_positive("grip_yield_damping", self.grip_yield_damping, "damping in N s/m (or None)")
-        for name in ("press_after", "press_distance"):
-            check_non_negative(name, getattr(self, name))
-        for name in ("load_time", "probe_distance", "pull_time", "retreat_distance", "touch_zone", "yield_lead"):
-            check_non_negative(name, getattr(self, name))
-        for name in ("place_force", "load_force", "pull_force", "carry_resist"):
-            if getattr(self, name) is not None:
-                check_positive(name, getattr(self, name), "force in newtons (or None)")
-        if self.free_time is not None:
-            check_non_negative("free_time", self.free_time, "time in seconds (or None)")
-        if self.lost_grip_time is not None:
-            check_non_negative("lost_grip_time", self.lost_grip_time, "time in seconds (or None)")
-        if self.touch_force >= self.grip_force:
-            raise ValueError(f"touch_force ({self.touch_force} N) must be below grip_force ({self.grip_force} N)")
-        if self.grip_force >= self.force_limit:
-            raise ValueError(f"grip_force ({self.grip_force} N) must be below force_limit ({self.force_limit} N)")
+
+
+@dataclass(frozen=True)
+class HandoverConfig:
+    """
+    Settings of the handover state machine (Sec. IV), one sub-config per concern; each phase handler reads its own.
+    SI units. A mapping (YAML, a gym env's ``config``) nests them the same way:
+    ``{"episode": {"handover": {"force": {"grip_force": 3.0}}}}``.
+
+    :param force: The wrist force: the unloaded baseline, the contact and grip thresholds (3 N), the safety limit
+    :param grasp: The grasp zone, CONTACT's press, the fingers' close and open times
+    :param let_go: IMPEDANCE: the admittance law and the let-go test (2 s of quiet Fz, the cup's weight, the probe)
+    :param hand_back: The pull and the lost grip that give the cup back, and HAND_BACK's yield and retreat
+    :param carry: CARRY: the transfer to the target (2 cm/s) and the touch-down
+    :param velocity: The velocity mode's limits (:class:`VelocityMode`); the servo's modes do not read them
+    """
+
+    force: ForceConfig = field(default_factory=ForceConfig)
+    grasp: GraspConfig = field(default_factory=GraspConfig)
+    let_go: LetGoConfig = field(default_factory=LetGoConfig)
+    hand_back: HandBackConfig = field(default_factory=HandBackConfig)
+    carry: CarryConfig = field(default_factory=CarryConfig)
+    velocity: VelocityConfig = field(default_factory=VelocityConfig)
+
+    def __post_init__(self) -> None:
+        check_field_types(self)  # a mapping where a sub-config belongs fails here, naming the field
+
+
+# the set-point's move before the grip: one strategy per mode, chosen by what the caller gives each tick
 
 
 def _capped(displacement: np.ndarray, largest: float) -> np.ndarray:
     """``displacement`` scaled down (direction kept) so that its length is at most ``largest``."""
     length = float(np.linalg.norm(displacement))
     return displacement if length <= largest else displacement * (largest / length)
+
+
+@dataclass(frozen=True)
+class PreGripTick:
+    """
+    What a mode reads to move the set-point on one tick before the grip (TRACK, APPROACH, SEEK_CONTACT, CONTACT).
+    World frame, SI units.
+
+    :param servo: The stepped servo's output on this tick (its step in the servo's axes)
+    :param frame: The servo's axes in the world (columns)
+    :param gripper: The measured gripper position (m)
+    :param obj: The perceived tracking point (m); ``None`` when perception did not find it
+    :param contact: The wrist force minus the unloaded baseline (N)
+    :param displacement: The agent's set-point displacement for this tick (m, servo axes); velocity mode only
+    :param setpoint: The arm's current position set-point (m); ``None`` when the caller does not give it
+    """
+
+    servo: ServoOutput
+    frame: np.ndarray
+    gripper: np.ndarray
+    obj: np.ndarray | None
+    contact: np.ndarray
+    displacement: np.ndarray | None = None
+    setpoint: np.ndarray | None = None
+
+
+class SetpointMode(Protocol):
+    """How the set-point moves before the grip, and while the fingers close: what the controller delegates to."""
+
+    #: Whether a touch away from the cup holds the arm, so that only SEEK_CONTACT's creep in Area1 meets the cup. A
+    #: mode that keeps moving at a touch meets the cup in any phase before the grip, and goes back to TRACK from
+    #: CONTACT when the touch is no longer at the cup
+    holds_at_touch: bool
+
+    def move(self, tick: PreGripTick) -> tuple[np.ndarray, str]:
+        """
+        The set-point's displacement on a tick the contact and grip decisions leave to the mode.
+
+        :param tick: The tick's measurements and the servo's output
+        :return: The displacement (m, world) and a note (``""``: the servo's status says what happens)
+        """
+        ...
+
+    def grip_move(self, contact: np.ndarray) -> tuple[np.ndarray, str] | None:
+        """
+        The set-point's displacement while the fingers close (GRIP).
+
+        :param contact: The wrist force minus the unloaded baseline (N)
+        :return: The displacement (m, world) and a note, or ``None``: the arm holds
+        """
+        ...
+
+
+class ServoMode:
+    """
+    The stepped servo moves the set-point (Sec. III-A): its own directions (automatic, Eq. 7) or an agent's flags,
+    and its step (Eq. 8, Table I). A touch away from the cup holds the arm; the fingers close with the arm held.
+    """
+
+    holds_at_touch = True
+
+    def move(self, tick: PreGripTick) -> tuple[np.ndarray, str]:
+        """:param tick: The tick's measurements and the servo's output"""
+        return tick.frame @ tick.servo.delta, ""
+
+    def grip_move(self, contact: np.ndarray) -> tuple[np.ndarray, str] | None:
+        """:param contact: The wrist force minus the unloaded baseline (N)"""
+        return None
+
+
+class VelocityMode:
+    """
+    Velocity mode: an agent sets the set-point's displacement each tick (``displacement`` of
+    :meth:`HandoverController.step`), within the robot's own limits (:class:`VelocityConfig`): speed and separation
+    monitoring, a slow move off a touch away from the cup and never into it, the set-point's lead over the gripper,
+    the approach funnel, and the wrist's yield while the fingers close. The servo still runs for the phase it
+    reports; its step is not taken.
+
+    :param config: The velocity mode's limits
+    :param servo: The servo's settings (control period, approach and lateral axes)
+    :param touch_force: The contact force over the baseline that counts as a touch (N, :attr:`ForceConfig.touch_force`)
+    :param yield_max_speed: The largest speed of the yield while the fingers close (m/s,
+        :attr:`HandBackConfig.yield_max_speed`)
+    """
+
+    holds_at_touch = False
+
+    def __init__(self, config: VelocityConfig, servo: ServoConfig, touch_force: float, yield_max_speed: float) -> None:
+        self.config = config
+        self.servo = servo
+        self.touch_force = touch_force
+        self.yield_max_speed = yield_max_speed
+
+    def move(self, tick: PreGripTick) -> tuple[np.ndarray, str]:
+        """:param tick: The tick's measurements, with the agent's ``displacement``"""
+        assert tick.displacement is not None
+        cfg, dt, frame = self.config, self.servo.dt, tick.frame
+        obj, gripper, contact, setpoint = tick.obj, tick.gripper, tick.contact, tick.setpoint
+        force = float(np.linalg.norm(contact))
+        if force >= self.touch_force:
+            # not into the contact (the force the obstacle exerts points out of it), and slowly
+            delta, into = frame @ tick.displacement, -contact / force
+            delta = _capped(delta - max(float(delta @ into), 0.0) * into, cfg.contact_speed * dt)
+            if setpoint is not None:
+                # a set-point that lags ahead of the gripper into the obstacle keeps pressing: take that lead back
+                delta = delta - max(float((setpoint - gripper) @ into), 0.0) * into
+            return delta, f"contact force {force:.2f} N away from the cup: moving at most {cfg.contact_speed:g} m/s"
+        error = None
+        if obj is not None:
+            # from the nearer of the gripper and its set-point: the arm lags the set-point, which is where it goes
+            error = obj - gripper if setpoint is None else min(obj - gripper, obj - setpoint, key=np.linalg.norm)
+        delta = _capped(frame @ tick.displacement, self.separation_limit(error) * dt)
+        if setpoint is not None:
+            # an arm that cannot follow (its workspace's edge, an obstacle) is not pulled ever harder
+            delta = gripper + _capped(setpoint + delta - gripper, cfg.setpoint_lead) - setpoint
+        if obj is not None:
+            delta = self.funnelled(delta, obj - gripper, None if setpoint is None else setpoint - gripper, frame)
+        return delta, ""
+
+    def grip_move(self, contact: np.ndarray) -> tuple[np.ndarray, str] | None:
+        """:param contact: The wrist force minus the unloaded baseline (N)"""
+        if self.config.grip_yield_damping is None:
+            return None
+        # the wrist complies while the fingers close: they centre it on the cup rather than push the cup
+        velocity = _capped(contact / self.config.grip_yield_damping, self.yield_max_speed)
+        return velocity * self.servo.dt, f"fingers closing: the wrist yields to {np.linalg.norm(contact):.1f} N"
+
+    def separation_limit(self, error: np.ndarray | None) -> float:
+        """
+        Speed and separation monitoring: the closer the perceived cup, the slower the set-point may move (m/s).
+
+        :param error: The perceived tracking point minus the gripper (or the set-point) (m); ``None``: not perceived
+        """
+        cfg = self.config
+        if cfg.separation_gain is None:
+            return float("inf")
+        if error is None:
+            return cfg.separation_floor
+        return max(cfg.separation_floor, cfg.separation_gain * float(np.linalg.norm(error)))
+
+    def funnelled(self, delta: np.ndarray, error: np.ndarray, lead: np.ndarray | None, frame: np.ndarray) -> np.ndarray:
+        """
+        The approach funnel (``funnel_slope``): the set-point's advance along the approach is bounded by how far the
+        gripper is off the approach line once this move's sideways part is made.
+
+        :param delta: The set-point's displacement so far (m, world)
+        :param error: The perceived tracking point minus the gripper (m, world)
+        :param lead: The set-point minus the gripper (m, world); ``None`` when not known
+        :param frame: The servo's axes in the world (columns)
+        """
+        cfg = self.config
+        if cfg.funnel_slope is None:
+            return delta
+        ax, lat = self.servo.approach_axis, list(self.servo.lateral_axes)
+        e, d = frame.T @ error, frame.T @ delta
+        off = float(np.linalg.norm(e[lat] - d[lat]))
+        keep = (off - cfg.funnel_width) / cfg.funnel_slope  # the approach distance the set-point must keep
+        lead_app = 0.0 if lead is None else float(frame[:, ax] @ lead)
+        bound = float(e[ax]) - lead_app - keep
+        if d[ax] <= bound:
+            return delta
+        # never forced back behind the gripper: a set-point beyond the bound comes back to the gripper's level at most
+        d[ax] = min(float(d[ax]), max(bound, -max(lead_app, 0.0)))
+        return frame @ d
 
 
 @dataclass(frozen=True)
@@ -390,27 +655,30 @@ class HandoverController:
         IMPEDANCE -> HAND_BACK -> TRACK (the operator pulled the cup back, or it slipped out of the fingers)
         any phase -> SAFETY_STOP (latched until reset())
 
-    - CALIBRATE: hold still for ``baseline_ticks`` ticks and average the wrist force: the unloaded baseline.
+    - CALIBRATE: hold still for ``force.baseline_ticks`` ticks and average the wrist force: the unloaded baseline.
     - TRACK / APPROACH / SEEK_CONTACT follow the :class:`SteppedServo` (X and Z first, then Y, paused while the
-      cup moves); SEEK_CONTACT is the approach with |e_y| in Area1. A missing estimate holds still.
-    - CONTACT: the contact force (reading - baseline) exceeded ``touch_force``: the arm holds (after
-      ``press_after`` without the grip threshold, it presses on by up to ``press_distance``). Once it exceeds
-      ``grip_force`` (3 N) and the gripper is within ``grasp_tolerance`` of the cup, GRIP closes the gripper.
-    - IMPEDANCE: admittance along the approach axis, v = (Fz - K * offset) / B (Fz inside ``release_band`` counts
-      as 0), zeroes Fz while the operator still holds the cup; |Fz| <= ``release_band`` for ``release_time`` (2 s)
-      is the paper's let-go rule. With
-      ``load_force`` set the cup's weight must also be on the wrist (downward, along gravity) for ``load_time``,
-      and with ``probe_distance`` set a lift of that much must then meet no resistance (``probe_force``): a hand
-      that holds the cup carries its weight and resists the lift, so it cannot pass for one that let go. A pull
-      along the approach (``pull_force`` for ``pull_time``) opens the gripper: HAND_BACK; so do fingers that the
-      gripper reports closed on nothing for ``lost_grip_time`` (the cup slipped out).
-    - CARRY moves the cup in a straight line to ``target`` at ``carry_speed`` (2 cm/s); PLACE opens the gripper.
-      Before the touch-down is expected (the last leg down onto the target, or within ``place_height +
+      cup moves); SEEK_CONTACT is the approach with |e_y| in Area1. A missing estimate holds still. The set-point's
+      move is the mode's (:class:`ServoMode`: the servo's step; :class:`VelocityMode`: an agent's displacement).
+    - CONTACT: the contact force (reading - baseline) exceeded ``force.touch_force``: the arm holds (after
+      ``grasp.press_after`` without the grip threshold, it presses on by up to ``grasp.press_distance``). Once it
+      exceeds ``force.grip_force`` (3 N) and the gripper is within ``grasp.grasp_tolerance`` of the cup, GRIP closes
+      the gripper.
+    - IMPEDANCE (``let_go``): admittance along the approach axis, v = (Fz - K * offset) / B (Fz inside
+      ``release_band`` counts as 0), zeroes Fz while the operator still holds the cup; |Fz| <= ``release_band`` for
+      ``release_time`` (2 s) is the paper's let-go rule. With ``load_force`` set the cup's weight must also be on
+      the wrist (downward, along gravity) for ``load_time``, and with ``probe_distance`` set a lift of that much
+      must then meet no resistance (``probe_force``): a hand that holds the cup carries its weight and resists the
+      lift, so it cannot pass for one that let go. A pull along the approach (``hand_back.pull_force`` for
+      ``pull_time``) opens the gripper: HAND_BACK; so do fingers that the gripper reports closed on nothing for
+      ``hand_back.lost_grip_time`` (the cup slipped out).
+    - CARRY (``carry``) moves the cup in a straight line to ``target`` at ``carry_speed`` (2 cm/s); PLACE opens the
+      gripper. Before the touch-down is expected (the last leg down onto the target, or within ``place_height +
       touch_zone`` of it), a force against the motion (``carry_resist``) stops the carry and goes back to
       IMPEDANCE with the gripper closed: something still holds the cup.
-    - HAND_BACK opens the gripper, backs off by ``retreat_distance`` against the approach and goes to TRACK.
-    - SAFETY_STOP: a raw wrist force above ``force_limit`` (or a non-finite reading) stops the arm; it holds and
-      keeps its last gripper command until :meth:`reset`.
+    - HAND_BACK (``hand_back``) opens the gripper, backs off by ``retreat_distance`` against the approach and goes
+      to TRACK.
+    - SAFETY_STOP: a raw wrist force above ``force.force_limit`` (or a non-finite reading) stops the arm; it holds
+      and keeps its last gripper command until :meth:`reset`.
 
     :param target: Where the cup is carried (m), world frame
     :param config: Handover settings; ``None`` for the defaults
@@ -427,6 +695,11 @@ class HandoverController:
         self.servo = SteppedServo(servo)
         self.target = as_vec3(target, "target")
         self._handlers = self._phase_handlers()  # built once: step dispatches on every tick
+        cfg = self.config
+        self.servo_mode = ServoMode()
+        self.velocity_mode = VelocityMode(
+            cfg.velocity, self.servo.config, cfg.force.touch_force, cfg.hand_back.yield_max_speed
+        )
         self.reset()
 
     def reset(self, target: Sequence[float] | np.ndarray | None = None) -> None:
@@ -440,8 +713,8 @@ class HandoverController:
         self.servo.reset()
         self.log: list[Transition] = []
         self._samples: list[np.ndarray] = []
-        if self.config.force_baseline is not None:
-            self._baseline: np.ndarray | None = np.asarray(self.config.force_baseline, dtype=float)
+        if self.config.force.force_baseline is not None:
+            self._baseline: np.ndarray | None = np.asarray(self.config.force.force_baseline, dtype=float)
             self.phase = Phase.TRACK
         else:
             self._baseline = None
@@ -454,9 +727,10 @@ class HandoverController:
         # each phase's own state, started afresh here (and, for HAND_BACK, each time it begins)
         self._contact = _ContactState()
         self._let_go = _LetGoState()
-        self._carry = _CarryState(descending=self.config.place_height == 0.0)
+        self._carry = _CarryState(descending=self.config.carry.place_height == 0.0)
         self._back = _HandBackState()
-        self._velocity = False  # whether an agent has set the set-point's velocity in this handover (velocity mode)
+        # GRIP's mode: the velocity mode's yield once an agent has set the set-point's velocity in this handover
+        self._grip_mode: SetpointMode = self.servo_mode
         self._frame = np.eye(3)  # the servo's axes in the world (columns)
         self._origin = np.zeros(3)  # and its origin
 
@@ -530,14 +804,14 @@ class HandoverController:
         :param force: Wrist force (N) the environment exerts on the end effector: a world-frame 3-vector, or a
             scalar Fz, the component along the servo's approach axis
         :param gripper_closed: Whether the fingers report closed; ``None`` when the gripper does not report
-            (``close_time`` / ``open_time`` are then waited instead)
+            (``grasp.close_time`` / ``open_time`` are then waited instead)
         :param flags: Agent mode: direction per axis in {-1, 0, +1} for the servo phases; ``None`` for automatic
         :param displacement: Velocity mode (not with ``flags``): the agent's own set-point displacement for this
             tick in the servo's axes (:meth:`set_frame`), m, in the servo phases. The servo still runs for the
             phase it reports (tracking, approaching, seeking contact) but its step is not taken; contact, grip,
             impedance, let-go and carry are the state machine's as in the other modes
         :param setpoint: Velocity mode: the arm's current position set-point (m), which the separation monitoring
-            measures from as well as from the gripper (``separation_gain``); ``None``: the gripper only
+            measures from as well as from the gripper (``velocity.separation_gain``); ``None``: the gripper only
         :param gripper_empty: Whether the gripper reports its fingers closed on nothing (its finger position past
             where any cup would stop them); ``None`` when it does not report (a lost grip then goes unnoticed)
         :return: The tick's :class:`HandoverOutput`
@@ -559,8 +833,9 @@ class HandoverController:
         if self.phase is not Phase.SAFETY_STOP:
             if not np.all(np.isfinite(raw)):
                 self._stop(t, f"wrist force reading not finite: {raw.tolist()}")
-            elif float(np.linalg.norm(raw)) > self.config.force_limit:
-                self._stop(t, f"wrist force {np.linalg.norm(raw):.1f} N above the {self.config.force_limit:g} N limit")
+            elif float(np.linalg.norm(raw)) > self.config.force.force_limit:
+                limit = self.config.force.force_limit
+                self._stop(t, f"wrist force {np.linalg.norm(raw):.1f} N above the {limit:g} N limit")
 
         contact = None if self._baseline is None or not np.all(np.isfinite(raw)) else raw - self._baseline
         fz = None if contact is None else float(contact @ self.fz_direction)
@@ -612,24 +887,48 @@ class HandoverController:
         return np.zeros(3), note, None
 
     def _on_pre_grip(self, r: _Reading) -> _Move:
+        # TRACK, APPROACH, SEEK_CONTACT, CONTACT: the contact and grip decisions first, then the mode's move (the
+        # stepped servo's step, with an agent's flags or without; in velocity mode the agent's own move)
         assert r.contact is not None and r.fz is not None
-        self._velocity = self._velocity or r.displacement is not None
+        mode: SetpointMode = self.servo_mode if r.displacement is None else self.velocity_mode
+        if r.displacement is not None:
+            self._grip_mode = mode
         sp = None if r.setpoint is None else as_vec3(r.setpoint, "setpoint")
-        return self._pre_grip(r.t, r.object_pos, r.gripper, r.contact, r.flags, r.displacement, sp)
+        force = float(np.linalg.norm(r.contact))
+        obj = None if r.object_pos is None else np.asarray(r.object_pos, dtype=float)
+        found = obj is not None and obj.shape == (3,) and bool(np.all(np.isfinite(obj)))
+        in_zone = found and obj is not None and self._in_grasp_zone(obj - r.gripper)
+        decided = self._contact_decision(r.t, force, found, in_zone, mode)
+        if decided is not None:
+            delta, note = decided
+            return delta, note, None
+        # the servo works in its own axes (set_frame): positions in, displacement out; it runs in every mode for the
+        # phase it reports, and its step is the servo mode's move
+        frame, origin = self._frame, self._origin
+        obj_s = frame.T @ (obj - origin) if found and obj is not None else None
+        out = self.servo.step(r.t, obj_s, frame.T @ (r.gripper - origin), r.flags)
+        tick = PreGripTick(out, frame, r.gripper, obj if found else None, r.contact, r.displacement, sp)
+        delta, note = mode.move(tick)
+        if note:
+            return delta, note, out
+        if out.status is ServoStatus.NOT_FOUND:
+            return delta, "object not found: holding", out
+        return delta, self._follow_servo(r.t, out), out
 
     def _on_grip(self, r: _Reading) -> _Move:
-        if r.gripper_closed or (r.gripper_closed is None and r.t - self._since >= self.config.close_time - 1e-9):
+        if r.gripper_closed or (r.gripper_closed is None and r.t - self._since >= self.config.grasp.close_time - 1e-9):
             self._enter_impedance(r.t, r.gripper, "gripper closed on the cup: impedance control zeroes Fz")
-        elif self._velocity and self.config.grip_yield_damping is not None and r.contact is not None:
-            # the wrist complies while the fingers close: they centre it on the cup rather than push the cup
-            velocity = _capped(r.contact / self.config.grip_yield_damping, self.config.yield_max_speed)
-            note = f"fingers closing: the wrist yields to {np.linalg.norm(r.contact):.1f} N"
-            return velocity * self.servo.config.dt, note, None
+        elif r.contact is not None and (yielded := self._grip_mode.grip_move(r.contact)) is not None:
+            return yielded[0], yielded[1], None
         return np.zeros(3), "", None
 
     def _on_impedance(self, r: _Reading) -> _Move:
+        # the hand-back's cues first (a pull, a lost grip), then the let-go test and the admittance
         assert r.contact is not None and r.fz is not None
-        delta, note = self._impedance(r.t, r.gripper, r.contact, r.fz, r.gripper_empty)
+        handed = self._hand_back_cue(r.t, r.gripper, r.fz, r.gripper_empty)
+        if handed is not None:
+            return handed, "", None
+        delta, note = self._let_go_test(r.t, r.gripper, r.contact, r.fz)
         return delta, note, None
 
     def _on_hand_back(self, r: _Reading) -> _Move:
@@ -637,7 +936,7 @@ class HandoverController:
         return self._hand_back(r.t, r.gripper, r.fz, r.gripper_closed), "", None
 
     def _on_carry(self, r: _Reading) -> _Move:
-        cfg, gripper, contact, carry = self.config, r.gripper, r.contact, self._carry
+        cfg, gripper, contact, carry = self.config.carry, r.gripper, r.contact, self._carry
         via = self.target + np.array([0.0, 0.0, cfg.place_height])
         if not carry.descending and float(np.linalg.norm(via - gripper)) <= cfg.place_tolerance:
             carry.descending = True  # above the target: straight down from here
@@ -678,12 +977,12 @@ class HandoverController:
 
     def _on_place(self, r: _Reading) -> _Move:
         opened = r.gripper_closed is False
-        if opened or (r.gripper_closed is None and r.t - self._since >= self.config.open_time - 1e-9):
+        if opened or (r.gripper_closed is None and r.t - self._since >= self.config.grasp.open_time - 1e-9):
             self._go(r.t, Phase.DONE, "gripper open: cup placed")
         return np.zeros(3), "", None
 
     def _calibrate(self, t: float, raw: np.ndarray) -> str:
-        cfg = self.config
+        cfg = self.config.force
         self._samples.append(raw.copy())
         if len(self._samples) < cfg.baseline_ticks:
             return "measuring the unloaded wrist force"
@@ -697,111 +996,45 @@ class HandoverController:
         self._go(t, Phase.TRACK, f"unloaded wrist force {np.linalg.norm(mean):.2f} N measured over {cfg.baseline_ticks} ticks")
         return ""
 
-    def _pre_grip(
-        self,
-        t: float,
-        object_pos: Sequence[float] | np.ndarray | None,
-        gripper: np.ndarray,
-        contact: np.ndarray,
-        flags: Sequence[int] | np.ndarray | None,
-        displacement: np.ndarray | None = None,
-        setpoint: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, str, ServoOutput | None]:
-        # TRACK, APPROACH, SEEK_CONTACT, CONTACT: the contact and grip decisions first, then the servo's move (the
-        # stepped servo's own, an agent's flags through it) or, in velocity mode, the agent's own move
-        force = float(np.linalg.norm(contact))
-        obj = None if object_pos is None else np.asarray(object_pos, dtype=float)
-        found = obj is not None and obj.shape == (3,) and bool(np.all(np.isfinite(obj)))
-        in_zone = found and obj is not None and self._in_grasp_zone(obj - gripper)
-        decided = self._contact_decision(t, force, found, in_zone, velocity=displacement is not None)
-        if decided is not None:
-            delta, note = decided
-            return delta, note, None
-        touching = force >= self.config.touch_force
-        # the servo works in its own axes (set_frame): positions in, displacement out
-        frame, origin = self._frame, self._origin
-        obj_s = frame.T @ (obj - origin) if found and obj is not None else None
-        out = self.servo.step(t, obj_s, frame.T @ (gripper - origin), flags)
-        if displacement is None:
-            delta = frame @ out.delta
-        else:  # velocity mode: the agent's move, not the servo's step (the servo keeps only its phase bookkeeping)
-            delta = self._velocity_move(displacement, obj if found else None, gripper, contact, setpoint)
-            if touching:
-                speed = self.config.contact_speed
-                return delta, f"contact force {force:.2f} N away from the cup: moving at most {speed:g} m/s", out
-        if out.status is ServoStatus.NOT_FOUND:
-            return delta, "object not found: holding", out
-        return delta, self._follow_servo(t, out), out
-
     def _contact_decision(
-        self, t: float, force: float, found: bool, in_zone: bool, velocity: bool
+        self, t: float, force: float, found: bool, in_zone: bool, mode: SetpointMode
     ) -> tuple[np.ndarray, str] | None:
         # the grip at grip_force in the grasp zone, CONTACT's hold and press, the first contact: the move and note
-        # where they decide the tick, None where the servo (or the agent) moves
-        cfg = self.config
-        if velocity and self.phase is Phase.CONTACT and force >= cfg.touch_force and not in_zone:
+        # where they decide the tick, None where the mode moves
+        fcfg, gcfg, holds = self.config.force, self.config.grasp, mode.holds_at_touch
+        if not holds and self.phase is Phase.CONTACT and force >= fcfg.touch_force and not in_zone:
             # the cup left the grasp zone while the arm pressed (the operator moved it): back to the agent
             self._go(t, Phase.TRACK, f"contact force {force:.2f} N outside the grasp zone: the agent moves off")
-        if force >= cfg.touch_force:
+        if force >= fcfg.touch_force:
             self.servo.hold()
-        if force >= cfg.grip_force:
+        if force >= fcfg.grip_force:
             if in_zone:
                 self._gripper = GripperCommand.CLOSE
-                self._go(t, Phase.GRIP, f"contact force {force:.2f} N over the baseline >= {cfg.grip_force:g} N at the cup")
+                why = f"contact force {force:.2f} N over the baseline >= {fcfg.grip_force:g} N at the cup"
+                self._go(t, Phase.GRIP, why)
                 return np.zeros(3), ""
             where = "object not found" if not found else "gripper outside the grasp zone"
-            if not velocity:
+            if holds:
                 return np.zeros(3), f"contact force {force:.2f} N but {where}: not closing, holding"
         if self.phase is Phase.CONTACT:
-            if force < 0.5 * cfg.touch_force:  # hysteresis against a force hovering at touch_force
+            if force < 0.5 * fcfg.touch_force:  # hysteresis against a force hovering at touch_force
                 self._go(t, Phase.SEEK_CONTACT, f"contact force fell to {force:.2f} N: seeking contact again")
-            elif t - self._since >= cfg.press_after - 1e-9 and self._contact.pressed < cfg.press_distance - 1e-12:
+            elif t - self._since >= gcfg.press_after - 1e-9 and self._contact.pressed < gcfg.press_distance - 1e-12:
                 # the operator does not push the cup in: press on gently toward the grip threshold
-                step = min(cfg.press_speed * self.servo.config.dt, cfg.press_distance - self._contact.pressed)
+                step = min(gcfg.press_speed * self.servo.config.dt, gcfg.press_distance - self._contact.pressed)
                 self._contact.pressed += step
                 return step * self.approach_direction, "in contact: pressing on toward the grip threshold"
             return np.zeros(3), "in contact: holding for the grip threshold"
-        if force >= cfg.touch_force:
-            if self.phase is Phase.SEEK_CONTACT or (velocity and in_zone):
+        if force >= fcfg.touch_force:
+            if self.phase is Phase.SEEK_CONTACT or (not holds and in_zone):
                 self._contact = _ContactState()
                 self._go(t, Phase.CONTACT, f"first contact: force {force:.2f} N over the baseline and rising")
                 return np.zeros(3), ""
-            if not velocity:
+            if holds:
                 return np.zeros(3), f"contact force {force:.2f} N away from the cup: holding"
-            # velocity mode: an agent held at a touch could never move off it again (the set-point frozen against
-            # the obstacle): it keeps control, slowly
+            # a mode that kept the agent held at a touch could never move off it again (the set-point frozen
+            # against the obstacle): it keeps control, slowly
         return None
-
-    def _velocity_move(
-        self,
-        displacement: np.ndarray,
-        obj: np.ndarray | None,
-        gripper: np.ndarray,
-        contact: np.ndarray,
-        setpoint: np.ndarray | None,
-    ) -> np.ndarray:
-        # velocity mode's strategy: the agent's displacement (servo axes), within the robot's own limits
-        cfg, dt, frame = self.config, self.servo.config.dt, self._frame
-        force = float(np.linalg.norm(contact))
-        if force >= cfg.touch_force:
-            # not into the contact (the force the obstacle exerts points out of it), and slowly
-            delta, into = frame @ displacement, -contact / force
-            delta = _capped(delta - max(float(delta @ into), 0.0) * into, cfg.contact_speed * dt)
-            if setpoint is not None:
-                # a set-point that lags ahead of the gripper into the obstacle keeps pressing: take that lead back
-                delta = delta - max(float((setpoint - gripper) @ into), 0.0) * into
-            return delta
-        error = None
-        if obj is not None:
-            # from the nearer of the gripper and its set-point: the arm lags the set-point, which is where it goes
-            error = obj - gripper if setpoint is None else min(obj - gripper, obj - setpoint, key=np.linalg.norm)
-        delta = _capped(frame @ displacement, self._separation_limit(error) * dt)
-        if setpoint is not None:
-            # an arm that cannot follow (its workspace's edge, an obstacle) is not pulled ever harder
-            delta = gripper + _capped(setpoint + delta - gripper, cfg.setpoint_lead) - setpoint
-        if obj is not None:
-            delta = self._funnelled(delta, obj - gripper, None if setpoint is None else setpoint - gripper)
-        return delta
 
     def _follow_servo(self, t: float, out: ServoOutput) -> str:
         # the phase the servo's status means (tracking, approaching, seeking contact in Area1), and the tick's note
@@ -827,39 +1060,13 @@ class HandoverController:
             self._go(t, wanted, reasons[wanted])
         return "" if out.status is ServoStatus.APPROACHING else out.status.value
 
-    def _separation_limit(self, error: np.ndarray | None) -> float:
-        # speed and separation monitoring: the closer the perceived cup, the slower the set-point may move
-        cfg = self.config
-        if cfg.separation_gain is None:
-            return float("inf")
-        if error is None:
-            return cfg.separation_floor
-        return max(cfg.separation_floor, cfg.separation_gain * float(np.linalg.norm(error)))
-
-    def _funnelled(self, delta: np.ndarray, error: np.ndarray, lead: np.ndarray | None) -> np.ndarray:
-        # the approach funnel (funnel_slope): the set-point's advance along the approach is bounded by how far the
-        # gripper is off the approach line once this move's sideways part is made
-        cfg = self.config
-        if cfg.funnel_slope is None:
-            return delta
-        ax, lat = self.servo.config.approach_axis, list(self.servo.config.lateral_axes)
-        e, d = self._frame.T @ error, self._frame.T @ delta
-        off = float(np.linalg.norm(e[lat] - d[lat]))
-        keep = (off - cfg.funnel_width) / cfg.funnel_slope  # the approach distance the set-point must keep
-        lead_app = 0.0 if lead is None else float(self._frame[:, ax] @ lead)
-        bound = float(e[ax]) - lead_app - keep
-        if d[ax] <= bound:
-            return delta
-        # never forced back behind the gripper: a set-point beyond the bound comes back to the gripper's level at most
-        d[ax] = min(float(d[ax]), max(bound, -max(lead_app, 0.0)))
-        return self._frame @ d
-
     def _in_grasp_zone(self, error: np.ndarray) -> bool:
         # within grasp_tolerance of the tracking point; an estimate up to grasp_slack ahead along the approach counts
         # as reached: the operator pushed the cup in while the fingers hid it from the camera
+        grasp = self.config.grasp
         along = float(error @ self.approach_direction)
-        shifted = error - self.approach_direction * min(max(along, 0.0), self.config.grasp_slack)
-        return float(np.linalg.norm(shifted)) <= self.config.grasp_tolerance
+        shifted = error - self.approach_direction * min(max(along, 0.0), grasp.grasp_slack)
+        return float(np.linalg.norm(shifted)) <= grasp.grasp_tolerance
 
     def _enter_impedance(self, t: float, gripper: np.ndarray, reason: str) -> None:
         self._grip_pos = gripper.copy()
@@ -867,18 +1074,15 @@ class HandoverController:
         self._let_go.probe_ref = None
         self._go(t, Phase.IMPEDANCE, reason)
 
-    def _impedance(
-        self, t: float, gripper: np.ndarray, contact: np.ndarray, fz: float, empty: bool | None
-    ) -> tuple[np.ndarray, str]:
-        cfg, lg = self.config, self._let_go
-        fz_dir = self.fz_direction
-        dt = self.servo.config.dt
+    def _hand_back_cue(self, t: float, gripper: np.ndarray, fz: float, empty: bool | None) -> np.ndarray | None:
+        # under impedance, the cues that give the cup back (HAND_BACK): the move where one did, else None
+        cfg, lg = self.config.hand_back, self._let_go
         # the operator pulls the cup away along the approach: give it back rather than pull against them
         if cfg.pull_force is not None and fz >= cfg.pull_force:
             lg.pull_since = t if lg.pull_since is None else lg.pull_since
             if t - lg.pull_since >= cfg.pull_time - 1e-9:
                 why = f"Fz {fz:.1f} N pulling along the approach for {cfg.pull_time:g} s: the operator takes the cup back"
-                return self._give_back(t, gripper, why), ""
+                return self._give_back(t, gripper, why)
         else:
             lg.pull_since = None
         # the fingers closed on nothing: the cup slipped out; impedance on an empty gripper would wait forever
@@ -886,9 +1090,16 @@ class HandoverController:
             lg.empty_since = t if lg.empty_since is None else lg.empty_since
             if t - lg.empty_since >= cfg.lost_grip_time - 1e-9:
                 why = f"the fingers closed on nothing for {cfg.lost_grip_time:g} s: the cup slipped out of the grip"
-                return self._give_back(t, gripper, why), ""
+                return self._give_back(t, gripper, why)
         else:
             lg.empty_since = None
+        return None
+
+    def _let_go_test(self, t: float, gripper: np.ndarray, contact: np.ndarray, fz: float) -> tuple[np.ndarray, str]:
+        # the let-go test (quiet Fz, the cup's weight, the probe) and, while it has not passed, the admittance
+        cfg, lg = self.config.let_go, self._let_go
+        fz_dir = self.fz_direction
+        dt = self.servo.config.dt
         if lg.probe_ref is not None:
             return self._probe(t, contact)
         # the paper's rule (Sec. IV): |Fz| near zero for release_time
@@ -933,7 +1144,7 @@ class HandoverController:
 
     def _probe(self, t: float, contact: np.ndarray) -> tuple[np.ndarray, str]:
         # lift the cup a little: a released cup follows at no extra force, a holding hand pulls back
-        cfg, lg = self.config, self._let_go
+        cfg, lg = self.config.let_go, self._let_go
         assert lg.probe_ref is not None
         change = float(np.linalg.norm(contact - lg.probe_ref))
         if change >= cfg.probe_force:
@@ -963,7 +1174,7 @@ class HandoverController:
     def _hand_back(self, t: float, gripper: np.ndarray, fz: float, gripper_closed: bool | None) -> np.ndarray:
         # open (already commanded) and go with the pull while the fingers open; then back off along the approach,
         # away from the operator's hand, and start over
-        cfg, back = self.config, self._back
+        cfg, back = self.config.hand_back, self._back
         scfg = self.servo.config
         fz_dir = self.fz_direction
         assert back.yield_from is not None
@@ -971,12 +1182,13 @@ class HandoverController:
         if not back.opened:
             # how far the yield's set-point leads the gripper along the approach since HAND_BACK began
             lead = back.yielded - float((gripper - back.yield_from) @ fz_dir)
-            if abs(fz) <= cfg.release_band:
+            if abs(fz) <= self.config.let_go.release_band:  # Fz counts as zero as in the let-go test
                 back.free_since = t if back.free_since is None else back.free_since
             else:
                 back.free_since = None
             free = cfg.free_time is not None and back.free_since is not None and t - back.free_since >= cfg.free_time - 1e-9
-            waited = gripper_closed is False or (gripper_closed is None and t - self._since >= cfg.open_time - 1e-9)
+            opening = self.config.grasp.open_time
+            waited = gripper_closed is False or (gripper_closed is None and t - self._since >= opening - 1e-9)
             if free or waited:
                 back.opened = True
                 # take back what the set-point leads the gripper by: it would carry the open fingers on into the cup
