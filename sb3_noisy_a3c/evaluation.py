@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import gymnasium as gym
@@ -56,27 +57,9 @@ def evaluate_noise_per_episode(
     if not isinstance(env, VecEnv):
         single = env
         env = DummyVecEnv([lambda: single])
-    layers = [layer for _, layer in policy.noisy_layers()]
-    before_draw = policy.current_draw()
-    before_enabled = [layer.noise_enabled for layer in layers]
-
-    def fresh() -> NoiseDraw:
-        policy.sample_noise()
-        return policy.current_draw()
-
-    draws = [fresh() for _ in range(env.num_envs)]
-    env_draw = th.arange(env.num_envs, device=policy.device)
-
-    def redraw_at_episode_end(locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
-        if callback is not None:
-            callback(locals_, globals_)
-        if locals_["done"]:
-            draws[locals_["i"]] = fresh()
-            policy.use_draws(draws, env_draw)
-
-    # sample i of the batch is env i's observation: it goes through env i's draw
-    policy.use_draws(draws, env_draw)
-    try:
+    with _noise_restored(policy):
+        # sample i of the batch is env i's observation: it goes through env i's draw
+        redraw_at_episode_end = _draw_per_episode(policy, env.num_envs, callback)
         result = evaluate_policy(
             model,
             env,
@@ -88,6 +71,56 @@ def evaluate_noise_per_episode(
             return_episode_rewards=return_episode_rewards,
             warn=warn,
         )
+    if return_episode_rewards:
+        returns, lengths = result
+        return [float(r) for r in np.asarray(returns)], [int(n) for n in np.asarray(lengths)]
+    mean, std = np.asarray(result[0]), np.asarray(result[1])
+    return float(mean), float(std)
+
+
+def _draw_per_episode(
+    policy: NoisyActorCriticPolicy, n_envs: int, callback: Callable[[dict[str, Any], dict[str, Any]], None] | None
+) -> Callable[[dict[str, Any], dict[str, Any]], None]:
+    """
+    Give each of ``n_envs`` envs its own noise draw (sample i of a batch goes through env i's), and return
+    the ``evaluate_policy`` callback that redraws an env's noise when its episode ends.
+
+    :param policy: The noisy policy
+    :param n_envs: Envs of the evaluation VecEnv
+    :param callback: The caller's callback, run first at every step
+    """
+
+    def fresh() -> NoiseDraw:
+        policy.sample_noise()
+        return policy.current_draw()
+
+    draws = [fresh() for _ in range(n_envs)]
+    env_draw = th.arange(n_envs, device=policy.device)
+
+    def redraw_at_episode_end(locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        if callback is not None:
+            callback(locals_, globals_)
+        if locals_["done"]:
+            draws[locals_["i"]] = fresh()
+            policy.use_draws(draws, env_draw)
+
+    policy.use_draws(draws, env_draw)
+    return redraw_at_episode_end
+
+
+@contextlib.contextmanager
+def _noise_restored(policy: NoisyActorCriticPolicy) -> Iterator[None]:
+    """
+    Put the policy's noise back as it was when the block started: every noisy layer's epsilon and whether its
+    noise is on, with no per-sample draws.
+
+    :param policy: The noisy policy
+    """
+    layers = [layer for _, layer in policy.noisy_layers()]
+    before_draw = policy.current_draw()
+    before_enabled = [layer.noise_enabled for layer in layers]
+    try:
+        yield
     finally:
         policy.use_draws(None, None)
         for layer, (weight_eps, bias_eps), enabled in zip(layers, before_draw, before_enabled, strict=True):
@@ -95,8 +128,3 @@ def evaluate_noise_per_episode(
             if bias_eps is not None and layer.bias_epsilon is not None:
                 layer.bias_epsilon.copy_(bias_eps)
             layer.set_noise(enabled)
-    if return_episode_rewards:
-        returns, lengths = result
-        return [float(r) for r in np.asarray(returns)], [int(n) for n in np.asarray(lengths)]
-    mean, std = np.asarray(result[0]), np.asarray(result[1])
-    return float(mean), float(std)

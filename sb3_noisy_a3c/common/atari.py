@@ -56,6 +56,39 @@ def _ale_spec(env_id: str) -> gym.envs.registration.EnvSpec:
     return spec
 
 
+def _group_envs(game: str, groups: list[slice], num_threads: int | None, frame_stack: int, **options: Any) -> list[Any]:
+    """
+    One ``ale_py.vector_env.AtariVectorEnv`` per group of games, with SB3's Atari preprocessing but for what
+    :class:`AtariVecEnv` does itself: life losses (the C++ env's own ``episodic_life`` resets the whole game
+    at each one) and reward clipping (the score must stay unclipped).
+
+    :param game: ROM name
+    :param groups: The games of each group, as slices of the env index
+    :param num_threads: C++ threads per group (None: the CPU cores shared out between the groups)
+    :param frame_stack: Frames stacked per observation
+    :param options: The C++ env's other options (``frameskip``, ``noop_max``, ``use_fire_reset``, ...)
+    """
+    # ale-py is optional (the ``atari`` extra): imported when a game is built, not with the package
+    from ale_py.vector_env import AtariVectorEnv
+
+    n_envs = groups[-1].stop
+    threads = num_threads or max(1, min(n_envs, (os.cpu_count() or 1) // len(groups)))
+    return [
+        AtariVectorEnv(
+            game,
+            group.stop - group.start,
+            num_threads=min(threads, group.stop - group.start),
+            autoreset_mode="SameStep",
+            stack_num=frame_stack,
+            episodic_life=False,
+            life_loss_info=False,
+            reward_clipping=False,
+            **options,
+        )
+        for group in groups
+    ]
+
+
 class AtariVecEnv(VecEnv):
     """
     SB3 ``VecEnv`` over ``ale_py.vector_env.AtariVectorEnv`` with the semantics of SB3's Atari pipeline.
@@ -109,7 +142,6 @@ class AtariVecEnv(VecEnv):
     ) -> None:
         # ale-py is optional (the ``atari`` extra): imported when a game is built, not with the package
         from ale_py import Action
-        from ale_py.vector_env import AtariVectorEnv
 
         check_int("n_envs", n_envs)
         check_int("frame_stack", frame_stack)
@@ -136,27 +168,18 @@ class AtariVecEnv(VecEnv):
         bounds = np.linspace(0, n_envs, n_groups + 1).round().astype(int)
         #: The games of each group, as slices of the env index
         self.groups: list[slice] = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
-        threads = num_threads or max(1, min(n_envs, (os.cpu_count() or 1) // n_groups))
-        # life losses are handled here: the C++ env's own episodic_life resets the whole game at each one
-        self._ales = [
-            AtariVectorEnv(
-                game,
-                group.stop - group.start,
-                num_threads=min(threads, group.stop - group.start),
-                autoreset_mode="SameStep",
-                stack_num=frame_stack,
-                frameskip=frameskip,
-                noop_max=noop_max,
-                episodic_life=False,
-                life_loss_info=False,
-                reward_clipping=False,
-                use_fire_reset=fire_reset,
-                repeat_action_probability=repeat_action_probability,
-                full_action_space=full_action_space,
-                max_num_frames_per_episode=max_num_frames_per_episode,
-            )
-            for group in self.groups
-        ]
+        self._ales = _group_envs(
+            game,
+            self.groups,
+            num_threads,
+            frame_stack=frame_stack,
+            frameskip=frameskip,
+            noop_max=noop_max,
+            use_fire_reset=fire_reset,
+            repeat_action_probability=repeat_action_probability,
+            full_action_space=full_action_space,
+            max_num_frames_per_episode=max_num_frames_per_episode,
+        )
         first = self._ales[0]
         self.render_mode: str | None = None  # read by VecEnv.__init__
         super().__init__(n_envs, first.single_observation_space, first.single_action_space)
@@ -164,13 +187,23 @@ class AtariVecEnv(VecEnv):
         self.clip_reward = clip_reward
         meanings = first.ale.get_action_set()
         self._has_fire = fire_reset and len(meanings) >= 3 and meanings[FIRE] == Action.FIRE
+        self._frameskip = frameskip
+        self._init_game_state(n_envs, frame_stack)
+
+    def _init_game_state(self, n_envs: int, frame_stack: int) -> None:
+        """
+        What the adapter tracks for every game: lives, a FIRE due, the frames since the stack was cleared, the
+        score and length of the game, and the clock.
+
+        :param n_envs: Number of games
+        :param frame_stack: Frames stacked per observation
+        """
         self._lives = np.zeros(n_envs, dtype=np.int64)
         self._needs_fire = np.zeros(n_envs, dtype=bool)
         # agent steps since the stack was last cleared (at frame_stack - 1 and beyond: nothing to clear)
         self._since_clear = np.full(n_envs, frame_stack, dtype=np.int64)
         self._score = np.zeros(n_envs, dtype=np.float64)
         self._length = np.zeros(n_envs, dtype=np.int64)
-        self._frameskip = frameskip
         self._start = time.time()
         #: Seconds spent blocked waiting for the C++ threads (the env's share of a learner's time)
         self.wait_seconds = 0.0
