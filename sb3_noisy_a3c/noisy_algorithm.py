@@ -109,11 +109,16 @@ class NoisyAlgorithmMixin:
 
     def _check_learners_can_start(self, policy: str | type[BasePolicy]) -> None:
         """
-        After SB3's constructor: the policy fits the observation space, and with several learners the env reaches
-        them and ``worker_envs`` can split it; then the learners' start-up is prepared.
+        After SB3's constructor: Hogwild learners have a CPU model, the policy fits the observation space, and with
+        several learners the env reaches them and ``worker_envs`` can split it; then the learners' start-up is prepared.
 
         :param policy: The policy as given
         """
+        if self.n_workers > 1 and self.update == "async" and self.device.type != "cpu":
+            raise ValueError(
+                f"update='async' (Hogwild) needs the model in CPU shared memory, but device is {self.device}; "
+                "use device='cpu', or update='averaged' for GPUs"
+            )
         self._check_policy_for_space(policy)
         env = getattr(self, "env", None)
         if self.n_workers > 1 and env is not None:

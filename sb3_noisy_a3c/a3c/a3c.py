@@ -44,6 +44,38 @@ class NonFiniteLossError(FloatingPointError):
     """A loss or gradient became NaN or infinite; the weights are those before the failed update."""
 
 
+def _check_update_arguments(
+    learning_rate: float | Schedule,
+    n_steps: int,
+    gamma: float,
+    vf_coef: float,
+    ent_coef: float,
+    max_grad_norm: float,
+    sde_sample_freq: int,
+) -> None:
+    """
+    A ValueError, before anything is built, for settings of the update SB3 would take or assert on (see
+    :class:`NoisyA3C` for each argument).
+
+    :param learning_rate: A positive float, or a schedule
+    :param n_steps: Steps per environment per update, >= 1
+    :param gamma: Discount factor in [0, 1]
+    :param vf_coef: Coefficient of the value loss, >= 0
+    :param ent_coef: Coefficient of the entropy loss, >= 0
+    :param max_grad_norm: Gradient clipping norm, > 0
+    :param sde_sample_freq: gSDE's resampling period, >= -1
+    """
+    check_int("n_steps", n_steps)
+    check_probability("gamma", gamma)
+    if not callable(learning_rate):
+        check_positive("learning_rate", learning_rate)
+    check_positive("vf_coef", vf_coef, allow_zero=True)
+    check_positive("ent_coef", ent_coef, allow_zero=True)
+    check_positive("max_grad_norm", max_grad_norm)
+    if isinstance(sde_sample_freq, bool) or not isinstance(sde_sample_freq, int) or sde_sample_freq < -1:
+        raise ValueError(f"sde_sample_freq must be an int >= -1 (-1: once per rollout), got {sde_sample_freq!r}")
+
+
 class NoisyA3C(NoisyAlgorithmMixin, A2C):
     """
     Advantage actor-critic with NoisyNet exploration and the paper's "new advantage function".
@@ -172,40 +204,16 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
         _init_setup_model: bool = True,
     ) -> None:
         # Validate before SB3 builds environments and networks
-        check_choice("advantage", advantage, ADVANTAGES)
-        if gae_lambda is None:
-            gae_lambda = 1.0
-        check_probability("gae_lambda", gae_lambda)
-        if advantage == "nstep" and gae_lambda != 1.0:
-            raise ValueError(f"advantage='nstep' uses n-step returns (gae_lambda=1.0), got gae_lambda={gae_lambda}")
-        if normalize_advantage is True:
-            normalize_advantage = "batch"
-        if normalize_advantage not in ADVANTAGE_NORMS:
-            raise ValueError(
-                f"Unknown normalize_advantage {normalize_advantage!r}; accepted values: "
-                f"{', '.join(map(repr, ADVANTAGE_NORMS))} (True means 'batch')"
-            )
-        if not (isinstance(advantage_ema, float) and 0.0 <= advantage_ema < 1.0):
-            raise ValueError(f"advantage_ema must be a float in [0, 1), got {advantage_ema!r}")
-        self.advantage_ema = advantage_ema
-        self._advantage_sq_avg = 0.0  # running mean of A^2, bias-corrected by the update count
-        self._advantage_avg_updates = 0
-        check_int("n_steps", n_steps)
-        check_probability("gamma", gamma)
-        if not callable(learning_rate):
-            check_positive("learning_rate", learning_rate)
-        check_positive("vf_coef", vf_coef, allow_zero=True)
-        check_positive("ent_coef", ent_coef, allow_zero=True)
-        check_positive("max_grad_norm", max_grad_norm)
-        if isinstance(sde_sample_freq, bool) or not isinstance(sde_sample_freq, int) or sde_sample_freq < -1:
-            raise ValueError(f"sde_sample_freq must be an int >= -1 (-1: once per rollout), got {sde_sample_freq!r}")
+        gae_lambda, normalize_advantage = self._init_advantage_options(
+            advantage, gae_lambda, normalize_advantage, advantage_ema
+        )
+        _check_update_arguments(learning_rate, n_steps, gamma, vf_coef, ent_coef, max_grad_norm, sde_sample_freq)
         # a copy: SB3 adds its optimizer to policy_kwargs, which would leak into the caller's dict
         policy_kwargs = dict(policy_kwargs or {})
         self._init_noisy_options(
             env, policy_kwargs, noise_resample, n_workers, update, worker_threads, worker_envs, lr_scaling
         )
         self.pipeline = pipeline
-        self.advantage = advantage
 
         super().__init__(
             policy,
@@ -233,14 +241,42 @@ class NoisyA3C(NoisyAlgorithmMixin, A2C):
             _init_setup_model=False,
         )
         self.normalize_advantage = normalize_advantage  # type: ignore[assignment]  # a mode, not a flag
-        if n_workers > 1 and update == "async" and self.device.type != "cpu":
-            raise ValueError(
-                f"update='async' (Hogwild) needs the model in CPU shared memory, but device is {self.device}; "
-                "use device='cpu', or update='averaged' for GPUs"
-            )
         self._check_learners_can_start(policy)
         if _init_setup_model:
             self._setup_model()
+
+    def _init_advantage_options(
+        self, advantage: str, gae_lambda: float | None, normalize_advantage: bool | str, advantage_ema: float
+    ) -> tuple[float, str | bool]:
+        """
+        Check and keep the advantage settings (Eq. 12-13 and the standardisation before Eq. 11).
+
+        :param advantage: ``"gae"`` or ``"nstep"``
+        :param gae_lambda: lambda of GAE, or None for 1.0
+        :param normalize_advantage: ``"running"``, ``"batch"`` (or True) or False
+        :param advantage_ema: Decay of the running root-mean-square of ``"running"``
+        :return: ``gae_lambda`` and ``normalize_advantage`` as the update uses them (1.0 for None, ``"batch"`` for True)
+        """
+        check_choice("advantage", advantage, ADVANTAGES)
+        if gae_lambda is None:
+            gae_lambda = 1.0
+        check_probability("gae_lambda", gae_lambda)
+        if advantage == "nstep" and gae_lambda != 1.0:
+            raise ValueError(f"advantage='nstep' uses n-step returns (gae_lambda=1.0), got gae_lambda={gae_lambda}")
+        if normalize_advantage is True:
+            normalize_advantage = "batch"
+        if normalize_advantage not in ADVANTAGE_NORMS:
+            raise ValueError(
+                f"Unknown normalize_advantage {normalize_advantage!r}; accepted values: "
+                f"{', '.join(map(repr, ADVANTAGE_NORMS))} (True means 'batch')"
+            )
+        if not (isinstance(advantage_ema, float) and 0.0 <= advantage_ema < 1.0):
+            raise ValueError(f"advantage_ema must be a float in [0, 1), got {advantage_ema!r}")
+        self.advantage = advantage
+        self.advantage_ema = advantage_ema
+        self._advantage_sq_avg = 0.0  # running mean of A^2, bias-corrected by the update count
+        self._advantage_avg_updates = 0
+        return gae_lambda, normalize_advantage
 
     def _learner_overrides(self, n_workers: int) -> tuple[dict[str, Any], str | None]:
         """Nothing to share out but the envs: one update per rollout, of the whole rollout."""
