@@ -16,6 +16,13 @@ markdown_extensions:
       generic: true
   - pymdownx.superfences
   - pymdownx.highlight
+  # the benchmark pages include the committed reports (--8<-- "benchmarks/results/....md"), so a table
+  # cannot drift from its result file; a missing file fails the build
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+validation:
+  anchors: warn  # a link to a heading that does not exist fails the strict build too
 plugins:
   - search
   - autorefs
@@ -44,10 +51,19 @@ plugins:
             show_if_no_docstring: true  # every public name, documented or not (constants, SB3-style aliases)
 nav:
   - Home: index.md
-  - Getting started: getting-started.md
   - Installation: installation.md
-  - Architecture: architecture.md
-  - Modules:
+  - User guides:
+      - "Quick start: classic control": guides/classic-control.md
+      - "Quick start: Atari": guides/atari.md
+      - "Quick start: the robot handover env": guides/robot.md
+      - Choosing a preset: settings.md
+      - Parallel and multi-machine runs: guides/parallel.md
+      - Expected runtimes: guides/runtimes.md
+      - Callbacks and logging with parallel learners: callbacks.md
+      - Files from other people: security.md
+  - Reference:
+      - Command line: cli.md
+      - Architecture: architecture.md
       - NoisyA3C: modules/noisy_a3c.md
       - NoisyPPO: modules/noisy_ppo.md
       - NoisyRecurrentPPO: modules/noisy_recurrent_ppo.md
@@ -55,14 +71,34 @@ nav:
       - Fast Atari: modules/atari.md
       - NoisyLinear and noise: modules/noisy_linear.md
       - Presets: modules/presets.md
-      - Handover scene and pose pipeline: modules/robot.md
-      - Servo and handover control: modules/control.md
-  - Guides:
-      - Which setting for which task: settings.md
-      - Callbacks and logging with parallel learners: callbacks.md
-      - Files from other people: security.md
-  - Command line: cli.md
-  - Benchmarks: benchmarks.md
+      - The handover scene: modules/robot.md
+      - The camera pose pipeline: modules/perception.md
+      - "Servo control: the stepped servo": modules/control.md
+      - The handover state machine: modules/handover.md
+      - The handover in the scene: modules/episode.md
+      - The handover envs: modules/handover_env.md
+  - Benchmarks:
+      - Overview and the paper's claims: benchmarks.md
+      - Constructor defaults: benchmarks/defaults.md
+      - "CartPole: steps and Table III": benchmarks/cartpole.md
+      - The suite: benchmarks/suite.md
+      - Atari learning runs: benchmarks/atari.md
+      - Atari throughput: benchmarks/throughput.md
+      - Parallel learners: benchmarks/scaling.md
+      - Table II and speed: benchmarks/table2.md
+      - "Handover: scripted controller": benchmarks/handover.md
+      - "Handover: agents": benchmarks/handover_rl.md
+  - Notes:
+      - Notes: notes/index.md
+      - "2026-12-14: CartPole-v0 tuning": notes/2026-12-14-cartpole-tuning.md
+      - "2026-12-15: constructor defaults": notes/2026-12-15-constructor-defaults.md
+      - "2026-12-18: first Atari runs": notes/2026-12-18-atari-first-runs-and-speed.md
+      - "2026-12-19: defaults on a second CPU": notes/2026-12-19-defaults-on-a-second-cpu.md
+      - "2026-12-20: the scene's speed": notes/2026-12-20-robot-speed.md
+      - "2026-12-20: v1's first agents": notes/2026-12-20-handover-v1-first-agents.md
+      - "2026-12-20: NoisyA3C on v1, the funnel": notes/2026-12-20-handover-v1-noisy-a3c-and-the-funnel.md
+      - "2026-12-21: other operators": notes/2026-12-21-handover-v1-operators-with-agents.md
+      - "2026-12-21: seeds, clipped likelihood": notes/2026-12-21-handover-v1-seeds-and-the-clipped-likelihood.md
   - API reference:
       - Overview: api/index.md
       - Algorithms: api/algorithms.md
