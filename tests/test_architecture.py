@@ -145,3 +145,36 @@ def test_packages_stay_in_their_rooms() -> None:
             names = _imported(ast.parse(path.read_text()), module, path.name == "__init__.py", True)
             outside += [f"{module} -> {n}" for n in names if n.split(".")[0] in forbidden]
     assert graph and outside == []
+
+
+def long_functions(folder: str, limit: int) -> list[str]:
+    """Every function (nested ones and methods too) of ``folder``'s sources longer than ``limit`` lines, docstring
+    included (``end_lineno - lineno + 1``, decorators left out), as ``LINES path:line name``."""
+    found = []
+    for path in sorted((ROOT / folder).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                lines = (node.end_lineno or node.lineno) - node.lineno + 1
+                if lines > limit:
+                    found.append(f"{lines} {path.relative_to(ROOT)}:{node.lineno} {node.name}")
+    return found
+
+
+@pytest.mark.parametrize(
+    ("folder", "limit"),
+    [
+        pytest.param("sb3_noisy_a3c", 80, id="sb3_noisy_a3c-80"),
+        # robot_envs and benchmarks are being brought under their limits: these two list what is left
+        pytest.param("robot_envs", 80, id="robot_envs-80"),
+        pytest.param("benchmarks", 100, id="benchmarks-100"),
+    ],
+)
+def test_functions_stay_short(folder: str, limit: int) -> None:
+    assert (ROOT / folder).is_dir()
+    offenders = long_functions(folder, limit)
+    assert not offenders, f"functions of {folder}/ over {limit} lines (split them by concern):\n" + "\n".join(offenders)
+
+
+def test_long_functions_reads_the_sources() -> None:
+    # a reader that sees no function would pass any limit: the package has functions of several lines
+    assert long_functions("sb3_noisy_a3c", 5)
