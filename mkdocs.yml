@@ -5,6 +5,8 @@ theme:
   features:
     - navigation.sections
     - content.code.copy
+extra_css:
+  - css/reports.css
 exclude_docs: |
   griffe_sphinx_roles.py
 markdown_extensions:
@@ -89,7 +91,7 @@ nav:
       - "Handover: scripted controller": benchmarks/handover.md
       - "Handover: agents": benchmarks/handover_rl.md
   - Notes:
-      - Notes: notes/index.md
+      - All notes: notes/index.md
       - "2026-12-14: CartPole-v0 tuning": notes/2026-12-14-cartpole-tuning.md
       - "2026-12-15: constructor defaults": notes/2026-12-15-constructor-defaults.md
       - "2026-12-18: first Atari runs": notes/2026-12-18-atari-first-runs-and-speed.md
