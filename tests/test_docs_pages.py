@@ -270,9 +270,10 @@ def _figure_problems(page: Path) -> list[str]:
             scopes = [_files_named(marker.split())]
             where = f"the files of its figures comment ({marker})"
         else:  # the files the row names, else those of its section, else of its page; else every result file
-            scopes = [files for files in map(_files_named, refs) if files]
-            where = "the result files its row, section or page names"
-            if not scopes:
+            named = [(files, name) for files, name in zip(map(_files_named, refs), ("row", "section", "page")) if files]
+            if named:
+                scopes, where = [named[0][0]], f"the result files its {named[0][1]} names"
+            else:
                 scopes, where = [[(p, "") for p in _all_result_files()]], "any result file"
         for text, value, decimals in _doc_numbers(row):
             if not any(_matches(value, decimals, sources) for sources in scopes):
