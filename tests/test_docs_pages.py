@@ -3,7 +3,8 @@
 - No page is longer than 3,000 words (its Markdown source, whitespace-split, plus the result files it includes).
 - Every page is in the nav of ``mkdocs.yml``, and every page the nav names exists.
 - Snippet includes (``--8<-- "benchmarks/results/....md"``) point at committed report files.
-- Every number in a docs table (a line starting with ``|``) is found in a result file under
+- Every number in a docs table (a line starting with ``|``; not the header, not a column of settings or of the
+  paper's own claims) is found in a result file under
   ``benchmarks/results/`` (its ``.md`` reports and ``.json`` summaries; the per-run logs under ``runs/`` are not
   read). The files searched, most specific first: those named by a ``<!-- figures: PATH[@COMMIT] ... -->``
   comment above the table (``@COMMIT``: the file as it was at that commit, for a dated note that quotes a result
@@ -211,8 +212,8 @@ def _matches(value: float, decimals: int, sources: list[tuple[Path, str]]) -> bo
     return False
 
 
-#: header cells of columns that hold settings, not measurements (a config's defaults)
-SETTINGS_COLUMN = re.compile(r"^(default|defaults|settings in short)$")
+#: header cells of columns that hold no measurement of ours: a config's defaults, the paper's own figures
+SETTINGS_COLUMN = re.compile(r"^(default|defaults|settings in short|the paper's claim)$")
 
 
 def _cells(row: str) -> list[str]:
