@@ -343,8 +343,8 @@ class VelocityConfig:
 @dataclass(frozen=True)
 class HandoverConfig:
     """
-    Settings of the handover state machine (Sec. IV), one sub-config per concern; each phase handler reads its own.
-    SI units. A mapping (YAML, a gym env's ``config``) nests them the same way:
+    Settings of the handover state machine (Sec. IV), one sub-config per concern, grouped by the phase handlers
+    that read them. SI units. A mapping (YAML, a gym env's ``config``) nests them the same way:
     ``{"episode": {"handover": {"force": {"grip_force": 3.0}}}}``.
 
     :param force: The wrist force: the unloaded baseline, the contact and grip thresholds (3 N), the safety limit
@@ -352,7 +352,7 @@ class HandoverConfig:
     :param let_go: IMPEDANCE: the admittance law and the let-go test (2 s of quiet Fz, the cup's weight, the probe)
     :param hand_back: The pull and the lost grip that give the cup back, and HAND_BACK's yield and retreat
     :param carry: CARRY: the transfer to the target (2 cm/s) and the touch-down
-    :param velocity: The velocity mode's limits (:class:`VelocityMode`); the servo's modes do not read them
+    :param velocity: The velocity mode's limits (:class:`VelocityMode`); the servo mode does not read them
     """
 
     force: ForceConfig = field(default_factory=ForceConfig)
@@ -695,6 +695,7 @@ class HandoverController:
         self.servo = SteppedServo(servo)
         self.target = as_vec3(target, "target")
         self._handlers = self._phase_handlers()  # built once: step dispatches on every tick
+        # the move before the grip, one strategy per mode; step picks one per tick (by its displacement argument)
         cfg = self.config
         self.servo_mode = ServoMode()
         self.velocity_mode = VelocityMode(
