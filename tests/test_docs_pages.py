@@ -225,7 +225,7 @@ def _tables(page: Path):
     table body row outside code blocks."""
     lines = page.read_text().split("\n")
     sections, start, fence = [], 0, False
-    for i, line in enumerate(lines + ["# end"]):
+    for i, line in enumerate([*lines, "# end"]):
         if line.lstrip().startswith("```"):
             fence = not fence
         if not fence and HEADING.match(line):
@@ -233,7 +233,7 @@ def _tables(page: Path):
             start = i
     section_refs = {s: RESULT_REF.findall("\n".join(lines[s:e])) for s, e in sections}
     page_refs = RESULT_REF.findall("\n".join(lines))
-    marker, fence, in_table, header = None, False, False, True
+    marker, fence, in_table = None, False, False
     settings: set[int] = set()
     for i, line in enumerate(lines):
         if line.lstrip().startswith("```"):
@@ -246,7 +246,7 @@ def _tables(page: Path):
             continue
         if line.startswith("|"):
             if not in_table:  # the header row: numbers there name things; some columns hold settings
-                in_table, header = True, True
+                in_table = True
                 settings = {k for k, cell in enumerate(_cells(line)) if SETTINGS_COLUMN.match(cell.lower())}
                 continue
             if SEPARATOR.match(line):
@@ -271,7 +271,9 @@ def _figure_problems(page: Path) -> list[str]:
             scopes = [_files_named(marker.split())]
             where = f"the files of its figures comment ({marker})"
         else:  # the files the row names, else those of its section, else of its page; else every result file
-            named = [(files, name) for files, name in zip(map(_files_named, refs), ("row", "section", "page")) if files]
+            named = [
+                (files, name) for files, name in zip(map(_files_named, refs), ("row", "section", "page"), strict=True) if files
+            ]
             if named:
                 scopes, where = [named[0][0]], f"the result files its {named[0][1]} names"
             else:
@@ -284,7 +286,8 @@ def _figure_problems(page: Path) -> list[str]:
 
 def test_doc_figures_match_their_result_files() -> None:
     problems = [p for page in _pages() if "api" not in page.relative_to(DOCS).parts for p in _figure_problems(page)]
-    assert not problems, "figures in docs tables that no result file holds (take them from the file, or include it):\n" + "\n".join(problems)
+    why = "figures in docs tables that no result file holds (take them from the file, or include it)"
+    assert not problems, why + ":\n" + "\n".join(problems)
 
 
 def test_the_figure_check_catches_a_changed_figure(tmp_path: Path) -> None:
@@ -297,7 +300,7 @@ def test_the_figure_check_catches_a_changed_figure(tmp_path: Path) -> None:
     page = tmp_path / "page.md"
     page.write_text("## x\n\n`benchmarks/results/cartpole_steps.md`:\n\n| a | b |\n|---|---|\n| NoisyA3C | 34,385 |\n")
     assert len(_figure_problems(page)) == 1
-    page.write_text("## x\n\n`benchmarks/results/cartpole_steps.md`:\n\n| a | b |\n|---|---|\n| NoisyA3C | 34,384 and 88.8k |\n")
+    page.write_text("## x\n\n`benchmarks/results/cartpole_steps.md`:\n\n| a |\n|---|\n| NoisyA3C 34,384 and 88.8k |\n")
     assert _figure_problems(page) == []
     page.write_text("| option | default |\n|---|---|\n| `--seed` | 34,385 |\n")  # a settings column
     assert _figure_problems(page) == []
