@@ -8,7 +8,8 @@
   ``benchmarks/results/`` (its ``.md`` reports and ``.json`` summaries; the per-run logs under ``runs/`` are not
   read). The files searched, most specific first: those named by a ``<!-- figures: PATH[@COMMIT] ... -->``
   comment above the table (``@COMMIT``: the file as it was at that commit, for a dated note that quotes a result
-  since replaced), those the row names, those its section names, else every result file. A table without
+  since replaced), else those the row names, else those its section names, else those its page names, else every
+  result file (only the first of these that names a file is searched). A table without
   benchmark figures (a config's defaults, the paper's own table) says so with ``<!-- figures: none (why) -->``.
   A number matches a result's number when it is the same, or that number rounded to the digits shown.
 - The pages of the Notes section carry their date in their file name and title.
