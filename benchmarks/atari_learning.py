@@ -34,6 +34,7 @@ the mean of the last 100 games against agent steps (median over seeds, the seeds
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import subprocess
 import sys
@@ -52,6 +53,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_atari_env
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
+from benchmarks.core import prune_checkpoints, results_dir, run_exists, run_text
+from benchmarks.core.figures import save_figure
 from sb3_noisy_a3c.common.callbacks import MonitorWriter, latest_checkpoint
 from sb3_noisy_a3c.common.envs import is_atari, make_env
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, parse_value, split_hyperparams
@@ -60,7 +63,7 @@ from sb3_noisy_a3c.experiments import build_model
 from sb3_noisy_a3c.ppo import NoisyPPO
 from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET, get_preset
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = results_dir()
 ATARI_DIR = RESULTS_DIR / "atari"
 #: The peers this script trains itself (SB3's A2C and PPO on SB3's Atari pipeline, rl-zoo's ``atari`` blocks)
 PEERS = ("sb3-a2c", "sb3-ppo")
@@ -270,16 +273,9 @@ class _Saver(BaseCallback):
             self.next = (self.num_timesteps // self.every + 1) * self.every
             self.folder.mkdir(parents=True, exist_ok=True)
             self.model.save(self.folder / f"model_{self.num_timesteps}_steps.zip")
-            prune_checkpoints(self.folder)
+            prune_checkpoints(self.folder, KEEP_CHECKPOINTS)
             self.save(self.num_timesteps)
         return True
-
-
-def prune_checkpoints(folder: Path, keep: int = KEEP_CHECKPOINTS) -> None:
-    """Delete all but the newest ``keep`` checkpoints of ``folder``."""
-    found = sorted((int(p.stem.split("_")[1]), p) for p in folder.glob("model_*_steps.zip") if p.stem.split("_")[1].isdigit())
-    for _, path in found[:-keep]:
-        path.unlink()
 
 
 def last_mean(episodes: list[tuple[int, float, float, int]], upto: int | None = None, n: int = 100) -> float | None:
@@ -296,10 +292,10 @@ def read_games(run: Path) -> list[tuple[int, float, float, int]]:
     :param run: The run's folder
     """
     path = run / "monitor.csv"
-    if not path.exists():
+    if not run_exists(path):
         return []
     # the file's own order (load_results sorts by time, which two games ending in one step may share)
-    df = pandas.read_csv(path, comment="#")
+    df = pandas.read_csv(io.StringIO(run_text(path)), comment="#")
     return [
         (int(steps), float(t), float(score), int(length))
         for steps, t, score, length in zip(df["env_steps"], df["t"], df["r"], df["l"], strict=True)
@@ -309,9 +305,9 @@ def read_games(run: Path) -> list[tuple[int, float, float, int]]:
 def read_clock(run: Path) -> np.ndarray | None:
     """The training wall-clock (s) at each game's end, from the Monitor CSV's ``train_s`` column (None without one)."""
     path = run / "monitor.csv"
-    if not path.exists():
+    if not run_exists(path):
         return None
-    df = pandas.read_csv(path, comment="#")
+    df = pandas.read_csv(io.StringIO(run_text(path)), comment="#")
     return df["train_s"].to_numpy(dtype=float) if "train_s" in df else None
 
 
@@ -381,7 +377,7 @@ def plot_run(path: Path, summary: dict[str, Any], episodes: list[tuple[int, floa
     ax.set_title(f"{summary['env_id']}, {summary['candidate']}, seed {summary['seed']}")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -474,7 +470,7 @@ def run(argv: Sequence[str] | None = None) -> None:
     model.learn(args.timesteps - first_step, callback=callbacks, reset_num_timesteps=latest is None)
     if not (folder / f"model_{model.num_timesteps}_steps.zip").exists():
         model.save(folder / f"model_{model.num_timesteps}_steps.zip")
-        prune_checkpoints(folder)
+        prune_checkpoints(folder, KEEP_CHECKPOINTS)
     save(model.num_timesteps)  # the training's figures first: the evaluation below is not training time
     evaluation = sampled_evaluation(model, args.env, args.candidate, args.seed, args.eval_episodes)
     save(model.num_timesteps, evaluation)
@@ -706,7 +702,7 @@ def plot_report(path: Path, runs: list[dict[str, Any]], games: list[str], candid
             ax.set_ylabel("mean score of the last 100 games")
             ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 

@@ -46,9 +46,12 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.core import RunStore, results_dir
+from benchmarks.core.figures import save_figure
 from sb3_noisy_a3c.parallel.pool import worker_pool
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results" / "defaults"
+RESULTS_DIR = results_dir("defaults")
+EPISODE_HEADER = ("env_steps", "return")  # a run's episodes CSV
 ALGOS: tuple[str, ...] = ("NoisyA3C", "A2C", "PPO")
 N_EVAL_EPISODES = 20
 
@@ -215,7 +218,8 @@ def ablation_ladder() -> list[Rung]:
 
 
 def run_path(out: Path, task: str, algo: str, seed: int) -> Path:
-    return out / "runs" / task / algo / f"seed{seed}.json"
+    """A run's record (loose or packed, :class:`~benchmarks.core.RunStore`)."""
+    return RunStore(out).record_path(task, algo, seed)
 
 
 def build(algo: str, task: Task, seed: int, rung: Rung | None = None) -> Any:
@@ -268,7 +272,6 @@ def do_run(out: Path, task_name: str, algo: str, seed: int, rung: Rung | None = 
     warnings.filterwarnings("ignore", message=".*is out of date.*")
     th.set_num_threads(1)
     task = TASKS[task_name]
-    path = run_path(out, task_name, algo, seed)
     origin = provenance()  # the code the run starts from, not what the tree holds when it ends
     record: dict[str, Any] = {"task": task_name, "env_id": task.env_id, "algo": algo, "seed": seed, "budget": task.budget}
     if rung is not None:
@@ -297,14 +300,14 @@ def do_run(out: Path, task_name: str, algo: str, seed: int, rung: Rung | None = 
             sampled=float(np.mean(sampled)),
             last100=float(np.mean(returns[-100:])) if returns else math.nan,
             steps_to_threshold=recorder.solved_at,
-            episodes=[[e[0], e[2]] for e in recorder.episodes],
             provenance=origin,
         )
+        episodes: list[list[float]] | None = [[e[0], e[2]] for e in recorder.episodes]
     except Exception as exc:  # a crash is recorded, reported as missing, and rerun next time
         record.update(error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(record))
-    return record
+        episodes = None
+    RunStore(out).save(record, task_name, algo, seed, episodes=episodes, header=EPISODE_HEADER, indent=None)
+    return {**record, "episodes": episodes or []}
 
 
 def _job(args: tuple[Path, str, str, int, Rung | None]) -> dict[str, Any]:
@@ -315,8 +318,7 @@ def run_all(jobs: Sequence[tuple[Path, str, str, int, Rung | None]], n_jobs: int
     """Run the jobs whose record is missing (or failed), ``n_jobs`` at a time, printing one line per run."""
     todo = []
     for job in jobs:
-        path = run_path(*job[:4])
-        if not force and path.exists() and "error" not in json.loads(path.read_text()):
+        if not force and RunStore(job[0]).finished(*job[1:4]) is not None:
             continue
         todo.append(job)
     print(f"{len(jobs) - len(todo)} of {len(jobs)} runs on disk; running {len(todo)}", flush=True)
@@ -334,9 +336,10 @@ def run_all(jobs: Sequence[tuple[Path, str, str, int, Rung | None]], n_jobs: int
 
 
 def load_runs(out: Path) -> list[dict[str, Any]]:
-    """Every finished run under ``out/runs``."""
-    runs = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*/*/seed*.json"))]
-    return [r for r in runs if "error" not in r]
+    """Every finished run under ``out/runs`` (loose or packed), with its episodes as (env steps, return) pairs."""
+    store = RunStore(out)
+    runs = [r for r in store.records() if r["status"] == "ok"]
+    return [{**r, "episodes": [[e[0], e[1]] for e in store.episodes(r["task"], r["algo"], r["seed"])]} for r in runs]
 
 
 def _fmt_steps(values: Sequence[int | None], budget: int) -> str:
@@ -541,7 +544,7 @@ def plot(runs: list[dict[str, Any]], tasks: Sequence[str], algos: Sequence[str],
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 

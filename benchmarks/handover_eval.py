@@ -45,6 +45,9 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.core import results_dir
+from benchmarks.core.figures import save_figure
+from benchmarks.core.store import log_text, take_out
 from benchmarks.handover_operators import PEAK_LIMIT_N, TARGETS, episode_row, metrics, target_met
 from benchmarks.handover_rl import ENVS, EVAL_SEED, _load_training, algo_class
 from robot_envs.episode import OPERATOR_BEHAVIOURS, check_behaviour
@@ -60,7 +63,7 @@ from robot_envs.settings import CONDITIONS, episode_for
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.parallel.pool import worker_pool
 
-RESULTS = Path(__file__).resolve().parent / "results" / "handover_eval"
+RESULTS = results_dir("handover_eval")
 SCRIPTED = "scripted"
 #: v1 only: the reference velocity policy :class:`ProportionalPolicy` (no learning), within the robot's own limits
 PROPORTIONAL = "proportional"
@@ -226,11 +229,8 @@ def cell_key(row: dict[str, Any]) -> tuple[str, str, str]:
 
 def load_rows(out: Path) -> list[dict[str, Any]]:
     """The episodes run so far (``OUT/episodes.jsonl``); a torn last line (an interrupted write) is dropped."""
-    path = out / "episodes.jsonl"
-    if not path.exists():
-        return []
     rows = []
-    for line in path.read_text().splitlines():
+    for line in log_text(out / "episodes.jsonl").splitlines():
         try:
             rows.append(json.loads(line))
         except json.JSONDecodeError:
@@ -270,6 +270,8 @@ def run(
     for condition in conditions:
         episode_for(task, condition)  # a ValueError for an unknown condition
     out.mkdir(parents=True, exist_ok=True)
+    for log in ("episodes.jsonl", "episodes.superseded.jsonl"):
+        take_out(out / log)  # appended to and rewritten below: loose while the run goes on
     runs_path = out / "runs.json"
     runs = json.loads(runs_path.read_text()) if runs_path.exists() else []
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
@@ -442,7 +444,7 @@ def plot(cells: list[dict[str, Any]], path: Path, name: Callable[[str], str] = c
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle("Cup handover per operator behaviour and condition")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

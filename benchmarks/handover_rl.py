@@ -36,6 +36,7 @@ from collections import Counter, deque
 from pathlib import Path
 from typing import Any
 
+from benchmarks.core.figures import save_figure
 from robot_envs import ENV_ID, VELOCITY_ENV_ID
 from robot_envs.episode import HandoverEpisode, Outcome
 from robot_envs.gym_env import CupHandoverEnv, CupHandoverVelocityEnv, HandoverEnvBase
@@ -349,7 +350,7 @@ def plot_training(runs: dict[str, Path], png_path: Path, what: str | None = None
         ax.legend()
     fig.suptitle(f"{what or f'NoisyA3C ({PRESET}) on {ENV_ID}'}, training episodes (noisy policy)")
     fig.tight_layout()
-    fig.savefig(png_path, dpi=110)
+    save_figure(fig, png_path, dpi=110)
     plt.close(fig)
 
 

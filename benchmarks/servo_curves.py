@@ -29,6 +29,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from benchmarks.core.figures import save_figure
 from robot_envs.control import Phase, TransitionLog
 from robot_envs.episode import EpisodeConfig, HandoverEpisode, Tick
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
@@ -122,7 +123,7 @@ def fig9(ticks: list[Tick], log: TransitionLog, path: Path) -> None:
         ax.legend(lines[0] + tl[0], lines[1] + tl[1], loc="lower right", fontsize=8)
     fig.suptitle("Fig. 9: stepped servo (Table I areas, Eq. 6-8) in the scripted handover")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -151,7 +152,7 @@ def fig10(ticks: list[Tick], log: TransitionLog, path: Path) -> None:
     ax.legend(lines + tl, labels + tlab, loc="upper left", fontsize=8)
     ax.set_title("Fig. 10: first contact, 3 N grip, Fz-zeroing impedance, 2 s of zero force, carry at 2 cm/s")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

@@ -46,6 +46,9 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.core import RunStore, results_dir, run_exists
+from benchmarks.core.figures import save_figure
+from benchmarks.core.store import read_episodes_csv
 from benchmarks.peers import PEERS, is_minatar, peer_settings, run_peer
 from sb3_noisy_a3c.common.envs import is_atari, make_env, reward_threshold
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
@@ -53,18 +56,17 @@ from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import run_one
 from sb3_noisy_a3c.presets import ALL_PRESETS, LADDERS, PRESETS, get_preset
 from sb3_noisy_a3c.report import (
+    EPISODE_FIELDS,
     PAPER_TABLE3,
     curve_band,
     format_steps,
     mean_std,
-    read_episodes,
     smoothed_curve,
     steps_to_threshold,
     threshold_line,
-    write_episodes,
 )
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results" / "table3"
+RESULTS_DIR = results_dir("table3")
 BASELINE, CANDIDATE = "a3c", "improved-indep"
 #: Presets of each figure, as in the paper's Experiment 1 (Fig. 7) and Experiment 2 (Fig. 8)
 FIGURES = {
@@ -266,7 +268,8 @@ def _seeded_bootstrap(seed: int = 0) -> Iterator[None]:
 
 
 def run_path(out: Path, env_id: str, preset: str, seed: int) -> Path:
-    return out / "runs" / env_id / preset / f"seed{seed}"
+    """A run's files without their suffix (``.json`` record, ``.csv`` episodes), loose or packed (:class:`RunStore`)."""
+    return RunStore(out).record_path(env_id, preset, seed).with_suffix("")
 
 
 def do_run(out: Path, env_id: str, preset: str, seed: int, timesteps: int, workers: int) -> dict[str, Any]:
@@ -275,13 +278,10 @@ def do_run(out: Path, env_id: str, preset: str, seed: int, timesteps: int, worke
 
     :return: The run's record
     """
-    base = run_path(out, env_id, preset, seed)
-    record_file = base.with_suffix(".json")
-    if record_file.exists():
-        previous: dict[str, Any] = json.loads(record_file.read_text())
-        if previous.get("status") == "ok" and previous.get("timesteps_budget") == timesteps:
-            return previous
-    base.parent.mkdir(parents=True, exist_ok=True)
+    store = RunStore(out)
+    previous = store.finished(env_id, preset, seed)
+    if previous is not None and previous.get("timesteps_budget") == timesteps:
+        return previous
     peer = preset in PEERS
     if peer:  # one process with all the envs
         built = peer_settings(preset, env_id)
@@ -320,13 +320,12 @@ def do_run(out: Path, env_id: str, preset: str, seed: int, timesteps: int, worke
             )
     except Exception as exc:  # recorded, reported as missing, retried on the next invocation
         record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
-        record_file.write_text(json.dumps(record, indent=1))
+        store.save(record, env_id, preset, seed)
         print(f"  FAILED {env_id} {preset} seed {seed}: {record['error']}", flush=True)
         return record
     summary = {k: v for k, v in asdict(result).items() if k != "episodes"}
     record.update(status="ok", **summary)
-    write_episodes(result.episodes, base.with_suffix(".csv"))
-    record_file.write_text(json.dumps(record, indent=1))
+    store.save(record, env_id, preset, seed, episodes=result.episodes, header=EPISODE_FIELDS)
     return record
 
 
@@ -677,7 +676,7 @@ def collapse_markdown(
 
     def training(env_id: str, preset: str, seed: int) -> str:
         csv_file = None if out is None else run_path(out, env_id, preset, seed).with_suffix(".csv")
-        episodes = read_episodes(csv_file) if csv_file is not None and csv_file.exists() else []
+        episodes = read_episodes_csv(csv_file) if csv_file is not None and run_exists(csv_file) else []
         return f", training {np.mean([e[2] for e in episodes[-100:]]):.1f}" if episodes else ""
 
     lines = [
@@ -726,7 +725,7 @@ def plot_profiles(out: Path, rows: list[dict[str, Any]], budget: Budget, randoms
     fig.suptitle("Performance profiles (rliable), 95 % stratified bootstrap bands")
     fig.tight_layout()
     path = out / "profiles.png"
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -772,8 +771,8 @@ def plot_sample_efficiency(
                 runs = []
                 for seed in budget.seeds_for(env_id):
                     csv_file = run_path(out, env_id, p, seed).with_suffix(".csv")
-                    if csv_file.exists():  # a finished run (its CSV may hold no episode: Freeway's last 2,500 steps)
-                        episodes = read_episodes(csv_file)
+                    if run_exists(csv_file):  # a finished run (its CSV may hold no episode: Freeway's last 2,500 steps)
+                        episodes = read_episodes_csv(csv_file)
                         curve = smoothed_curve(episodes, grid) if episodes else np.full(len(grid), np.nan)
                         runs.append(_held((curve - low) / (high - low)))
                 per_task.append(runs)
@@ -804,7 +803,7 @@ def plot_sample_efficiency(
     fig.suptitle("Sample efficiency: IQM over runs and tasks, 95 % stratified bootstrap band")
     fig.tight_layout()
     path = out / "sample_efficiency.png"
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -825,7 +824,7 @@ def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) 
                 runs = []
                 for seed in budget.seeds_for(env_id):
                     csv_file = run_path(out, env_id, preset, seed).with_suffix(".csv")
-                    if csv_file.exists() and (episodes := read_episodes(csv_file)):  # a run may end no episode
+                    if run_exists(csv_file) and (episodes := read_episodes_csv(csv_file)):  # a run may end no episode
                         runs.append(episodes)
                 if not runs:
                     continue
@@ -846,7 +845,7 @@ def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) 
     fig.suptitle(f"{title}: mean over seeds, 95 % bootstrap band")
     fig.tight_layout()
     path = out / f"{name}.png"
-    fig.savefig(path)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -922,9 +921,8 @@ def main(argv: list[str] | None = None) -> int:
         for preset in presets:
             for seed in seeds[env_id]:
                 if args.report:
-                    record_file = run_path(out, env_id, preset, seed).with_suffix(".json")
                     missing = {"env_id": env_id, "preset": preset, "seed": seed, "status": "missing"}
-                    record = json.loads(record_file.read_text()) if record_file.exists() else missing
+                    record = RunStore(out).load(env_id, preset, seed) or missing
                     records.append(record)
                     continue
                 record = do_run(out, env_id, preset, seed, timesteps[env_id], args.workers)

@@ -27,6 +27,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from benchmarks.core.store import glob_runs, run_bytes, run_exists
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 RESULTS = ROOT / "benchmarks" / "results"
@@ -112,9 +114,14 @@ def _is_result_file(path: Path) -> bool:
     return path.suffix in (".md", ".json") and "runs" not in path.relative_to(RESULTS).parts[:-1]
 
 
+def _result_files_below(folder: Path) -> list[Path]:
+    """The result files below ``folder``, loose or packed in a campaign's archive (``benchmarks.core.store``)."""
+    return [p for p in glob_runs(folder, "**") if _is_result_file(p)]
+
+
 @functools.cache
 def _all_result_files() -> tuple[Path, ...]:
-    return tuple(sorted(p for p in RESULTS.rglob("*") if p.is_file() and _is_result_file(p)))
+    return tuple(_result_files_below(RESULTS))
 
 
 def _parse_results(text: str) -> tuple[list[float], dict[float, int]]:
@@ -142,7 +149,7 @@ def _result_numbers(path: Path, commit: str = "") -> tuple[list[float], dict[flo
                 pytest.skip("no git history to read a result file's earlier version from")
             raise AssertionError(f"git show {commit}:{rel} failed: {proc.stderr.strip()}")
         return _parse_results(proc.stdout)
-    return _parse_results(path.read_text(errors="replace"))
+    return _parse_results(run_bytes(path).decode(errors="replace"))
 
 
 def _expand(ref: str) -> list[str]:
@@ -166,12 +173,12 @@ def _files_named(refs: list[str]) -> list[tuple[Path, str]]:
             if commit:
                 found[(path, commit)] = None
             elif path.is_dir():
-                found.update(((p, ""), None) for p in sorted(path.rglob("*")) if p.is_file() and _is_result_file(p))
+                found.update(((p, ""), None) for p in _result_files_below(path))
             else:
                 stem = path.with_suffix("") if path.suffix in (".md", ".json", ".png", ".csv", ".jsonl") else path
                 for suffix in (".md", ".json"):
                     candidate = stem.with_name(stem.name + suffix)
-                    if candidate.is_file():
+                    if run_exists(candidate):
                         found[(candidate, "")] = None
     return list(found)
 

@@ -1,0 +1,24 @@
+"""What every benchmark script repeats, in one place: the results folder, the run store (loose files while a
+campaign runs, one compressed archive per campaign once it is done), the subprocess runner, the formatters and
+the checkpoint helpers of resumable training. Each script under ``benchmarks/`` keeps only its own experiment.
+"""
+
+from benchmarks.core.checkpoints import prune_checkpoints
+from benchmarks.core.child import run_json_child
+from benchmarks.core.fmt import fmt
+from benchmarks.core.paths import RESULTS_DIR, results_dir
+from benchmarks.core.store import ARCHIVE, RunStore, glob_runs, pack, run_exists, run_text
+
+__all__ = [
+    "ARCHIVE",
+    "RESULTS_DIR",
+    "RunStore",
+    "fmt",
+    "glob_runs",
+    "pack",
+    "prune_checkpoints",
+    "results_dir",
+    "run_exists",
+    "run_json_child",
+    "run_text",
+]
