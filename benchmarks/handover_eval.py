@@ -3,7 +3,7 @@ agents, on the same seeded episodes of ``robot_envs/CupHandover-v1`` (or v0).
 
 Metrics as in HandoverSim (NVlabs/handover-sim): success, mean accumulated time of the successful episodes, hand
 contact, drop, timeout, safety stop; plus time to grasp, peak contact force, the pull-back's opening delay and who
-holds the cup at the end (:func:`benchmarks.handover_operators.metrics`). Success is the task's: the operator
+holds the cup at the end (:func:`robot_envs.metrics.behaviour_metrics`). Success is the task's: the operator
 has let go and the robot holds the cup alone.
 
     python -m benchmarks.handover_eval run --episodes 100                                   # scripted, every behaviour
@@ -45,11 +45,10 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.core import results_dir
+from benchmarks.core import fmt, results_dir
 from benchmarks.core.figures import save_figure
+from benchmarks.core.handover import ALGO_NAMES, ENVS, EVAL_SEED, algo_class, load_training
 from benchmarks.core.store import log_text, take_out
-from benchmarks.handover_operators import PEAK_LIMIT_N, TARGETS, episode_row, metrics, target_met
-from benchmarks.handover_rl import ENVS, EVAL_SEED, _load_training, algo_class
 from robot_envs.episode import OPERATOR_BEHAVIOURS, check_behaviour
 from robot_envs.gym_env import (
     VELOCITY_OBS_LAYOUT,
@@ -59,6 +58,7 @@ from robot_envs.gym_env import (
     CupHandoverVelocityEnvConfig,
     HandoverEnvBase,
 )
+from robot_envs.metrics import PEAK_LIMIT_N, TARGETS, behaviour_metrics, episode_row, target_met
 from robot_envs.settings import CONDITIONS, episode_for
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.parallel.pool import worker_pool
@@ -72,7 +72,6 @@ SAMPLED = "+sampled"
 DEFAULT_CONDITION = "right"
 #: What the RL agents must reach on the default scene with the on-cue operator
 RL_TARGET = {"success_rate": 0.95, "time_to_grasp_ratio": 0.8}
-ALGO_NAMES = {"noisy_a3c": "NoisyA3C", "noisy_ppo": "NoisyPPO"}
 
 
 def make_env(task: str, condition: str) -> HandoverEnvBase:
@@ -117,7 +116,7 @@ def controller_name(controller: str) -> str:
     if controller in (SCRIPTED, PROPORTIONAL):
         return controller
     folder, sampled = agent_folder(controller)
-    _, training = _load_training(folder)
+    _, training = load_training(folder)
     if training is None:  # no training.json here (another working directory): the folder's name says what it is
         return folder.name + (", sampled" if sampled else "")
     algo = training.get("algo", "noisy_a3c")
@@ -196,7 +195,7 @@ class Runner:
         elif controller != SCRIPTED:
             folder, sampled = agent_folder(controller)
             if folder not in self.models:
-                _, training = _load_training(folder)
+                _, training = load_training(folder)
                 algo = (training or {}).get("algo", "noisy_a3c")
                 self.models[folder] = algo_class(algo).load(folder / "model.zip", device="cpu")
             model = self.models[folder]
@@ -346,7 +345,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             continue
         for controller, seeds in members:
             chosen = [seeds[s] for s in common]
-            m = metrics(chosen)
+            m = behaviour_metrics(chosen)
             cells.append(
                 {
                     "controller": controller,
@@ -367,10 +366,6 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     cells.sort(key=order)
     return cells
-
-
-def _fmt(value: Any, spec: str) -> str:
-    return "n/a" if value is None else format(value, spec)
 
 
 def rl_verdicts(cells: list[dict[str, Any]], name: Callable[[str], str] = controller_name) -> list[str]:
@@ -483,10 +478,10 @@ def report(out: Path, task: str) -> dict[str, Any]:
         lines.append(
             f"| {c['condition']} | {c['behaviour']} | {name_of(c['controller'])} "
             f"| {c['seeds'][0]}-{c['seeds'][1]} ({m['episodes']}) | {m['success_rate']:.0%} "
-            f"| {_fmt(m['mean_accumulated_time_s'], '.1f')} | {m['hand_contact_any']:.0%} | {m['failure_drop']:.0%} "
+            f"| {fmt(m['mean_accumulated_time_s'], '.1f', 'n/a')} | {m['hand_contact_any']:.0%} | {m['failure_drop']:.0%} "
             f"| {m['failure_timeout']:.0%} | {m['failure_safety_stop']:.0%} "
-            f"| {_fmt(m['time_to_grasp_mean_s'], '.2f')} / {_fmt(m['time_to_grasp_median_s'], '.2f')} "
-            f"| {m['peak_force_mean_n']:.1f} / {m['peak_force_max_n']:.1f} | {_fmt(m['open_delay_max_s'], '.2f')} "
+            f"| {fmt(m['time_to_grasp_mean_s'], '.2f', 'n/a')} / {fmt(m['time_to_grasp_median_s'], '.2f', 'n/a')} "
+            f"| {m['peak_force_mean_n']:.1f} / {m['peak_force_max_n']:.1f} | {fmt(m['open_delay_max_s'], '.2f', 'n/a')} "
             f"| {holders} | {'yes' if c['target_met'] else 'no'} |"
         )
     lines += ["", f"Targets per behaviour, in every condition (and peak force <= {PEAK_LIMIT_N:g} N everywhere):", ""]

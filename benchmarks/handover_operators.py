@@ -31,30 +31,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.handover_rl import metrics as handover_metrics
+from benchmarks.core import fmt, results_dir
 from robot_envs.episode import OPERATOR_BEHAVIOURS, EpisodeConfig, HandoverEpisode, check_behaviour
+from robot_envs.metrics import TARGETS, behaviour_metrics, episode_row, target_met
 from robot_envs.settings import GRASPS, episode_with_moves
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.parallel.pool import worker_pool
 
-RESULTS = Path(__file__).resolve().parent / "results" / "handover_operators"
+RESULTS = results_dir("handover_operators")
 SEED = 2000
-#: Targets per behaviour: what the issue asks of the scripted controller
-TARGETS: dict[str, str] = {
-    "on_cue": "success >= 98 %",
-    "hold_5s": "success >= 98 %",
-    "hold_15s": "success >= 98 %",
-    "never": "0 % drop, 0 % safety stop, ends in a timeout with the cup held (by both or by the operator)",
-    "pull_back": "opens within 1 s of the pull, no hand contact",
-    "move_again": "success >= 95 %",
-}
-PEAK_LIMIT_N = 30.0
-
-
-def holder(ep: HandoverEpisode) -> str:
-    """Who holds the cup at the end (ground truth, for the table only): both, operator, gripper or neither."""
-    by_hand, by_gripper = ep.scene.hand_holds_cup, ep.scene.cup_grasped
-    return {(True, True): "both", (True, False): "operator", (False, True): "gripper"}.get((by_hand, by_gripper), "neither")
 
 
 def run_episode(ep: HandoverEpisode, seed: int, behaviour: str) -> dict[str, Any]:
@@ -72,81 +57,6 @@ def run_episode(ep: HandoverEpisode, seed: int, behaviour: str) -> dict[str, Any
     return episode_row(ep, seed, behaviour, time.perf_counter() - t0)
 
 
-def episode_row(ep: HandoverEpisode, seed: int, behaviour: str, wall: float) -> dict[str, Any]:
-    """
-    What :func:`metrics` needs of an ended episode, whoever drove it.
-
-    :param ep: The ended episode
-    :param seed: Its seed
-    :param behaviour: The operator's behaviour in it
-    :param wall: Its wall-clock time, seconds
-    """
-    delay = None if ep.pull_t is None or ep.hand_back_t is None else ep.hand_back_t - ep.pull_t
-    return {
-        "seed": seed,
-        "behaviour": behaviour,
-        "outcome": ep.outcome.value,
-        "reason": ep.outcome_reason,
-        "t": ep.t,
-        "time_to_grasp": ep.time_to_grasp,
-        "peak_force": ep.peak_force,
-        "hand_contact": ep.hand_contact,
-        "pull_t": ep.pull_t,
-        "hand_back_t": ep.hand_back_t,
-        "open_delay": delay,
-        "holder": holder(ep),
-        "wall_s": wall,
-        "ticks": ep.n_ticks,
-    }
-
-
-def metrics(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """
-    HandoverSim's metrics, time to grasp and peak force (:func:`benchmarks.handover_rl.metrics`), plus any hand
-    contact, the pull-back's opening delay and who holds the cup at the end.
-    """
-    delays = [r["open_delay"] for r in rows if r["open_delay"] is not None]
-    holders: dict[str, int] = {}
-    for r in rows:
-        holders[r["holder"]] = holders.get(r["holder"], 0) + 1
-    return {
-        **handover_metrics(rows),
-        "hand_contact_any": sum(bool(r["hand_contact"]) for r in rows) / len(rows),
-        "pulls": sum(r["pull_t"] is not None for r in rows),
-        "opened_after_pull": len(delays),
-        "open_delay_max_s": max(delays) if delays else None,
-        "holder_at_end": holders,
-    }
-
-
-def target_met(behaviour: str, m: dict[str, Any]) -> bool:
-    """
-    Whether a behaviour's metrics meet its target of :data:`TARGETS` (and peak force <= 30 N).
-
-    :param behaviour: The operator behaviour
-    :param m: Its :func:`metrics`
-    """
-    force_ok = m["peak_force_max_n"] <= PEAK_LIMIT_N
-    if behaviour in ("on_cue", "hold_5s", "hold_15s"):
-        return force_ok and m["success_rate"] >= 0.98
-    if behaviour == "move_again":
-        return force_ok and m["success_rate"] >= 0.95
-    if behaviour == "never":
-        held = m["holder_at_end"].get("both", 0) + m["holder_at_end"].get("operator", 0)
-        return (
-            force_ok
-            and m["failure_drop"] == 0
-            and m["failure_safety_stop"] == 0
-            and m["failure_timeout"] == 1.0
-            and held == m["episodes"]
-        )
-    if behaviour == "pull_back":
-        delay = m["open_delay_max_s"]
-        opened = m["opened_after_pull"] == m["pulls"] > 0
-        return force_ok and opened and delay is not None and delay <= 1.0 and m["hand_contact_any"] == 0
-    raise ValueError(f"no target for {behaviour!r}")
-
-
 _WORKER: HandoverEpisode | None = None
 
 
@@ -158,10 +68,6 @@ def _work(job: tuple[EpisodeConfig, int, str]) -> dict[str, Any]:
         os.environ.setdefault("MUJOCO_GL", "egl")
         _WORKER = HandoverEpisode(config)
     return run_episode(_WORKER, seed, behaviour)
-
-
-def _fmt(value: Any, spec: str) -> str:
-    return "n/a" if value is None else format(value, spec)
 
 
 def _tilt(result: dict[str, Any]) -> str:
@@ -200,10 +106,10 @@ def write_report(result: dict[str, Any], out: Path) -> None:
     for name, m in result["behaviours"].items():
         holders = ", ".join(f"{k} {v}" for k, v in sorted(m["holder_at_end"].items()))
         lines.append(
-            f"| {name} | {m['success_rate']:.0%} | {_fmt(m['mean_accumulated_time_s'], '.1f')} "
+            f"| {name} | {m['success_rate']:.0%} | {fmt(m['mean_accumulated_time_s'], '.1f', 'n/a')} "
             f"| {m['hand_contact_any']:.0%} | {m['failure_drop']:.0%} | {m['failure_timeout']:.0%} "
-            f"| {m['failure_safety_stop']:.0%} | {_fmt(m['time_to_grasp_mean_s'], '.1f')} "
-            f"| {m['peak_force_mean_n']:.1f} / {m['peak_force_max_n']:.1f} | {_fmt(m['open_delay_max_s'], '.2f')} "
+            f"| {m['failure_safety_stop']:.0%} | {fmt(m['time_to_grasp_mean_s'], '.1f', 'n/a')} "
+            f"| {m['peak_force_mean_n']:.1f} / {m['peak_force_max_n']:.1f} | {fmt(m['open_delay_max_s'], '.2f', 'n/a')} "
             f"| {holders} | {'yes' if target_met(name, m) else 'no'} |"
         )
     lines += ["", "Targets (and peak force <= 30 N everywhere):", ""]
@@ -272,7 +178,7 @@ def main() -> None:
             done_seeds += 1
             result["episodes_per_behaviour"] = done_seeds
             result["seeds"] = seeds[:done_seeds]
-            result["behaviours"] = {name: metrics(r) for name, r in rows.items()}
+            result["behaviours"] = {name: behaviour_metrics(r) for name, r in rows.items()}
             write_report(result, args.out)
 
     if args.jobs == 1:

@@ -36,21 +36,20 @@ from collections import Counter, deque
 from pathlib import Path
 from typing import Any
 
+from stable_baselines3.common.callbacks import BaseCallback
+
+from benchmarks.core import fmt, results_dir
 from benchmarks.core.figures import save_figure
-from robot_envs import ENV_ID, VELOCITY_ENV_ID
-from robot_envs.episode import HandoverEpisode, Outcome
+from benchmarks.core.handover import ALGO_NAMES, ALGOS, ENVS, EVAL_SEED, algo_class, load_training
+from robot_envs import ENV_ID
+from robot_envs.episode import Outcome
 from robot_envs.gym_env import CupHandoverEnv, CupHandoverVelocityEnv, HandoverEnvBase
+from robot_envs.metrics import handover_metrics, outcome_row
 from sb3_noisy_a3c.common.callbacks import latest_checkpoint
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
-RESULTS = Path(__file__).resolve().parent / "results" / "handover_rl"
+RESULTS = results_dir("handover_rl")
 PRESET = "improved-indep"
-#: The two tasks: v0, the agent picks the servo's directions; v1, the agent sets the gripper's velocity
-ENVS: dict[str, str] = {"v0": ENV_ID, "v1": VELOCITY_ENV_ID}
-#: The algorithms ``train`` takes (their packaged YAML files hold the blocks of both tasks)
-ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")
-EVAL_SEED = 1000  # evaluation seeds 1000.. are never used in training (training seeds come from the model's seed)
-
 
 #: Keys of the env's ``info`` that SB3's Monitor writes beside each episode's return, length and time
 MONITOR_KEYWORDS: tuple[str, ...] = ("outcome",)
@@ -119,16 +118,6 @@ def build_agent(
     return NoisyPPO(str(run.get("policy", "NoisyMlpPolicy")), venv, seed=seed, **kwargs), run
 
 
-def algo_class(algo: str) -> Any:
-    """The class that loads a saved model of ``algo``."""
-    from sb3_noisy_a3c import NoisyA3C, NoisyPPO
-
-    classes = {"noisy_a3c": NoisyA3C, "noisy_ppo": NoisyPPO}
-    if algo not in classes:
-        raise ValueError(f"unknown algorithm {algo!r}; accepted: {', '.join(ALGOS)}")
-    return classes[algo]
-
-
 def training_logs(out: Path, resume: bool) -> tuple[dict[str, Any], Path | None]:
     """
     Where a training run logs: SB3's Monitor CSVs (``out/<i>.monitor.csv``, one per scene, with the episode's
@@ -178,6 +167,47 @@ def parse_hyperparams(items: list[str], algo: str) -> dict[str, Any]:
     return parsed
 
 
+class TrainingProgress(BaseCallback):
+    """
+    A training run's progress line every ``log_every`` finished episodes (steps, episodes, minutes, and the last
+    episodes' mean return, success and outcomes); stops the run at the first step after its wall-clock budget.
+
+    :param start: ``time.perf_counter()`` at the run's start
+    :param minutes: The wall-clock budget (``None``: none)
+    :param log_every: Finished episodes between progress lines, and the episodes they average
+    """
+
+    def __init__(self, start: float, minutes: float | None, log_every: int) -> None:
+        super().__init__()
+        self.start, self.minutes, self.log_every = start, minutes, log_every
+        self.recent: deque[tuple[float, bool, str]] = deque(maxlen=log_every)
+        self.finished = 0
+
+    def _on_step(self) -> bool:
+        if self.minutes is not None and time.perf_counter() - self.start > 60 * self.minutes:
+            return False
+        for info in self.locals["infos"]:
+            ep = info.get("episode")
+            if ep is not None:
+                outcome = str(info.get("outcome"))
+                self.recent.append((float(ep["r"]), outcome == Outcome.SUCCESS.value, outcome))
+                self.finished += 1
+                if self.finished % self.log_every == 0:
+                    self._print_progress()
+        return True
+
+    def _print_progress(self) -> None:
+        recent = self.recent
+        print(
+            f"{self.num_timesteps} steps, {self.finished} episodes, "
+            f"{(time.perf_counter() - self.start) / 60:.1f} min: "
+            f"last {self.log_every} mean return {statistics.fmean(r[0] for r in recent):.2f}, "
+            f"success {statistics.fmean(r[1] for r in recent):.0%} "
+            f"({dict(Counter(r[2] for r in recent))})",
+            flush=True,
+        )
+
+
 def train(
     steps: int | None,
     seed: int,
@@ -213,7 +243,7 @@ def train(
         (:func:`parse_hyperparams`; a resumed run keeps its saved ones)
     """
     import torch as th
-    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+    from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.monitor import load_results
 
     cls = algo_class(algo)
@@ -229,34 +259,11 @@ def train(
         print(f"continuing from {latest} ({model.num_timesteps} steps)", flush=True)
     first_step = int(model.num_timesteps)
     total = int(steps if steps is not None else run["n_timesteps"])
-    recent: deque[tuple[float, bool, str]] = deque(maxlen=log_every)
-    finished = [0]
     start = time.perf_counter()
-
-    class Progress(BaseCallback):
-        def _on_step(self) -> bool:
-            if minutes is not None and time.perf_counter() - start > 60 * minutes:
-                return False
-            for info in self.locals["infos"]:
-                ep = info.get("episode")
-                if ep is not None:
-                    outcome = str(info.get("outcome"))
-                    recent.append((float(ep["r"]), outcome == Outcome.SUCCESS.value, outcome))
-                    finished[0] += 1
-                    if finished[0] % log_every == 0:
-                        print(
-                            f"{self.num_timesteps} steps, {finished[0]} episodes, "
-                            f"{(time.perf_counter() - start) / 60:.1f} min: "
-                            f"last {log_every} mean return {statistics.fmean(r[0] for r in recent):.2f}, "
-                            f"success {statistics.fmean(r[1] for r in recent):.0%} "
-                            f"({dict(Counter(r[2] for r in recent))})",
-                            flush=True,
-                        )
-            return True
-
     # a checkpoint every 10k steps with 4 envs: a long run can be cut short and continued
     checkpoint = CheckpointCallback(2500, str(out / "checkpoints"), name_prefix=CHECKPOINT_PREFIX)
-    model.learn(total - model.num_timesteps, callback=[checkpoint, Progress()], reset_num_timesteps=latest is None)
+    progress = TrainingProgress(start, minutes, log_every)
+    model.learn(total - model.num_timesteps, callback=[checkpoint, progress], reset_num_timesteps=latest is None)
     wall = time.perf_counter() - start
     model.save(out / "model.zip")
     train_env = model.get_env()
@@ -354,25 +361,6 @@ def plot_training(runs: dict[str, Path], png_path: Path, what: str | None = None
     plt.close(fig)
 
 
-def _load_training(folder: Path) -> tuple[str, dict[str, Any] | None]:
-    # a run's label ("seed S" from its training.json, else the folder's name) and its training summary
-    info = folder / "training.json"
-    training = json.loads(info.read_text()) if info.exists() else None
-    return (f"seed {training['seed']}" if training else folder.name), training
-
-
-def _episode_row(seed: int, ep: HandoverEpisode, wall: float) -> dict[str, Any]:
-    return {
-        "seed": seed,
-        "outcome": ep.outcome.value,
-        "t": ep.t,
-        "time_to_grasp": ep.time_to_grasp,
-        "peak_force": ep.peak_force,
-        "wall_s": wall,
-        "ticks": ep.n_ticks,
-    }
-
-
 def run_scripted(seeds: list[int], task: str = "v0") -> list[dict[str, Any]]:
     """The scripted controller (the servo's own directions) on the episodes of the task's env."""
     env = make_handover_env(task)
@@ -384,7 +372,7 @@ def run_scripted(seeds: list[int], task: str = "v0") -> list[dict[str, Any]]:
             assert env.episode is not None
             while not env.episode.done:
                 env.episode.tick(None)
-            rows.append(_episode_row(seed, env.episode, time.perf_counter() - t0))
+            rows.append(outcome_row(env.episode, seed, time.perf_counter() - t0))
     finally:
         env.close()
     return rows
@@ -405,7 +393,7 @@ def run_agent(seeds: list[int], model_path: Path, task: str = "v0", algo: str = 
                 obs, _, terminated, truncated, _ = env.step(action)
                 done = terminated or truncated
             assert env.episode is not None
-            rows.append(_episode_row(seed, env.episode, time.perf_counter() - t0))
+            rows.append(outcome_row(env.episode, seed, time.perf_counter() - t0))
     finally:
         env.close()
     return rows
@@ -466,7 +454,7 @@ def saved_model(path: Path, algo: str | None = None) -> tuple[Path, str]:
     if not zip_path.exists():
         raise FileNotFoundError(f"no saved model at {zip_path}: give a run's folder or a model's .zip")
     if algo is None:
-        _, training = _load_training(run)
+        _, training = load_training(run)
         if training is None or "algo" not in training:
             raise ValueError(f"no training.json with the algorithm in {run}: pass --algo ({', '.join(ALGOS)})")
         algo = str(training["algo"])
@@ -557,7 +545,7 @@ def write_learning_check(rows: dict[str, dict[str, Any]], out: Path, steps: int,
     ]
     for model, per_lr in rows.items():
         for lr, row in per_lr.items():
-            share = "n/a" if row["success"] is None else f"{row['success']:.0%}"
+            share = fmt(row["success"], ".0%", "n/a")
             counts = ", ".join(f"{k} {v}" for k, v in sorted(row["outcomes"].items()))
             change = row["max_parameter_change"]
             lines.append(f"| {model} | {lr} | {row['episodes']} | {share} | {counts} | {change:.3g} |")
@@ -580,47 +568,16 @@ def write_action_means(rows: dict[str, dict[str, Any]], out: Path, env: str, rec
         "|---|---|---|---|---|",
     ]
 
-    def fmt(values: list[float], spec: str) -> str:
+    def per_axis(values: list[float], spec: str) -> str:
         return ", ".join(format(v, spec) for v in values)
 
     for name, r in rows.items():
         lines.append(
-            f"| {name} | {r['steps']} | {fmt(r['median'], '.2f')} | {fmt(r['max'], '.2f')} | {fmt(r['outside'], '.0%')} |"
+            f"| {name} | {r['steps']} | {per_axis(r['median'], '.2f')} | {per_axis(r['max'], '.2f')} "
+            f"| {per_axis(r['outside'], '.0%')} |"
         )
     lines += ["", provenance_markdown(record)]
     (out / "action_means.md").write_text("\n".join(lines) + "\n")
-
-
-def metrics(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """HandoverSim's metrics plus time to grasp and peak force."""
-    n = len(rows)
-
-    def rate(outcome: Outcome) -> float:
-        return sum(r["outcome"] == outcome.value for r in rows) / n
-
-    ok = [r for r in rows if r["outcome"] == Outcome.SUCCESS.value]
-    grasps = [r["time_to_grasp"] for r in rows if r["time_to_grasp"] is not None]
-    sim_s = sum(r["t"] for r in rows)
-    return {
-        "episodes": n,
-        "success_rate": rate(Outcome.SUCCESS),
-        "mean_accumulated_time_s": statistics.fmean(r["t"] for r in ok) if ok else None,
-        "failure_hand_contact": rate(Outcome.HAND_CONTACT),
-        "failure_drop": rate(Outcome.DROP),
-        "failure_timeout": rate(Outcome.TIMEOUT),
-        "failure_safety_stop": rate(Outcome.SAFETY_STOP),
-        "time_to_grasp_mean_s": statistics.fmean(grasps) if grasps else None,
-        "time_to_grasp_median_s": statistics.median(grasps) if grasps else None,
-        "peak_force_mean_n": statistics.fmean(r["peak_force"] for r in rows),
-        "peak_force_max_n": max(r["peak_force"] for r in rows),
-        "simulated_s": sim_s,
-        "wall_s": sum(r["wall_s"] for r in rows),
-        "control_ticks_per_s": sum(r["ticks"] for r in rows) / sum(r["wall_s"] for r in rows),
-    }
-
-
-def _fmt(value: Any, spec: str) -> str:
-    return "n/a" if value is None else format(value, spec)
 
 
 def write_report(result: dict[str, Any], out: Path) -> None:
@@ -639,10 +596,10 @@ def write_report(result: dict[str, Any], out: Path) -> None:
     ]
     for name, m in result["controllers"].items():
         lines.append(
-            f"| {name} | {m['success_rate']:.0%} | {_fmt(m['mean_accumulated_time_s'], '.1f')} "
+            f"| {name} | {m['success_rate']:.0%} | {fmt(m['mean_accumulated_time_s'], '.1f', 'n/a')} "
             f"| {m['failure_hand_contact']:.0%} | {m['failure_drop']:.0%} | {m['failure_timeout']:.0%} "
             f"| {m['failure_safety_stop']:.0%} "
-            f"| {_fmt(m['time_to_grasp_mean_s'], '.2f')} / {_fmt(m['time_to_grasp_median_s'], '.2f')} "
+            f"| {fmt(m['time_to_grasp_mean_s'], '.2f', 'n/a')} / {fmt(m['time_to_grasp_median_s'], '.2f', 'n/a')} "
             f"| {m['peak_force_mean_n']:.1f} / {m['peak_force_max_n']:.1f} |"
         )
     lines += ["", "Speed of the evaluation (control ticks per wall-clock second, perception included):", ""]
@@ -659,14 +616,16 @@ def write_report(result: dict[str, Any], out: Path) -> None:
                 if m["time_to_grasp_mean_s"] and scripted["time_to_grasp_mean_s"]
                 else None
             )
-            lines.append(f"- {name}: success {m['success_rate']:.0%}, time to grasp {_fmt(ratio, '.2f')} x the scripted one")
+            lines.append(
+                f"- {name}: success {m['success_rate']:.0%}, time to grasp {fmt(ratio, '.2f', 'n/a')} x the scripted one"
+            )
     for name, tr in result.get("training", {}).items():
         lines += [
             "",
             f"Training of {name}: preset `{tr['preset']}`, seed {tr['seed']}, {tr['timesteps']} env steps in "
             f"{tr['wall_s'] / 60:.1f} min ({tr['env_steps_per_s']:.0f} steps/s, {tr.get('n_envs', '?')} scenes, "
             f"{tr.get('vec_env', 'dummy')}), {tr['episodes']} episodes; success over the last 100 training "
-            f"episodes: {_fmt(tr['last_100_success'], '.0%')}.",
+            f"episodes: {fmt(tr['last_100_success'], '.0%', 'n/a')}.",
         ]
     lines += ["", "## Provenance", ""]
     runs = {"scripted episodes": result.get("scripted_provenance")}
@@ -679,7 +638,8 @@ def write_report(result: dict[str, Any], out: Path) -> None:
     (out / "evaluation.md").write_text("\n".join(lines))
 
 
-def main() -> None:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line: ``train``, ``plot``, ``evaluate``, ``actions`` and ``online``, each with ``--env`` and ``--out``."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     p_train = sub.add_parser("train", help="train an agent (NoisyA3C or NoisyPPO) and save the model")
@@ -743,77 +703,103 @@ def main() -> None:
     for p in sub.choices.values():
         p.add_argument("--env", choices=tuple(ENVS), default="v0", help="v0: the servo's directions; v1: velocities")
         p.add_argument("--out", type=Path, default=None, help="default: RESULTS for v0's NoisyA3C, RESULTS/ENV_ALGO")
-    args = parser.parse_args()
-    if args.out is None:
-        args.out = (
-            RESULTS / f"{args.env}_action_means"
-            if args.command == "actions"
-            else RESULTS / f"{args.env}_learning_check"
-            if args.command == "online"
-            else default_out(args.env, getattr(args, "algo", "noisy_a3c"))
-        )
-    if args.command == "online":
-        if args.steps < 1:
-            parser.error(f"--steps must be an integer >= 1, got {args.steps}")
-        bad = [lr for lr in args.learning_rates if not lr >= 0]
-        if bad:
-            parser.error(f"--learning-rates must be >= 0, got {bad}")
-        record = provenance()
-        checked = {}
-        for path in args.models:
-            try:
-                zip_path, algo = saved_model(path, args.algo)
-            except (FileNotFoundError, ValueError) as exc:
-                parser.error(str(exc))
-            checked[str(path)] = learning_check(zip_path, algo, args.env, args.learning_rates, args.steps, args.seed)
-        write_learning_check(checked, args.out, args.steps, args.seed, record)
-        print((args.out / "learning_check.md").read_text())
-        return
-    if args.command == "actions":
-        record = provenance()
-        env = make_handover_env(args.env)
-        means = {}
-        try:
-            for path in args.models:
-                zip_path, algo = saved_model(path, args.algo)
-                model = algo_class(algo).load(zip_path, device="cpu")
-                means[str(path)] = action_means(model, env, list(range(EVAL_SEED, EVAL_SEED + args.episodes)), args.max_steps)
-        finally:
-            env.close()
-        write_action_means(means, args.out, args.env, record)
-        print((args.out / "action_means.md").read_text())
-        return
-    if args.command == "train":
-        from sb3_noisy_a3c.common.hyperparams import parse_value
+    return parser
 
+
+def default_folder(command: str, env: str, algo: str) -> Path:
+    """A command's ``--out`` by default: ``RESULTS/<env>_action_means``, ``RESULTS/<env>_learning_check``, else the run's."""
+    if command == "actions":
+        return RESULTS / f"{env}_action_means"
+    if command == "online":
+        return RESULTS / f"{env}_learning_check"
+    return default_out(env, algo)
+
+
+def _online(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    if args.steps < 1:
+        parser.error(f"--steps must be an integer >= 1, got {args.steps}")
+    bad = [lr for lr in args.learning_rates if not lr >= 0]
+    if bad:
+        parser.error(f"--learning-rates must be >= 0, got {bad}")
+    record = provenance()
+    checked = {}
+    for path in args.models:
         try:
-            extra = None if args.policy_kwargs is None else parse_value("policy_kwargs", args.policy_kwargs)
-        except ValueError as exc:
+            zip_path, algo = saved_model(path, args.algo)
+        except (FileNotFoundError, ValueError) as exc:
             parser.error(str(exc))
-        if extra is not None and not isinstance(extra, dict):
-            parser.error(f"--policy-kwargs takes a dict, as the YAML's policy_kwargs (dict(a=1)), got {extra!r}")
-        try:
-            parse_hyperparams(args.hyperparams, args.algo)
-        except ValueError as exc:
-            parser.error(str(exc))
-        summary = train(
-            args.steps,
-            args.seed,
-            args.out,
-            args.minutes,
-            args.vec_env,
-            resume=args.resume,
-            env=args.env,
-            algo=args.algo,
-            policy_kwargs=extra,
-            hyperparams=args.hyperparams,
-        )
-        print(json.dumps(summary, indent=2))
-        return
-    if args.command == "plot":
-        runs = {_load_training(folder)[0]: folder for folder in args.agents or [args.out]}
-        plot_training(runs, args.out / "training.png")
-        return
+        checked[str(path)] = learning_check(zip_path, algo, args.env, args.learning_rates, args.steps, args.seed)
+    write_learning_check(checked, args.out, args.steps, args.seed, record)
+    print((args.out / "learning_check.md").read_text())
+
+
+def _actions(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    record = provenance()
+    env = make_handover_env(args.env)
+    means = {}
+    try:
+        for path in args.models:
+            zip_path, algo = saved_model(path, args.algo)
+            model = algo_class(algo).load(zip_path, device="cpu")
+            means[str(path)] = action_means(model, env, list(range(EVAL_SEED, EVAL_SEED + args.episodes)), args.max_steps)
+    finally:
+        env.close()
+    write_action_means(means, args.out, args.env, record)
+    print((args.out / "action_means.md").read_text())
+
+
+def _train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    from sb3_noisy_a3c.common.hyperparams import parse_value
+
+    try:
+        extra = None if args.policy_kwargs is None else parse_value("policy_kwargs", args.policy_kwargs)
+    except ValueError as exc:
+        parser.error(str(exc))
+    if extra is not None and not isinstance(extra, dict):
+        parser.error(f"--policy-kwargs takes a dict, as the YAML's policy_kwargs (dict(a=1)), got {extra!r}")
+    try:
+        parse_hyperparams(args.hyperparams, args.algo)
+    except ValueError as exc:
+        parser.error(str(exc))
+    summary = train(
+        args.steps,
+        args.seed,
+        args.out,
+        args.minutes,
+        args.vec_env,
+        resume=args.resume,
+        env=args.env,
+        algo=args.algo,
+        policy_kwargs=extra,
+        hyperparams=args.hyperparams,
+    )
+    print(json.dumps(summary, indent=2))
+
+
+def _plot(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    runs = {load_training(folder)[0]: folder for folder in args.agents or [args.out]}
+    plot_training(runs, args.out / "training.png")
+
+
+def _agent_rows(
+    args: argparse.Namespace, folder: Path, algo: str, seeds: list[int], record: dict[str, Any]
+) -> tuple[list[dict[str, Any]], dict[str, Any]] | None:
+    """
+    An agent's episodes for ``evaluate`` and the provenance of the run that made them: merged from its
+    ``agent_part`` files (``--merge-parts``), or run now (``record``); None when it has neither.
+    """
+    if args.merge_parts is not None:
+        parts = [json.loads((folder / f"agent_part{k}.json").read_text()) for k in range(args.merge_parts)]
+        rows = sorted((r for part in parts for r in part["rows"]), key=lambda r: r["seed"])
+        if [r["seed"] for r in rows] != seeds:
+            raise ValueError(f"the agent parts in {folder} hold seeds {[r['seed'] for r in rows]}, not {seeds}")
+        return rows, parts[0]["provenance"]
+    if not args.scripted_only and (folder / "model.zip").exists():
+        return run_agent(seeds, folder / "model.zip", args.env, algo), record
+    return None
+
+
+def _evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
     record = provenance()  # before the run: the code that ran, whatever is edited meanwhile
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.episodes))
     result: dict[str, Any] = {
@@ -826,7 +812,7 @@ def main() -> None:
     if args.agent_part is not None:
         k, n = (int(v) for v in args.agent_part.split("/"))
         model_dir = args.model_dir or args.out
-        _, trained = _load_training(model_dir)
+        _, trained = load_training(model_dir)
         algo = (trained or {}).get("algo", "noisy_a3c")
         rows = run_agent(seeds[k::n], model_dir / "model.zip", args.env, algo)
         (model_dir / f"agent_part{k}.json").write_text(json.dumps({"provenance": record, "rows": rows}, indent=2) + "\n")
@@ -839,31 +825,33 @@ def main() -> None:
     else:
         rows = run_scripted(seeds, args.env)
         result["scripted_provenance"] = record
-    result["controllers"]["scripted"], result["per_episode"]["scripted"] = metrics(rows), rows
+    result["controllers"]["scripted"], result["per_episode"]["scripted"] = handover_metrics(rows), rows
     result["agent_provenance"], result["training"], result["training_provenance"] = {}, {}, {}
     for folder in args.agents or [args.out]:
-        label, training = _load_training(folder)
+        label, training = load_training(folder)
         algo = (training or {}).get("algo", "noisy_a3c")
-        agent = {"noisy_a3c": "NoisyA3C", "noisy_ppo": "NoisyPPO"}[algo]
+        agent = ALGO_NAMES[algo]
         name = f"{agent} {label}" if training else f"{agent} ({label})"
-        if args.merge_parts is not None:
-            parts = [json.loads((folder / f"agent_part{k}.json").read_text()) for k in range(args.merge_parts)]
-            rows = sorted((r for part in parts for r in part["rows"]), key=lambda r: r["seed"])
-            if [r["seed"] for r in rows] != seeds:
-                raise ValueError(f"the agent parts in {folder} hold seeds {[r['seed'] for r in rows]}, not {seeds}")
-            result["agent_provenance"][name] = parts[0]["provenance"]
-        elif not args.scripted_only and (folder / "model.zip").exists():
-            rows = run_agent(seeds, folder / "model.zip", args.env, algo)
-            result["agent_provenance"][name] = record
-        else:
+        found = _agent_rows(args, folder, algo, seeds, record)
+        if found is None:
             continue
-        result["controllers"][name], result["per_episode"][name] = metrics(rows), rows
+        rows, result["agent_provenance"][name] = found
+        result["controllers"][name], result["per_episode"][name] = handover_metrics(rows), rows
         if training:
             result["training_provenance"][name] = training.pop("provenance", None)
             result["training"][name] = training
     result["provenance"] = record
     write_report(result, args.out)
     print((args.out / "evaluation.md").read_text())
+
+
+def main() -> None:
+    parser = build_parser()
+    args = parser.parse_args()
+    if args.out is None:
+        args.out = default_folder(args.command, args.env, getattr(args, "algo", "noisy_a3c"))
+    commands = {"online": _online, "actions": _actions, "train": _train, "plot": _plot, "evaluate": _evaluate}
+    commands[args.command](args, parser)
 
 
 if __name__ == "__main__":
