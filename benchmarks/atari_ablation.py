@@ -22,15 +22,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.throughput import clocked, timed_ms
+from benchmarks.core import results_dir, run_json_child
+from benchmarks.core.markdown import how_it_was_run
+from benchmarks.core.timing import clocked, timed_ms
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = results_dir()
 ENV_ID = "PongNoFrameskip-v4"
 N_ENVS, N_STEPS = 16, 5
 ROLLOUTS = {
@@ -157,16 +157,13 @@ def measure_rollout(pipeline: bool, steps: int = 16_000, warmup: int = 4_000) ->
 
 
 def _child(name: str) -> dict[str, Any]:
-    config = ROLLOUTS[name]
-    env = dict(os.environ)
-    env.pop("OMP_WAIT_POLICY", None)
-    if config["passive"]:
-        env["OMP_WAIT_POLICY"] = "PASSIVE"
-    command = [sys.executable, "-m", "benchmarks.atari_ablation", "--child", name]
-    done = subprocess.run(command, capture_output=True, text=True, check=False, env=env)
-    if done.returncode != 0:
-        raise RuntimeError(f"{name} failed (exit {done.returncode}):\n{done.stderr[-3000:]}")
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    """:func:`measure_rollout` of a rollout of :data:`ROLLOUTS` in a fresh process, with its OpenMP wait policy."""
+    # a policy of this process's environment is not passed on: the other rows wait as OpenMP does by default
+    os.environ.pop("OMP_WAIT_POLICY", None)
+    env = {"OMP_WAIT_POLICY": "PASSIVE"} if ROLLOUTS[name]["passive"] else None
+    args = ["-m", "benchmarks.atari_ablation", "--child", name]
+    result: dict[str, Any] = run_json_child(args, env, what=f"rollout {name!r}")
+    return result
 
 
 def format_report(result: dict[str, Any]) -> str:
@@ -201,7 +198,7 @@ def format_report(result: dict[str, Any]) -> str:
 
 
 def main() -> None:
-    from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+    from sb3_noisy_a3c.common.provenance import provenance
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument(
@@ -231,7 +228,7 @@ def main() -> None:
     report = format_report(result)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".json").write_text(json.dumps({"provenance": info, **result}, indent=2))
-    args.out.with_suffix(".md").write_text(f"{report}\n\n## How it was run\n\n{provenance_markdown(info)}")
+    args.out.with_suffix(".md").write_text(f"{report}\n\n{how_it_was_run(info)}")
     print(report)
 
 

@@ -53,12 +53,13 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_atari_env
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
-from benchmarks.core import prune_checkpoints, results_dir, run_exists, run_text
+from benchmarks.core import fmt, prune_checkpoints, results_dir, run_exists, run_text
 from benchmarks.core.figures import save_figure
+from benchmarks.core.markdown import how_it_was_run
 from sb3_noisy_a3c.common.callbacks import MonitorWriter, latest_checkpoint
 from sb3_noisy_a3c.common.envs import is_atari, make_env
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, parse_value, split_hyperparams
-from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+from sb3_noisy_a3c.common.provenance import provenance
 from sb3_noisy_a3c.experiments import build_model
 from sb3_noisy_a3c.ppo import NoisyPPO
 from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET, get_preset
@@ -336,11 +337,9 @@ def write(out: Path, summary: dict[str, Any]) -> None:
         "",
         "| agent steps | mean of the last 100 games |",
         "|---|---|",
+        *(f"| {n:,} | {fmt(value, '.2f')} |" for n, value in summary["mean_last_100_at"].items()),
     ]
-    for n, value in summary["mean_last_100_at"].items():
-        lines.append(f"| {n:,} | {'-' if value is None else f'{value:.2f}'} |")
-    info = summary["provenance"]
-    text = "\n".join(lines) + "\n\n## How it was run\n\n" + provenance_markdown(info)
+    text = "\n".join(lines) + "\n\n" + how_it_was_run(summary["provenance"])
     if summary.get("segments", 1) > 1:
         text += f"\nTrained in {summary['segments']} segments (resumed from checkpoints); the provenance is the last one's.\n"
     out.with_suffix(".md").write_text(text)

@@ -43,16 +43,18 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.env_util import make_vec_env
 
+from benchmarks.core import fmt, results_dir
+from benchmarks.core.callbacks import GlobalStepEval
+from benchmarks.core.markdown import how_it_was_run
 from benchmarks.peers import build_peer
-from benchmarks.scaling import GlobalStepEval
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
 from sb3_noisy_a3c.common.envs import required_reward_threshold
-from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+from sb3_noisy_a3c.common.provenance import provenance
 from sb3_noisy_a3c.experiments import build_model
 from sb3_noisy_a3c.presets import RECOMMENDED_PRESET
 from sb3_noisy_a3c.report import RunResult, plot_curves, steps_counting_budget
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = results_dir()
 ENVS = ("CartPole-v0", "CartPole-v1")
 #: Greedy evaluation interval per env unless ``--eval-every`` is given (0: none, CartPole-v0's paper criterion)
 EVAL_EVERY = {"CartPole-v0": 0, "CartPole-v1": 4096}
@@ -131,62 +133,68 @@ class _UntilBoth(BaseCallback):
         return not (self.recorder.solved_at is not None and greedy_done)
 
 
-def run(env_id: str, seeds: list[int], max_steps: int, eval_every: int, out_dir: Path) -> dict[str, Any]:
+def train_once(
+    name: str, make: Callable[[int], BaseAlgorithm], env_id: str, seed: int, max_steps: int, eval_every: int, threshold: float
+) -> tuple[dict[str, Any], RunResult]:
     """
-    Train every algorithm of ``env_id``'s comparison on every seed; write the JSON, the table and the curves.
+    One run: train until both criteria are met or the budget is spent.
 
-    :param env_id: One of :data:`ENVS`
-    :param seeds: Seeds of the envs and the models
-    :param max_steps: Env steps at most per run
+    :param name: The algorithm's name (for the curves and the progress line)
+    :param make: Builds its model from the seed
+    :param env_id: The task
+    :param seed: Seed of the envs and the model
+    :param max_steps: Env steps at most
     :param eval_every: Global env steps between greedy evaluations (0: the training criterion only)
-    :param out_dir: Results folder
+    :param threshold: The reward threshold
+    :return: The run's row (steps and seconds to each criterion, where it stopped) and its training curve
     """
-    origin = provenance()  # of the code as it starts, whatever is edited while it runs
-    threshold = required_reward_threshold(env_id)
-    criteria = CRITERIA if eval_every > 0 else CRITERIA[:1]
-    results: dict[str, list[dict[str, Any]]] = {}
-    curves: list[RunResult] = []
-    for name, make in ALGORITHMS[env_id].items():
-        results[name] = []
-        for seed in seeds:
-            model = make(seed)
-            recorder = EpisodeRecorder(threshold, window=100, stop=False)
-            evaluation = (
-                GlobalStepEval(eval_every, make_vec_env(env_id, n_envs=10, seed=seed + 5000), n_eval_episodes=10, verbose=0)
-                if eval_every > 0
-                else None
-            )
-            until = _UntilBoth(recorder, evaluation, threshold)
-            start = time.perf_counter()
-            model.learn(max_steps, callback=CallbackList([c for c in (recorder, evaluation, until) if c is not None]))
-            wall = time.perf_counter() - start
-            row = {
-                "seed": seed,
-                "steps": recorder.solved_at,
-                "seconds": recorder.solved_time,
-                "greedy_steps": until.greedy_at,
-                "greedy_seconds": until.greedy_time,
-                "timesteps": model.num_timesteps,  # where the run stopped
-                "wall_s": wall,
-            }
-            results[name].append(row)
-            curves.append(
-                RunResult(
-                    name,
-                    env_id,
-                    seed,
-                    model.num_timesteps,
-                    wall,
-                    threshold,
-                    recorder.solved_at,
-                    recorder.solved_time,
-                    float("nan"),
-                    float("nan"),
-                    recorder.episodes,
-                )
-            )
-            greedy = f", greedy {until.greedy_at or 'not reached'}" if evaluation is not None else ""
-            print(f"{name:>40} seed {seed}: training {recorder.solved_at or 'not reached'}{greedy} ({wall:.1f} s)", flush=True)
+    model = make(seed)
+    recorder = EpisodeRecorder(threshold, window=100, stop=False)
+    evaluation = (
+        GlobalStepEval(eval_every, make_vec_env(env_id, n_envs=10, seed=seed + 5000), n_eval_episodes=10, verbose=0)
+        if eval_every > 0
+        else None
+    )
+    until = _UntilBoth(recorder, evaluation, threshold)
+    start = time.perf_counter()
+    model.learn(max_steps, callback=CallbackList([c for c in (recorder, evaluation, until) if c is not None]))
+    wall = time.perf_counter() - start
+    row = {
+        "seed": seed,
+        "steps": recorder.solved_at,
+        "seconds": recorder.solved_time,
+        "greedy_steps": until.greedy_at,
+        "greedy_seconds": until.greedy_time,
+        "timesteps": model.num_timesteps,  # where the run stopped
+        "wall_s": wall,
+    }
+    curve = RunResult(
+        name,
+        env_id,
+        seed,
+        model.num_timesteps,
+        wall,
+        threshold,
+        recorder.solved_at,
+        recorder.solved_time,
+        float("nan"),
+        float("nan"),
+        recorder.episodes,
+    )
+    greedy = f", greedy {until.greedy_at or 'not reached'}" if evaluation is not None else ""
+    print(f"{name:>40} seed {seed}: training {recorder.solved_at or 'not reached'}{greedy} ({wall:.1f} s)", flush=True)
+    return row, curve
+
+
+def summarise(results: dict[str, list[dict[str, Any]]], criteria: tuple[str, ...], max_steps: int) -> dict[str, Any]:
+    """
+    Per algorithm and criterion: the median steps (a run that never reached it counts as the budget), their
+    range, how many reached it, the median seconds and the ratio of the median steps to SB3 A2C's.
+
+    :param results: Per algorithm, its runs' rows (:func:`train_once`)
+    :param criteria: ``("training",)`` or ``("training", "greedy")``
+    :param max_steps: The budget of a run
+    """
     summary: dict[str, dict[str, Any]] = {}
     for name, runs in results.items():
         summary[name] = {}
@@ -201,20 +209,15 @@ def run(env_id: str, seeds: list[int], max_steps: int, eval_every: int, out_dir:
     for s in summary.values():
         for criterion in criteria:
             s[criterion]["ratio_to_a2c"] = s[criterion]["median_steps"] / summary[base_name][criterion]["median_steps"]
-    record: dict[str, Any] = {
-        "provenance": origin,
-        "env_id": env_id,
-        "threshold": threshold,
-        "window": 100,
-        "eval_every": eval_every,
-        "max_steps": max_steps,
-        "seeds": seeds,
-        "summary": summary,
-        "runs": results,
-    }
-    stem = "cartpole_steps" if env_id == "CartPole-v0" else "cartpole_v1_steps"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / f"{stem}.json").write_text(json.dumps(record, indent=1))
+    return summary
+
+
+def markdown(record: dict[str, Any]) -> list[str]:
+    """The report's lines, from a run's record alone (as :func:`run` writes it to the JSON)."""
+    threshold, eval_every, max_steps = record["threshold"], record["eval_every"], record["max_steps"]
+    env_id, summary, seeds = record["env_id"], record["summary"], record["seeds"]
+    criteria = CRITERIA if eval_every > 0 else CRITERIA[:1]
+    base_name = next(n for n in summary if n.startswith("SB3 A2C"))
     lines = [f"# Env steps to the reward threshold ({threshold:g}), {env_id}", ""]
     described = {
         "training": f"the mean of the last 100 training episodes reaches {threshold:g}",
@@ -246,13 +249,49 @@ def run(env_id: str, seeds: list[int], max_steps: int, eval_every: int, out_dir:
         ]
     lines += ["", "Per seed (training / greedy steps; - not reached):", ""]
     lines += ["| algorithm | " + " | ".join(f"seed {s}" for s in seeds) + " |", "|---|" + "---|" * len(seeds)]
-    for name, runs in results.items():
-        cells = [
-            " / ".join(f"{r[k]:,}" if r[k] is not None else "-" for k in ("steps", "greedy_steps")[: len(criteria)])
-            for r in runs
-        ]
+    for name, runs in record["runs"].items():
+        cells = [" / ".join(fmt(r[k], ",") for k in ("steps", "greedy_steps")[: len(criteria)]) for r in runs]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    lines += ["", "## How it was run", "", provenance_markdown(record["provenance"])]
+    lines += ["", how_it_was_run(record["provenance"])]
+    return lines
+
+
+def run(env_id: str, seeds: list[int], max_steps: int, eval_every: int, out_dir: Path) -> dict[str, Any]:
+    """
+    Train every algorithm of ``env_id``'s comparison on every seed; write the JSON, the table and the curves.
+
+    :param env_id: One of :data:`ENVS`
+    :param seeds: Seeds of the envs and the models
+    :param max_steps: Env steps at most per run
+    :param eval_every: Global env steps between greedy evaluations (0: the training criterion only)
+    :param out_dir: Results folder
+    """
+    origin = provenance()  # of the code as it starts, whatever is edited while it runs
+    threshold = required_reward_threshold(env_id)
+    criteria = CRITERIA if eval_every > 0 else CRITERIA[:1]
+    results: dict[str, list[dict[str, Any]]] = {}
+    curves: list[RunResult] = []
+    for name, make in ALGORITHMS[env_id].items():
+        results[name] = []
+        for seed in seeds:
+            row, curve = train_once(name, make, env_id, seed, max_steps, eval_every, threshold)
+            results[name].append(row)
+            curves.append(curve)
+    record: dict[str, Any] = {
+        "provenance": origin,
+        "env_id": env_id,
+        "threshold": threshold,
+        "window": 100,
+        "eval_every": eval_every,
+        "max_steps": max_steps,
+        "seeds": seeds,
+        "summary": summarise(results, criteria, max_steps),
+        "runs": results,
+    }
+    stem = "cartpole_steps" if env_id == "CartPole-v0" else "cartpole_v1_steps"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / f"{stem}.json").write_text(json.dumps(record, indent=1))
+    lines = markdown(record)
     (out_dir / f"{stem}.md").write_text("\n".join(lines) + "\n")
     plot_curves(curves, out_dir / f"{stem}.png", f"{env_id}: training return until the thresholds are reached")
     print("\n".join(lines))

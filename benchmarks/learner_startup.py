@@ -20,15 +20,14 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from benchmarks.core import results_dir, run_json_child
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = results_dir()
 METHODS = ("forkserver", "spawn")
 LAYOUTS = (1, 2)
 N_ENVS, N_STEPS = 16, 8
@@ -59,14 +58,9 @@ def _measure(n_workers: int, method: str) -> dict[str, list[float]]:
 
 
 def _child(n_workers: int, method: str) -> dict[str, list[float]]:
-    out = subprocess.run(
-        [sys.executable, "-m", "benchmarks.learner_startup", "--child", str(n_workers), method],
-        capture_output=True,
-        text=True,
-        check=True,
-        cwd=Path(__file__).resolve().parent.parent,
-    ).stdout
-    result: dict[str, list[float]] = json.loads(out.strip().splitlines()[-1])
+    """:func:`_measure` in a fresh Python process, as a user's script starts."""
+    args = ["-m", "benchmarks.learner_startup", "--child", str(n_workers), method]
+    result: dict[str, list[float]] = run_json_child(args, what=f"start-up of {method} K={n_workers}")
     return result
 
 

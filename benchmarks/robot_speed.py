@@ -30,13 +30,15 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from benchmarks.core import results_dir
+from benchmarks.core.markdown import how_it_was_run
 from robot_envs import CupHandoverScene, SceneConfig
 from robot_envs.episode import EpisodeConfig, HandoverEpisode
 from robot_envs.gym_env import CupHandoverVelocityEnvConfig
 from robot_envs.perception import CupPose, RenderQuality, perceive
-from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+from sb3_noisy_a3c.common.provenance import provenance
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = results_dir()
 STEP_GOAL = 100.0  # steps/s
 TICK_GOAL = 100.0  # control ticks/s of a handover, perception every 2 ticks
 PERCEPTION_GOAL_MS = 50.0
@@ -271,12 +273,11 @@ def run(steps: int, passes: int, out_dir: Path, rounds: int = 2, episodes: int =
     return record
 
 
-def markdown(r: dict[str, Any]) -> str:
+def _ticks_section(r: dict[str, Any]) -> list[str]:
+    """The control ticks of a handover, rung by rung, and the physics alone."""
     cam = r["camera"]
     t = r["control_ticks"]
     lines = [
-        "# Handover scene speed",
-        "",
         "## Control ticks of a handover",
         "",
         f"`CupHandover-v1`'s episode (perception every 2 ticks, {cam['width']}x{cam['height']} RGB-D), the scripted "
@@ -301,7 +302,14 @@ def markdown(r: dict[str, Any]) -> str:
         "",
         f"The physics alone (MuJoCo's 25 substeps per tick, no controller, no rendering): "
         f"{t['physics_only_ticks_per_s']:.0f} ticks/s.",
-        "",
+    ]
+    return lines
+
+
+def _steps_and_perception_section(r: dict[str, Any]) -> list[str]:
+    """Simulation steps without rendering, and perception passes (the three ways, and their stages)."""
+    cam = r["camera"]
+    lines = [
         "## Simulation steps and perception passes",
         "",
         f"UR5e with OSC_POSE control at {r['control_freq']} Hz (25 physics substeps of 2 ms per step, the "
@@ -343,27 +351,29 @@ def markdown(r: dict[str, Any]) -> str:
         lines.append(
             "| " + stage + " | " + " | ".join(f"{c.get(stage, {}).get('median', float('nan')):.2f}" for c in cases) + " |"
         )
-    lines += [
-        "",
+    return lines
+
+
+def markdown(r: dict[str, Any]) -> str:
+    """The report of a run's record (as written to ``robot_speed.json``)."""
+    machine = (
         f"Other processes on the CPU while it ran: {', '.join(r['other_processes']) or 'none above 5 %'}; "
         f"load average (1, 5, 15 min) {', '.join(f'{x:.2f}' for x in r['load_average_before'])} before, "
-        f"{', '.join(f'{x:.2f}' for x in r['load_average_after'])} after. The machine has 2 cores.",
-        "",
-        "## How it was run",
-        "",
-        provenance_markdown(r["provenance"]),
-    ]
-    return "\n".join(lines)
+        f"{', '.join(f'{x:.2f}' for x in r['load_average_after'])} after. The machine has 2 cores."
+    )
+    sections = [["# Handover scene speed"], _ticks_section(r), _steps_and_perception_section(r), [machine]]
+    sections.append([how_it_was_run(r["provenance"])])
+    return "\n\n".join("\n".join(lines) for lines in sections)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=500, help="simulation steps timed per case")
     parser.add_argument("--passes", type=int, default=50, help="perception passes timed per case")
     parser.add_argument("--rounds", type=int, default=2, help="interleaved rounds of the control-tick ladder")
     parser.add_argument("--episodes", type=int, default=3, help="scripted handovers (seeds 0..N-1) per rung and round")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     for name in ("steps", "passes", "rounds", "episodes"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} must be >= 1, got {getattr(args, name)}")

@@ -46,16 +46,20 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback, StopTrainingOnRewardThreshold
+from stable_baselines3.common.callbacks import BaseCallback, StopTrainingOnRewardThreshold
 from stable_baselines3.common.env_util import make_vec_env
 
+from benchmarks.core import fmt, results_dir
+from benchmarks.core.callbacks import GlobalStepEval
 from sb3_noisy_a3c.common.envs import required_reward_threshold
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 from sb3_noisy_a3c.experiments import build_model
 from sb3_noisy_a3c.presets import ALL_PRESETS, RECOMMENDED_PRESET
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = results_dir()
 PRESET = RECOMMENDED_PRESET
+#: A median of a layout none of whose seeds reached the threshold
+NOT_REACHED = "not reached"
 #: What a resumed run must share with the one it continues
 RESUME_SETTINGS: tuple[str, ...] = ("preset", "seeds", "budget", "eval_every", "throughput_steps")
 CONFIGS: dict[str, dict[str, Any]] = {
@@ -120,25 +124,6 @@ def throughput(task: str, config: dict[str, Any], seed: int, steps: int, preset:
     return {"steady_steps_per_s": (n1 - n0) / (t1 - t0), "wall_s": wall, "steps": model.num_timesteps}
 
 
-class GlobalStepEval(EvalCallback):
-    """SB3's EvalCallback, evaluating every ``every`` global env steps whatever a callback step is worth."""
-
-    def __init__(self, every: int, eval_env: Any, **kwargs: Any) -> None:
-        super().__init__(eval_env, eval_freq=1, **kwargs)
-        self.every = every
-        self.next_eval = every
-        #: ``time.perf_counter()`` at the first env step: the learners have started
-        self.first_step: float | None = None
-
-    def _on_step(self) -> bool:
-        if self.first_step is None:
-            self.first_step = time.perf_counter()
-        if self.num_timesteps < self.next_eval:
-            return True
-        self.next_eval += self.every
-        return super()._on_step()
-
-
 def stop_learner_server() -> None:
     """Stop multiprocessing's fork server, from which the learners fork, if it runs (the next model starts it)."""
     from multiprocessing import forkserver
@@ -179,14 +164,26 @@ def time_to_threshold(
     }
 
 
-def _fmt(value: float | None, spec: str) -> str:
-    return "not reached" if value is None else format(value, spec)
-
-
 def _ratio(row: dict[str, Any], base: dict[str, Any], key: str) -> str:
     if row[key] is None or base[key] is None:
         return "-"
     return f"{row[key] / base[key]:.2f}"
+
+
+def _layout_row(name: str, r: dict[str, Any], base: dict[str, Any]) -> str:
+    """A layout's row of a task's table; ``base`` is K=1's result."""
+    # runs measured before the start-up was recorded have no start-up columns
+    startup = f"{r['median_startup_s']:.1f}" if "median_startup_s" in r else "-"
+    timed = "median_startup_s" in r and "median_startup_s" in base
+    after = fmt(r["median_seconds_after_startup"], ".1f", NOT_REACHED) if timed else "-"
+    after_ratio = _ratio(r, base, "median_seconds_after_startup") if timed else "-"
+    steps, seconds = fmt(r["median_steps"], ",.0f", NOT_REACHED), fmt(r["median_seconds"], ".1f", NOT_REACHED)
+    return (
+        f"| {name} | {CHANGES[name]} | {r['steps_per_s']:,.0f} | {r['steps_per_s'] / base['steps_per_s']:.2f} | "
+        f"{r['reached']}/{len(r['runs'])} | {steps} | {_ratio(r, base, 'median_steps')} | "
+        f"{seconds} | {_ratio(r, base, 'median_seconds')} | {startup} | "
+        f"{after} | {after_ratio} |"
+    )
 
 
 def report(record: dict[str, Any]) -> str:
@@ -212,18 +209,7 @@ def report(record: dict[str, Any]) -> str:
             "median seconds after start-up | ratio to K=1 |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
-        for name, r in results.items():
-            # runs measured before the start-up was recorded have no start-up columns
-            startup = f"{r['median_startup_s']:.1f}" if "median_startup_s" in r else "-"
-            timed = "median_startup_s" in r and "median_startup_s" in base
-            after = _fmt(r["median_seconds_after_startup"], ".1f") if timed else "-"
-            after_ratio = _ratio(r, base, "median_seconds_after_startup") if timed else "-"
-            lines.append(
-                f"| {name} | {CHANGES[name]} | {r['steps_per_s']:,.0f} | {r['steps_per_s'] / base['steps_per_s']:.2f} | "
-                f"{r['reached']}/{len(r['runs'])} | {_fmt(r['median_steps'], ',.0f')} | {_ratio(r, base, 'median_steps')} | "
-                f"{_fmt(r['median_seconds'], '.1f')} | {_ratio(r, base, 'median_seconds')} | {startup} | "
-                f"{after} | {after_ratio} |"
-            )
+        lines += [_layout_row(name, r, base) for name, r in results.items()]
         lines += ["", "Per seed (env steps / seconds to threshold, or the best evaluation when not reached):", ""]
         lines += ["| layout | " + " | ".join(f"seed {s}" for s in record["seeds"]) + " |"]
         lines += ["|---|" + "---|" * len(record["seeds"])]
@@ -247,7 +233,8 @@ def report(record: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> None:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (see the module's docstring)."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", nargs="+", default=["CartPole-v1"], help="env ids with a packaged YAML block")
     parser.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102, 103, 104])
@@ -271,19 +258,79 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="keep what an interrupted run with the same settings finished (OUT/scaling.json, saved after every layout)",
     )
-    args = parser.parse_args(argv)
-    if "K=1" not in args.layouts:
-        parser.error("--layouts must include K=1 (every ratio is to it)")
-    args.layouts = ["K=1", *(name for name in args.layouts if name != "K=1")]  # measured first: the base of the ratios
+    return parser
+
+
+def parse_thresholds(items: list[str], tasks: list[str]) -> dict[str, float]:
+    """
+    ``--threshold TASK=VALUE ...`` as a mapping.
+
+    :param items: The option's items
+    :param tasks: ``--tasks``: every TASK must be one of them
+    :raise ValueError: An item that is not ``TASK=VALUE`` with a number and one of ``tasks``
+    """
     thresholds: dict[str, float] = {}
-    for item in args.threshold:
+    for item in items:
         task, sep, value = item.partition("=")
         try:
             thresholds[task] = float(value)
         except ValueError:
             sep = ""
-        if not sep or task not in args.tasks:
-            parser.error(f"--threshold takes TASK=VALUE with TASK one of --tasks ({', '.join(args.tasks)}), got {item!r}")
+        if not sep or task not in tasks:
+            raise ValueError(f"--threshold takes TASK=VALUE with TASK one of --tasks ({', '.join(tasks)}), got {item!r}")
+    return thresholds
+
+
+def measure_layout(
+    task: str, name: str, seeds: list[int], args: argparse.Namespace, threshold: float, origin: dict[str, Any]
+) -> dict[str, Any]:
+    """
+    One layout on one task: its throughput on the first seed, then its time to threshold on every seed.
+
+    :param task: The env id
+    :param name: The layout (a key of :data:`CONFIGS`)
+    :param seeds: The seeds of the threshold runs
+    :param args: The command line's ``preset``, ``throughput_steps``, ``budget`` and ``eval_every``
+    :param threshold: The task's reward threshold
+    :param origin: The run's provenance, kept with the result
+    """
+    config = CONFIGS[name]
+    speed = throughput(task, config, seeds[0], args.throughput_steps, args.preset)
+    runs = [time_to_threshold(task, config, seed, args.budget, threshold, args.eval_every, args.preset) for seed in seeds]
+    seconds = [r["seconds"] for r in runs if r["reached"]]
+    steps = [r["steps"] for r in runs if r["reached"]]
+    result = {
+        "config": config,
+        "steps_per_s": speed["steady_steps_per_s"],
+        "wall_s_with_startup": speed["wall_s"],
+        "runs": runs,
+        "reached": len(seconds),
+        "median_seconds": statistics.median(seconds) if seconds else None,
+        "median_steps": statistics.median(steps) if steps else None,
+        "median_startup_s": statistics.median(r["startup_s"] for r in runs),
+        "median_seconds_after_startup": (
+            statistics.median(r["seconds_after_startup"] for r in runs if r["reached"]) if seconds else None
+        ),
+        "provenance": origin,
+    }
+    print(
+        f"{task} {name:>20}: {speed['steady_steps_per_s']:,.0f} steps/s; reached {len(seconds)}/{len(runs)}, "
+        f"median {result['median_seconds']} s, {result['median_steps']} steps",
+        flush=True,
+    )
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if "K=1" not in args.layouts:
+        parser.error("--layouts must include K=1 (every ratio is to it)")
+    args.layouts = ["K=1", *(name for name in args.layouts if name != "K=1")]  # measured first: the base of the ratios
+    try:
+        thresholds = parse_thresholds(args.threshold, args.tasks)
+    except ValueError as err:
+        parser.error(str(err))
     if args.report:
         stored: dict[str, Any] = json.loads((args.out / "scaling.json").read_text())
         (args.out / "scaling.md").write_text(report(stored))
@@ -320,34 +367,7 @@ def main(argv: list[str] | None = None) -> None:
                 entry["results"][name] = done["results"][name]
                 print(f"{task} {name:>20}: kept from {path}", flush=True)
                 continue
-            config = CONFIGS[name]
-            speed = throughput(task, config, args.seeds[0], args.throughput_steps, args.preset)
-            runs = [
-                time_to_threshold(task, config, seed, args.budget, threshold, args.eval_every, args.preset)
-                for seed in args.seeds
-            ]
-            seconds = [r["seconds"] for r in runs if r["reached"]]
-            steps = [r["steps"] for r in runs if r["reached"]]
-            entry["results"][name] = {
-                "config": config,
-                "steps_per_s": speed["steady_steps_per_s"],
-                "wall_s_with_startup": speed["wall_s"],
-                "runs": runs,
-                "reached": len(seconds),
-                "median_seconds": statistics.median(seconds) if seconds else None,
-                "median_steps": statistics.median(steps) if steps else None,
-                "median_startup_s": statistics.median(r["startup_s"] for r in runs),
-                "median_seconds_after_startup": (
-                    statistics.median(r["seconds_after_startup"] for r in runs if r["reached"]) if seconds else None
-                ),
-                "provenance": record["provenance"],
-            }
-            r = entry["results"][name]
-            print(
-                f"{task} {name:>20}: {speed['steady_steps_per_s']:,.0f} steps/s; reached {len(seconds)}/{len(runs)}, "
-                f"median {r['median_seconds']} s, {r['median_steps']} steps",
-                flush=True,
-            )
+            entry["results"][name] = measure_layout(task, name, args.seeds, args, threshold, record["provenance"])
             args.out.mkdir(parents=True, exist_ok=True)
             path.write_text(json.dumps(record, indent=1))  # each finished layout is kept (--resume)
     (args.out / "scaling.md").write_text(report(record))

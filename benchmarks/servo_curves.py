@@ -29,14 +29,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from benchmarks.core import results_dir
 from benchmarks.core.figures import save_figure
 from robot_envs.control import Phase, TransitionLog
 from robot_envs.episode import EpisodeConfig, HandoverEpisode, Tick
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
 
-ROOT = Path(__file__).resolve().parent
-RESULTS = ROOT / "results" / "servo_curves"
-DOCS_IMG = ROOT.parent / "docs" / "img"
+RESULTS = results_dir("servo_curves")
+DOCS_IMG = Path(__file__).resolve().parent.parent / "docs" / "img"
 #: paper axis name -> world axis index (the servo's approach axis, world x, is the paper's Y)
 PAPER_AXES = {"x": 1, "y": 0, "z": 2}
 

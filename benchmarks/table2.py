@@ -30,12 +30,14 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.core import results_dir
+from benchmarks.core.markdown import how_it_was_run
 from robot_envs import CupHandoverScene, SceneConfig
 from robot_envs.perception import CupPose, SensorNoise
 from robot_envs.settings import CAMERAS, CONDITIONS
-from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+from sb3_noisy_a3c.common.provenance import provenance
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = results_dir()
 FIRST_SEED = 2000  # held out from the seeds the tests use
 #: the issue's targets: (mean centre px, max centre px, mean angle deg, mean world position mm)
 TARGETS = {"clean": (1.0, 3.0, 0.5, 5.0), "noisy": (2.0, 3.0, 1.0, 10.0)}
@@ -186,6 +188,66 @@ def paper_errors() -> dict[str, float]:
     }
 
 
+def _condition_section(res: dict[str, Any]) -> list[str]:
+    """A condition's section: its first ten scenes against the ground truth, and its errors against the targets."""
+    lines: list[str] = []
+    noise = res["noise"]
+    clean = not noise["enabled"]
+    title = (
+        "clean rendered frames"
+        if clean
+        else (
+            f"with sensor noise (depth sigma {1e3 * noise['depth_sigma_1m']:g} mm at 1 m growing with z^2, "
+            f"{1e3 * noise['depth_step']:g} mm steps, colour sigma {noise['rgb_sigma']:g})"
+        )
+    )
+    lines += [
+        f"## {res.get('camera', 'right').capitalize()}, {'clean' if clean else 'noisy'}: {title}",
+        "",
+        "| scene | C_x (px) | C_y (px) | theta (deg) | C'_x (px) | C'_y (px) | theta' (deg) |",
+    ]
+    lines.append("|---|---|---|---|---|---|---|")
+    for r in res["rows"][:10]:
+        if r["found"]:
+            lines.append(
+                f"| {r['seed']} | {r['cx']:.2f} | {r['cy']:.2f} | {r['theta']:.2f} | "
+                f"{r['gt_cx']:.2f} | {r['gt_cy']:.2f} | {r['gt_theta']:.2f} |"
+            )
+        else:
+            lines.append(
+                f"| {r['seed']} | not found: {r['reason']} | | | {r['gt_cx']:.2f} | {r['gt_cy']:.2f} | {r['gt_theta']:.2f} |"
+            )
+    s = res["summary"]
+    t = s["targets"]
+    lines += [
+        "",
+        f"Over all {s['scenes']} scenes (found in {s['found']}):",
+        "",
+        "| error | mean | max | target |",
+        "|---|---|---|---|",
+        f"| centre (px) | {s['center_err_px']['mean']:.3f} | {s['center_err_px']['max']:.3f} | "
+        f"mean <= {t['mean_center_px']:g}" + (f", max <= {t['max_center_px']:g}" if clean else "") + " |",
+        f"| angle theta (deg) | {s['angle_err_deg']['mean']:.3f} | {s['angle_err_deg']['max']:.3f} | "
+        f"mean <= {t['mean_angle_deg']:g} |",
+        f"| world position of the centre (mm) | {s['position_err_mm']['mean']:.2f} | {s['position_err_mm']['max']:.2f} | "
+        f"mean <= {t['mean_position_mm']:g} |",
+        f"| cup axis direction, Eq. (1), (3) (deg) | {s['axis_err_deg']['mean']:.2f} | {s['axis_err_deg']['max']:.2f} | |",
+        f"| full orientation, incl. the unseen turn about the axis (deg) | {s['rotation_err_deg']['mean']:.2f} | "
+        f"{s['rotation_err_deg']['max']:.2f} | |",
+        "",
+        f"Targets met: **{'yes' if s['targets_met'] else 'no'}**.",
+        "",
+    ]
+    if not clean and max(res.get("cup_rgba", (0.0, 0.0, 0.0))[:3]) < 0.2:
+        lines += [
+            "The colour noise leaves the black cup's box where it was: the cup renders at about 8/255 and its "
+            "background at 100/255 or more, so noise of this size flips no pixel across the detector's threshold (60); "
+            "the depth noise is what moves the world position.",
+            "",
+        ]
+    return lines
+
+
 def markdown(record: dict[str, Any]) -> str:
     cam = record["camera"]
     paper = paper_errors()
@@ -220,61 +282,7 @@ def markdown(record: dict[str, Any]) -> str:
         )
     lines.append("")
     for res in record["results"].values():
-        noise = res["noise"]
-        clean = not noise["enabled"]
-        title = (
-            "clean rendered frames"
-            if clean
-            else (
-                f"with sensor noise (depth sigma {1e3 * noise['depth_sigma_1m']:g} mm at 1 m growing with z^2, "
-                f"{1e3 * noise['depth_step']:g} mm steps, colour sigma {noise['rgb_sigma']:g})"
-            )
-        )
-        lines += [
-            f"## {res.get('camera', 'right').capitalize()}, {'clean' if clean else 'noisy'}: {title}",
-            "",
-            "| scene | C_x (px) | C_y (px) | theta (deg) | C'_x (px) | C'_y (px) | theta' (deg) |",
-        ]
-        lines.append("|---|---|---|---|---|---|---|")
-        for r in res["rows"][:10]:
-            if r["found"]:
-                lines.append(
-                    f"| {r['seed']} | {r['cx']:.2f} | {r['cy']:.2f} | {r['theta']:.2f} | "
-                    f"{r['gt_cx']:.2f} | {r['gt_cy']:.2f} | {r['gt_theta']:.2f} |"
-                )
-            else:
-                lines.append(
-                    f"| {r['seed']} | not found: {r['reason']} | | | "
-                    f"{r['gt_cx']:.2f} | {r['gt_cy']:.2f} | {r['gt_theta']:.2f} |"
-                )
-        s = res["summary"]
-        t = s["targets"]
-        lines += [
-            "",
-            f"Over all {s['scenes']} scenes (found in {s['found']}):",
-            "",
-            "| error | mean | max | target |",
-            "|---|---|---|---|",
-            f"| centre (px) | {s['center_err_px']['mean']:.3f} | {s['center_err_px']['max']:.3f} | "
-            f"mean <= {t['mean_center_px']:g}" + (f", max <= {t['max_center_px']:g}" if clean else "") + " |",
-            f"| angle theta (deg) | {s['angle_err_deg']['mean']:.3f} | {s['angle_err_deg']['max']:.3f} | "
-            f"mean <= {t['mean_angle_deg']:g} |",
-            f"| world position of the centre (mm) | {s['position_err_mm']['mean']:.2f} | {s['position_err_mm']['max']:.2f} | "
-            f"mean <= {t['mean_position_mm']:g} |",
-            f"| cup axis direction, Eq. (1), (3) (deg) | {s['axis_err_deg']['mean']:.2f} | {s['axis_err_deg']['max']:.2f} | |",
-            f"| full orientation, incl. the unseen turn about the axis (deg) | {s['rotation_err_deg']['mean']:.2f} | "
-            f"{s['rotation_err_deg']['max']:.2f} | |",
-            "",
-            f"Targets met: **{'yes' if s['targets_met'] else 'no'}**.",
-            "",
-        ]
-        if not clean and max(res.get("cup_rgba", (0.0, 0.0, 0.0))[:3]) < 0.2:
-            lines += [
-                "The colour noise leaves the black cup's box where it was: the cup renders at about 8/255 and its "
-                "background at 100/255 or more, so noise of this size flips no pixel across the detector's threshold (60); "
-                "the depth noise is what moves the world position.",
-                "",
-            ]
+        lines += _condition_section(res)
     lines += [
         "## The paper's Table II (black cup, full-HD Kinect V2, network output against manual annotation)",
         "",
@@ -285,21 +293,19 @@ def markdown(record: dict[str, Any]) -> str:
         "|---|---|---|---|---|---|",
         *(f"| {a:.2f} | {b:.2f} | {c:.2f} | {d:.2f} | {e:.2f} | {f:.2f} |" for a, b, c, d, e, f in PAPER_TABLE2),
         "",
-        "## How it was run",
-        "",
-        provenance_markdown(record["provenance"]),
+        how_it_was_run(record["provenance"]),
     ]
     return "\n".join(lines)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenes", type=int, default=100, help="number of random scenes")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder")
     parser.add_argument(
         "--conditions", nargs="+", default=list(CONDITIONS), help=f"conditions (accepted: {', '.join(CONDITIONS)})"
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.scenes < 1:
         parser.error("--scenes must be >= 1")
     for name in args.conditions:

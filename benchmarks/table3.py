@@ -48,11 +48,12 @@ import numpy as np
 
 from benchmarks.core import RunStore, results_dir, run_exists
 from benchmarks.core.figures import save_figure
+from benchmarks.core.markdown import how_it_was_run
 from benchmarks.core.store import read_episodes_csv
 from benchmarks.peers import PEERS, is_minatar, peer_settings, run_peer
 from sb3_noisy_a3c.common.envs import is_atari, make_env, reward_threshold
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, split_hyperparams
-from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+from sb3_noisy_a3c.common.provenance import provenance
 from sb3_noisy_a3c.experiments import run_one
 from sb3_noisy_a3c.presets import ALL_PRESETS, LADDERS, PRESETS, get_preset
 from sb3_noisy_a3c.report import (
@@ -697,6 +698,17 @@ def collapse_markdown(
     return "\n".join(lines) + "\n"
 
 
+def _save(fig: Any, title: str, path: Path) -> Path:
+    """Give a figure its title, save it (:func:`save_figure`) and close it."""
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title)
+    fig.tight_layout()
+    save_figure(fig, path)
+    plt.close(fig)
+    return path
+
+
 def plot_profiles(out: Path, rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dict[str, Any]]) -> Path | None:
     """rliable's performance profiles (fraction of runs above each normalised score), one panel per group."""
     import matplotlib
@@ -722,12 +734,7 @@ def plot_profiles(out: Path, rows: list[dict[str, Any]], budget: Budget, randoms
         ax.set_ylabel("fraction of runs with score > τ")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle("Performance profiles (rliable), 95 % stratified bootstrap bands")
-    fig.tight_layout()
-    path = out / "profiles.png"
-    save_figure(fig, path)
-    plt.close(fig)
-    return path
+    return _save(fig, "Performance profiles (rliable), 95 % stratified bootstrap bands", out / "profiles.png")
 
 
 def _held(curve: np.ndarray) -> np.ndarray:
@@ -800,12 +807,8 @@ def plot_sample_efficiency(
     if not drawn:
         plt.close(fig)
         return None
-    fig.suptitle("Sample efficiency: IQM over runs and tasks, 95 % stratified bootstrap band")
-    fig.tight_layout()
-    path = out / "sample_efficiency.png"
-    save_figure(fig, path)
-    plt.close(fig)
-    return path
+    title = "Sample efficiency: IQM over runs and tasks, 95 % stratified bootstrap band"
+    return _save(fig, title, out / "sample_efficiency.png")
 
 
 def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) -> Path:
@@ -842,12 +845,77 @@ def plot_figure(out: Path, name: str, presets: tuple[str, ...], budget: Budget) 
             if ax.get_legend_handles_labels()[0]:  # a preset of the figure may have no run here
                 ax.legend(loc="lower right", fontsize=8)
     title = {"fig7": "Fig. 7 style", "fig8": "Fig. 8 style"}.get(name, "Training curves")
-    fig.suptitle(f"{title}: mean over seeds, 95 % bootstrap band")
-    fig.tight_layout()
-    path = out / f"{name}.png"
-    save_figure(fig, path)
-    plt.close(fig)
-    return path
+    return _save(fig, f"{title}: mean over seeds, 95 % bootstrap band", out / f"{name}.png")
+
+
+def write_report(
+    out: Path,
+    budget_name: str,
+    budget: Budget,
+    rows: list[dict[str, Any]],
+    records: list[dict[str, Any]],
+    randoms: dict[str, dict[str, Any]],
+    agg: dict[str, Any],
+    workers: int,
+    start: float,
+) -> str:
+    """
+    Write ``OUT/table3.md``: Table III, the ablations, rliable's statistics, the collapsed runs, how the peers
+    were built, the runs and the provenance.
+
+    :param out: The results folder
+    :param budget_name: The budget's name (``--budget``)
+    :param budget: The budget as run (its environments, seeds, env steps and presets)
+    :param rows: The runs as read back from ``runs.csv``
+    :param records: The runs' records (for the peers' settings)
+    :param randoms: The random policy's scores
+    :param agg: :func:`aggregate`'s statistics
+    :param workers: Learner processes per preset run
+    :param start: ``time.perf_counter()`` when the invocation started
+    :return: The report's text
+    """
+    envs, presets, timesteps = budget.envs, budget.presets, budget.timesteps
+    table = table3_markdown(rows, budget)
+    peers_used = sorted({(r["preset"], r["env_id"], r.get("settings", "")) for r in records if r["preset"] in PEERS})
+    info = provenance()
+    report = "\n".join(
+        [
+            f"# Table III, budget `{budget_name}`",
+            "",
+            "With one learner, standard A3C is A2C (synchronous n-step actor-critic); "
+            f"these runs use {workers} learner process(es) per preset run.",
+            "",
+            table,
+            "## Every preset (Fig. 7 and 8 ablations)",
+            "",
+            ablation_markdown(rows, budget),
+            "## Aggregate statistics (rliable)",
+            "",
+            aggregate_markdown(agg, budget),
+            "## Collapsed runs",
+            "",
+            collapse_markdown(rows, budget, randoms, out),
+            *(
+                ["## How the peers were built", "", *(f"- {p} on {e}: {how}" for p, e, how in peers_used), ""]
+                if peers_used
+                else []
+            ),
+            "## Runs",
+            "",
+            f"Presets {', '.join(presets)}; environments {', '.join(envs)}; seeds "
+            + "; ".join(f"{e}: {', '.join(map(str, budget.seeds_for(e)))}" for e in envs)
+            + "; env steps per run "
+            f"{', '.join(f'{e}: {n:,}' for e, n in timesteps.items())}; {workers} learner processes per preset run "
+            "(the peers: one). MinAtar's episodes are cut at "
+            f"{MINATAR_MAX_EPISODE_STEPS:,} steps. "
+            f"Per-run records: `runs/ENV/PRESET/seedN.json` and `.csv`; all runs: `runs.csv`. This invocation took "
+            f"{time.perf_counter() - start:.0f} s (finished runs are skipped).",
+            "",
+            how_it_was_run(info),
+        ]
+    )
+    (out / "table3.md").write_text(report)
+    return report
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -935,7 +1003,6 @@ def main(argv: list[str] | None = None) -> int:
                     )
     write_runs_csv(records, out / "runs.csv")
     rows = read_runs_csv(out / "runs.csv")  # the tables come from the CSV, not from memory
-    table = table3_markdown(rows, budget)
     agg = aggregate(rows, budget, randoms)
     (out / "aggregate.json").write_text(json.dumps(agg, indent=1))
     figures = [plot_figure(out, name, tuple(p for p in members if p in presets), budget) for name, members in FIGURES.items()]
@@ -944,47 +1011,7 @@ def main(argv: list[str] | None = None) -> int:
         figures += [
             f for f in (plot_profiles(out, rows, budget, randoms), plot_sample_efficiency(out, rows, budget, randoms)) if f
         ]
-    peers_used = sorted({(r["preset"], r["env_id"], r.get("settings", "")) for r in records if r["preset"] in PEERS})
-    info = provenance()
-    report = "\n".join(
-        [
-            f"# Table III, budget `{args.budget}`",
-            "",
-            "With one learner, standard A3C is A2C (synchronous n-step actor-critic); "
-            f"these runs use {args.workers} learner process(es) per preset run.",
-            "",
-            table,
-            "## Every preset (Fig. 7 and 8 ablations)",
-            "",
-            ablation_markdown(rows, budget),
-            "## Aggregate statistics (rliable)",
-            "",
-            aggregate_markdown(agg, budget),
-            "## Collapsed runs",
-            "",
-            collapse_markdown(rows, budget, randoms, out),
-            *(
-                ["## How the peers were built", "", *(f"- {p} on {e}: {how}" for p, e, how in peers_used), ""]
-                if peers_used
-                else []
-            ),
-            "## Runs",
-            "",
-            f"Presets {', '.join(presets)}; environments {', '.join(envs)}; seeds "
-            + "; ".join(f"{e}: {', '.join(map(str, seeds[e]))}" for e in envs)
-            + "; env steps per run "
-            f"{', '.join(f'{e}: {n:,}' for e, n in timesteps.items())}; {args.workers} learner processes per preset run "
-            "(the peers: one). MinAtar's episodes are cut at "
-            f"{MINATAR_MAX_EPISODE_STEPS:,} steps. "
-            f"Per-run records: `runs/ENV/PRESET/seedN.json` and `.csv`; all runs: `runs.csv`. This invocation took "
-            f"{time.perf_counter() - start:.0f} s (finished runs are skipped).",
-            "",
-            "## How it was run",
-            "",
-            provenance_markdown(info),
-        ]
-    )
-    (out / "table3.md").write_text(report)
+    report = write_report(out, args.budget, budget, rows, records, randoms, agg, args.workers, start)
     print(report)
     print("figures:", ", ".join(str(f) for f in figures))
     return 0 if args.report or all(r["status"] == "ok" for r in records) else 1

@@ -42,8 +42,6 @@ from __future__ import annotations
 import argparse
 import json
 import resource
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -52,9 +50,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
+from benchmarks.core import results_dir, run_json_child
+from benchmarks.core.markdown import how_it_was_run
+from benchmarks.core.timing import clocked, timed_ms
+from sb3_noisy_a3c.common.provenance import provenance
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = results_dir()
 CANDIDATES = ("sb3-a2c", "noisy-a3c", "sb3-ppo", "noisy-ppo")
 #: Per update style: its candidates (SB3's first, the baseline of the ratios), envs, steps per env and epochs
 STYLES: dict[str, dict[str, Any]] = {
@@ -154,19 +155,6 @@ def _build(candidate: str, env_id: str, n_envs: int, n_steps: int, seed: int) ->
     raise ValueError(f"Unknown candidate {candidate!r}; accepted: {', '.join(CANDIDATES)}")
 
 
-def clocked(method: Any, clock: dict[str, float], name: str) -> Any:
-    """``method`` wrapped so that each call adds its wall-clock seconds to ``clock[name]``."""
-
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        start = time.perf_counter()
-        try:
-            return method(*args, **kwargs)
-        finally:
-            clock[name] += time.perf_counter() - start
-
-    return wrapper
-
-
 def measure(
     candidate: str, env_id: str, n_envs: int, n_steps: int, warmup_s: float, seconds: float, seed: int
 ) -> dict[str, Any]:
@@ -217,16 +205,6 @@ def measure(
         "peak_rss_mib": peak_kib / 1024,
         "torch_threads": torch.get_num_threads(),
     }
-
-
-def timed_ms(fn: Any, repeats: int) -> float:
-    """Mean wall-clock of ``fn()`` in ms, after two calls that let oneDNN pick its kernels."""
-    fn()
-    fn()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return (time.perf_counter() - start) / repeats * 1000
 
 
 def measure_ceiling(env_id: str, n_envs: int, n_steps: int, seed: int, repeats: int = 20) -> dict[str, Any]:
@@ -359,13 +337,12 @@ def bounds(ceiling: dict[str, Any]) -> dict[str, float]:
 
 
 def _child(candidate: str, args: argparse.Namespace) -> dict[str, Any]:
-    command = [sys.executable, "-m", "benchmarks.throughput", "--child", candidate, "--env", args.env]
+    """One measurement of ``candidate`` (a candidate, the ceiling or the arithmetic) in a fresh process."""
+    command = ["-m", "benchmarks.throughput", "--child", candidate, "--env", args.env]
     command += ["--n-envs", str(args.n_envs), "--n-steps", str(args.n_steps), "--seed", str(args.seed)]
     command += ["--warmup", str(args.warmup), "--seconds", str(args.seconds), "--style", args.style]
-    done = subprocess.run(command, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"{candidate} failed (exit {done.returncode}):\n{done.stderr[-3000:]}")
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    result: dict[str, Any] = run_json_child(command, what=candidate)
+    return result
 
 
 def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
@@ -528,7 +505,7 @@ def main() -> None:
     args.out.with_suffix(".json").write_text(
         json.dumps({"provenance": info, "settings": settings, "summary": summary, "results": results}, indent=2)
     )
-    args.out.with_suffix(".md").write_text(f"{table}\n\n## How it was run\n\n{provenance_markdown(info)}")
+    args.out.with_suffix(".md").write_text(f"{table}\n\n{how_it_was_run(info)}")
     print(table)
 
 
