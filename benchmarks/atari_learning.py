@@ -602,14 +602,14 @@ def report(argv: Sequence[str] | None = None) -> None:
                 means = [last_mean(r["episodes"], n) for r in mine if r["steps"] >= n]
                 values = [v for v in means if v is not None]
                 row["at"][n] = {"median": float(np.median(values)) if values else None, "seeds": values}
-                cells.append(f"{np.median(values):.2f} [{', '.join(f'{v:.1f}' for v in values)}]" if values else "-")
+                cells.append(_median_cell(values))
             row["reached"] = {r["seed"]: r.get("reached") for r in mine}
             row["sampled_eval"] = {r["seed"]: (r.get("sampled_eval") or {}).get("mean") for r in mine}
             table[f"{env_id}/{candidate}"] = row
             reached = ", ".join(f"{r['seed']} ({r['steps'] / 1e6:.2g}M)" for r in mine)
             latest = [v for v in (last_mean(r["episodes"]) for r in mine) if v is not None]
             row["latest"] = {"median": float(np.median(latest)) if latest else None, "seeds": latest}
-            now = f"{np.median(latest):.2f} [{', '.join(f'{v:.1f}' for v in latest)}]" if latest else "-"
+            now = _median_cell(latest)
             lines.append(
                 f"| {game_name(env_id)} | {candidate} | {reached} | " + " | ".join(cells) + f" | {now} | "
                 f"{_reached_cell(mine)} | {_eval_cell(mine)} |"
@@ -651,7 +651,12 @@ def _reached_cell(runs: list[dict[str, Any]]) -> str:
 def _eval_cell(runs: list[dict[str, Any]]) -> str:
     """Median over seeds of the sampled-action evaluation (each seed's in brackets)."""
     means = [r["sampled_eval"]["mean"] for r in runs if r.get("sampled_eval")]
-    return f"{np.median(means):.2f} [{', '.join(f'{v:.1f}' for v in means)}]" if means else "-"
+    return _median_cell(means)
+
+
+def _median_cell(values: list[float]) -> str:
+    """The median over seeds with each seed's value in brackets, or "-" for none."""
+    return f"{np.median(values):.2f} [{', '.join(f'{v:.1f}' for v in values)}]" if values else "-"
 
 
 def _band(curves: list[tuple[np.ndarray, np.ndarray]], end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

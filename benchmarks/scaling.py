@@ -173,7 +173,7 @@ def _ratio(row: dict[str, Any], base: dict[str, Any], key: str) -> str:
 def _layout_row(name: str, r: dict[str, Any], base: dict[str, Any]) -> str:
     """A layout's row of a task's table; ``base`` is K=1's result."""
     # runs measured before the start-up was recorded have no start-up columns
-    startup = f"{r['median_startup_s']:.1f}" if "median_startup_s" in r else "-"
+    startup = fmt(r.get("median_startup_s"), ".1f")
     timed = "median_startup_s" in r and "median_startup_s" in base
     after = fmt(r["median_seconds_after_startup"], ".1f", NOT_REACHED) if timed else "-"
     after_ratio = _ratio(r, base, "median_seconds_after_startup") if timed else "-"

@@ -50,7 +50,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from benchmarks.core import results_dir, run_json_child
+from benchmarks.core import fmt, results_dir, run_json_child
 from benchmarks.core.markdown import how_it_was_run
 from benchmarks.core.timing import clocked, timed_ms
 from sb3_noisy_a3c.common.provenance import provenance
@@ -394,7 +394,7 @@ def format_table(summary: dict[str, Any], env_id: str, n_envs: int, n_steps: int
     for name in names:
         r = summary[name]
         low, high = r["range"]
-        share = f"{r['share_of_peak']:.0%}" if "share_of_peak" in r else "-"
+        share = fmt(r.get("share_of_peak"), ".0%")
         lines.append(
             f"| {name} | {r['steps_per_s']:.0f} [{low:.0f}, {high:.0f}] | {r['steps_per_s'] / base:.2f} | "
             f"{4 * r['steps_per_s']:.0f} | {r['share_env']:.0%} | {r['share_inference']:.0%} | {r['share_update']:.0%} | "
