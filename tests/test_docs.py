@@ -90,3 +90,98 @@ def test_docs_build_strict_and_show_every_export(tmp_path: Path) -> None:
         assert any(a.endswith(f".{name}") for a in anchors), f"robot_envs.perception.{name} is not in the API reference"
     # the Sphinx roles of the docstrings are shown as code, not as ":class:"
     assert ":class:" not in html and ":mod:" not in html
+
+
+# --- the handover state machine's defaults table ------------------------------------------------------------------
+
+HANDOVER_PAGE = ROOT / "docs" / "modules" / "handover.md"
+#: a default as the table writes it: a number with its unit, or None
+DEFAULT_VALUE = re.compile(r"^(None|-?\d+(?:\.\d+)?)\s*(mm/s|mm|m/s|m|s|N·s/m|N/m|N|/s)?$")
+UNIT_SCALE = {"mm": 1e-3, "mm/s": 1e-3}
+
+
+def _handover_defaults_rows() -> list[tuple[list[str], list[str]]]:
+    """(qualified field names, default cells) of every field row of the page's ``HandoverConfig`` defaults table."""
+    text = HANDOVER_PAGE.read_text()
+    section = text[text.index("## `HandoverConfig` defaults") :].split("\n## ", 1)[0]
+    rows = []
+    for line in section.split("\n"):
+        cells = [c.strip() for c in line.strip().strip("|").split("|")] if line.startswith("|") else []
+        names = re.findall(r"`([a-z_]+\.[a-z_]+)`", cells[0]) if cells else []
+        if names:
+            rows.append((names, [v.strip() for v in cells[1].split(",")]))
+    return rows
+
+
+def _parsed_default(cell: str) -> float | None:
+    m = DEFAULT_VALUE.match(cell)
+    assert m, f"a default the check cannot read: {cell!r}"
+    if m.group(1) == "None":
+        return None
+    return float(m.group(1)) * UNIT_SCALE.get(m.group(2) or "", 1.0)
+
+
+def test_handover_defaults_table_is_the_configs() -> None:
+    import dataclasses
+
+    from robot_envs.control import HandoverConfig
+
+    config = HandoverConfig()
+    fields = {
+        f"{group.name}.{item.name}": getattr(getattr(config, group.name), item.name)
+        for group in dataclasses.fields(config)
+        for item in dataclasses.fields(getattr(config, group.name))
+    }
+    rows = _handover_defaults_rows()
+    named = [name for names, _ in rows for name in names]
+    assert sorted(set(fields) - set(named)) == [], "fields of HandoverConfig missing from the defaults table"
+    assert sorted(set(named) - set(fields)) == [], "the defaults table names fields HandoverConfig does not have"
+    for names, cells in rows:
+        values = cells if len(cells) == len(names) else cells * len(names) if len(cells) == 1 else None
+        assert values is not None, f"{names}: {len(cells)} defaults for {len(names)} fields"
+        for name, cell in zip(names, values, strict=True):
+            value, want = _parsed_default(cell), fields[name]
+            assert (value is None) == (want is None), f"{name}: the table says {cell}, the code {want}"
+            if want is not None:
+                assert value == pytest.approx(want), f"{name}: the table says {cell}, the code {want}"
+
+
+def _top_level_keywords(text: str, start: int) -> set[str]:
+    """The keyword names of the call whose argument list opens at ``text[start]`` (``(``), nested calls left out."""
+    depth, keys, i = 0, set(), start
+    while i < len(text):
+        ch = text[i]
+        if ch in "([{":
+            depth += 1
+        elif ch in ")]}":
+            depth -= 1
+            if depth == 0:
+                break
+        elif depth == 1 and (m := re.match(r"([A-Za-z_]\w*)\s*=(?!=)", text[i:])) and not text[i - 1].isalnum():
+            keys.add(m.group(1))
+            i += m.end() - 1
+        i += 1
+    return keys
+
+
+def test_no_flat_handover_config_in_docs() -> None:
+    # HandoverConfig's fields live in sub-configs (force.grip_force, grasp.close_time, ...): a flat keyword fails
+    import dataclasses
+
+    from robot_envs.control import HandoverConfig
+
+    config = HandoverConfig()
+    flat = {item.name for group in dataclasses.fields(config) for item in dataclasses.fields(getattr(config, group.name))}
+    assert _top_level_keywords("HandoverConfig(grip_force=3, grasp=GraspConfig(close_time=0.3))", 14) == {
+        "grip_force",
+        "grasp",
+    }
+    found = []
+    for page in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]:
+        text = page.read_text()
+        for m in re.finditer(r"\bHandoverConfig\(", text):
+            keys = _top_level_keywords(text, m.end() - 1) & flat
+            if keys:
+                line = text.count("\n", 0, m.start()) + 1
+                found.append(f"{page.relative_to(ROOT)}:{line}: HandoverConfig({', '.join(sorted(keys))}=...)")
+    assert not found, "HandoverConfig built with the old flat fields:\n" + "\n".join(found)
