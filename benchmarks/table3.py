@@ -918,7 +918,8 @@ def write_report(
     return report
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (see the module's docstring)."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument(
         "--budget",
@@ -944,6 +945,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="write the tables and figures from the runs on disk; run nothing (the rest count as missing)",
     )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", message=".*CartPole-v0 is out of date.*")
 
