@@ -7,6 +7,10 @@ theme:
     - content.code.copy
 extra_css:
   - css/reports.css
+# the equations: arithmatex leaves them as \( \) for MathJax, loaded from its CDN (offline the TeX shows as written)
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
 exclude_docs: |
   griffe_sphinx_roles.py
 markdown_extensions:
