@@ -17,7 +17,7 @@ from robot_envs.logs import quiet_robosuite_notices
 from robot_envs.registration import ENV_ID, VELOCITY_ENV_ID, register_envs
 
 if TYPE_CHECKING:
-    from robot_envs.hand import HandScript
+    from robot_envs.hand import HandScript, HumanMotion
     from robot_envs.scene import CameraConfig, CupConfig, CupHandoverScene, HandConfig, SceneConfig
 
 # before any robosuite import: robosuite logs its import notices while it is being imported
@@ -32,6 +32,7 @@ _LAZY: dict[str, str] = {
     "HandConfig": "robot_envs.scene",
     "SceneConfig": "robot_envs.scene",
     "HandScript": "robot_envs.hand",
+    "HumanMotion": "robot_envs.hand",
 }
 
 
@@ -56,5 +57,6 @@ __all__ = [
     "CupHandoverScene",
     "HandConfig",
     "HandScript",
+    "HumanMotion",
     "SceneConfig",
 ]

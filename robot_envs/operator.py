@@ -1,9 +1,11 @@
 """The scripted operator of the handover episodes: the hand's offer, hold, let-go and the behaviours around them.
 
-The hand follows its random path (:class:`~robot_envs.hand.HandScript`, ``HandConfig``); once it has ended and the
-gripper is at the cup, the operator pushes the cup into the gripper (first contact, force rising); when the fingers
-have closed on it they hold still and let go after a delay, then withdraw. How long they hold, and what else they do,
-is the operator's behaviour (:data:`OPERATOR_BEHAVIOURS`, :attr:`OperatorConfig.behaviour`). :class:`ScriptedOperator`
+The hand follows its random path or a person's reach (:class:`~robot_envs.hand.HandScript`, ``HandConfig``; a
+person moving on, :class:`~robot_envs.hand.HumanMotion`'s ``"simultaneous"`` mode, stops once a finger touches the
+cup); once the path has ended and the gripper is at the cup, the operator pushes the cup into the gripper (first
+contact, force rising); when the fingers have closed on it they hold still (a person stops swaying) and let go after
+a delay, then withdraw. How long they hold, and what else they do, is the operator's behaviour
+(:data:`OPERATOR_BEHAVIOURS`, :attr:`OperatorConfig.behaviour`). :class:`ScriptedOperator`
 takes these decisions each tick; the episode (:class:`~robot_envs.episode.HandoverEpisode`) ticks it.
 """
 
@@ -157,6 +159,8 @@ class ScriptedOperator:
             gap = float(np.linalg.norm(scene.eef_position - scene.cup_position))
             if scene.cup_grasped:
                 self._hold(t, scene, rng)
+            elif not ended and self._touch_ends_path(scene):
+                scene.hand.hold()  # a person moving on ("simultaneous") stops there once a finger touches the cup
             elif self.behaviour == "move_again" and self.move_again_t is None and ended and gap <= cfg.move_again_distance:
                 # the gripper is on its way: the operator moves the cup once more (away from the robot or sideways)
                 self.move_again_t = t
@@ -185,9 +189,15 @@ class ScriptedOperator:
         elif self.state is _State.PULL and scene.hand.clock >= scene.hand.end_time:
             self.state = _State.PATH  # holds the cup where the pull ended; offers it when the robot comes
 
+    @staticmethod
+    def _touch_ends_path(scene: CupHandoverScene) -> bool:
+        motion = scene.config.hand.motion
+        return motion is not None and motion.mode == "simultaneous" and scene.gripper_touches_cup
+
     def _hold(self, t: float, scene: CupHandoverScene, rng: np.random.Generator) -> None:
-        # the fingers have closed on the cup: hold still, then pull back (once) or let go after the behaviour's wait
-        scene.hand.hold()
+        # the fingers have closed on the cup: hold still (no more sway), then pull back (once) or let go after the
+        # behaviour's wait
+        scene.hand.still()
         if self.behaviour == "pull_back" and self.pull_t is None:
             self.pull_at = t + float(rng.uniform(*self.config.pull_delay))
             self.release_at = math.inf

@@ -24,7 +24,7 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import array_to_string, find_elements
 from robosuite.utils.observables import Observable, sensor
 
-from robot_envs.hand import HandScript
+from robot_envs.hand import HandScript, HumanMotion
 from robot_envs.perception.detector import CupDetector, NotFound, detector_for_colour
 from robot_envs.perception.geometry import (
     CameraIntrinsics,
@@ -145,6 +145,9 @@ class HandConfig:
     :param retract_speed: m/s
     :param weld_solref: MuJoCo solref of the weld between hand and cup (its softness lets the wrist sensor
         feel the operator's pull while both hold the cup)
+    :param motion: a person's reach instead of the random straight moves (:class:`~robot_envs.hand.HumanMotion`):
+        from its rest pose to a handover location in the region, with sway and tremor (``n_moves``,
+        ``speed_range`` and ``pause_range`` then do not apply); None (default): the v1 path
     """
 
     region_low: Vec3 = (-0.02, -0.12, 1.08)
@@ -157,6 +160,7 @@ class HandConfig:
     retract: Vec3 = (0.15, 0.0, -0.12)
     retract_speed: float = 0.10
     weld_solref: tuple[float, float] = (0.02, 1.0)
+    motion: HumanMotion | None = None
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -576,14 +580,11 @@ class CupHandoverScene(ManipulationEnv):
         self._cup_rot = self._cup_rotation_for(self._tilt_deg, self._yaw_deg)
         self._hand_rot = self._cup_rot  # the hand frame has the object's axes
         offset = self._hand_rot @ self._cup_in_hand
-        script = HandScript.random(
-            rng,
-            np.asarray(cfg.region_low) - offset,
-            np.asarray(cfg.region_high) - offset,
-            cfg.n_moves,
-            cfg.speed_range,
-            cfg.pause_range,
-        )
+        low, high = np.asarray(cfg.region_low) - offset, np.asarray(cfg.region_high) - offset
+        if cfg.motion is None:
+            script = HandScript.random(rng, low, high, cfg.n_moves, cfg.speed_range, cfg.pause_range)
+        else:
+            script = HandScript.human(rng, cfg.motion, low, high, np.asarray(cfg.motion.rest) - offset)
         self._hand_script = script
         data = self.sim.data._data
         data.mocap_quat[self._hand_mocap_id] = mat_to_quat(self._hand_rot)
@@ -762,6 +763,11 @@ class CupHandoverScene(ManipulationEnv):
     def cup_grasped(self) -> bool:
         """Whether both gripper fingers touch the cup (robosuite's grasp check)."""
         return bool(self._check_grasp(gripper=self.robots[0].gripper["right"], object_geoms=self.cup))
+
+    @property
+    def gripper_touches_cup(self) -> bool:
+        """Whether any geom of the gripper touches the cup (a finger's first contact; robosuite's contact check)."""
+        return bool(self.check_contact(self.robots[0].gripper["right"], self.cup))
 
     @property
     def eef_position(self) -> FloatArray:
