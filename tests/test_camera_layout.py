@@ -9,8 +9,8 @@ pytest.importorskip("robosuite")
 pytest.importorskip("cv2")
 
 from benchmarks.table2 import rotation_angle_deg
-from robot_envs import CameraConfig, CupHandoverScene, SceneConfig
-from robot_envs.episode import EpisodeConfig, HandoverEpisode
+from robot_envs import CameraConfig, SceneConfig
+from robot_envs.episode import EpisodeConfig
 from robot_envs.scene import LEFT_CAMERA as LEFT
 from robot_envs.scene import UPRIGHT_CUP_IN_WORLD
 
@@ -24,11 +24,8 @@ def _episode_config(camera: CameraConfig) -> EpisodeConfig:
 
 
 @pytest.fixture(scope="module")
-def scenes():
-    pair = {"right": CupHandoverScene(SceneConfig(camera=RIGHT)), "left": CupHandoverScene(SceneConfig(camera=LEFT))}
-    yield pair
-    for scene in pair.values():
-        scene.close()
+def scenes(handover_scene):
+    return {"right": handover_scene(SceneConfig(camera=RIGHT)), "left": handover_scene(SceneConfig(camera=LEFT))}
 
 
 def test_the_layout_does_not_depend_on_the_camera(scenes):
@@ -78,19 +75,16 @@ def test_the_pipeline_finds_the_cup_and_its_side_from_either_camera(scenes):
             assert rotation_angle_deg(pose.rotation, scene.cup_rotation) < 25.0
 
 
-def test_the_robot_tracks_the_cup_alike_from_either_camera():
+def test_the_robot_tracks_the_cup_alike_from_either_camera(handover_episode):
     # with the cup laid out from the camera, the left camera put the operator's hand into the robot at the first tick
     paths = {}
     for name, camera in (("right", RIGHT), ("left", LEFT)):
-        episode = HandoverEpisode(_episode_config(camera))
-        try:
-            episode.reset(seed=3)
-            ticks = [episode.tick() for _ in range(100)]  # 5 s at 20 Hz: tracking the moving cup
-            assert not episode.done and not episode.hand_contact
-            assert all(k.found for k in ticks)
-            paths[name] = np.array([k.gripper_pos for k in ticks])
-        finally:
-            episode.close()
+        episode = handover_episode(_episode_config(camera))
+        episode.reset(seed=3)
+        ticks = [episode.tick() for _ in range(100)]  # 5 s at 20 Hz: tracking the moving cup
+        assert not episode.done and not episode.hand_contact
+        assert all(k.found for k in ticks)
+        paths[name] = np.array([k.gripper_pos for k in ticks])
     # the camera only observes: the two estimates differ by the views' sub-millimetre errors, which the stepped
     # servo turns into different steps now and then (measured 6.7 mm with robosuite's controllers on every physics
     # substep, 10.8 mm with the scene's default hold; the arm lags its set-point by up to 3.5 cm either way)
@@ -99,12 +93,9 @@ def test_the_robot_tracks_the_cup_alike_from_either_camera():
 
 @pytest.mark.expensive
 @pytest.mark.parametrize("camera", ["right", "left"])
-def test_the_scripted_handover_succeeds_with_the_camera_on_either_side(camera):
+def test_the_scripted_handover_succeeds_with_the_camera_on_either_side(camera, handover_episode):
     from robot_envs.episode import Outcome
 
-    episode = HandoverEpisode(_episode_config(RIGHT if camera == "right" else LEFT))
-    try:
-        assert episode.run(seed=11) is Outcome.SUCCESS, episode.outcome_reason
-        assert not episode.hand_contact
-    finally:
-        episode.close()
+    episode = handover_episode(_episode_config(RIGHT if camera == "right" else LEFT))
+    assert episode.run(seed=11) is Outcome.SUCCESS, episode.outcome_reason
+    assert not episode.hand_contact

@@ -3,19 +3,16 @@
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from sb3_noisy_a3c.cli import MAIN_JOB_HINT
 from sb3_noisy_a3c.presets import RECOMMENDED_PRESET
-
-NOISY_A3C = str(Path(sys.executable).with_name("noisy-a3c"))
+from tests.subprocesses import NOISY_A3C, run_cli
 
 
 def _run(*argv: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": os.pathsep.join(sys.path)}
-    return subprocess.run([NOISY_A3C, *argv], capture_output=True, text=True, timeout=timeout, env=env)
+    return run_cli(*argv, timeout=timeout)
 
 
 @pytest.mark.parametrize(

@@ -6,7 +6,7 @@ import pytest
 pytest.importorskip("robosuite")
 pytest.importorskip("cv2")
 
-from robot_envs import CupConfig, CupHandoverScene, SceneConfig
+from robot_envs import CupConfig, SceneConfig
 from robot_envs.perception import (
     ColourCupDetector,
     DarkCupDetector,
@@ -44,53 +44,44 @@ def test_bad_detector_and_distractor_settings_are_refused():
 
 
 @pytest.mark.parametrize("rgba", [RED, BLUE, ORANGE], ids=["red", "blue", "orange"])
-def test_a_cup_of_another_colour_is_found_by_its_colour(rgba):
-    scene = CupHandoverScene(SceneConfig(cup=CupConfig(rgba=rgba)))
-    try:
-        assert isinstance(scene.cup_detector, ColourCupDetector)
-        for seed in (2000, 2001, 2002):
-            scene.reset(seed=seed)
-            pose = scene.perceive(use_roi=False)
-            assert pose, pose.reason
-            assert np.linalg.norm(pose.position - scene.cup_position) < 0.003
-        # the paper's dark-pixel rule does not see it
-        missed = perceive(scene, detector=DarkCupDetector(), config=PipelineConfig(), use_roi=False)
-        assert isinstance(missed, NotFound) and "dark" in missed.reason
-    finally:
-        scene.close()
+def test_a_cup_of_another_colour_is_found_by_its_colour(rgba, handover_scene):
+    scene = handover_scene(SceneConfig(cup=CupConfig(rgba=rgba)))
+    assert isinstance(scene.cup_detector, ColourCupDetector)
+    for seed in (2000, 2001, 2002):
+        scene.reset(seed=seed)
+        pose = scene.perceive(use_roi=False)
+        assert pose, pose.reason
+        assert np.linalg.norm(pose.position - scene.cup_position) < 0.003
+    # the paper's dark-pixel rule does not see it
+    missed = perceive(scene, detector=DarkCupDetector(), config=PipelineConfig(), use_roi=False)
+    assert isinstance(missed, NotFound) and "dark" in missed.reason
 
 
-def test_look_alikes_outside_the_operators_space_are_not_taken_for_the_cup():
-    scene = CupHandoverScene(SceneConfig(distractors=look_alikes()))
-    try:
-        for seed in (2000, 2001):
-            scene.reset(seed=seed)
-            # a cup-sized dark cylinder nearer the camera is the largest candidate: with no workspace, it is taken
-            fooled = perceive(scene, detector=scene.cup_detector, config=PipelineConfig(), use_roi=False)
-            assert fooled and np.linalg.norm(fooled.position - SHELF_CUP) < 0.01
-            pose = scene.perceive(use_roi=False)
-            assert pose and np.linalg.norm(pose.position - scene.cup_position) < 0.003
-        # the cup out of view: nothing is found, and the look-alike is named as what was refused
-        scene.set_hand_position((0.1, 0.0, 2.5))  # above the image
-        missing = scene.perceive(use_roi=False)
-        assert isinstance(missing, NotFound) and "outside the workspace" in missing.reason
-    finally:
-        scene.close()
+def test_look_alikes_outside_the_operators_space_are_not_taken_for_the_cup(handover_scene):
+    scene = handover_scene(SceneConfig(distractors=look_alikes()))
+    for seed in (2000, 2001):
+        scene.reset(seed=seed)
+        # a cup-sized dark cylinder nearer the camera is the largest candidate: with no workspace, it is taken
+        fooled = perceive(scene, detector=scene.cup_detector, config=PipelineConfig(), use_roi=False)
+        assert fooled and np.linalg.norm(fooled.position - SHELF_CUP) < 0.01
+        pose = scene.perceive(use_roi=False)
+        assert pose and np.linalg.norm(pose.position - scene.cup_position) < 0.003
+    # the cup out of view: nothing is found, and the look-alike is named as what was refused
+    scene.set_hand_position((0.1, 0.0, 2.5))  # above the image
+    missing = scene.perceive(use_roi=False)
+    assert isinstance(missing, NotFound) and "outside the workspace" in missing.reason
 
 
 @pytest.mark.expensive
-def test_the_scripted_handover_succeeds_with_a_red_cup_among_look_alikes():
+def test_the_scripted_handover_succeeds_with_a_red_cup_among_look_alikes(handover_episode):
     import dataclasses
 
-    from robot_envs.episode import EpisodeConfig, HandoverEpisode, Outcome
+    from robot_envs.episode import EpisodeConfig, Outcome
 
     default = EpisodeConfig()
     scene = dataclasses.replace(default.scene, cup=CupConfig(rgba=RED), distractors=look_alikes(RED))
-    episode = HandoverEpisode(dataclasses.replace(default, scene=scene))
-    try:
-        assert episode.run(seed=11) is Outcome.SUCCESS, episode.outcome_reason
-    finally:
-        episode.close()
+    episode = handover_episode(dataclasses.replace(default, scene=scene))
+    assert episode.run(seed=11) is Outcome.SUCCESS, episode.outcome_reason
 
 
 @pytest.mark.parametrize("max_value", [1, 60, 255])

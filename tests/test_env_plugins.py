@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
 import pytest
+
+from tests.subprocesses import run_python
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _run(code: str, path: Path | None = None) -> subprocess.CompletedProcess[str]:
     # a fresh interpreter: the registry of this one has robot_envs (and maybe the toy namespace) registered
-    env_path = [str(ROOT)] + ([str(path)] if path else [])
-    prelude = f"import sys; sys.path[:0] = {env_path!r}\n"
-    return subprocess.run([sys.executable, "-c", prelude + textwrap.dedent(code)], capture_output=True, text=True, timeout=120)
+    return run_python(textwrap.dedent(code), extra_path=[path] if path else [], timeout=120)
 
 
 @pytest.fixture

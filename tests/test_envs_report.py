@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import ast
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from sb3_noisy_a3c import NoisyA3C
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder, MonitorWriter, latest_checkpoint
 from sb3_noisy_a3c.common.envs import make_env, monitor_t_start, required_reward_threshold, reward_threshold
 from sb3_noisy_a3c.report import curve_band, format_steps, steps_counting_budget, steps_to_threshold
+from tests.subprocesses import run_python
 
 ROOT = Path(__file__).resolve().parent.parent
 #: What common/ must not import: everything built on top of it
@@ -38,7 +38,8 @@ def test_cli_and_env_building_do_not_import_the_experiment_harness():
         "assert 'sb3_noisy_a3c.experiments' not in sys.modules, 'experiments imported'\n"
         "assert 'sb3_noisy_a3c.report' not in sys.modules, 'report imported'\n"
     )
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+    done = run_python(code)
+    assert done.returncode == 0, done.stderr
 
 
 def test_reward_threshold_comes_from_the_env_spec():

@@ -10,7 +10,7 @@ import pytest
 
 from robot_envs import ENV_ID, HandConfig, SceneConfig
 from robot_envs.control import CarryConfig, ForceConfig, GraspConfig, HandoverConfig, Phase, ServoConfig
-from robot_envs.episode import EpisodeConfig, HandoverEpisode, OperatorConfig, Outcome
+from robot_envs.episode import EpisodeConfig, OperatorConfig, Outcome
 from robot_envs.gym_env import OBS_DIM, OBS_LAYOUT, PHASES, CupHandoverEnv, CupHandoverEnvConfig, RewardConfig
 
 # one move of the hand: a shorter episode than the default three, the same phases
@@ -18,10 +18,8 @@ SHORT = SceneConfig(horizon=1200, hand=HandConfig(n_moves=1, tilt_range_deg=(-20
 
 
 @pytest.fixture(scope="module")
-def episode():
-    ep = HandoverEpisode(EpisodeConfig(scene=SHORT))
-    yield ep
-    ep.close()
+def episode(handover_episode):
+    return handover_episode(EpisodeConfig(scene=SHORT))
 
 
 @pytest.mark.parametrize("seed", [pytest.param(3, marks=pytest.mark.expensive), 11])  # one episode per default run
@@ -50,25 +48,22 @@ def test_scripted_episode_is_reproducible(episode):
     np.testing.assert_allclose(first, second, atol=1e-9)
 
 
-def test_safety_stop_triggers_and_holds():
+def test_safety_stop_triggers_and_holds(handover_episode):
     # the squeeze of the closing fingers against the operator's grip (about 13 N) passes an 8 N limit
     cfg = EpisodeConfig(
         scene=SceneConfig(horizon=1200, hand=HandConfig(n_moves=0, tilt_range_deg=(0.0, 0.0))),
         handover=HandoverConfig(grasp=GraspConfig(grasp_tolerance=0.025), force=ForceConfig(force_limit=8.0)),
     )
-    ep = HandoverEpisode(cfg)
-    try:
-        assert ep.run(seed=0) is Outcome.SAFETY_STOP
-        assert "above the 8 N limit" in ep.outcome_reason
-        assert ep.controller.phase is Phase.SAFETY_STOP
-        # latched: the arm holds still and keeps its gripper command
-        before = ep.ticks[-1]
-        out = ep.controller.step(ep.t, ep.estimate, ep.scene.eef_position, np.zeros(3))
-        assert out.phase is Phase.SAFETY_STOP
-        np.testing.assert_array_equal(out.delta, np.zeros(3))
-        assert (out.gripper.value == "close") == (before.finger > 0)
-    finally:
-        ep.close()
+    ep = handover_episode(cfg)
+    assert ep.run(seed=0) is Outcome.SAFETY_STOP
+    assert "above the 8 N limit" in ep.outcome_reason
+    assert ep.controller.phase is Phase.SAFETY_STOP
+    # latched: the arm holds still and keeps its gripper command
+    before = ep.ticks[-1]
+    out = ep.controller.step(ep.t, ep.estimate, ep.scene.eef_position, np.zeros(3))
+    assert out.phase is Phase.SAFETY_STOP
+    np.testing.assert_array_equal(out.delta, np.zeros(3))
+    assert (out.gripper.value == "close") == (before.finger > 0)
 
 
 def test_episode_config_validation():

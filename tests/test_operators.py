@@ -20,10 +20,8 @@ def _config(horizon: int, moves: int = 0) -> EpisodeConfig:
 
 
 @pytest.fixture(scope="module")
-def episode():
-    ep = HandoverEpisode(_config(horizon=1800))
-    yield ep
-    ep.close()
+def episode(handover_episode):
+    return handover_episode(_config(horizon=1800))
 
 
 def _phases(ep: HandoverEpisode) -> list[Phase]:
@@ -50,21 +48,18 @@ def test_default_time_limit_leaves_room_for_a_15_s_hold() -> None:
     assert scene.horizon / scene.control_freq >= 120.0
 
 
-def test_never_letting_go_is_not_taken_for_a_let_go() -> None:
+def test_never_letting_go_is_not_taken_for_a_let_go(handover_episode) -> None:
     # the paper's rule alone (2 s of quiet Fz) started the carry with the cup in the operator's hand: a drop
-    ep = HandoverEpisode(_config(horizon=900), seed=3)
-    try:
-        ep.reset(seed=3, behaviour="never")
-        while not ep.done:
-            ep.tick()
-        assert ep.outcome is Outcome.TIMEOUT, ep.outcome_reason
-        grip = next(tr.t for tr in ep.controller.log if tr.dst is Phase.GRIP)
-        assert ep.t - grip > 20.0  # ten times the paper's 2 s wait, held under impedance
-        assert ep.scene.hand_holds_cup  # the cup in both hands or back with the operator
-        assert ep.phase is Phase.IMPEDANCE and Phase.CARRY not in _phases(ep)
-        assert not ep.hand_contact and ep.peak_force <= LIMIT
-    finally:
-        ep.close()
+    ep = handover_episode(_config(horizon=900))
+    ep.reset(seed=3, behaviour="never")
+    while not ep.done:
+        ep.tick()
+    assert ep.outcome is Outcome.TIMEOUT, ep.outcome_reason
+    grip = next(tr.t for tr in ep.controller.log if tr.dst is Phase.GRIP)
+    assert ep.t - grip > 20.0  # ten times the paper's 2 s wait, held under impedance
+    assert ep.scene.hand_holds_cup  # the cup in both hands or back with the operator
+    assert ep.phase is Phase.IMPEDANCE and Phase.CARRY not in _phases(ep)
+    assert not ep.hand_contact and ep.peak_force <= LIMIT
 
 
 # the 15 s hold is the longest episode of the file: in the expensive run, the 5 s hold keeps the rule in the default one
@@ -205,19 +200,16 @@ def test_env_reset_options_pick_the_operator() -> None:
 @pytest.mark.expensive
 @pytest.mark.parametrize("behaviour", OPERATOR_BEHAVIOURS)
 @pytest.mark.parametrize("seed", [11, 23])
-def test_each_behaviour_meets_its_target(behaviour: str, seed: int) -> None:
-    ep = HandoverEpisode(_config(horizon=2400, moves=1), seed=seed)
-    try:
-        ep.reset(seed=seed, behaviour=behaviour)
-        while not ep.done:
-            ep.tick()
-        assert ep.peak_force <= LIMIT
-        if behaviour == "never":
-            assert ep.outcome is Outcome.TIMEOUT and ep.scene.hand_holds_cup, ep.outcome_reason
-        elif behaviour == "pull_back":
-            assert ep.pull_t is not None and ep.hand_back_t is not None and ep.hand_back_t - ep.pull_t <= 1.0
-            assert not ep.hand_contact and ep.outcome is not Outcome.DROP, ep.outcome_reason
-        else:
-            assert ep.outcome is Outcome.SUCCESS, ep.outcome_reason
-    finally:
-        ep.close()
+def test_each_behaviour_meets_its_target(behaviour: str, seed: int, handover_episode) -> None:
+    ep = handover_episode(_config(horizon=2400, moves=1))
+    ep.reset(seed=seed, behaviour=behaviour)
+    while not ep.done:
+        ep.tick()
+    assert ep.peak_force <= LIMIT
+    if behaviour == "never":
+        assert ep.outcome is Outcome.TIMEOUT and ep.scene.hand_holds_cup, ep.outcome_reason
+    elif behaviour == "pull_back":
+        assert ep.pull_t is not None and ep.hand_back_t is not None and ep.hand_back_t - ep.pull_t <= 1.0
+        assert not ep.hand_contact and ep.outcome is not Outcome.DROP, ep.outcome_reason
+    else:
+        assert ep.outcome is Outcome.SUCCESS, ep.outcome_reason

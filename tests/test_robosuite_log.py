@@ -10,15 +10,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
 import pytest
 
 from robot_envs.logs import IMPORT_NOTICES, NOTICE_FILTER, ROBOSUITE_LOGGER, SHOW_NOTICES_VARIABLE, RobosuiteNoticeFilter
+from tests.subprocesses import run_python
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,13 +38,8 @@ RECORDER = textwrap.dedent(
 
 def _run(code: str, show_notices: bool = False) -> tuple[list[list[str]], str]:
     """The robosuite records that ``code`` let through (printed as the last stdout line by ``code``), and stderr."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    env.setdefault("MUJOCO_GL", "egl")
-    env.pop(SHOW_NOTICES_VARIABLE, None)
-    if show_notices:
-        env[SHOW_NOTICES_VARIABLE] = "1"
     script = RECORDER + textwrap.dedent(code) + "\nprint(json.dumps(records))\n"
-    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    proc = run_python(script, env={SHOW_NOTICES_VARIABLE: "1" if show_notices else None})
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout.strip().splitlines()[-1]), proc.stderr
 

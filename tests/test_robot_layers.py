@@ -8,13 +8,13 @@ cv2 (and their submodules) with an ``ImportError``, as in a venv that lacks them
 from __future__ import annotations
 
 import ast
-import os
 import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
 import pytest
+
+from tests.subprocesses import run_python
 
 ROOT = Path(__file__).resolve().parents[1]
 BLOCKED = ("robosuite", "mujoco", "cv2")
@@ -52,10 +52,7 @@ BLOCKER = textwrap.dedent(
 
 
 def _run(code: str, *args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    return subprocess.run(
-        [sys.executable, "-c", code, *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
-    )
+    return run_python(code, *args, timeout=timeout)
 
 
 def test_light_modules_import_and_run_without_the_simulator() -> None:

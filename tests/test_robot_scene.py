@@ -16,10 +16,8 @@ from robot_envs.perception import CupPose, NotFound, Roi, SensorNoise, back_proj
 
 
 @pytest.fixture(scope="module")
-def env():
-    scene = CupHandoverScene(SceneConfig())
-    yield scene
-    scene.close()
+def env(handover_scene):
+    return handover_scene(SceneConfig())
 
 
 def test_reset_is_deterministic_for_a_seed(env):
@@ -302,45 +300,42 @@ def test_step_observations_are_the_state_the_step_ends_in(env):
         np.testing.assert_array_equal(obs["cup_pos"], env.cup_position)
 
 
-def test_gripper_grasps_and_carries_the_cup():
+def test_gripper_grasps_and_carries_the_cup(handover_scene):
     # a scripted side grasp with OSC_POSE: the cup's size and friction suit the Robotiq 85
     from robot_envs.perception.geometry import rot_y
     from robot_envs.scene import rotation_vector
 
-    scene = CupHandoverScene(SceneConfig(hand=HandConfig(n_moves=0, tilt_range_deg=(0, 0), yaw_range_deg=(0, 0))))
-    try:
-        scene.reset(seed=0)
-        scene.hand.hold()
-        target_rot = rot_y(-math.pi / 2) @ scene.eef_rotation  # approach along +x, away from the robot
-        cup = scene.cup_position
+    scene = handover_scene(SceneConfig(hand=HandConfig(n_moves=0, tilt_range_deg=(0, 0), yaw_range_deg=(0, 0))))
+    scene.reset(seed=0)
+    scene.hand.hold()
+    target_rot = rot_y(-math.pi / 2) @ scene.eef_rotation  # approach along +x, away from the robot
+    cup = scene.cup_position
 
-        def act(target, grip):
-            a = np.zeros(scene.action_dim)
-            a[:3] = np.clip((target - scene.eef_position) / 0.05 * 0.8, -1, 1)
-            a[3:6] = np.clip(rotation_vector(target_rot @ scene.eef_rotation.T) / 0.5, -1, 1)
-            a[6] = grip
-            return a
+    def act(target, grip):
+        a = np.zeros(scene.action_dim)
+        a[:3] = np.clip((target - scene.eef_position) / 0.05 * 0.8, -1, 1)
+        a[3:6] = np.clip(rotation_vector(target_rot @ scene.eef_rotation.T) / 0.5, -1, 1)
+        a[6] = grip
+        return a
 
-        for _ in range(120):
-            scene.step(act(cup - np.array([0.15, 0, 0]), -1))
-        for _ in range(60):
-            scene.step(act(cup, -1))
-        assert np.linalg.norm(scene.eef_position - cup) < 0.01
-        baseline = np.linalg.norm(scene.wrist_force())
-        assert baseline < 2.5  # fingers open around the cup, nothing touching
-        for _ in range(30):
-            scene.step(act(cup, 1))
-        assert scene.cup_grasped
-        assert np.linalg.norm(scene.wrist_force()) > baseline + 3.0  # the operator still holds it: the wrist feels it
-        scene.release()
-        for _ in range(100):
-            scene.step(act(cup + np.array([-0.1, 0, 0.05]), 1))
-        assert scene.cup_grasped
-        assert scene.cup_position[2] > cup[2] - 0.03  # carried, not dropped
-        # after the release the wrist carries the cup's weight as well
-        assert np.linalg.norm(scene.wrist_force()) == pytest.approx(baseline + 9.81 * scene.config.cup.mass, abs=0.6)
-    finally:
-        scene.close()
+    for _ in range(120):
+        scene.step(act(cup - np.array([0.15, 0, 0]), -1))
+    for _ in range(60):
+        scene.step(act(cup, -1))
+    assert np.linalg.norm(scene.eef_position - cup) < 0.01
+    baseline = np.linalg.norm(scene.wrist_force())
+    assert baseline < 2.5  # fingers open around the cup, nothing touching
+    for _ in range(30):
+        scene.step(act(cup, 1))
+    assert scene.cup_grasped
+    assert np.linalg.norm(scene.wrist_force()) > baseline + 3.0  # the operator still holds it: the wrist feels it
+    scene.release()
+    for _ in range(100):
+        scene.step(act(cup + np.array([-0.1, 0, 0.05]), 1))
+    assert scene.cup_grasped
+    assert scene.cup_position[2] > cup[2] - 0.03  # carried, not dropped
+    # after the release the wrist carries the cup's weight as well
+    assert np.linalg.norm(scene.wrist_force()) == pytest.approx(baseline + 9.81 * scene.config.cup.mass, abs=0.6)
 
 
 def test_osc_position_control_and_two_scenes_in_one_process(env):
@@ -432,22 +427,19 @@ def test_culled_render_is_the_same_image_with_the_gripper_in_view(env):
     assert np.linalg.norm(env.eef_position - env.cup_position) < 0.2  # and the gripper came close
 
 
-def test_controller_hold_tracks_the_same_motion():
+def test_controller_hold_tracks_the_same_motion(handover_scene):
     # robosuite's controllers on every 5th physics substep (the default) against every substep
     paths = {}
     for every in (1, 5):
-        scene = CupHandoverScene(SceneConfig(control_every=every))
-        try:
-            scene.reset(seed=2)
-            action = np.zeros(scene.action_dim)
-            path = []
-            for i in range(40):
-                action[:3] = (0.5, -0.3, 0.2) if i < 20 else (-0.2, 0.4, -0.3)
-                scene.step(action)
-                path.append(scene.eef_position)
-            paths[every] = np.array(path)
-        finally:
-            scene.close()
+        scene = handover_scene(SceneConfig(control_every=every))
+        scene.reset(seed=2)
+        action = np.zeros(scene.action_dim)
+        path = []
+        for i in range(40):
+            action[:3] = (0.5, -0.3, 0.2) if i < 20 else (-0.2, 0.4, -0.3)
+            scene.step(action)
+            path.append(scene.eef_position)
+        paths[every] = np.array(path)
     moved = np.linalg.norm(paths[1][-1] - paths[1][0])
     assert moved > 0.05
     assert np.abs(paths[5] - paths[1]).max() < 0.003  # metres, over a path of several cm

@@ -1,10 +1,5 @@
 """SB3's A2C API on NoisyA3C: gSDE, ``load(policy_kwargs=...)``, and the runner of SB3's own tests."""
 
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 import torch as th
 from stable_baselines3 import A2C
@@ -13,6 +8,7 @@ from benchmarks.sb3_suite import main as sb3_suite_main
 from benchmarks.sb3_suite import make_stand_in
 from sb3_noisy_a3c import NoisyA3C
 from sb3_noisy_a3c.policies import NoisyActorCriticPolicy
+from tests.subprocesses import run_python
 
 
 def _same_weights(a: th.nn.Module, b: th.nn.Module) -> bool:
@@ -82,9 +78,8 @@ def test_sb3_suite_rebinds_a2c_for_later_imports():
         "assert A2C is A2C2 and issubclass(A2C, NoisyA3C)\n"
         "assert type(A2C('MlpPolicy', 'CartPole-v1').policy).__name__ == 'NoisyActorCriticPolicy'\n"
     )
-    root = Path(__file__).resolve().parents[1]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
-    subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=root)
+    done = run_python(code)
+    assert done.returncode == 0, done.stderr
 
 
 def test_sb3_suite_needs_sb3_tests_folder(tmp_path, capsys):

@@ -2,8 +2,6 @@
 
 import os
 import socket
-import subprocess
-import sys
 from pathlib import Path
 
 import optuna
@@ -11,8 +9,7 @@ import pytest
 
 from sb3_noisy_a3c import zoo
 from sb3_noisy_a3c.zoo_samplers import SAMPLERS, convert_noisy_params
-
-NOISY_A3C = str(Path(sys.executable).with_name("noisy-a3c"))
+from tests.subprocesses import run_cli
 
 
 def test_register_patches_every_table():
@@ -69,8 +66,7 @@ def test_zoo_optimize_runs_a_two_trial_study(tmp_path):
     argv = ["zoo", "optimize", "--env", "CartPole-v1", "-n", "128", "--n-trials", "2", "--sampler", "random"]
     argv += ["--pruner", "none", "--n-evaluations", "1", "--eval-episodes", "1", "-f", str(tmp_path), "--seed", "0"]
     argv += ["-params", "n_envs:1", "--n-jobs", "1"]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    result = subprocess.run([NOISY_A3C, *argv], capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path)
+    result = run_cli(*argv, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
     assert "Number of finished trials:  2" in result.stdout and "noise_type:" in result.stdout
     assert list((tmp_path / "noisy_a3c").glob("report_CartPole-v1_2-trials-128-random-none_*.csv"))
@@ -134,9 +130,6 @@ def test_push_to_hub_with_the_hub_client_mocked(trained_log_folder, tmp_path, mo
 def test_zoo_train_finds_the_packages_robot_env(tmp_path):
     """robot_envs/CupHandover-v0 is registered through its entry point before rl_zoo3 builds it."""
     argv = ["zoo", "train", "--env", "robot_envs/CupHandover-v0", "-n", "2", "-params", "n_envs:1", "n_steps:2"]
-    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": os.pathsep.join(sys.path)}
-    result = subprocess.run(
-        [NOISY_A3C, *argv, "-f", str(tmp_path), "--eval-freq", "-1"], capture_output=True, text=True, timeout=300, env=env
-    )
+    result = run_cli(*argv, "-f", str(tmp_path), "--eval-freq", "-1")
     assert result.returncode == 0, result.stderr[-2000:]
     assert (tmp_path / "noisy_a3c" / "robot_envs-CupHandover-v0_1" / "robot_envs-CupHandover-v0.zip").exists()
