@@ -147,8 +147,10 @@ def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CONDITION
 
 def _describe(cfg: SceneConfig) -> str:
     """A condition in words: camera position, cup colour, objects in view."""
-    return f"camera at {cfg.camera.position}, cup rgba {cfg.cup.rgba}, " + (
-        f"{len(cfg.distractors)} other objects in view" if cfg.distractors else "no other object in view"
+    return (
+        f"camera at {cfg.camera.position}, cup rgba {cfg.cup.rgba}, "
+        + (f"{len(cfg.distractors)} other objects in view" if cfg.distractors else "no other object in view")
+        + (", the cup's axis from the depth image" if cfg.orientation == "depth" else "")
     )
 
 

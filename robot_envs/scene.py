@@ -35,7 +35,7 @@ from robot_envs.perception.geometry import (
     rot_y,
 )
 from robot_envs.perception.noise import SensorNoise
-from robot_envs.perception.pipeline import CupPose, PipelineConfig, perceive
+from robot_envs.perception.pipeline import CupPose, Orientation, PipelineConfig, perceive
 from robot_envs.perception.renderer import RenderQuality, RgbdRenderer
 from robot_envs.validation import check_field_types, check_int, check_non_negative, check_positive
 
@@ -244,6 +244,9 @@ class SceneConfig:
     :param render_quality: what the renderer draws (shadows, reflections, anti-aliasing)
     :param robot_init_noise: magnitude of the robot's initial joint noise, radians (0: the same start every time)
     :param distractors: objects in view that are not the cup (:func:`look_alikes`, for example)
+    :param orientation: where :meth:`CupHandoverScene.perceive` reads the cup's orientation from:
+        ``"image"`` (the paper's Eq. 1, for a level camera seeing the cup side-on) or ``"depth"`` (the cup's axis
+        in 3-D from the depth image, for a camera anywhere; :class:`~robot_envs.perception.PipelineConfig`)
     """
 
     robot: str = "UR5e"
@@ -262,6 +265,7 @@ class SceneConfig:
     render_quality: RenderQuality = field(default_factory=RenderQuality)
     robot_init_noise: float = 0.0
     distractors: tuple[Distractor, ...] = ()
+    orientation: Orientation = "image"
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -898,7 +902,12 @@ class CupHandoverScene(ManipulationEnv):
             noise=noise if noise is not None else self.config.noise,
             rng=rng if rng is not None else self.noise_rng,
             detector=detector if detector is not None else self.cup_detector,
-            config=PipelineConfig(cup_radius=cup.radius, cup_half_height=cup.half_height, workspace=self.workspace),
+            config=PipelineConfig(
+                cup_radius=cup.radius,
+                cup_half_height=cup.half_height,
+                workspace=self.workspace,
+                orientation=self.config.orientation,
+            ),
             use_roi=use_roi,
             full_frame_fallback=full_frame_fallback,
         )

@@ -13,7 +13,8 @@ and the benchmarks'): the gym envs take their default episodes from here, and th
   decision in it). The scripted episode (:class:`~robot_envs.episode.EpisodeConfig`'s own defaults) carries the cup
   to the target and places it; its handover state machine is :func:`~robot_envs.episode.handover_defaults`.
 - :data:`CONDITIONS`: the scenes of the evaluations (Table II's pose accuracy, the handover evaluation): the
-  cameras ``right`` (the default), ``left`` and ``oblique``, red and blue cups, look-alike objects in view.
+  cameras ``right`` (the default), ``left`` and ``oblique`` (and ``oblique-depth``: the cup's axis read in 3-D from
+  the depth image), red and blue cups, look-alike objects in view.
   :func:`episode_for` puts a task's episode in one of them; :func:`episode_with_moves` is the scripted
   episode with a given number of the hand's moves (the operator-behaviour benchmark).
 """
@@ -36,9 +37,11 @@ CAMERAS: dict[str, CameraConfig] = {
     # in front of the operator, above and to the right, looking down: Eq. (1)'s side-on view no longer holds
     "oblique": CameraConfig(position=(1.0, -0.7, 1.5), look_at=(0.05, 0.0, 1.16)),
 }
-#: Every condition: its scene (camera, cup, objects in view)
+#: Every condition: its scene (camera, cup, objects in view, where the cup's orientation is read from)
 CONDITIONS: dict[str, SceneConfig] = {
     **{name: SceneConfig(camera=camera) for name, camera in CAMERAS.items()},
+    # the oblique camera with the cup's axis read in 3-D from the depth image instead of Eq. (1)
+    "oblique-depth": SceneConfig(camera=CAMERAS["oblique"], orientation="depth"),
     "red-cup": SceneConfig(cup=CupConfig(rgba=RED)),
     "blue-cup": SceneConfig(cup=CupConfig(rgba=BLUE)),
     "look-alikes": SceneConfig(distractors=look_alikes()),
@@ -81,7 +84,8 @@ def episode_for(task: str, condition: str) -> EpisodeConfig:
     if condition not in CONDITIONS:
         raise ValueError(f"unknown condition {condition!r}; accepted: {', '.join(CONDITIONS)}")
     cond = CONDITIONS[condition]
-    return replace(base, scene=replace(base.scene, camera=cond.camera, cup=cond.cup, distractors=cond.distractors))
+    scene = replace(base.scene, camera=cond.camera, cup=cond.cup, distractors=cond.distractors, orientation=cond.orientation)
+    return replace(base, scene=scene)
 
 
 def episode_with_moves(

@@ -171,6 +171,7 @@ def test_named_settings_are_the_envs_defaults_and_put_a_task_in_a_condition():
     oblique = episode_for("v1", "oblique")
     assert oblique.scene.camera == CAMERAS["oblique"] and oblique.perceive_every == task_episode("v1").perceive_every
     assert episode_for("v0", "red-cup").scene.cup == CONDITIONS["red-cup"].cup
+    assert episode_for("v1", "oblique-depth").scene.orientation == "depth" and oblique.scene.orientation == "image"
     assert episode_with_moves(3, "fixed").scene.hand.n_moves == 3 and not episode_with_moves(3, "fixed").orient_to_cup
     for bad, message in [(("v2", "right"), "unknown task 'v2'"), (("v1", "upside-down"), "unknown condition")]:
         with pytest.raises(ValueError, match=message):

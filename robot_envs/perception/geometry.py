@@ -373,6 +373,109 @@ def matrix_from_rpy(u_deg: float, v_deg: float, w_deg: float) -> FloatArray:
     return rot_z(math.radians(u_deg)) @ rot_y(math.radians(v_deg)) @ rot_x(math.radians(w_deg))
 
 
+def point_map(depth: ArrayLike, u0: int, v0: int, intrinsics: CameraIntrinsics) -> FloatArray:
+    """
+    The camera-frame points of a depth window: pixel ``(i, j)`` of the window is the full image's pixel
+    ``(v0 + i, u0 + j)``, seen at its centre ``(u0 + j + 0.5, v0 + i + 0.5)`` (Eq. 2 without the extrinsic).
+
+    :param depth: (h, w) depths along the optical axis, metres (non-finite or <= 0: no return)
+    :param u0: the window's first column in the full image
+    :param v0: the window's first row
+    :param intrinsics: the camera intrinsics
+    :return: (h, w, 3) points ``(X_c, Y_c, Z_c)``, metres
+    """
+    z = np.asarray(depth, dtype=np.float64)
+    h, w = z.shape
+    u = np.arange(w, dtype=np.float64) + (u0 + 0.5)
+    v = np.arange(h, dtype=np.float64) + (v0 + 0.5)
+    x = (u[None, :] - intrinsics.cx) * z / intrinsics.fx
+    y = (v[:, None] - intrinsics.cy) * z / intrinsics.fy
+    return np.stack([x, y, z], axis=-1)
+
+
+def cylinder_axis(
+    points: ArrayLike,
+    valid: ArrayLike,
+    step: int = 2,
+    min_normals: int = 30,
+    min_spread: float = 0.05,
+    prior: ArrayLike | None = None,
+    max_cos: float = 1.0,
+) -> FloatArray | None:
+    """
+    The direction of a cylinder's axis from a map of points on its surface: every surface normal of a cylinder
+    is perpendicular to its axis, so the axis is the eigenvector of the normals' scatter matrix with the smallest
+    eigenvalue. The normals are the cross products of central differences ``step`` pixels apart.
+
+    :param points: (h, w, 3) points, in any frame (the axis is returned in the same frame)
+    :param valid: (h, w) which points lie on the cylinder
+    :param step: pixels between the differenced points (larger: smoother normals on a noisy depth)
+    :param min_normals: fewest normals to decide on
+    :param min_spread: smallest middle eigenvalue (of 1 in all): the normals must turn about the axis by enough
+        to fix it (a nearly flat patch does not)
+    :param prior: an estimate of the axis: only the normals with ``|n . prior| <= max_cos`` are used (the side
+        wall's, not an end face's or a handle's)
+    :param max_cos: see ``prior``
+    :return: the unit axis (its sign arbitrary), or None when the points cannot tell
+    """
+    p = np.asarray(points, dtype=np.float64)
+    ok = np.asarray(valid, dtype=bool)
+    k = int(step)
+    if p.ndim != 3 or p.shape[2] != 3 or ok.shape != p.shape[:2] or k < 1:
+        raise ValueError(f"points must be (h, w, 3) with valid (h, w) and step >= 1, got {p.shape}, {ok.shape}, {step}")
+    if min(ok.shape) <= 2 * k:
+        return None
+    du = p[k:-k, 2 * k :] - p[k:-k, : -2 * k]
+    dv = p[2 * k :, k:-k] - p[: -2 * k, k:-k]
+    both = ok[k:-k, 2 * k :] & ok[k:-k, : -2 * k] & ok[2 * k :, k:-k] & ok[: -2 * k, k:-k] & ok[k:-k, k:-k]
+    normals = np.cross(du[both], dv[both])
+    length = np.linalg.norm(normals, axis=1)
+    normals = normals[length > 0] / length[length > 0, None]
+    if prior is not None:
+        guess = np.asarray(prior, dtype=np.float64)
+        normals = normals[np.abs(normals @ (guess / np.linalg.norm(guess))) <= max_cos]
+    if len(normals) < min_normals:
+        return None
+    scatter = normals.T @ normals / len(normals)
+    values, vectors = np.linalg.eigh(scatter)
+    if values[1] < min_spread:
+        return None
+    axis: FloatArray = vectors[:, 0]
+    return axis
+
+
+def object_rotation_from_axis(
+    axis_world: ArrayLike, camera_to_world: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)
+) -> FloatArray | None:
+    """
+    The object's orientation ``^w_o R`` from its axis in 3-D, for a camera anywhere: Eq. (1), (3) generalised.
+
+    Object Y is the axis, taken upwards (``up``: a cup is offered less than 90 degrees from upright); object X
+    is the camera's optical axis made perpendicular to it (Eq. 1's ``P`` has X along the optical axis); Z is
+    X x Y. For an axis parallel to the image plane (a level camera looking at the cup side-on) this is exactly
+    :func:`object_rotation_in_world` of the axis's image angle.
+
+    Paper: Eq. (1), (3), generalised to an axis out of the image plane.
+
+    :param axis_world: direction of the cup's axis, world frame (its sign does not matter)
+    :param camera_to_world: 4x4 extrinsic matrix (Eq. 2)
+    :param up: the world's up direction
+    :return: the rotation, or None when the axis lies along the optical axis (the camera looks into the cup)
+    """
+    t = check_extrinsic(camera_to_world)
+    y = np.asarray(axis_world, dtype=np.float64)
+    y = y / np.linalg.norm(y)
+    if y @ np.asarray(up, dtype=np.float64) < 0:
+        y = -y
+    optical = t[:3, 2]
+    x = optical - (optical @ y) * y
+    norm = float(np.linalg.norm(x))
+    if norm < 1e-3:
+        return None
+    x = x / norm
+    return np.column_stack([x, y, np.cross(x, y)])
+
+
 @dataclass(frozen=True)
 class ToolOffset:
     """

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,7 +22,10 @@ from robot_envs.perception.geometry import (
     back_project,
     back_project_checked,
     check_extrinsic,
+    cylinder_axis,
+    object_rotation_from_axis,
     object_rotation_in_world,
+    point_map,
     ray_direction_checked,
     rot_y,
     rpy_from_matrix,
@@ -70,6 +74,11 @@ class CupPose:
         return self.box.angle_deg
 
 
+#: Where the cup's orientation comes from (:attr:`PipelineConfig.orientation`)
+Orientation = Literal["image", "depth"]
+ORIENTATIONS: tuple[str, ...] = get_args(Orientation)
+
+
 @dataclass(frozen=True)
 class PipelineConfig:
     """
@@ -86,6 +95,10 @@ class PipelineConfig:
     :param silhouette_iterations: rounds of the silhouette-shift correction of the centre (0: none)
     :param workspace: ``(low, high)`` corners of the world box the cup's centre can be in, metres; a candidate
         that back-projects outside it is another object of the cup's colour and size (None: anywhere)
+    :param orientation: ``"image"``: the paper's Eq. (1), the box's angle in the image (the cup's tilt for a level
+        camera that sees it side-on); ``"depth"``: the cup's axis in 3-D from the depth image's surface normals
+        (:func:`~robot_envs.perception.geometry.cylinder_axis`), for a camera anywhere, with Eq. (1) where the
+        depth cannot tell (too few or too flat normals)
     """
 
     cup_radius: float = 0.035
@@ -96,6 +109,7 @@ class PipelineConfig:
     max_depth: float = 4.0
     silhouette_iterations: int = 2
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    orientation: Orientation = "image"
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -170,6 +184,75 @@ def workspace_check(
     return f"a cup-like object lies outside the workspace (not the offered cup, at ({where}) m)"
 
 
+def _ridge_points(frame: Frame, box: BoxDetection, depth: float, intrinsics: CameraIntrinsics, size: float) -> FloatArray:
+    # the camera-frame points along the box's middle line: the cylinder's generator facing the camera, a straight
+    # line parallel to its axis (the middle 70 % of the length: the ends may show the rim and the inside)
+    length, _ = box.size
+    s = np.linspace(-0.35 * length, 0.35 * length, max(5, int(0.7 * length)))
+    u = box.center[0] + s * box.axis[0] - frame.roi.u0
+    v = box.center[1] + s * box.axis[1] - frame.roi.v0
+    iu, iv = np.floor(u).astype(int), np.floor(v).astype(int)
+    inside = (iu >= 0) & (iv >= 0) & (iu < frame.depth.shape[1]) & (iv < frame.depth.shape[0])
+    iu, iv = iu[inside], iv[inside]
+    z = frame.depth[iv, iu].astype(np.float64)
+    keep = np.isfinite(z) & (z > 0) & (np.abs(z - depth) <= size)
+    iu, iv, z = iu[keep], iv[keep], z[keep]
+    uc, vc = iu + frame.roi.u0 + 0.5, iv + frame.roi.v0 + 0.5
+    return np.column_stack([(uc - intrinsics.cx) * z / intrinsics.fx, (vc - intrinsics.cy) * z / intrinsics.fy, z])
+
+
+def axis_from_depth(
+    frame: Frame,
+    box: BoxDetection,
+    depth: float,
+    intrinsics: CameraIntrinsics,
+    camera_to_world: NDArray[np.float64],
+    config: PipelineConfig,
+) -> FloatArray | None:
+    """
+    The cup's axis in the world from the depth inside its box. First the line through the back-projected points
+    of the box's middle line (the generator of the cylinder facing the camera, parallel to its axis); then the
+    direction perpendicular to the surface normals of the pixels within the middle 80 % of the box's sides whose
+    depth lies within the cup's size of ``depth``, keeping the normals within 20 degrees of perpendicular to the
+    current axis (the rim, the inside and the handle are not the side wall), twice.
+
+    :param frame: the frame (its window's offset is taken off the box's coordinates)
+    :param box: the detected box, full-image pixel coordinates
+    :param depth: Z_c at the box centre, metres
+    :param intrinsics: the camera intrinsics
+    :param camera_to_world: a checked extrinsic matrix (Eq. 2)
+    :param config: the cup's size
+    :return: a unit direction (sign arbitrary), or None when the depth cannot tell
+    """
+    size = config.cup_half_height + config.cup_radius
+    ridge = _ridge_points(frame, box, depth, intrinsics, size)
+    if len(ridge) < 5:
+        return None
+    _, _, vt = np.linalg.svd(ridge - ridge.mean(axis=0), full_matrices=False)
+    axis: FloatArray = vt[0]
+    corners = box.corners - np.array([frame.roi.u0, frame.roi.v0])
+    h, w = frame.depth.shape
+    u0, v0 = (max(0, int(np.floor(c))) for c in corners.min(axis=0))
+    u1, v1 = min(w, int(np.ceil(corners[:, 0].max())) + 1), min(h, int(np.ceil(corners[:, 1].max())) + 1)
+    if u1 - u0 > 5 and v1 - v0 > 5:
+        z = frame.depth[v0:v1, u0:u1]
+        points = point_map(z, frame.roi.u0 + u0, frame.roi.v0 + v0, intrinsics)
+        length, width = box.size
+        along, across = box.axis, np.array([-box.axis[1], box.axis[0]])
+        # pixel centres relative to the box's centre, full-image pixels
+        us = np.arange(u0, u1) + frame.roi.u0 + 0.5 - box.center[0]
+        vs = np.arange(v0, v1) + frame.roi.v0 + 0.5 - box.center[1]
+        rel = np.stack(np.broadcast_arrays(us[None, :], vs[:, None]), axis=-1)
+        inside = (np.abs(rel @ along) <= 0.4 * length) & (np.abs(rel @ across) <= 0.4 * width)
+        near = np.isfinite(z) & (z > 0) & (np.abs(z - depth) <= size)
+        for _ in range(2):
+            found = cylinder_axis(points, inside & near, prior=axis, max_cos=math.sin(math.radians(20.0)))
+            if found is None:
+                break
+            axis = found
+    return camera_to_world[:3, :3] @ axis
+
+
 def estimate_pose(
     frame: Frame,
     box: BoxDetection,
@@ -201,7 +284,12 @@ def estimate_pose(
     rejected = size_check(box, z, intrinsics, config)
     if rejected is not None:
         return NotFound(rejected)
-    rotation = object_rotation_in_world(t, box.angle_deg)  # Eq. (1), (3)
+    rotation = None
+    if config.orientation == "depth":  # the axis in 3-D, for a camera that does not see the cup side-on
+        found = axis_from_depth(frame, box, z, intrinsics, t, config)
+        rotation = None if found is None else object_rotation_from_axis(found, t)
+    if rotation is None:
+        rotation = object_rotation_in_world(t, box.angle_deg)  # Eq. (1), (3)
     if box.handle_side < 0:
         # Eq. (1)'s P shows the cup's front, its handle (object Z) on the axis's right; on the left, the camera
         # sees the cup's back (it observes from the operator's other side): the same axis, turned half a turn

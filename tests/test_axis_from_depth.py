@@ -1,0 +1,110 @@
+"""The cup's axis in 3-D from the depth image (PipelineConfig.orientation="depth"), against Eq. (1)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_envs.perception.geometry import (
+    CameraIntrinsics,
+    cylinder_axis,
+    look_at_extrinsic,
+    object_rotation_from_axis,
+    object_rotation_in_world,
+    point_map,
+    rot_x,
+    rot_z,
+)
+
+K = CameraIntrinsics(fx=500.0, fy=500.0, cx=160.0, cy=120.0, width=320, height=240)
+
+
+def _cylinder_depth(axis: np.ndarray, centre: np.ndarray, radius: float, half: float) -> np.ndarray:
+    """Ray-cast a finite cylinder (side wall only) seen by camera K at the origin: depth along the optical axis."""
+    v, u = np.mgrid[0 : K.height, 0 : K.width] + 0.5
+    d = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u)], axis=-1)
+    a = axis / np.linalg.norm(axis)
+    # |(t d - c) x a| = r: a quadratic in t along each ray
+    dp = d - (d @ a)[..., None] * a
+    cp = -centre - (-centre @ a) * a
+    qa, qb, qc = (dp * dp).sum(-1), 2 * (dp * cp).sum(-1), cp @ cp - radius**2
+    disc = qb * qb - 4 * qa * qc
+    t = np.where(disc >= 0, (-qb - np.sqrt(np.maximum(disc, 0))) / (2 * qa), np.nan)
+    along = (t[..., None] * d - centre) @ a
+    t = np.where(np.abs(along) <= half, t, np.nan)
+    return t  # the ray's third component is 1: t is the depth Z_c
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, 25.0, 50.0])
+def test_the_axis_of_a_ray_cast_cylinder_is_found(tilt_deg: float) -> None:
+    axis = rot_x(math.radians(tilt_deg)) @ rot_z(math.radians(20.0)) @ np.array([0.0, -1.0, 0.0])
+    depth = _cylinder_depth(axis, np.array([0.02, -0.01, 0.8]), 0.035, 0.055)
+    valid = np.isfinite(depth)
+    points = point_map(np.where(valid, depth, 0.0), 0, 0, K)
+    found = cylinder_axis(points, valid)
+    assert found is not None
+    assert math.degrees(math.acos(min(1.0, abs(found @ axis)))) < 1.0  # chords, not tangents, at grazing angles
+
+
+def test_a_flat_patch_cannot_tell_the_axis() -> None:
+    depth = np.full((40, 40), 0.8)
+    assert cylinder_axis(point_map(depth, 100, 100, K), np.ones((40, 40), bool)) is None
+    assert cylinder_axis(np.zeros((3, 3, 3)), np.ones((3, 3), bool)) is None  # too small to difference
+    with pytest.raises(ValueError, match="points must be"):
+        cylinder_axis(np.zeros((5, 5)), np.ones((5, 5), bool))
+
+
+@pytest.mark.parametrize("theta", [-40.0, -5.0, 0.0, 30.0, 75.0])
+def test_the_3d_rotation_is_eq1_for_an_axis_in_the_image_plane(theta: float) -> None:
+    # a level camera looking along world +y at the cup: Eq. (1)'s case
+    t = look_at_extrinsic(np.array([0.1, -1.0, 1.2]), np.array([0.1, 0.0, 1.2]))
+    eq1 = object_rotation_in_world(t, theta)
+    found = object_rotation_from_axis(-eq1[:, 1], t)  # the sign of the axis does not matter
+    assert found is not None
+    np.testing.assert_allclose(found, eq1, atol=1e-9)
+    np.testing.assert_allclose(found.T @ found, np.eye(3), atol=1e-12)
+    assert np.linalg.det(found) == pytest.approx(1.0)
+
+
+def test_an_axis_along_the_optical_axis_has_no_rotation() -> None:
+    t = look_at_extrinsic(np.array([0.0, 0.0, 2.0]), np.array([0.0, 0.0, 1.0]))  # looking straight down
+    assert object_rotation_from_axis(np.array([0.0, 0.0, 1.0]), t) is None
+
+
+def test_pipeline_orientation_is_checked() -> None:
+    from robot_envs.perception import PipelineConfig
+
+    with pytest.raises(ValueError, match="orientation must be one of 'image', 'depth'"):
+        PipelineConfig(orientation="stereo")  # type: ignore[arg-type]
+
+
+def _axis_errors(camera: str, orientation: str, seeds: range) -> list[float]:
+    from robot_envs.scene import CupHandoverScene, SceneConfig
+    from robot_envs.settings import CAMERAS
+
+    scene = CupHandoverScene(SceneConfig(camera=CAMERAS[camera], orientation=orientation))  # type: ignore[arg-type]
+    errors = []
+    try:
+        for seed in seeds:
+            scene.reset(seed=seed)
+            pose = scene.perceive(use_roi=False)
+            if pose:
+                cos = abs(float(pose.rotation[:, 1] @ scene.cup_rotation[:, 1]))
+                errors.append(math.degrees(math.acos(min(1.0, cos))))
+    finally:
+        scene.close()
+    return errors
+
+
+def test_on_the_scene_depth_agrees_with_eq1_side_on_and_beats_it_from_above() -> None:
+    pytest.importorskip("robosuite")
+    seeds = range(2000, 2012)
+    side_image, side_depth = _axis_errors("right", "image", seeds), _axis_errors("right", "depth", seeds)
+    assert len(side_image) == len(side_depth) == len(seeds)
+    assert max(side_depth) < 1.0 and np.median(side_depth) <= np.median(side_image) + 0.1
+    above_image, above_depth = _axis_errors("oblique", "image", seeds), _axis_errors("oblique", "depth", seeds)
+    assert len(above_depth) >= 6
+    assert np.median(above_depth) < 3.0 < np.median(above_image)
+    assert max(above_depth) < 10.0
