@@ -14,13 +14,16 @@ Three commands::
         --candidates noisy-gae-async sb3-a2c --seeds 0 1 2
     # the table and the curves of every run on disk
     python -m benchmarks.atari_learning report
+    # before the machine goes: the newest checkpoint of every unfinished run into benchmarks/checkpoints/atari/
+    python -m benchmarks.atari_learning carry
 
 Every finished game's true (unclipped, whole-game) score goes to an SB3 Monitor CSV,
 ``benchmarks/results/atari/<game>_<candidate>_s<seed>/monitor.csv`` (with an ``env_steps`` column; read it with
 ``stable_baselines3.common.results_plotter.load_results``). Every ``--save-every`` steps the run writes its summary
 (``<game>_<candidate>_s<seed>.{json,md,png}``) and a checkpoint (``.../checkpoints/``, not committed: the latest two
 are kept), so a run cut short keeps its curve and ``--resume`` (which ``campaign`` always passes) goes on from
-the latest checkpoint: the games start anew from the seed, and the CSV's games that ended after the checkpoint
+the latest checkpoint (or, on a fresh machine, from the one ``carry`` left in ``benchmarks/checkpoints/atari/``):
+the games start anew from the seed, and the CSV's games that ended after the checkpoint
 are dropped. ``--stop-at SCORE`` ends a run once the mean of its last 100 games reaches SCORE (``campaign`` passes
 :data:`STOP_AT`, Pong's 18, unless ``--no-stop``): the agent steps and the training wall-clock at that point go to
 the summary (``reached``) and are the run's figure. The Monitor CSV has a ``train_s`` column, the run's training
@@ -53,7 +56,16 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_atari_env
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
-from benchmarks.core import fmt, prune_checkpoints, results_dir, run_exists, run_text
+from benchmarks.core import (
+    carry_checkpoint,
+    drop_carried,
+    fmt,
+    prune_checkpoints,
+    restore_checkpoint,
+    results_dir,
+    run_exists,
+    run_text,
+)
 from benchmarks.core.figures import save_figure
 from benchmarks.core.markdown import how_it_was_run
 from sb3_noisy_a3c.common.callbacks import MonitorWriter, latest_checkpoint
@@ -416,6 +428,8 @@ def run(argv: Sequence[str] | None = None) -> None:
     out = args.out or run_path(args.env, args.candidate, args.seed)
     out.mkdir(parents=True, exist_ok=True)
     folder = out / "checkpoints"
+    if args.resume:  # on a fresh machine, from the checkpoint the repository carries (benchmarks.core.checkpoints)
+        restore_checkpoint(folder, carried_name(out))
     latest = latest_checkpoint(folder, "model") if args.resume else None
     model, settings = build_candidate(args.env, args.candidate, args.seed, args.n_envs)
     earlier: dict[str, Any] = {}
@@ -509,6 +523,26 @@ def sampled_evaluation(model: BaseAlgorithm, env_id: str, candidate: str, seed: 
         "scores": values,
         "wall_s": time.perf_counter() - start,
     }
+
+
+def carried_name(out: Path) -> str:
+    """The name of a run's carried checkpoint: ``atari/<game>_<candidate>_s<seed>``."""
+    return f"atari/{out.name}"
+
+
+def carry(argv: Sequence[str] | None = None) -> None:
+    """Carry the newest checkpoint of every unfinished run in the repository, drop finished runs' (``carry``)."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.atari_learning carry", description=carry.__doc__)
+    parser.add_argument("--root", type=Path, default=ATARI_DIR)
+    args = parser.parse_args(argv)
+    for summary in sorted(args.root.glob("*_s*.json")):
+        out = summary.with_suffix("")
+        data = json.loads(summary.read_text())
+        if finished(out, int(data.get("budget", 0))):
+            drop_carried(carried_name(out))
+            continue
+        copy = carry_checkpoint(out / "checkpoints", carried_name(out))
+        print(f"{out.name}: {'carried ' + str(copy) if copy else 'no checkpoint here'}", flush=True)
 
 
 def finished(out: Path, budget: int) -> bool:
@@ -710,7 +744,7 @@ def plot_report(path: Path, runs: list[dict[str, Any]], games: list[str], candid
     plt.close(fig)
 
 
-COMMANDS = {"run": run, "campaign": campaign, "report": report}
+COMMANDS = {"run": run, "campaign": campaign, "report": report, "carry": carry}
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -135,3 +135,25 @@ def test_tracked_results_stay_small():
         pytest.skip("not a git checkout")
     sizes = [(ROOT / name).stat().st_size for name in listed.stdout.decode().split("\0") if name and (ROOT / name).is_file()]
     assert sum(sizes) <= 15e6, f"tracked benchmarks/results holds {sum(sizes) / 1e6:.1f} MB (at most 15 MB)"
+
+
+def test_a_carried_checkpoint_goes_to_a_fresh_machine_and_is_replaced_as_the_run_advances(tmp_path):
+    from benchmarks.core import carry_checkpoint, drop_carried, restore_checkpoint
+
+    run, carried = tmp_path / "run" / "checkpoints", tmp_path / "carried"
+    run.mkdir(parents=True)
+    assert carry_checkpoint(run, "atari/pong_x_s0", carried) is None  # nothing to carry yet
+    for steps in (100, 200):
+        (run / f"model_{steps}_steps.zip").write_bytes(str(steps).encode())
+    copy = carry_checkpoint(run, "atari/pong_x_s0", carried)
+    assert copy == carried / "atari" / "pong_x_s0" / "model_200_steps.zip" and copy.read_bytes() == b"200"
+    (run / "model_300_steps.zip").write_bytes(b"300")
+    carry_checkpoint(run, "atari/pong_x_s0", carried)
+    assert [p.name for p in (carried / "atari" / "pong_x_s0").iterdir()] == ["model_300_steps.zip"]  # one per run
+    fresh = tmp_path / "fresh" / "checkpoints"
+    assert restore_checkpoint(fresh, "atari/pong_x_s0", carried) == fresh / "model_300_steps.zip"
+    assert (fresh / "model_300_steps.zip").read_bytes() == b"300"
+    assert restore_checkpoint(run, "atari/pong_x_s0", carried) is None  # the run's own is as new: kept
+    assert restore_checkpoint(fresh, "atari/other", carried) is None
+    drop_carried("atari/pong_x_s0", carried)
+    assert not (carried / "atari" / "pong_x_s0").exists()

@@ -3,7 +3,7 @@ campaign runs, one compressed archive per campaign once it is done), the subproc
 the checkpoint helpers of resumable training. Each script under ``benchmarks/`` keeps only its own experiment.
 """
 
-from benchmarks.core.checkpoints import prune_checkpoints
+from benchmarks.core.checkpoints import CARRIED_DIR, carry_checkpoint, drop_carried, prune_checkpoints, restore_checkpoint
 from benchmarks.core.child import run_json_child
 from benchmarks.core.fmt import fmt
 from benchmarks.core.paths import RESULTS_DIR, results_dir
@@ -11,12 +11,16 @@ from benchmarks.core.store import ARCHIVE, RunStore, glob_runs, pack, run_exists
 
 __all__ = [
     "ARCHIVE",
+    "CARRIED_DIR",
     "RESULTS_DIR",
     "RunStore",
+    "carry_checkpoint",
+    "drop_carried",
     "fmt",
     "glob_runs",
     "pack",
     "prune_checkpoints",
+    "restore_checkpoint",
     "results_dir",
     "run_exists",
     "run_json_child",
