@@ -244,6 +244,8 @@ class SceneConfig:
     :param render_quality: what the renderer draws (shadows, reflections, anti-aliasing)
     :param robot_init_noise: magnitude of the robot's initial joint noise, radians (0: the same start every time)
     :param distractors: objects in view that are not the cup (:func:`look_alikes`, for example)
+    :param depth_edge: :meth:`CupHandoverScene.perceive` splits the detector's regions at depth jumps larger than
+        this (m; :class:`~robot_envs.perception.PipelineConfig`); None (default): off
     :param orientation: where :meth:`CupHandoverScene.perceive` reads the cup's orientation from:
         ``"image"`` (the paper's Eq. 1, for a level camera seeing the cup side-on) or ``"depth"`` (the cup's axis
         in 3-D from the depth image, for a camera anywhere; :class:`~robot_envs.perception.PipelineConfig`)
@@ -266,6 +268,7 @@ class SceneConfig:
     robot_init_noise: float = 0.0
     distractors: tuple[Distractor, ...] = ()
     orientation: Orientation = "image"
+    depth_edge: float | None = None
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -907,6 +910,7 @@ class CupHandoverScene(ManipulationEnv):
                 cup_half_height=cup.half_height,
                 workspace=self.workspace,
                 orientation=self.config.orientation,
+                depth_edge=self.config.depth_edge,
             ),
             use_roi=use_roi,
             full_frame_fallback=full_frame_fallback,

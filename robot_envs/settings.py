@@ -40,8 +40,9 @@ CAMERAS: dict[str, CameraConfig] = {
 #: Every condition: its scene (camera, cup, objects in view, where the cup's orientation is read from)
 CONDITIONS: dict[str, SceneConfig] = {
     **{name: SceneConfig(camera=camera) for name, camera in CAMERAS.items()},
-    # the oblique camera with the cup's axis read in 3-D from the depth image instead of Eq. (1)
-    "oblique-depth": SceneConfig(camera=CAMERAS["oblique"], orientation="depth"),
+    # the oblique camera with the depth image's help: the cup's axis in 3-D instead of Eq. (1), and the regions of
+    # the cup's colour split at depth edges (the black gripper, seen from above, meets the black cup in the image)
+    "oblique-depth": SceneConfig(camera=CAMERAS["oblique"], orientation="depth", depth_edge=0.05),
     "red-cup": SceneConfig(cup=CupConfig(rgba=RED)),
     "blue-cup": SceneConfig(cup=CupConfig(rgba=BLUE)),
     "look-alikes": SceneConfig(distractors=look_alikes()),
@@ -84,7 +85,14 @@ def episode_for(task: str, condition: str) -> EpisodeConfig:
     if condition not in CONDITIONS:
         raise ValueError(f"unknown condition {condition!r}; accepted: {', '.join(CONDITIONS)}")
     cond = CONDITIONS[condition]
-    scene = replace(base.scene, camera=cond.camera, cup=cond.cup, distractors=cond.distractors, orientation=cond.orientation)
+    scene = replace(
+        base.scene,
+        camera=cond.camera,
+        cup=cond.cup,
+        distractors=cond.distractors,
+        orientation=cond.orientation,
+        depth_edge=cond.depth_edge,
+    )
     return replace(base, scene=scene)
 
 

@@ -108,3 +108,26 @@ def test_on_the_scene_depth_agrees_with_eq1_side_on_and_beats_it_from_above() ->
     assert len(above_depth) >= 6
     assert np.median(above_depth) < 3.0 < np.median(above_image)
     assert max(above_depth) < 10.0
+
+
+def test_depth_edges_split_regions_of_one_colour_at_different_depths() -> None:
+    pytest.importorskip("cv2")
+    from robot_envs.perception import DarkCupDetector
+    from robot_envs.perception.pipeline import behind_depth_edges
+
+    depth = np.full((60, 80), 3.0)
+    depth[10:50, 20:40] = 1.0  # a cup-shaped dark region in front...
+    depth[15:45, 40:70] = 1.2  # ...touching a dark block 20 cm behind it
+    rgb = np.full((60, 80, 3), 200, np.uint8)
+    rgb[10:50, 20:40] = rgb[15:45, 40:70] = 10
+    behind = behind_depth_edges(depth, 0.05)
+    assert behind[30, 40] and not behind[30, 39]  # the far side of the edge is left out, the near side kept
+    assert not behind[20:40, 45:65].any() and not behind[20:40, 25:35].any()  # nothing inside a flat region
+    merged = DarkCupDetector(aspect_range=(1.3, 2.5)).detect(rgb)
+    split = DarkCupDetector(aspect_range=(1.3, 2.5)).detect(rgb, where=~behind)
+    assert not merged  # the bar makes the region too wide and too empty for a cup
+    assert split and split.size == pytest.approx((40.0, 20.0), abs=1.0)
+    no_depth = np.where(depth > 2.0, np.inf, depth)
+    assert behind_depth_edges(no_depth, 0.05)[0, 0]  # a pixel without depth is never the cup's
+    with pytest.raises(ValueError, match="where must be"):
+        DarkCupDetector().detect(rgb, where=np.ones((3, 3), bool))

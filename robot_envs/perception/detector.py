@@ -90,7 +90,11 @@ class CupDetector(Protocol):
     """What the pose pipeline needs of a detector."""
 
     def detect(
-        self, rgb: NDArray[np.uint8], offset: tuple[int, int] = (0, 0), accept: Acceptor | None = None
+        self,
+        rgb: NDArray[np.uint8],
+        offset: tuple[int, int] = (0, 0),
+        accept: Acceptor | None = None,
+        where: NDArray[np.bool_] | None = None,
     ) -> BoxDetection | NotFound:
         """
         The cup's rotated box in ``rgb``.
@@ -99,6 +103,8 @@ class CupDetector(Protocol):
         :param offset: ``(u0, v0)`` of this image in the full frame (a region of interest), added to the corners
         :param accept: a further test of a candidate box (the pipeline checks its size against the depth): returns
             None to accept it, or the reason for rejecting it
+        :param where: (h, w) the only pixels that may be the cup's, whatever their colour (the pipeline passes the
+            pixels off its depth edges, so that objects of the cup's colour at another depth stay apart); None: all
         """
         ...
 
@@ -144,11 +150,20 @@ class RegionCupDetector:
         raise NotImplementedError
 
     def detect(
-        self, rgb: NDArray[np.uint8], offset: tuple[int, int] = (0, 0), accept: Acceptor | None = None
+        self,
+        rgb: NDArray[np.uint8],
+        offset: tuple[int, int] = (0, 0),
+        accept: Acceptor | None = None,
+        where: NDArray[np.bool_] | None = None,
     ) -> BoxDetection | NotFound:
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"rgb must be an (h, w, 3) uint8 image, got {rgb.shape} {rgb.dtype}")
-        _, found, stats, _ = cv2.connectedComponentsWithStats(self.mask(rgb), connectivity=8)
+        mask = self.mask(rgb)
+        if where is not None:
+            if where.shape != rgb.shape[:2]:
+                raise ValueError(f"where must be an {rgb.shape[:2]} mask like the image, got {where.shape}")
+            mask = mask & where.astype(np.uint8)
+        _, found, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         labels = np.asarray(found, dtype=np.int32)
         order = [i for i in np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1 if stats[i, cv2.CC_STAT_AREA] >= self.min_area]
         if not order:

@@ -95,6 +95,9 @@ class PipelineConfig:
     :param silhouette_iterations: rounds of the silhouette-shift correction of the centre (0: none)
     :param workspace: ``(low, high)`` corners of the world box the cup's centre can be in, metres; a candidate
         that back-projects outside it is another object of the cup's colour and size (None: anywhere)
+    :param depth_edge: Split the detector's regions where the depth jumps by more than this (m) between
+        neighbouring pixels (the farther pixel is left out), so that an object of the cup's colour next to it in
+        the image but at another depth (the gripper, seen from above) is not taken for part of it; None: off
     :param orientation: ``"image"``: the paper's Eq. (1), the box's angle in the image (the cup's tilt for a level
         camera that sees it side-on); ``"depth"``: the cup's axis in 3-D from the depth image's surface normals
         (:func:`~robot_envs.perception.geometry.cylinder_axis`), for a camera anywhere, with Eq. (1) where the
@@ -110,9 +113,12 @@ class PipelineConfig:
     silhouette_iterations: int = 2
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
     orientation: Orientation = "image"
+    depth_edge: float | None = None
 
     def __post_init__(self) -> None:
         check_field_types(self)
+        if self.depth_edge is not None and not self.depth_edge > 0:
+            raise ValueError(f"depth_edge must be > 0 metres or None, got {self.depth_edge}")
         if self.workspace is not None and np.any(np.asarray(self.workspace[0]) > np.asarray(self.workspace[1])):
             raise ValueError(f"workspace must be (low, high) corners with low <= high, got {self.workspace}")
         if not (self.cup_radius > 0 and self.cup_half_height > 0):
@@ -121,6 +127,26 @@ class PipelineConfig:
             raise ValueError(f"depth_band must lie in (0, 1], got {self.depth_band}")
         if not self.size_tolerance > 0:
             raise ValueError(f"size_tolerance must be > 0, got {self.size_tolerance}")
+
+
+def behind_depth_edges(depth: NDArray[np.floating], jump: float) -> NDArray[np.bool_]:
+    """
+    The pixels that lie more than ``jump`` (m) behind a 4-neighbour, or have no depth: the far side of every depth
+    edge. The nearer object keeps its whole silhouette; objects at different depths come apart.
+
+    :param depth: (h, w) metric depth (non-finite or <= 0: no return)
+    :param jump: metres
+    """
+    z = np.where(np.isfinite(depth) & (depth > 0), depth, np.inf)
+    behind = ~np.isfinite(z)
+    with np.errstate(invalid="ignore"):  # inf - inf: no edge between two pixels without depth
+        d = z[:, 1:] - z[:, :-1]
+        behind[:, 1:] |= d > jump
+        behind[:, :-1] |= -d > jump
+        d = z[1:, :] - z[:-1, :]
+        behind[1:, :] |= d > jump
+        behind[:-1, :] |= -d > jump
+    return behind
 
 
 def depth_at_center(frame: Frame, box: BoxDetection, band: float, max_depth: float) -> float | NotFound:
@@ -373,7 +399,12 @@ def perceive(
                 return z.reason
             return size_check(candidate, z, k, config) or workspace_check(candidate, z, k, pose, config)
 
-        box = detector.detect(frame.rgb, offset=(frame.roi.u0, frame.roi.v0), accept=accept)
+        offset = (frame.roi.u0, frame.roi.v0)
+        if config.depth_edge is None:
+            box = detector.detect(frame.rgb, offset=offset, accept=accept)
+        else:
+            where = ~behind_depth_edges(frame.depth, config.depth_edge)
+            box = detector.detect(frame.rgb, offset=offset, accept=accept, where=where)
         t3 = time.perf_counter()
         for key, dt in (("render", t1 - t0), ("noise", t2 - t1), ("detect", t3 - t2)):
             timings[key] = timings.get(key, 0.0) + 1e3 * dt
