@@ -51,9 +51,12 @@ from benchmarks.core.handover import ALGO_NAMES, ENVS, EVAL_SEED, algo_class, lo
 from benchmarks.core.store import log_text, take_out
 from robot_envs.episode import OPERATOR_BEHAVIOURS, check_behaviour
 from robot_envs.gym_env import (
+    V2_OBS_LAYOUT,
     VELOCITY_OBS_LAYOUT,
     CupHandoverEnv,
     CupHandoverEnvConfig,
+    CupHandoverV2Env,
+    CupHandoverV2EnvConfig,
     CupHandoverVelocityEnv,
     CupHandoverVelocityEnvConfig,
     HandoverEnvBase,
@@ -65,8 +68,12 @@ from sb3_noisy_a3c.parallel.pool import worker_pool
 
 RESULTS = results_dir("handover_eval")
 SCRIPTED = "scripted"
-#: v1 only: the reference velocity policy :class:`ProportionalPolicy` (no learning), within the robot's own limits
+#: v1 and v2: the reference velocity policy :class:`ProportionalPolicy` (no learning), within the robot's own limits
 PROPORTIONAL = "proportional"
+#: v2 only: :class:`FeedForwardPolicy`, the proportional policy with the cup's estimated velocity fed forward
+FEED_FORWARD = "feed-forward"
+#: The controllers that set velocities, and the tasks each runs on
+VELOCITY_CONTROLLERS: dict[str, tuple[str, ...]] = {PROPORTIONAL: ("v1", "v2"), FEED_FORWARD: ("v2",)}
 #: Appended to a run's folder: the agent samples its actions as in training (:func:`run_episode`)
 SAMPLED = "+sampled"
 DEFAULT_CONDITION = "right"
@@ -77,6 +84,8 @@ RL_TARGET = {"success_rate": 0.95, "time_to_grasp_ratio": 0.8}
 def make_env(task: str, condition: str) -> HandoverEnvBase:
     """The task's env with the condition's scene (:func:`episode_for`)."""
     episode = episode_for(task, condition)
+    if task == "v2":
+        return CupHandoverV2Env(CupHandoverV2EnvConfig(episode=episode))
     if task == "v1":
         return CupHandoverVelocityEnv(CupHandoverVelocityEnvConfig(episode=episode))
     return CupHandoverEnv(CupHandoverEnvConfig(episode=episode))
@@ -105,6 +114,32 @@ class ProportionalPolicy:
         return np.clip(observation[self.error] * self.scale, -1.0, 1.0).astype(np.float32), None
 
 
+class FeedForwardPolicy(ProportionalPolicy):
+    """
+    CupHandover-v2's strongest hand-written reference: :class:`ProportionalPolicy` aimed where the cup will be, with
+    the cup's estimated velocity fed forward. The target is the observed grasp point moved ahead by the estimate's
+    velocity times ``lead`` (the perception's latency and the arm's lag behind its set-point), and the command adds
+    that velocity, so that a cup moving steadily is followed without a standing error.
+
+    :param config: The env's config (the observation's scales)
+    :param full_speed_at: The error (m) at which an axis commands full speed
+    :param lead: How far ahead (s) the target is taken along the cup's estimated velocity
+    """
+
+    def __init__(self, config: CupHandoverV2EnvConfig, full_speed_at: float = 0.02, lead: float = 0.3) -> None:
+        super().__init__(config, full_speed_at)
+        self.velocity = slice(*V2_OBS_LAYOUT["cup_velocity"])
+        self.ahead = lead * config.max_speed / config.error_scale  # a velocity of 1 (max_speed) in error units
+
+    def predict(self, observation: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """SB3's ``predict``: the action for one observation."""
+        if observation[self.found] < 0.5:
+            return np.zeros(3, dtype=np.float32), None
+        velocity = observation[self.velocity]
+        error = observation[self.error] + velocity * self.ahead
+        return np.clip(error * self.scale + velocity, -1.0, 1.0).astype(np.float32), None
+
+
 def agent_folder(controller: str) -> tuple[Path, bool]:
     """An agent controller's run folder and whether it samples its actions (``+sampled``)."""
     sampled = controller.endswith(SAMPLED)
@@ -113,7 +148,7 @@ def agent_folder(controller: str) -> tuple[Path, bool]:
 
 def controller_name(controller: str) -> str:
     """``scripted``, or an agent's label from its run folder: ``NoisyPPO v1_noisy_ppo (seed 0)``, ``..., sampled``."""
-    if controller in (SCRIPTED, PROPORTIONAL):
+    if controller in (SCRIPTED, *VELOCITY_CONTROLLERS):
         return controller
     folder, sampled = agent_folder(controller)
     _, training = load_training(folder)
@@ -129,14 +164,15 @@ def check_controller(controller: str, task: str = "v1") -> None:
     A ValueError unless ``controller`` is ``scripted``, ``proportional`` (v1 only) or a folder with a ``model.zip``
     (``+sampled`` appended or not).
     """
-    if controller == PROPORTIONAL:
-        if task != "v1":
-            raise ValueError(f"controller {PROPORTIONAL!r} sets velocities: it runs on task v1 only, not {task!r}")
+    if controller in VELOCITY_CONTROLLERS:
+        tasks = VELOCITY_CONTROLLERS[controller]
+        if task not in tasks:
+            raise ValueError(f"controller {controller!r} sets velocities: it runs on task {' and '.join(tasks)}, not {task!r}")
         return
     if controller != SCRIPTED and not (agent_folder(controller)[0] / "model.zip").is_file():
         raise ValueError(
-            f"controller {controller!r} is neither {SCRIPTED!r}, {PROPORTIONAL!r} nor a training run's folder with "
-            f"a model.zip (optionally followed by {SAMPLED!r})"
+            f"controller {controller!r} is neither {SCRIPTED!r}, {' nor '.join(map(repr, VELOCITY_CONTROLLERS))} nor a "
+            f"training run's folder with a model.zip (optionally followed by {SAMPLED!r})"
         )
 
 
@@ -187,9 +223,13 @@ class Runner:
     def __call__(self, controller: str, condition: str, seed: int, behaviour: str) -> dict[str, Any]:
         if condition not in self.envs:
             self.envs[condition] = make_env(self.task, condition)
-        model, sampled = None, False
+        model: Any = None
+        sampled = False
         env = self.envs[condition]
-        if controller == PROPORTIONAL:
+        if controller == FEED_FORWARD:
+            assert isinstance(env, CupHandoverV2Env) and isinstance(env.config, CupHandoverV2EnvConfig)
+            model = FeedForwardPolicy(env.config)
+        elif controller == PROPORTIONAL:
             assert isinstance(env, CupHandoverVelocityEnv)
             model = ProportionalPolicy(env.config)
         elif controller != SCRIPTED:
@@ -379,7 +419,7 @@ def rl_verdicts(cells: list[dict[str, Any]], name: Callable[[str], str] = contro
     scripted = next((c for c in home if c["controller"] == SCRIPTED), None)
     lines = []
     for c in home:
-        if c["controller"] in (SCRIPTED, PROPORTIONAL) or scripted is None:
+        if c["controller"] in (SCRIPTED, *VELOCITY_CONTROLLERS) or scripted is None:
             continue
         m, s = c["metrics"], scripted["metrics"]
         ratio = (
@@ -525,8 +565,9 @@ def main(argv: list[str] | None = None) -> None:
         "--controllers",
         nargs="+",
         default=[SCRIPTED],
-        help=f"{SCRIPTED!r}, {PROPORTIONAL!r} (v1: the reference velocity policy) and training runs' folders "
-        f"(deterministic), a folder with {SAMPLED!r} appended: sampled actions",
+        help=f"{SCRIPTED!r}, {PROPORTIONAL!r} (v1, v2: the reference velocity policy), {FEED_FORWARD!r} (v2: with the "
+        f"cup's velocity fed forward) and training runs' folders (deterministic), a folder with {SAMPLED!r} appended: "
+        "sampled actions",
     )
     p_run.add_argument(
         "--behaviours", nargs="+", default=list(OPERATOR_BEHAVIOURS), help=f"accepted: {', '.join(OPERATOR_BEHAVIOURS)}"

@@ -115,6 +115,10 @@ class EpisodeConfig:
     :param carry_turn_rate: During the carry, the gripper turns from the grasp orientation back to the level side
         grasp at this rate (rad/s), so that the cup, turning with the fingers, arrives upright and the wrist stays
         clear of the table
+    :param perception_latency: Each pass of the camera pipeline reaches the tracker this long after its frame was
+        rendered (s; a real camera and detector take tens of milliseconds); 0: at once
+    :param perception_dropout: The probability that a pass of the pipeline gives nothing (a frame or a detection
+        lost), drawn from the scene's noise generator; 0: never
     :param keep_estimate_radius: A missing estimate is replaced by the last one while the gripper is within this
         distance of it (m): the fingers hide the cup at the grasp
     :param window_while_hidden: While the estimate is kept so (the gripper hides the cup), perception renders the
@@ -161,6 +165,8 @@ class EpisodeConfig:
     max_approach_tilt_deg: float = 45.0
     axis_gain: float = 0.5
     carry_turn_rate: float = 0.35
+    perception_latency: float = 0.0
+    perception_dropout: float = 0.0
     keep_estimate_radius: float = 0.06
     window_while_hidden: bool = True
     jump_gate: float = 0.05
@@ -197,6 +203,9 @@ class EpisodeConfig:
             check_positive("regain_gate_speed", self.regain_gate_speed, "speed in m/s, or None")
         for name in ("grasp_depth", "place_depth"):
             check_non_negative(name, getattr(self, name), "distance in metres")
+        check_non_negative("perception_latency", self.perception_latency, "delay in seconds")
+        if not (0.0 <= self.perception_dropout < 1.0):
+            raise ValueError(f"perception_dropout must be a probability in [0, 1), got {self.perception_dropout!r}")
         for name in ("orient_to_cup", "window_while_hidden"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")

@@ -16,7 +16,7 @@ from gymnasium import spaces
 
 from robot_envs.control.handover import Phase
 from robot_envs.episode import EpisodeConfig, HandoverEpisode, Outcome, check_behaviour
-from robot_envs.settings import v0_episode, v1_episode
+from robot_envs.settings import v0_episode, v1_episode, v2_episode
 from robot_envs.validation import check_field_types, check_finite, check_positive, config_from
 
 #: The phases in the order of the observation's one-hot block (the layout agents were trained on)
@@ -506,3 +506,84 @@ class CupHandoverVelocityEnv(HandoverEnvBase):
             ep.tick()
             self._velocity = np.zeros(3)
         return self._finish(reward, before, rc)
+
+
+#: The observation of ``CupHandover-v2``: v1's (:data:`VELOCITY_OBS_LAYOUT`) and what a moving cup needs
+V2_OBS_LAYOUT: dict[str, tuple[int, int]] = {
+    **VELOCITY_OBS_LAYOUT,
+    "cup_velocity": (VELOCITY_OBS_DIM, VELOCITY_OBS_DIM + 3),
+    "estimate_age": (VELOCITY_OBS_DIM + 3, VELOCITY_OBS_DIM + 4),
+}
+V2_OBS_DIM = V2_OBS_LAYOUT["estimate_age"][1]
+
+
+@dataclass(frozen=True)
+class CupHandoverV2EnvConfig(CupHandoverVelocityEnvConfig):
+    """
+    :class:`CupHandoverVelocityEnvConfig` with ``CupHandover-v2``'s episode (:func:`~robot_envs.settings.v2_episode`:
+    a person's moving hand, cups at any tilt within +-60 degrees and any yaw, estimates 0.1 s late and lost on 5 % of
+    the passes).
+
+    :param velocity_gain: Weight of a new estimate's velocity in the observed running velocity of the cup (0-1)
+    :param max_age: The estimate's age is observed as ``min(age, max_age) / max_age`` (s)
+    """
+
+    episode: EpisodeConfig = field(default_factory=v2_episode)
+    velocity_gain: float = 0.5
+    max_age: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_positive("max_age", self.max_age, "seconds")
+        if not (0.0 < self.velocity_gain <= 1.0):
+            raise ValueError(f"velocity_gain must be in (0, 1], got {self.velocity_gain!r}")
+
+
+class CupHandoverV2Env(CupHandoverVelocityEnv):
+    """
+    Human-to-robot handover of a cup the person keeps moving: ``robot_envs/CupHandover-v2``.
+
+    As ``CupHandover-v1`` (:class:`CupHandoverVelocityEnv`: the gripper's velocity per servo axis, the same reward
+    and ends), on :func:`~robot_envs.settings.v2_episode`. The observation (:data:`V2_OBS_LAYOUT`) adds what the
+    pipeline's estimates say of the cup's motion: ``cup_velocity`` (the running velocity of the estimate, from the
+    passes that arrived, servo axes, / ``max_speed``, clipped to +-1) and ``estimate_age`` (the time since the last
+    detection arrived, / ``max_age``, at most 1). The agent sees only what perception estimates, with its latency
+    and its lost passes, and the wrist force; the cup's true pose enters only the progress reward.
+
+    :param config: Settings: ``None`` for the defaults, or a mapping of :class:`CupHandoverV2EnvConfig`'s fields
+    :param render_mode: ``"rgb_array"`` renders the scene camera's colour image
+    """
+
+    def __init__(
+        self, config: CupHandoverV2EnvConfig | Mapping[str, Any] | None = None, render_mode: str | None = None
+    ) -> None:
+        super().__init__(config_from("config", config, CupHandoverV2EnvConfig), render_mode)
+        v1 = self.observation_space
+        assert isinstance(v1, spaces.Box)
+        low = np.concatenate([v1.low, -np.ones(3, np.float32), np.zeros(1, np.float32)])
+        high = np.concatenate([v1.high, np.ones(4, np.float32)])
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._seen: tuple[np.ndarray, float] | None = None
+        self._cup_velocity = np.zeros(3)
+
+    def _on_reset(self) -> None:
+        super()._on_reset()
+        self._seen = None
+        self._cup_velocity = np.zeros(3)
+
+    def _obs(self) -> np.ndarray:
+        assert self.episode is not None
+        ep, cfg = self.episode, self.config
+        assert isinstance(cfg, CupHandoverV2EnvConfig)
+        est = ep.estimate
+        if est is not None and (self._seen is None or not np.array_equal(est, self._seen[0])):
+            if self._seen is not None and ep.t > self._seen[1]:  # a new estimate has arrived: the cup's velocity
+                velocity = (est - self._seen[0]) / (ep.t - self._seen[1])
+                self._cup_velocity += cfg.velocity_gain * (velocity - self._cup_velocity)
+            self._seen = (est.copy(), ep.t)
+        obs = np.zeros(V2_OBS_DIM, dtype=np.float32)
+        obs[:VELOCITY_OBS_DIM] = super()._obs()
+        obs[slice(*V2_OBS_LAYOUT["cup_velocity"])] = np.clip(ep.servo_frame.T @ self._cup_velocity / cfg.max_speed, -1, 1)
+        age = cfg.max_age if self._seen is None else min(ep.t - self._seen[1], cfg.max_age)
+        obs[V2_OBS_LAYOUT["estimate_age"][0]] = age / cfg.max_age
+        return obs

@@ -9,7 +9,12 @@ and the benchmarks'): the gym envs take their default episodes from here, and th
 - :func:`v1_episode`: ``robot_envs/CupHandover-v1`` (the gripper's velocity): the episode's defaults (the gripper
   oriented to the perceived cup, tilts within +-35 degrees), one move of the hand, a 60 s limit, perception every
   2 ticks.
-- Both end successfully once the operator has let go and the robot holds the cup (the carry after it has no
+- :func:`v2_episode`: ``robot_envs/CupHandover-v2`` (the gripper's velocity, a person's hand): v1's episode with the
+  operator of :class:`~robot_envs.hand.HumanMotion` (a minimum-jerk reach from a rest pose to a handover location
+  in the region, sway and tremor; by default ``"simultaneous"``: moving until a finger touches the cup), cups
+  offered at tilts within +-60 degrees and any yaw (the handle anywhere), and the pipeline's estimates 0.1 s late
+  and lost on 5 % of its passes.
+- All three end successfully once the operator has let go and the robot holds the cup (the carry after it has no
   decision in it). The scripted episode (:class:`~robot_envs.episode.EpisodeConfig`'s own defaults) carries the cup
   to the target and places it; its handover state machine is :func:`~robot_envs.episode.handover_defaults`.
 - :data:`CONDITIONS`: the scenes of the evaluations (Table II's pose accuracy, the handover evaluation): the
@@ -24,10 +29,11 @@ from __future__ import annotations
 from dataclasses import replace
 
 from robot_envs.episode import EpisodeConfig
+from robot_envs.hand import HumanMotion, OfferMode
 from robot_envs.scene import LEFT_CAMERA, CameraConfig, CupConfig, HandConfig, SceneConfig, look_alikes
 
 #: The tasks by name: the gym envs' default episodes
-TASKS = ("v0", "v1")
+TASKS = ("v0", "v1", "v2")
 #: The cup colours of the conditions (0..1 per channel)
 RED, BLUE = (0.75, 0.08, 0.06, 1.0), (0.10, 0.20, 0.80, 1.0)
 #: The camera conditions, by name
@@ -47,6 +53,8 @@ CONDITIONS: dict[str, SceneConfig] = {
     "blue-cup": SceneConfig(cup=CupConfig(rgba=BLUE)),
     "look-alikes": SceneConfig(distractors=look_alikes()),
     "red-look-alikes": SceneConfig(cup=CupConfig(rgba=RED), distractors=look_alikes(RED)),
+    # v2 only: the person stops at the handover location (HandoverSim's "hold still"; v2's default is "simultaneous")
+    "hold-still": SceneConfig(hand=HandConfig(motion=HumanMotion(mode="hold_still"))),
 }
 #: The grasps of :func:`episode_with_moves`
 GRASPS = ("oriented", "fixed")
@@ -63,6 +71,17 @@ def v1_episode() -> EpisodeConfig:
     return EpisodeConfig(scene=SceneConfig(horizon=1200, hand=HandConfig(n_moves=1)), perceive_every=2, end_at="handover")
 
 
+def v2_episode(mode: OfferMode = "simultaneous") -> EpisodeConfig:
+    """
+    ``robot_envs/CupHandover-v2``'s episode (see the module's docstring).
+
+    :param mode: The person's offer, ``"simultaneous"`` (moving until a finger touches the cup) or ``"hold_still"``
+    """
+    v1 = v1_episode()
+    hand = replace(v1.scene.hand, motion=HumanMotion(mode=mode), tilt_range_deg=(-60.0, 60.0), yaw_range_deg=(-180.0, 180.0))
+    return replace(v1, scene=replace(v1.scene, hand=hand), perception_latency=0.1, perception_dropout=0.05)
+
+
 def task_episode(task: str) -> EpisodeConfig:
     """
     A task's default episode.
@@ -71,7 +90,7 @@ def task_episode(task: str) -> EpisodeConfig:
     """
     if task not in TASKS:
         raise ValueError(f"unknown task {task!r}; accepted: {', '.join(TASKS)}")
-    return v1_episode() if task == "v1" else v0_episode()
+    return {"v0": v0_episode, "v1": v1_episode, "v2": v2_episode}[task]()
 
 
 def episode_for(task: str, condition: str) -> EpisodeConfig:
@@ -85,6 +104,11 @@ def episode_for(task: str, condition: str) -> EpisodeConfig:
     if condition not in CONDITIONS:
         raise ValueError(f"unknown condition {condition!r}; accepted: {', '.join(CONDITIONS)}")
     cond = CONDITIONS[condition]
+    hand = base.scene.hand
+    if cond.hand.motion is not None:  # a condition of the person's offer: only for a task with a person (v2)
+        if hand.motion is None:
+            raise ValueError(f"condition {condition!r} sets the person's offer: it needs task v2, not {task!r}")
+        hand = replace(hand, motion=replace(hand.motion, mode=cond.hand.motion.mode))
     scene = replace(
         base.scene,
         camera=cond.camera,
@@ -92,6 +116,7 @@ def episode_for(task: str, condition: str) -> EpisodeConfig:
         distractors=cond.distractors,
         orientation=cond.orientation,
         depth_edge=cond.depth_edge,
+        hand=hand,
     )
     return replace(base, scene=scene)
 
@@ -127,4 +152,5 @@ __all__ = [
     "task_episode",
     "v0_episode",
     "v1_episode",
+    "v2_episode",
 ]

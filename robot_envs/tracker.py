@@ -5,6 +5,8 @@ detection further than ``jump_gate`` from the current estimate is not taken for 
 where it was last seen, within a radius that grows at ``regain_gate_speed``). A missing estimate is kept while the
 gripper is within ``keep_estimate_radius`` of it (the fingers hide the cup at the grasp), and then the next pass
 looks in the window where the cup was last seen (``window_while_hidden``); otherwise it is dropped and the arm holds.
+A pass reaches the tracker ``perception_latency`` after its frame, and is lost with probability
+``perception_dropout`` (``EpisodeConfig``).
 With ``orient_to_cup`` the gripper orients to the running estimate of the cup's axis: it approaches perpendicular to
 it, on the perpendicular nearest world +x (:func:`~robot_envs.control.grasp.grasp_frame`, Eq. 4), and the servo's
 axes turn with it. The servo's object is the tracking point D of Eq. 5, ``grasp_depth`` past the cup's centre along
@@ -14,6 +16,7 @@ that approach.
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -21,6 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from robot_envs.control.grasp import approach_direction, grasp_frame, servo_frame
 from robot_envs.control.handover import HandoverController
+from robot_envs.perception.detector import NotFound
 from robot_envs.perception.geometry import FloatArray, ToolOffset, rot_y, tracking_point
 from robot_envs.perception.pipeline import CupPose
 from robot_envs.scene import rotation_vector
@@ -71,6 +75,20 @@ class CupTracker:
         self.found = False
         self.hidden = False  # the last pass missed the cup and kept its estimate (the gripper hides it)
         self.n_perceived = 0
+        self._in_flight: deque[tuple[float, CupPose | NotFound]] = deque()  # passes not yet arrived (latency)
+
+    def _arrived(self, t: float, scene: CupHandoverScene, pose: CupPose | NotFound) -> CupPose | NotFound | None:
+        # the pass rendered now reaches the tracker perception_latency later, or is lost (perception_dropout)
+        cfg = self.config
+        if cfg.perception_dropout > 0.0 and scene.noise_rng.random() < cfg.perception_dropout:
+            pose = NotFound("the pass was lost (perception_dropout)")
+        if cfg.perception_latency <= 0.0:
+            return pose
+        self._in_flight.append((t, pose))
+        ready = None
+        while self._in_flight and self._in_flight[0][0] <= t - cfg.perception_latency + 1e-9:
+            ready = self._in_flight.popleft()[1]
+        return ready
 
     def forget(self, t: float) -> None:
         """The cup leaves with the operator (a hand-back): look for it afresh, near where it was last seen at ``t``."""
@@ -92,8 +110,10 @@ class CupTracker:
         window = renderer.roi
         # while the gripper hides the cup, look for it in the window where it was last seen
         hidden = self.hidden and cfg.window_while_hidden
-        pose = scene.perceive(full_frame_fallback=not hidden)
+        pose = self._arrived(t, scene, scene.perceive(full_frame_fallback=not hidden))
         self.n_perceived += 1
+        if pose is None:  # nothing has arrived yet: the estimate stays as it is
+            return
         grip = scene.eef_position
         detected = pose if isinstance(pose, CupPose) and bool(np.all(np.isfinite(pose.position))) else None
         centre = None if detected is None else np.asarray(detected.position, dtype=np.float64)

@@ -173,7 +173,7 @@ def test_named_settings_are_the_envs_defaults_and_put_a_task_in_a_condition():
     assert episode_for("v0", "red-cup").scene.cup == CONDITIONS["red-cup"].cup
     assert episode_for("v1", "oblique-depth").scene.orientation == "depth" and oblique.scene.orientation == "image"
     assert episode_with_moves(3, "fixed").scene.hand.n_moves == 3 and not episode_with_moves(3, "fixed").orient_to_cup
-    for bad, message in [(("v2", "right"), "unknown task 'v2'"), (("v1", "upside-down"), "unknown condition")]:
+    for bad, message in [(("v3", "right"), "unknown task 'v3'"), (("v1", "upside-down"), "unknown condition")]:
         with pytest.raises(ValueError, match=message):
             episode_for(*bad)
     with pytest.raises(ValueError, match="unknown grasp"):

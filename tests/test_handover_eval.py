@@ -215,11 +215,14 @@ def test_the_proportional_reference_runs_at_the_observed_grasp_point_and_only_on
     np.testing.assert_allclose(action, [0.5, -1.0, 1.0], atol=1e-6)  # error / 2 cm, clipped to the action's bounds
     assert action.dtype == np.float32
     he.check_controller(he.PROPORTIONAL, "v1")
-    with pytest.raises(ValueError, match="v1 only"):
+    he.check_controller(he.PROPORTIONAL, "v2")
+    with pytest.raises(ValueError, match="runs on task v1 and v2, not 'v0'"):
         he.check_controller(he.PROPORTIONAL, "v0")
+    with pytest.raises(ValueError, match="runs on task v2, not 'v1'"):
+        he.check_controller(he.FEED_FORWARD, "v1")
     with pytest.raises(SystemExit):
         main(["run", "--env", "v0", "--controllers", "proportional", "--episodes", "1"])
-    assert "v1 only" in capsys.readouterr().err
+    assert "runs on task v1 and v2" in capsys.readouterr().err
     assert he.controller_name(he.PROPORTIONAL) == "proportional"
 
 

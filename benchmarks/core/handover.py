@@ -8,10 +8,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-from robot_envs import ENV_ID, VELOCITY_ENV_ID
+from robot_envs.registration import ENV_ID, V2_ENV_ID, VELOCITY_ENV_ID
 
-#: The two tasks: v0, the agent picks the servo's directions; v1, the agent sets the gripper's velocity
-ENVS: dict[str, str] = {"v0": ENV_ID, "v1": VELOCITY_ENV_ID}
+#: The tasks: v0, the agent picks the servo's directions; v1, the agent sets the gripper's velocity; v2, the same
+#: with a person's moving hand, cups in any pose and late, lossy perception
+ENVS: dict[str, str] = {"v0": ENV_ID, "v1": VELOCITY_ENV_ID, "v2": V2_ENV_ID}
 #: The algorithms a handover agent is trained with (their packaged YAML files hold the blocks of both tasks)
 ALGOS: tuple[str, ...] = ("noisy_a3c", "noisy_ppo")
 #: The name a report gives each algorithm

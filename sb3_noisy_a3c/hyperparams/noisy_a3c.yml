@@ -121,7 +121,7 @@ robot_envs/CupHandover-v0:
 # past a bound no longer walks on; seed 1 collapsed without it) and the learning rate decayed to 0 (lin_0.001:
 # with a constant 1e-3 the clipped seed 1 succeeded only while it learned). Seeds 0, 1 and 2 trained with both
 # (benchmarks/results/handover_rl/v1_noisy_a3c_clipped_lin_s*): 98, 100 and 99 % greedy on the 100 on-cue seeds.
-robot_envs/CupHandover-v1:
+robot_envs/CupHandover-v1: &handover_v1
   n_envs: 4
   n_timesteps: !!float 2e5
   policy: 'NoisyMlpPolicy'
@@ -134,3 +134,8 @@ robot_envs/CupHandover-v1:
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], noisy_value_net=False, noise_init='kaiming', log_std_init=-1.0, clipped_gaussian=True)"
+
+# robot_envs/CupHandover-v2 (a person's moving hand, cups in any pose, late and lossy perception): v1's settings,
+# not tuned for v2
+robot_envs/CupHandover-v2:
+  <<: *handover_v1

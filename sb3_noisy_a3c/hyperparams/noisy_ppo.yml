@@ -39,7 +39,7 @@ CartPole-v1: *cartpole
 # in their own processes). rl-zoo's PPO settings for small continuous-control tasks with noisy heads, not tuned.
 # gamma 0.99: the agent's part ends at the grip, about 140 steps (7 s) into a fast approach, and the success
 # follows some 50 steps later; at 0.98 two runs learned to keep away from the cup (docs/modules/control.md)
-robot_envs/CupHandover-v1:
+robot_envs/CupHandover-v1: &handover_v1
   n_envs: 4
   n_timesteps: !!float 2e5
   policy: 'NoisyMlpPolicy'
@@ -52,3 +52,8 @@ robot_envs/CupHandover-v1:
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[64, 64], noise_init='kaiming', log_std_init=-1.0)"
+
+# robot_envs/CupHandover-v2 (a person's moving hand, cups in any pose, late and lossy perception): v1's settings,
+# not tuned for v2
+robot_envs/CupHandover-v2:
+  <<: *handover_v1
