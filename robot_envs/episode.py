@@ -224,7 +224,8 @@ class EpisodeConfig:
         # the episode perceives with the detector of the cup's colour: a cup no detector sees fails here, not at
         # the first perception of an episode
         try:
-            detector_for_colour(self.scene.cup.rgba)
+            if self.scene.detector == "colour":
+                detector_for_colour(self.scene.cup.rgba)
         except ValueError as exc:
             reason = str(exc).split("; pass your own")[0]
             raise ValueError(f"scene.cup.rgba: {reason}; the episode perceives the cup with that detector") from None

@@ -25,7 +25,7 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements
 from robosuite.utils.observables import Observable, sensor
 
 from robot_envs.hand import HandScript, HumanMotion
-from robot_envs.perception.detector import CupDetector, NotFound, detector_for_colour
+from robot_envs.perception.detector import CupDetector, NotFound, ShapeCupDetector, detector_for_colour
 from robot_envs.perception.geometry import (
     CameraIntrinsics,
     FloatArray,
@@ -244,6 +244,10 @@ class SceneConfig:
     :param render_quality: what the renderer draws (shadows, reflections, anti-aliasing)
     :param robot_init_noise: magnitude of the robot's initial joint noise, radians (0: the same start every time)
     :param distractors: objects in view that are not the cup (:func:`look_alikes`, for example)
+    :param detector: how :meth:`CupHandoverScene.perceive` finds the cup: ``"colour"`` (default: by its colour,
+        :func:`~robot_envs.perception.detector.detector_for_colour`; a dark or saturated cup) or ``"shape"`` (any
+        colour, by its shape and depth in the operator's space:
+        :class:`~robot_envs.perception.detector.ShapeCupDetector`)
     :param depth_edge: :meth:`CupHandoverScene.perceive` splits the detector's regions at depth jumps larger than
         this (m; :class:`~robot_envs.perception.PipelineConfig`); None (default): off
     :param orientation: where :meth:`CupHandoverScene.perceive` reads the cup's orientation from:
@@ -269,6 +273,7 @@ class SceneConfig:
     distractors: tuple[Distractor, ...] = ()
     orientation: Orientation = "image"
     depth_edge: float | None = None
+    detector: Literal["colour", "shape"] = "colour"
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -876,7 +881,8 @@ class CupHandoverScene(ManipulationEnv):
         colour); a ValueError says why for a cup of a colour it cannot tell from the scene.
         """
         if self._cup_detector is None:
-            self._cup_detector = detector_for_colour(self.config.cup.rgba)
+            shape = self.config.detector == "shape"
+            self._cup_detector = ShapeCupDetector() if shape else detector_for_colour(self.config.cup.rgba)
         return self._cup_detector
 
     def perceive(

@@ -36,6 +36,8 @@ from robot_envs.scene import LEFT_CAMERA, CameraConfig, CupConfig, HandConfig, S
 TASKS = ("v0", "v1", "v2")
 #: The cup colours of the conditions (0..1 per channel)
 RED, BLUE = (0.75, 0.08, 0.06, 1.0), (0.10, 0.20, 0.80, 1.0)
+GREY, WHITE = (0.55, 0.55, 0.55, 1.0), (0.92, 0.92, 0.90, 1.0)
+
 #: The camera conditions, by name
 CAMERAS: dict[str, CameraConfig] = {
     "right": CameraConfig(),
@@ -53,6 +55,12 @@ CONDITIONS: dict[str, SceneConfig] = {
     "blue-cup": SceneConfig(cup=CupConfig(rgba=BLUE)),
     "look-alikes": SceneConfig(distractors=look_alikes()),
     "red-look-alikes": SceneConfig(cup=CupConfig(rgba=RED), distractors=look_alikes(RED)),
+    # cups no colour rule tells from the room, found by their shape and depth in the operator's space
+    "grey-cup": SceneConfig(cup=CupConfig(rgba=GREY), detector="shape", depth_edge=0.05),
+    "white-cup": SceneConfig(cup=CupConfig(rgba=WHITE), detector="shape", depth_edge=0.05),
+    "grey-look-alikes": SceneConfig(
+        cup=CupConfig(rgba=GREY), distractors=look_alikes(GREY), detector="shape", depth_edge=0.05
+    ),
     # v2 only: the person stops at the handover location (HandoverSim's "hold still"; v2's default is "simultaneous")
     "hold-still": SceneConfig(hand=HandConfig(motion=HumanMotion(mode="hold_still"))),
 }
@@ -116,6 +124,7 @@ def episode_for(task: str, condition: str) -> EpisodeConfig:
         distractors=cond.distractors,
         orientation=cond.orientation,
         depth_edge=cond.depth_edge,
+        detector=cond.detector,
         hand=hand,
     )
     return replace(base, scene=scene)

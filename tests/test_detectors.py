@@ -92,3 +92,41 @@ def test_dark_mask_is_every_channel_below_the_threshold(max_value):
     mask = DarkCupDetector(max_value=max_value).mask(rgb[:, 3:])  # a non-contiguous view, as a window's crop is
     assert mask.dtype == np.uint8
     np.testing.assert_array_equal(mask, (rgb[:, 3:].max(axis=2) < max_value).astype(np.uint8))
+
+
+@pytest.mark.parametrize("condition", ["grey-cup", "white-cup", "grey-look-alikes"])
+def test_a_cup_of_any_colour_is_found_by_its_shape_and_depth(condition, handover_scene):
+    from robot_envs.perception import ShapeCupDetector, detector_for_colour
+    from robot_envs.settings import CONDITIONS
+
+    config = CONDITIONS[condition]
+    with pytest.raises(ValueError, match="no colour detector"):
+        detector_for_colour(config.cup.rgba)  # no colour rule tells it from the grey room
+    scene = handover_scene(config)
+    assert isinstance(scene.cup_detector, ShapeCupDetector)
+    for seed in (2000, 2001, 2002):
+        scene.reset(seed=seed)
+        pose = scene.perceive(use_roi=False)
+        assert pose, pose.reason
+        assert np.linalg.norm(pose.position - scene.cup_position) < 0.003
+
+
+def test_the_shape_detector_needs_the_operators_space():
+    from robot_envs.episode import EpisodeConfig
+    from robot_envs.perception import PipelineConfig, ShapeCupDetector
+    from robot_envs.perception.camera import Frame, Roi
+    from robot_envs.perception.geometry import CameraIntrinsics, look_at_extrinsic
+    from robot_envs.perception.pipeline import _where
+
+    frame = Frame(rgb=np.zeros((4, 4, 3), np.uint8), depth=np.ones((4, 4), np.float32), roi=Roi(0, 0, 4, 4))
+    k = CameraIntrinsics(fx=4.0, fy=4.0, cx=2.0, cy=2.0, width=4, height=4)
+    t = look_at_extrinsic(np.array([0.0, -1.0, 1.0]), np.array([0.0, 0.0, 1.0]))
+    with pytest.raises(ValueError, match=r"PipelineConfig\.workspace must be set"):
+        _where(frame, k, t, PipelineConfig(), ShapeCupDetector())
+    inside = _where(frame, k, t, PipelineConfig(workspace=((-1.0, -0.1, 0.0), (1.0, 0.1, 2.0))), ShapeCupDetector())
+    assert inside is not None and inside.all()  # every pixel's point, a metre in front, lies in the box
+    # a grey cup's episode is accepted once it is found by its shape
+    grey = SceneConfig(cup=CupConfig(rgba=(0.55, 0.55, 0.55, 1.0)))
+    with pytest.raises(ValueError, match=r"scene\.cup\.rgba"):
+        EpisodeConfig(scene=grey)
+    EpisodeConfig(scene=SceneConfig(cup=grey.cup, detector="shape", depth_edge=0.05))

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
         DarkCupDetector,
         NotFound,
         RegionCupDetector,
+        ShapeCupDetector,
         detector_for_colour,
     )
     from robot_envs.perception.geometry import (
@@ -60,6 +61,7 @@ _MODULES: dict[str, tuple[str, ...]] = {
         "DarkCupDetector",
         "NotFound",
         "RegionCupDetector",
+        "ShapeCupDetector",
         "detector_for_colour",
     ),
     "geometry": (
@@ -120,6 +122,7 @@ __all__ = [
     "RgbdRenderer",
     "Roi",
     "SensorNoise",
+    "ShapeCupDetector",
     "ToolOffset",
     "back_project",
     "box_center_angle",

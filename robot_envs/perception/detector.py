@@ -137,6 +137,9 @@ class RegionCupDetector:
 
     #: the pixels' description in the reasons of a NotFound
     what = "cup-coloured"
+    #: whether the detector needs the pipeline's ``where`` mask of the pixels in the operator's space (it tells the
+    #: cup by its shape and depth, not its colour)
+    needs_depth = False
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -337,6 +340,46 @@ class ColourCupDetector(RegionCupDetector):
             & (hsv[..., 2] >= 255 * self.min_value)
         )
         return ok.astype(np.uint8)
+
+
+@dataclass(frozen=True)
+class ShapeCupDetector(RegionCupDetector):
+    """
+    A cup of any colour (grey, white, patterned), found by its shape and depth: every pixel may be the cup's except
+    the operator's skin, and the pipeline's ``where`` mask keeps only the pixels whose back-projected point lies in
+    the operator's space (``PipelineConfig.workspace``) and off its depth edges (``PipelineConfig.depth_edge``), so
+    the room, the table and objects elsewhere drop out whatever their colour; the region fitting and the size test
+    against the depth are :class:`RegionCupDetector`'s.
+
+    :param skin_hue_deg: (min, max) hue of the operator's skin, degrees (the scene's hand: about 22)
+    :param skin_saturation: (min, max) saturation of the skin, 0..1 (the scene's hand: about 0.37)
+    :param skin_min_value: smallest brightness of the skin, 0..1
+    """
+
+    skin_hue_deg: tuple[float, float] = (5.0, 45.0)
+    skin_saturation: tuple[float, float] = (0.2, 0.6)
+    skin_min_value: float = 0.3
+    what = "cup-shaped"
+    needs_depth = True
+
+    def __post_init__(self) -> None:
+        check_field_types(self)
+        super().__post_init__()
+        lo, hi = self.skin_saturation
+        if not (0.0 <= lo <= hi <= 1.0) or self.skin_hue_deg[0] > self.skin_hue_deg[1]:
+            raise ValueError(f"skin ranges must be (min, max), got {self.skin_hue_deg} and {self.skin_saturation}")
+
+    def mask(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        hsv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV)
+        hue = hsv[..., 0].astype(np.float32) * 2.0
+        skin = (
+            (hue >= self.skin_hue_deg[0])
+            & (hue <= self.skin_hue_deg[1])
+            & (hsv[..., 1] >= 255 * self.skin_saturation[0])
+            & (hsv[..., 1] <= 255 * self.skin_saturation[1])
+            & (hsv[..., 2] >= 255 * self.skin_min_value)
+        )
+        return (~skin).astype(np.uint8)
 
 
 def detector_for_colour(rgba: tuple[float, float, float, float]) -> RegionCupDetector:

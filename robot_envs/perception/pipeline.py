@@ -149,6 +149,29 @@ def behind_depth_edges(depth: NDArray[np.floating], jump: float) -> NDArray[np.b
     return behind
 
 
+def workspace_mask(
+    depth: NDArray[np.floating],
+    roi: Roi,
+    intrinsics: CameraIntrinsics,
+    camera_to_world: NDArray[np.float64],
+    workspace: tuple[tuple[float, float, float], tuple[float, float, float]],
+) -> NDArray[np.bool_]:
+    """
+    The pixels of a depth window whose back-projected point (Eq. 2) lies in the world box ``workspace``.
+
+    :param depth: (h, w) metric depth of the window (non-finite or <= 0: outside)
+    :param roi: where the window lies in the full image
+    :param intrinsics: the camera intrinsics
+    :param camera_to_world: a checked extrinsic matrix
+    :param workspace: (low, high) corners, world frame, metres
+    """
+    valid = np.isfinite(depth) & (depth > 0)
+    points = point_map(np.where(valid, depth, 0.0), roi.u0, roi.v0, intrinsics) @ camera_to_world[:3, :3].T
+    points += camera_to_world[:3, 3]
+    low, high = (np.asarray(c, dtype=np.float64) for c in workspace)
+    return valid & np.all((points >= low) & (points <= high), axis=-1)
+
+
 def depth_at_center(frame: Frame, box: BoxDetection, band: float, max_depth: float) -> float | NotFound:
     """
     Z_c at the box centre: the median depth of the pixels on three lines along the cup's axis through the
@@ -346,6 +369,20 @@ def estimate_pose(
     )
 
 
+def _where(
+    frame: Frame, k: CameraIntrinsics, pose: NDArray[np.float64], config: PipelineConfig, detector: CupDetector
+) -> NDArray[np.bool_] | None:
+    # the pixels the depth allows to be the cup's: off the depth edges, and in the operator's space for a detector
+    # that does not know the cup's colour; None: no restriction
+    where = None if config.depth_edge is None else ~behind_depth_edges(frame.depth, config.depth_edge)
+    if getattr(detector, "needs_depth", False):
+        if config.workspace is None:
+            raise ValueError(f"{type(detector).__name__} finds the cup by its depth: PipelineConfig.workspace must be set")
+        inside = workspace_mask(frame.depth, frame.roi, k, pose, config.workspace)
+        where = inside if where is None else where & inside
+    return where
+
+
 def perceive(
     camera: Camera,
     noise: SensorNoise | None = None,
@@ -400,10 +437,10 @@ def perceive(
             return size_check(candidate, z, k, config) or workspace_check(candidate, z, k, pose, config)
 
         offset = (frame.roi.u0, frame.roi.v0)
-        if config.depth_edge is None:
+        where = _where(frame, k, pose, config, detector)
+        if where is None:
             box = detector.detect(frame.rgb, offset=offset, accept=accept)
         else:
-            where = ~behind_depth_edges(frame.depth, config.depth_edge)
             box = detector.detect(frame.rgb, offset=offset, accept=accept, where=where)
         t3 = time.perf_counter()
         for key, dt in (("render", t1 - t0), ("noise", t2 - t1), ("detect", t3 - t2)):
