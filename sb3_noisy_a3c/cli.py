@@ -501,11 +501,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
     runs = 2 * len(args.seeds)
     jobs = min(runs, args.jobs or max(1, (os.cpu_count() or 1) // args.threads))
     rounds = -(-runs // jobs)
+    # a 100k-step CartPole-v0 run took about 25 s beside another on 2 cores (docs/guides/runtimes.md), plus the
+    # processes' start-up
+    per_run = 25.0 * (args.timesteps or 100_000) / 100_000
     print(
         f"Training {args.candidate} and {args.baseline} on {args.env}, seeds {' '.join(map(str, args.seeds))}: {runs} runs "
         f"in {jobs} process(es) of {args.threads} torch thread(s)"
         + (
-            f"; a CartPole-v0 run takes about 25 s beside another, so about {25 * rounds + 30} s in all on 2 cores"
+            f"; a CartPole-v0 run of {args.timesteps or 100_000:,} steps takes about {per_run:.0f} s beside another, "
+            f"so about {per_run * rounds + 20:.0f} s in all on 2 cores"
             if args.env == "CartPole-v0"
             else ""
         ),

@@ -157,3 +157,14 @@ def test_a_carried_checkpoint_goes_to_a_fresh_machine_and_is_replaced_as_the_run
     assert restore_checkpoint(fresh, "atari/other", carried) is None
     drop_carried("atari/pong_x_s0", carried)
     assert not (carried / "atari" / "pong_x_s0").exists()
+
+
+def test_the_main_job_timer_runs_the_command_in_a_fresh_folder_and_reports_it(tmp_path):
+    from benchmarks import main_job
+
+    main_job.main(["--out", str(tmp_path), "--", "--version"])
+    result = json.loads((tmp_path / "main_job.json").read_text())
+    assert result["command"] == "noisy-a3c --version" and result["returncode"] == 0 and result["wall_s"] > 0
+    assert "noisy-a3c --version" in (tmp_path / "main_job.md").read_text()
+    with pytest.raises(SystemExit):
+        main_job.main(["--out", str(tmp_path), "--", "train", "--env", "NoSuchEnv-v0"])
