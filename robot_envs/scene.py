@@ -107,6 +107,8 @@ class CupConfig:
     :param mass: kg
     :param friction: MuJoCo (sliding, torsional, rolling) friction of the cup's geoms
     :param rgba: colour of body and handle
+    :param band_rgba: a second colour: a band around the middle third of the body (seen, never touched: it adds no
+        mass and no contact); None: one colour
     """
 
     radius: float = 0.035
@@ -114,6 +116,7 @@ class CupConfig:
     mass: float = 0.15
     friction: Vec3 = (1.5, 0.01, 0.0001)
     rgba: tuple[float, float, float, float] = (0.03, 0.03, 0.03, 1.0)
+    band_rgba: tuple[float, float, float, float] | None = None
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -122,8 +125,10 @@ class CupConfig:
         if not (self.half_height > self.radius):
             raise ValueError(f"half_height ({self.half_height}) must exceed the radius: the long side defines Y")
         check_positive("mass", self.mass, "mass in kg")
-        if len(self.rgba) != 4 or not all(0.0 <= c <= 1.0 for c in self.rgba):
-            raise ValueError(f"rgba must be 4 numbers (red, green, blue, alpha) in 0..1, got {self.rgba}")
+        for name in ("rgba", "band_rgba"):
+            value = getattr(self, name)
+            if value is not None and (len(value) != 4 or not all(0.0 <= c <= 1.0 for c in value)):
+                raise ValueError(f"{name} must be 4 numbers (red, green, blue, alpha) in 0..1, got {value}")
         for name, value in zip(("sliding", "torsional", "rolling"), self.friction, strict=True):
             check_non_negative(f"friction ({name})", value)
 
@@ -457,6 +462,25 @@ class CupHandoverScene(ManipulationEnv):
             if geom is not None:
                 geom.set("material", "cup_matt")
                 geom.attrib.pop("rgba", None)
+        band = self.config.cup.band_rgba
+        if band is not None:  # a visual cylinder just outside the body's middle third: no mass, no contact
+            self.model.asset.append(
+                ET.Element("material", name="cup_band", rgba=array_to_string(band), specular="0", shininess="0")
+            )
+            cup = self.config.cup
+            body = find_elements(self.model.worldbody, tags="body", attribs={"name": self.cup.root_body}, return_first=True)
+            attrs = {
+                "name": "cup_band",
+                "type": "cylinder",
+                "size": array_to_string([cup.radius + 0.0008, cup.half_height / 3]),
+                "quat": array_to_string([math.cos(-math.pi / 4), math.sin(-math.pi / 4), 0.0, 0.0]),
+                "material": "cup_band",
+                "contype": "0",
+                "conaffinity": "0",
+                "group": "1",
+                "mass": "0",
+            }
+            body.append(ET.Element("geom", **attrs))
 
     def _add_hand_and_weld(self) -> None:
         cfg = self.config

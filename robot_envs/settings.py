@@ -58,6 +58,7 @@ CONDITIONS: dict[str, SceneConfig] = {
     # cups no colour rule tells from the room, found by their shape and depth in the operator's space
     "grey-cup": SceneConfig(cup=CupConfig(rgba=GREY), detector="shape", depth_edge=0.05),
     "white-cup": SceneConfig(cup=CupConfig(rgba=WHITE), detector="shape", depth_edge=0.05),
+    "two-colour-cup": SceneConfig(cup=CupConfig(rgba=WHITE, band_rgba=RED), detector="shape", depth_edge=0.05),
     "grey-look-alikes": SceneConfig(
         cup=CupConfig(rgba=GREY), distractors=look_alikes(GREY), detector="shape", depth_edge=0.05
     ),

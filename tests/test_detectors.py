@@ -94,7 +94,7 @@ def test_dark_mask_is_every_channel_below_the_threshold(max_value):
     np.testing.assert_array_equal(mask, (rgb[:, 3:].max(axis=2) < max_value).astype(np.uint8))
 
 
-@pytest.mark.parametrize("condition", ["grey-cup", "white-cup", "grey-look-alikes"])
+@pytest.mark.parametrize("condition", ["grey-cup", "white-cup", "two-colour-cup", "grey-look-alikes"])
 def test_a_cup_of_any_colour_is_found_by_its_shape_and_depth(condition, handover_scene):
     from robot_envs.perception import ShapeCupDetector, detector_for_colour
     from robot_envs.settings import CONDITIONS
@@ -130,3 +130,7 @@ def test_the_shape_detector_needs_the_operators_space():
     with pytest.raises(ValueError, match=r"scene\.cup\.rgba"):
         EpisodeConfig(scene=grey)
     EpisodeConfig(scene=SceneConfig(cup=grey.cup, detector="shape", depth_edge=0.05))
+    with pytest.raises(ValueError, match="band_rgba must be a tuple of 4"):
+        CupConfig(band_rgba=(1.0, 0.0, 0.0))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="band_rgba must be 4 numbers"):
+        CupConfig(band_rgba=(1.0, 0.0, 0.0, 2.0))
