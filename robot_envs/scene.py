@@ -13,6 +13,7 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import cv2
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +26,7 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements
 from robosuite.utils.observables import Observable, sensor
 
 from robot_envs.hand import HandScript, HumanMotion
+from robot_envs.perception.camera import Frame
 from robot_envs.perception.detector import CupDetector, NotFound, ShapeCupDetector, detector_for_colour
 from robot_envs.perception.geometry import (
     CameraIntrinsics,
@@ -255,6 +257,8 @@ class SceneConfig:
         :class:`~robot_envs.perception.detector.ShapeCupDetector`)
     :param depth_edge: :meth:`CupHandoverScene.perceive` splits the detector's regions at depth jumps larger than
         this (m; :class:`~robot_envs.perception.PipelineConfig`); None (default): off
+    :param self_filter: :meth:`CupHandoverScene.perceive` leaves out the pixels of the robot's own gripper and
+        wrist (:meth:`CupHandoverScene.robot_pixels`; :class:`~robot_envs.perception.PipelineConfig`)
     :param orientation: where :meth:`CupHandoverScene.perceive` reads the cup's orientation from:
         ``"image"`` (the paper's Eq. 1, for a level camera seeing the cup side-on) or ``"depth"`` (the cup's axis
         in 3-D from the depth image, for a camera anywhere; :class:`~robot_envs.perception.PipelineConfig`)
@@ -279,6 +283,7 @@ class SceneConfig:
     orientation: Orientation = "image"
     depth_edge: float | None = None
     detector: Literal["colour", "shape"] = "colour"
+    self_filter: bool = False
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -561,6 +566,9 @@ class CupHandoverScene(ManipulationEnv):
         self._weld_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "hand_grip")
         self._camera_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, self.config.camera.name)
         self._hand_geom_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("hand_palm", "hand_forearm")]
+        # the robot's own parts near the cup, for the self-filter: the gripper's and the last wrist link's geoms
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) or "" for i in range(m.ngeom)]
+        self._self_geom_ids = tuple(i for i, n in enumerate(names) if n.startswith(("gripper0_", "robot0_wrist3")))
         robot = self.robots[0]
         arm = robot.arms[0]
         pads = robot.gripper[arm].important_geoms
@@ -800,6 +808,35 @@ class CupHandoverScene(ManipulationEnv):
         """Whether both gripper fingers touch the cup (robosuite's grasp check)."""
         return bool(self._check_grasp(gripper=self.robots[0].gripper["right"], object_geoms=self.cup))
 
+    def robot_pixels(self, frame: Frame, margin_px: int = 2, margin_m: float = 0.01) -> NDArray[np.bool_]:
+        """
+        The self-filter (``PipelineConfig.self_filter``): the pixels of ``frame`` that show the gripper or the last
+        wrist link, from the robot's geometry at its joint state: each part's bounding box projected and filled,
+        widened by ``margin_px``, where the measured depth is no nearer than the part (an object in front of it, the
+        cup, is kept).
+
+        :param frame: A rendered frame or window
+        :param margin_px: Pixels added round each part's silhouette
+        :param margin_m: How much nearer than a part's nearest corner a pixel may be and still count as the part (m)
+        """
+        m, d = self.sim.model._model, self.sim.data._data
+        k, t = self.intrinsics, self.camera_to_world()
+        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+        out = np.zeros(frame.depth.shape, dtype=np.uint8)
+        depth = np.where(np.isfinite(frame.depth), frame.depth, np.inf)
+        for g in self._self_geom_ids:
+            aabb = m.geom_aabb[g]
+            corners = d.geom_xpos[g] + (aabb[:3] + signs * aabb[3:]) @ d.geom_xmat[g].reshape(3, 3).T
+            uvz = project(corners, k, t)
+            if np.any(uvz[:, 2] <= 0):
+                continue
+            hull = cv2.convexHull((uvz[:, :2] - [frame.roi.u0, frame.roi.v0]).astype(np.float32)).astype(np.int32)
+            part = np.asarray(cv2.fillConvexPoly(np.zeros_like(out), hull, (1,)), dtype=np.uint8)
+            if margin_px > 0:
+                part = np.asarray(cv2.dilate(part, np.ones((2 * margin_px + 1, 2 * margin_px + 1), np.uint8)), np.uint8)
+            out |= part & (depth >= float(uvz[:, 2].min()) - margin_m)
+        return out.astype(bool)
+
     @property
     def gripper_touches_cup(self) -> bool:
         """Whether any geom of the gripper touches the cup (a finger's first contact; robosuite's contact check)."""
@@ -941,6 +978,7 @@ class CupHandoverScene(ManipulationEnv):
                 workspace=self.workspace,
                 orientation=self.config.orientation,
                 depth_edge=self.config.depth_edge,
+                self_filter=self.config.self_filter,
             ),
             use_roi=use_roi,
             full_frame_fallback=full_frame_fallback,

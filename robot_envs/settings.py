@@ -51,6 +51,8 @@ CONDITIONS: dict[str, SceneConfig] = {
     # the oblique camera with the depth image's help: the cup's axis in 3-D instead of Eq. (1), and the regions of
     # the cup's colour split at depth edges (the black gripper, seen from above, meets the black cup in the image)
     "oblique-depth": SceneConfig(camera=CAMERAS["oblique"], orientation="depth", depth_edge=0.05),
+    # and the robot's own gripper left out of the image (the self-filter)
+    "oblique-self": SceneConfig(camera=CAMERAS["oblique"], orientation="depth", depth_edge=0.05, self_filter=True),
     "red-cup": SceneConfig(cup=CupConfig(rgba=RED)),
     "blue-cup": SceneConfig(cup=CupConfig(rgba=BLUE)),
     "look-alikes": SceneConfig(distractors=look_alikes()),
@@ -126,6 +128,7 @@ def episode_for(task: str, condition: str) -> EpisodeConfig:
         orientation=cond.orientation,
         depth_edge=cond.depth_edge,
         detector=cond.detector,
+        self_filter=cond.self_filter,
         hand=hand,
     )
     return replace(base, scene=scene)

@@ -131,3 +131,32 @@ def test_depth_edges_split_regions_of_one_colour_at_different_depths() -> None:
     assert behind_depth_edges(no_depth, 0.05)[0, 0]  # a pixel without depth is never the cup's
     with pytest.raises(ValueError, match="where must be"):
         DarkCupDetector().detect(rgb, where=np.ones((3, 3), bool))
+
+
+def test_the_self_filter_leaves_out_the_robots_own_gripper(handover_scene) -> None:
+    pytest.importorskip("robosuite")
+    from robot_envs.perception import PipelineConfig
+    from robot_envs.perception.camera import Frame, Roi
+    from robot_envs.perception.geometry import project
+    from robot_envs.perception.pipeline import _where
+    from robot_envs.scene import SceneConfig
+    from robot_envs.settings import CAMERAS
+
+    scene = handover_scene(SceneConfig(camera=CAMERAS["oblique"], self_filter=True))
+    scene.reset(seed=3)
+    frame = scene.rgbd_renderer.render(None)
+    mine = scene.robot_pixels(frame)
+    import mujoco
+
+    m = scene.sim.model._model
+    palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gripper0_right_hand_visual")
+    u, v, _ = project(scene.sim.data._data.geom_xpos[palm], scene.intrinsics, scene.camera_to_world())
+    assert mine[int(v), int(u)]  # the gripper's palm
+    cu, cv, _ = scene.ground_truth_box()
+    assert not mine[int(cv), int(cu)]  # the cup's centre is not the robot
+    assert 0 < mine.mean() < 0.2
+    window = Frame(rgb=frame.rgb[100:300, 200:400], depth=frame.depth[100:300, 200:400], roi=Roi(200, 100, 200, 200))
+    np.testing.assert_array_equal(scene.robot_pixels(window), mine[100:300, 200:400])  # a window: the same pixels
+    plain = Frame(rgb=frame.rgb, depth=frame.depth, roi=Roi(0, 0, frame.rgb.shape[1], frame.rgb.shape[0]))
+    with pytest.raises(ValueError, match="self_filter needs a camera with robot_pixels"):
+        _where(plain, scene.intrinsics, scene.camera_to_world(), PipelineConfig(self_filter=True), scene.cup_detector, None)

@@ -98,4 +98,16 @@ class Camera(Protocol):
         ...
 
 
-__all__ = ["Camera", "Frame", "FrameRenderer", "Roi"]
+class SelfFilteringCamera(Camera, Protocol):
+    """A camera on a robot that knows where its own parts are (``PipelineConfig.self_filter``)."""
+
+    def robot_pixels(self, frame: Frame) -> NDArray[np.bool_]:
+        """
+        The pixels of ``frame`` that show the robot itself (from its model and joint state, not from the image).
+
+        :param frame: A rendered frame or window (its depth tells the robot from what is in front of it)
+        """
+        ...
+
+
+__all__ = ["Camera", "Frame", "FrameRenderer", "Roi", "SelfFilteringCamera"]

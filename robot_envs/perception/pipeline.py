@@ -98,6 +98,9 @@ class PipelineConfig:
     :param depth_edge: Split the detector's regions where the depth jumps by more than this (m) between
         neighbouring pixels (the farther pixel is left out), so that an object of the cup's colour next to it in
         the image but at another depth (the gripper, seen from above) is not taken for part of it; None: off
+    :param self_filter: Leave out the pixels where the camera's robot knows its own gripper and wrist to be
+        (``SelfFilteringCamera.robot_pixels``: the robot's geometry at its joint state, projected), so that a gripper of
+        the cup's colour next to it in the image is not taken for part of it; off by default
     :param orientation: ``"image"``: the paper's Eq. (1), the box's angle in the image (the cup's tilt for a level
         camera that sees it side-on); ``"depth"``: the cup's axis in 3-D from the depth image's surface normals
         (:func:`~robot_envs.perception.geometry.cylinder_axis`), for a camera anywhere, with Eq. (1) where the
@@ -114,6 +117,7 @@ class PipelineConfig:
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
     orientation: Orientation = "image"
     depth_edge: float | None = None
+    self_filter: bool = False
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -370,11 +374,22 @@ def estimate_pose(
 
 
 def _where(
-    frame: Frame, k: CameraIntrinsics, pose: NDArray[np.float64], config: PipelineConfig, detector: CupDetector
+    frame: Frame,
+    k: CameraIntrinsics,
+    pose: NDArray[np.float64],
+    config: PipelineConfig,
+    detector: CupDetector,
+    camera: Camera | None = None,
 ) -> NDArray[np.bool_] | None:
-    # the pixels the depth allows to be the cup's: off the depth edges, and in the operator's space for a detector
-    # that does not know the cup's colour; None: no restriction
+    # the pixels the depth allows to be the cup's: off the depth edges, not the robot's own, and in the operator's
+    # space for a detector that does not know the cup's colour; None: no restriction
     where = None if config.depth_edge is None else ~behind_depth_edges(frame.depth, config.depth_edge)
+    if config.self_filter:
+        robot_pixels = getattr(camera, "robot_pixels", None)
+        if robot_pixels is None:
+            raise ValueError("PipelineConfig.self_filter needs a camera with robot_pixels(frame) (SelfFilteringCamera)")
+        mine = ~robot_pixels(frame)
+        where = mine if where is None else where & mine
     if getattr(detector, "needs_depth", False):
         if config.workspace is None:
             raise ValueError(f"{type(detector).__name__} finds the cup by its depth: PipelineConfig.workspace must be set")
@@ -437,7 +452,7 @@ def perceive(
             return size_check(candidate, z, k, config) or workspace_check(candidate, z, k, pose, config)
 
         offset = (frame.roi.u0, frame.roi.v0)
-        where = _where(frame, k, pose, config, detector)
+        where = _where(frame, k, pose, config, detector, camera)
         if where is None:
             box = detector.detect(frame.rgb, offset=offset, accept=accept)
         else:
