@@ -107,7 +107,11 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = tuple(CONDITIONS)) -> dict[str, Any]:
+#: The conditions of the pose accuracy: every condition of a scene (the person's offer of v2 moves no camera)
+POSE_CONDITIONS: tuple[str, ...] = tuple(c for c, scene in CONDITIONS.items() if scene.hand.motion is None)
+
+
+def run(n_scenes: int, out_dir: Path, cameras: tuple[str, ...] = POSE_CONDITIONS) -> dict[str, Any]:
     """Each condition of ``cameras`` on the same ``n_scenes`` scenes, clean and with sensor noise."""
     origin = provenance()  # of the code as it starts, whatever is edited while it runs
     seeds = list(range(FIRST_SEED, FIRST_SEED + n_scenes))
@@ -151,6 +155,9 @@ def _describe(cfg: SceneConfig) -> str:
         f"camera at {cfg.camera.position}, cup rgba {cfg.cup.rgba}, "
         + (f"{len(cfg.distractors)} other objects in view" if cfg.distractors else "no other object in view")
         + (", the cup's axis from the depth image" if cfg.orientation == "depth" else "")
+        + (f", regions split at {cfg.depth_edge * 100:g} cm depth edges" if cfg.depth_edge is not None else "")
+        + (", the robot's self-filter" if cfg.self_filter else "")
+        + (", found by its shape and depth" if cfg.detector == "shape" else "")
     )
 
 
@@ -305,14 +312,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scenes", type=int, default=100, help="number of random scenes")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR, help="results folder")
     parser.add_argument(
-        "--conditions", nargs="+", default=list(CONDITIONS), help=f"conditions (accepted: {', '.join(CONDITIONS)})"
+        "--conditions", nargs="+", default=list(POSE_CONDITIONS), help=f"conditions (accepted: {', '.join(POSE_CONDITIONS)})"
     )
     args = parser.parse_args(argv)
     if args.scenes < 1:
         parser.error("--scenes must be >= 1")
     for name in args.conditions:
-        if name not in CONDITIONS:
-            parser.error(f"unknown condition {name!r}; accepted: {', '.join(CONDITIONS)}")
+        if name not in POSE_CONDITIONS:
+            parser.error(f"unknown condition {name!r}; accepted: {', '.join(POSE_CONDITIONS)}")
     run(args.scenes, args.out, tuple(args.conditions))
 
 
