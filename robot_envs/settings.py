@@ -67,6 +67,8 @@ CONDITIONS: dict[str, SceneConfig] = {
     # v2 only: the person stops at the handover location (HandoverSim's "hold still"; v2's default is "simultaneous")
     "hold-still": SceneConfig(hand=HandConfig(motion=HumanMotion(mode="hold_still"))),
 }
+#: What a condition sets of a task's scene (:func:`episode_for`; the person's offer, ``hand.motion.mode``, besides)
+CONDITION_FIELDS = ("camera", "cup", "distractors", "orientation", "depth_edge", "detector", "self_filter")
 #: The grasps of :func:`episode_with_moves`
 GRASPS = ("oriented", "fixed")
 
@@ -120,17 +122,7 @@ def episode_for(task: str, condition: str) -> EpisodeConfig:
         if hand.motion is None:
             raise ValueError(f"condition {condition!r} sets the person's offer: it needs task v2, not {task!r}")
         hand = replace(hand, motion=replace(hand.motion, mode=cond.hand.motion.mode))
-    scene = replace(
-        base.scene,
-        camera=cond.camera,
-        cup=cond.cup,
-        distractors=cond.distractors,
-        orientation=cond.orientation,
-        depth_edge=cond.depth_edge,
-        detector=cond.detector,
-        self_filter=cond.self_filter,
-        hand=hand,
-    )
+    scene = replace(base.scene, hand=hand, **{name: getattr(cond, name) for name in CONDITION_FIELDS})
     return replace(base, scene=scene)
 
 

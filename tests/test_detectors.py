@@ -43,15 +43,19 @@ def test_bad_detector_and_distractor_settings_are_refused():
         PipelineConfig(workspace=((0.0, 0.0, 1.0), (0.1, -0.1, 1.2)))
 
 
+def _finds_the_cup(scene, seeds=(2000, 2001, 2002), within: float = 0.003) -> None:
+    for seed in seeds:
+        scene.reset(seed=seed)
+        pose = scene.perceive(use_roi=False)
+        assert pose, pose.reason
+        assert np.linalg.norm(pose.position - scene.cup_position) < within
+
+
 @pytest.mark.parametrize("rgba", [RED, BLUE, ORANGE], ids=["red", "blue", "orange"])
 def test_a_cup_of_another_colour_is_found_by_its_colour(rgba, handover_scene):
     scene = handover_scene(SceneConfig(cup=CupConfig(rgba=rgba)))
     assert isinstance(scene.cup_detector, ColourCupDetector)
-    for seed in (2000, 2001, 2002):
-        scene.reset(seed=seed)
-        pose = scene.perceive(use_roi=False)
-        assert pose, pose.reason
-        assert np.linalg.norm(pose.position - scene.cup_position) < 0.003
+    _finds_the_cup(scene)
     # the paper's dark-pixel rule does not see it
     missed = perceive(scene, detector=DarkCupDetector(), config=PipelineConfig(), use_roi=False)
     assert isinstance(missed, NotFound) and "dark" in missed.reason
@@ -104,11 +108,7 @@ def test_a_cup_of_any_colour_is_found_by_its_shape_and_depth(condition, handover
         detector_for_colour(config.cup.rgba)  # no colour rule tells it from the grey room
     scene = handover_scene(config)
     assert isinstance(scene.cup_detector, ShapeCupDetector)
-    for seed in (2000, 2001, 2002):
-        scene.reset(seed=seed)
-        pose = scene.perceive(use_roi=False)
-        assert pose, pose.reason
-        assert np.linalg.norm(pose.position - scene.cup_position) < 0.003
+    _finds_the_cup(scene)
 
 
 def test_the_shape_detector_needs_the_operators_space():
