@@ -68,6 +68,7 @@ from benchmarks.core import (
 )
 from benchmarks.core.figures import save_figure
 from benchmarks.core.markdown import how_it_was_run
+from benchmarks.core.store import take_out
 from sb3_noisy_a3c.common.callbacks import MonitorWriter, latest_checkpoint
 from sb3_noisy_a3c.common.envs import is_atari, make_env
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, parse_value, split_hyperparams
@@ -434,6 +435,7 @@ def run(argv: Sequence[str] | None = None) -> None:
     model, settings = build_candidate(args.env, args.candidate, args.seed, args.n_envs)
     earlier: dict[str, Any] = {}
     if latest is not None:  # the games start anew from the seed; the model goes on where it was saved
+        take_out(out / "monitor.csv")  # a packed campaign's games: loose again, for the writer to go on after them
         model = type(model).load(latest, env=model.get_env(), device=model.device)
         summary_file = out.with_suffix(".json")
         earlier = json.loads(summary_file.read_text()) if summary_file.exists() else {}

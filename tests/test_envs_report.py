@@ -209,9 +209,14 @@ def test_atari_learning_writes_a_monitor_csv_of_true_scores_and_resumes(tmp_path
     assert len(json.loads(summary)["sampled_eval"]["scores"]) == 2
     assert all(float(s).is_integer() and s >= 0 for s in df["r"])  # whole games' unclipped scores
     assert latest_checkpoint(out / "checkpoints", "model") == out / "checkpoints" / "model_800_steps.zip"
+    from benchmarks.core import pack
+
+    pack(tmp_path)  # the campaign packed between two segments: the resumed run goes on after the packed games
+    assert not (out / "monitor.csv").exists()
     atari_learning.main([*argv, "--timesteps", "1600", "--resume"])
     more = load_results(str(out))
     assert len(more) > len(df) and more["env_steps"].is_monotonic_increasing and more["env_steps"].iloc[-1] <= 1600
+    assert more["env_steps"].iloc[: len(df)].tolist() == df["env_steps"].tolist()  # the first segment's games kept
     assert latest_checkpoint(out / "checkpoints", "model") == out / "checkpoints" / "model_1600_steps.zip"
     assert len(list((out / "checkpoints").glob("*.zip"))) == atari_learning.KEEP_CHECKPOINTS
 
