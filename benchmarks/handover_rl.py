@@ -43,7 +43,7 @@ from benchmarks.core.figures import save_figure
 from benchmarks.core.handover import ALGO_NAMES, ALGOS, ENVS, EVAL_SEED, algo_class, load_training
 from robot_envs import ENV_ID
 from robot_envs.episode import Outcome
-from robot_envs.gym_env import CupHandoverEnv, CupHandoverVelocityEnv, HandoverEnvBase
+from robot_envs.gym_env import CupHandoverEnv, CupHandoverV2Env, CupHandoverVelocityEnv, HandoverEnvBase
 from robot_envs.metrics import handover_metrics, outcome_row
 from sb3_noisy_a3c.common.callbacks import latest_checkpoint
 from sb3_noisy_a3c.common.provenance import provenance, provenance_markdown
@@ -58,10 +58,10 @@ CHECKPOINT_PREFIX = "model"
 
 
 def make_handover_env(env: str) -> HandoverEnvBase:
-    """The env of a task with its default settings (``v0`` or ``v1``, see :data:`ENVS`)."""
+    """The env of a task with its default settings (``v0``, ``v1`` or ``v2``, see :data:`ENVS`)."""
     if env not in ENVS:
         raise ValueError(f"unknown task {env!r}; accepted: {', '.join(ENVS)}")
-    return CupHandoverEnv() if env == "v0" else CupHandoverVelocityEnv()
+    return {"v0": CupHandoverEnv, "v1": CupHandoverVelocityEnv, "v2": CupHandoverV2Env}[env]()
 
 
 def preset_of(env: str, algo: str) -> str | None:

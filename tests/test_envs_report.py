@@ -376,11 +376,12 @@ def test_the_foreach_rmsprop_of_the_atari_ablation_is_sb3s_step_exactly():
 def test_handover_rl_names_its_tasks_and_algorithms_and_refuses_others():
     from benchmarks import handover_rl
 
-    assert handover_rl.ENVS == {"v0": "robot_envs/CupHandover-v0", "v1": "robot_envs/CupHandover-v1"}
+    tasks = {"v0": "robot_envs/CupHandover-v0", "v1": "robot_envs/CupHandover-v1", "v2": "robot_envs/CupHandover-v2"}
+    assert handover_rl.ENVS == tasks
     assert handover_rl.default_out("v0", "noisy_a3c") == handover_rl.RESULTS  # the runs made before
     assert handover_rl.default_out("v1", "noisy_ppo") == handover_rl.RESULTS / "v1_noisy_ppo"
     assert handover_rl.preset_of("v0", "noisy_a3c") == "improved-indep" and handover_rl.preset_of("v1", "noisy_ppo") is None
-    with pytest.raises(ValueError, match="unknown task 'v9'; accepted: v0, v1"):
+    with pytest.raises(ValueError, match="unknown task 'v9'; accepted: v0, v1, v2"):
         handover_rl.make_handover_env("v9")
     with pytest.raises(ValueError, match="unknown algorithm 'ppo'; accepted: noisy_a3c, noisy_ppo"):
         handover_rl.algo_class("ppo")

@@ -55,3 +55,12 @@ def test_readme_snippet_runs(index, tmp_path, monkeypatch):
 def test_readme_snippet_runs_as_written(index, tmp_path, monkeypatch):
     namespace = _run(python_snippets()[index], tmp_path, monkeypatch)
     assert "NoisyA3C" in namespace
+
+
+def test_the_main_jobs_time_is_the_one_measured():
+    """The set-up's figure for the main job is benchmarks/results/main_job.json's (python -m benchmarks.main_job)."""
+    import json
+
+    result = json.loads((README.parent / "benchmarks" / "results" / "main_job.json").read_text())
+    assert result["command"] == "noisy-a3c" and result["returncode"] == 0
+    assert f"{result['wall_s']:.0f} s for the runs on 2 cores" in README.read_text()
