@@ -377,7 +377,7 @@ def test_handover_rl_names_its_tasks_and_algorithms_and_refuses_others():
     from benchmarks import handover_rl
 
     tasks = {"v0": "robot_envs/CupHandover-v0", "v1": "robot_envs/CupHandover-v1", "v2": "robot_envs/CupHandover-v2"}
-    assert handover_rl.ENVS == tasks
+    assert tasks == handover_rl.ENVS
     assert handover_rl.default_out("v0", "noisy_a3c") == handover_rl.RESULTS  # the runs made before
     assert handover_rl.default_out("v1", "noisy_ppo") == handover_rl.RESULTS / "v1_noisy_ppo"
     assert handover_rl.preset_of("v0", "noisy_a3c") == "improved-indep" and handover_rl.preset_of("v1", "noisy_ppo") is None
