@@ -15,6 +15,7 @@ Three commands::
     # the table and the curves of every run on disk
     python -m benchmarks.atari_learning report
     # before the machine goes: the newest checkpoint of every unfinished run into benchmarks/checkpoints/atari/
+    # (not tracked by git: copy that folder to the next machine)
     python -m benchmarks.atari_learning carry
 
 Every finished game's true (unclipped, whole-game) score goes to an SB3 Monitor CSV,
@@ -429,7 +430,7 @@ def run(argv: Sequence[str] | None = None) -> None:
     out = args.out or run_path(args.env, args.candidate, args.seed)
     out.mkdir(parents=True, exist_ok=True)
     folder = out / "checkpoints"
-    if args.resume:  # on a fresh machine, from the checkpoint the repository carries (benchmarks.core.checkpoints)
+    if args.resume:  # on a fresh machine, from the checkpoint carry set aside (benchmarks.core.checkpoints)
         restore_checkpoint(folder, carried_name(out))
     latest = latest_checkpoint(folder, "model") if args.resume else None
     model, settings = build_candidate(args.env, args.candidate, args.seed, args.n_envs)
@@ -533,7 +534,7 @@ def carried_name(out: Path) -> str:
 
 
 def carry(argv: Sequence[str] | None = None) -> None:
-    """Carry the newest checkpoint of every unfinished run in the repository, drop finished runs' (``carry``)."""
+    """Set aside the newest checkpoint of every unfinished run in benchmarks/checkpoints/, drop finished runs' (``carry``)."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks.atari_learning carry", description=carry.__doc__)
     parser.add_argument("--root", type=Path, default=ATARI_DIR)
     args = parser.parse_args(argv)

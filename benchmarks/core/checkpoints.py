@@ -1,9 +1,10 @@
 """Resumable training: SB3's ``CheckpointCallback`` files ``<prefix>_<steps>_steps.zip``, old ones pruned.
 
 The newest one is found by :func:`sb3_noisy_a3c.common.callbacks.latest_checkpoint`. A run longer than a working
-session goes on on another machine from its newest checkpoint carried in the repository
+session goes on on another machine from its newest checkpoint set aside in one folder
 (:func:`carry_checkpoint`, ``benchmarks/checkpoints/<name>/``, one file per unfinished run, replaced as it
-advances); :func:`restore_checkpoint` puts it back where the run looks for it.
+advances; ignored by git, since an Atari checkpoint is about 20 MB: copy the folder to the next machine or keep it
+on storage that outlives this one); :func:`restore_checkpoint` puts it back where the run looks for it.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import re
 import shutil
 from pathlib import Path
 
-#: The checkpoints of unfinished runs that the repository carries (one per run)
+#: The checkpoints of unfinished runs set aside for the next machine (one per run; not tracked by git)
 CARRIED_DIR = Path(__file__).resolve().parent.parent / "checkpoints"
 
 
