@@ -42,6 +42,8 @@ from robot_envs.perception.renderer import RenderQuality, RgbdRenderer
 from robot_envs.validation import check_field_types, check_int, check_non_negative, check_positive
 
 Vec3 = tuple[float, float, float]
+#: The name prefixes of the robot's own geoms in robosuite's model (arm, gripper, mount): the self-filter's parts
+ROBOT_GEOM_PREFIXES = ("robot0_", "gripper0_", "fixed_mount0_")
 #: How far beyond the operator's region perception still takes an object for the cup, metres
 WORKSPACE_MARGIN = 0.12
 #: The operator's cup held upright, world frame (columns: the object's X, Y, Z axes). The robot faces world +x
@@ -257,8 +259,9 @@ class SceneConfig:
         :class:`~robot_envs.perception.detector.ShapeCupDetector`)
     :param depth_edge: :meth:`CupHandoverScene.perceive` splits the detector's regions at depth jumps larger than
         this (m; :class:`~robot_envs.perception.PipelineConfig`); None (default): off
-    :param self_filter: :meth:`CupHandoverScene.perceive` leaves out the pixels of the robot's own gripper and
-        wrist (:meth:`CupHandoverScene.robot_pixels`; :class:`~robot_envs.perception.PipelineConfig`)
+    :param self_filter: :meth:`CupHandoverScene.perceive` leaves out the pixels of the robot itself (its arm, gripper
+        and mount drawn from its model at its joint state: :meth:`CupHandoverScene.robot_pixels`;
+        :class:`~robot_envs.perception.PipelineConfig`)
     :param orientation: where :meth:`CupHandoverScene.perceive` reads the cup's orientation from:
         ``"image"`` (the paper's Eq. 1, for a level camera seeing the cup side-on) or ``"depth"`` (the cup's axis
         in 3-D from the depth image, for a camera anywhere; :class:`~robot_envs.perception.PipelineConfig`)
@@ -566,9 +569,9 @@ class CupHandoverScene(ManipulationEnv):
         self._weld_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "hand_grip")
         self._camera_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, self.config.camera.name)
         self._hand_geom_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("hand_palm", "hand_forearm")]
-        # the robot's own parts near the cup, for the self-filter: the gripper's and the last wrist link's geoms
+        # the robot's own geoms, for the self-filter: the arm's links, its gripper and its mount
         names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) or "" for i in range(m.ngeom)]
-        self._self_geom_ids = tuple(i for i, n in enumerate(names) if n.startswith(("gripper0_", "robot0_wrist3")))
+        self._self_geom_ids = frozenset(i for i, n in enumerate(names) if n.startswith(ROBOT_GEOM_PREFIXES))
         robot = self.robots[0]
         arm = robot.arms[0]
         pads = robot.gripper[arm].important_geoms
@@ -810,32 +813,21 @@ class CupHandoverScene(ManipulationEnv):
 
     def robot_pixels(self, frame: Frame, margin_px: int = 2, margin_m: float = 0.01) -> NDArray[np.bool_]:
         """
-        The self-filter (``PipelineConfig.self_filter``): the pixels of ``frame`` that show the gripper or the last
-        wrist link, from the robot's geometry at its joint state: each part's bounding box projected and filled,
-        widened by ``margin_px``, where the measured depth is no nearer than the part (an object in front of it, the
-        cup, is kept).
+        The self-filter (``PipelineConfig.self_filter``): the pixels of ``frame`` that show the robot, as a real
+        robot's self-filter finds them from its own model and joint state: the robot's geoms (its arm's links, its
+        gripper, its mount) drawn alone from the camera, and the pixels kept whose measured depth is no nearer than
+        the drawn robot there (an object in front of the robot, the cup, stays in the image).
 
         :param frame: A rendered frame or window
-        :param margin_px: Pixels added round each part's silhouette
-        :param margin_m: How much nearer than a part's nearest corner a pixel may be and still count as the part (m)
+        :param margin_px: Pixels added round the robot's silhouette (each takes the nearest drawn depth round it)
+        :param margin_m: How much nearer than the drawn robot a pixel may be and still count as the robot (m):
+            the measured depth's noise
         """
-        m, d = self.sim.model._model, self.sim.data._data
-        k, t = self.intrinsics, self.camera_to_world()
-        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
-        out = np.zeros(frame.depth.shape, dtype=np.uint8)
+        robot = self.rgbd_renderer.render_depth_of(self._self_geom_ids, frame.roi)
+        if margin_px > 0:
+            robot = np.asarray(cv2.erode(robot, np.ones((2 * margin_px + 1, 2 * margin_px + 1), np.uint8)), np.float32)
         depth = np.where(np.isfinite(frame.depth), frame.depth, np.inf)
-        for g in self._self_geom_ids:
-            aabb = m.geom_aabb[g]
-            corners = d.geom_xpos[g] + (aabb[:3] + signs * aabb[3:]) @ d.geom_xmat[g].reshape(3, 3).T
-            uvz = project(corners, k, t)
-            if np.any(uvz[:, 2] <= 0):
-                continue
-            hull = cv2.convexHull((uvz[:, :2] - [frame.roi.u0, frame.roi.v0]).astype(np.float32)).astype(np.int32)
-            part = np.asarray(cv2.fillConvexPoly(np.zeros_like(out), hull, (1,)), dtype=np.uint8)
-            if margin_px > 0:
-                part = np.asarray(cv2.dilate(part, np.ones((2 * margin_px + 1, 2 * margin_px + 1), np.uint8)), np.uint8)
-            out |= part & (depth >= float(uvz[:, 2].min()) - margin_m)
-        return out.astype(bool)
+        return np.isfinite(robot) & (depth >= robot - margin_m)
 
     @property
     def gripper_touches_cup(self) -> bool:

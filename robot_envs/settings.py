@@ -19,7 +19,8 @@ and the benchmarks'): the gym envs take their default episodes from here, and th
   to the target and places it; its handover state machine is :func:`~robot_envs.episode.handover_defaults`.
 - :data:`CONDITIONS`: the scenes of the evaluations (Table II's pose accuracy, the handover evaluation): the
   cameras ``right`` (the default), ``left`` and ``oblique`` (and ``oblique-depth``: the cup's axis read in 3-D from
-  the depth image), red and blue cups, look-alike objects in view.
+  the depth image; ``oblique-self``: with the robot's self-filter besides), ``front`` and ``above`` (with the
+  pipeline of ``oblique-self``), red, blue, grey, white and two-coloured cups, look-alike objects in view.
   :func:`episode_for` puts a task's episode in one of them; :func:`episode_with_moves` is the scripted
   episode with a given number of the hand's moves (the operator-behaviour benchmark).
 """
@@ -44,15 +45,34 @@ CAMERAS: dict[str, CameraConfig] = {
     "left": LEFT_CAMERA,
     # in front of the operator, above and to the right, looking down: Eq. (1)'s side-on view no longer holds
     "oblique": CameraConfig(position=(1.0, -0.7, 1.5), look_at=(0.05, 0.0, 1.16)),
+    # facing the robot from the operator's side, above the operator's forearm: the robot behind the cup in the image
+    "front": CameraConfig(position=(0.85, -0.40, 1.65), look_at=(0.05, 0.0, 1.16)),
+    # high above the operator's space at the robot's right, looking down at 57 degrees
+    "above": CameraConfig(position=(0.05, -0.55, 2.0), look_at=(0.05, 0.0, 1.16)),
 }
+
+
+def camera_anywhere(camera: CameraConfig) -> SceneConfig:
+    """
+    The scene of a camera that is not level, with the pipeline for it: the cup's axis in 3-D from the depth image
+    instead of Eq. (1), the regions of the cup's colour split at 5 cm depth edges, the robot's own pixels left out
+    (its self-filter).
+
+    :param camera: The camera
+    """
+    return SceneConfig(camera=camera, orientation="depth", depth_edge=0.05, self_filter=True)
+
+
 #: Every condition: its scene (camera, cup, objects in view, where the cup's orientation is read from)
 CONDITIONS: dict[str, SceneConfig] = {
-    **{name: SceneConfig(camera=camera) for name, camera in CAMERAS.items()},
+    **{name: SceneConfig(camera=CAMERAS[name]) for name in ("right", "left", "oblique")},
     # the oblique camera with the depth image's help: the cup's axis in 3-D instead of Eq. (1), and the regions of
     # the cup's colour split at depth edges (the black gripper, seen from above, meets the black cup in the image)
     "oblique-depth": SceneConfig(camera=CAMERAS["oblique"], orientation="depth", depth_edge=0.05),
     # and the robot's own gripper left out of the image (the self-filter)
-    "oblique-self": SceneConfig(camera=CAMERAS["oblique"], orientation="depth", depth_edge=0.05, self_filter=True),
+    "oblique-self": camera_anywhere(CAMERAS["oblique"]),
+    "front": camera_anywhere(CAMERAS["front"]),
+    "above": camera_anywhere(CAMERAS["above"]),
     "red-cup": SceneConfig(cup=CupConfig(rgba=RED)),
     "blue-cup": SceneConfig(cup=CupConfig(rgba=BLUE)),
     "look-alikes": SceneConfig(distractors=look_alikes()),
@@ -152,6 +172,7 @@ __all__ = [
     "GRASPS",
     "RED",
     "TASKS",
+    "camera_anywhere",
     "episode_for",
     "episode_with_moves",
     "task_episode",

@@ -133,7 +133,7 @@ def test_depth_edges_split_regions_of_one_colour_at_different_depths() -> None:
         DarkCupDetector().detect(rgb, where=np.ones((3, 3), bool))
 
 
-def test_the_self_filter_leaves_out_the_robots_own_gripper(handover_scene) -> None:
+def test_the_self_filter_leaves_out_the_robots_own_gripper_and_arm(handover_scene) -> None:
     pytest.importorskip("robosuite")
     from robot_envs.perception import PipelineConfig
     from robot_envs.perception.camera import Frame, Roi
@@ -152,6 +152,10 @@ def test_the_self_filter_leaves_out_the_robots_own_gripper(handover_scene) -> No
     palm = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "gripper0_right_hand_visual")
     u, v, _ = project(scene.sim.data._data.geom_xpos[palm], scene.intrinsics, scene.camera_to_world())
     assert mine[int(v), int(u)]  # the gripper's palm
+    for link in ("robot0_forearm_col", "robot0_upperarm_col"):  # and the arm's links, drawn from the model
+        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, link)
+        u, v, _ = project(scene.sim.data._data.geom_xpos[g], scene.intrinsics, scene.camera_to_world())
+        assert mine[int(v), int(u)], link
     cu, cv, _ = scene.ground_truth_box()
     assert not mine[int(cv), int(cu)]  # the cup's centre is not the robot
     assert 0 < mine.mean() < 0.2

@@ -134,3 +134,32 @@ def test_the_shape_detector_needs_the_operators_space():
         CupConfig(band_rgba=(1.0, 0.0, 0.0))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="band_rgba must be 4 numbers"):
         CupConfig(band_rgba=(1.0, 0.0, 0.0, 2.0))
+
+
+def _dark_cup_image(bump: tuple[int, int] | None) -> np.ndarray:
+    # a white image with a black upright body 26 px wide and 46 px tall, and a 7 px slab on its right over rows
+    # bump[0]..bump[1] (a handle seen end-on, as thick as the opening keeps)
+    rgb = np.full((120, 120, 3), 255, np.uint8)
+    rgb[37:83, 47:73] = 0
+    if bump is not None:
+        rgb[bump[0] : bump[1], 73:80] = 0
+    return rgb
+
+
+@pytest.mark.parametrize("bump", [(47, 75), (44, 76)])  # the handle over 60 % and 70 % of the body's length
+def test_a_handle_seen_end_on_is_left_out_of_the_body(bump):
+    plain = DarkCupDetector().detect(_dark_cup_image(None))
+    assert not isinstance(plain, NotFound)
+    assert plain.size[1] == pytest.approx(26.0, abs=0.5) and plain.handle_side == 0
+    found = DarkCupDetector().detect(_dark_cup_image(bump))
+    assert not isinstance(found, NotFound)
+    length, width = found.size
+    # the body's box, within a pixel (the bump tilts the region's principal axes by a few degrees)
+    assert width == pytest.approx(26.0, abs=1.0) and length == pytest.approx(46.0, abs=1.0)
+    np.testing.assert_allclose(found.center, plain.center, atol=1.0)
+    assert found.handle_side != 0  # the slab is the handle: its side is known
+    # without the bump rule, the slab is the body's: the box 7 px wider (or, over 60 % of it, too little filled)
+    wide = DarkCupDetector(bump_ratio=2.0).detect(_dark_cup_image(bump))
+    assert isinstance(wide, NotFound) or wide.size[1] == pytest.approx(33.0, abs=0.5)
+    with pytest.raises(ValueError, match="bump_ratio must be above 1"):
+        DarkCupDetector(bump_ratio=1.0)

@@ -159,6 +159,35 @@ def test_contact_presses_on_when_the_operator_does_not_push() -> None:
     assert all(np.allclose(o.delta, 0.0) for o in outs)
 
 
+def test_seeking_contact_creeps_on_when_the_push_ended_short_of_the_palm() -> None:
+    # the gripper at the tracking point, the operator's push over, no touch: it creeps on along the approach
+    grasp = GraspConfig(grasp_tolerance=0.025, press_distance=0.01, press_after=0.5, press_speed=0.01)
+    ctl = _controller(grasp)
+    gripper = np.array([0.0, 0.0, 1.0])
+    obj = gripper + np.array([0.005, 0.0, 0.0])
+    t = _seek_contact(ctl, obj, gripper)
+    moved, notes = np.zeros(3), []
+    for _ in range(80):
+        t += 0.05
+        out = ctl.step(t, obj, gripper + moved, np.zeros(3))
+        moved, notes = moved + out.delta, [*notes, out.reason]
+    assert ctl.phase is Phase.SEEK_CONTACT
+    # past the tracking point (5 mm ahead), by press_distance at most, and held there; the servo alone stops at it
+    assert 0.005 + 0.005 < moved[0] <= 0.005 + 0.01 + 1e-9
+    assert np.allclose(moved[1:], 0.0)
+    assert any("creeping on" in n for n in notes)
+    # first contact ends the creep: CONTACT holds
+    out = ctl.step(t + 0.05, obj, gripper + moved, np.array([-0.8, 0.0, 0.0]))
+    assert ctl.phase is Phase.CONTACT and np.allclose(out.delta, 0.0)
+    # without press_distance (the paper's rule) the servo stops at the tracking point and waits
+    ctl, moved = _controller(GraspConfig(grasp_tolerance=0.025)), np.zeros(3)
+    t = _seek_contact(ctl, obj, gripper)
+    for _ in range(80):
+        t += 0.05
+        moved = moved + ctl.step(t, obj, gripper + moved, np.zeros(3)).delta
+    assert moved[0] <= 0.005 + 1e-6
+
+
 # ---------------------------------------------------------------- in the scene
 
 

@@ -117,9 +117,11 @@ class GraspConfig:
         of it is one the camera could not update while the operator pushed the cup into the hidden fingers. 0
         (default): a sphere of ``grasp_tolerance``
     :param press_after: In CONTACT, once the force has stayed below the grip threshold this long (s), the gripper
-        presses on along the approach (an operator who holds the cup still and does not push it in)
-    :param press_speed: Speed of that press (m/s)
-    :param press_distance: How far it presses at most (m); 0 (default): no press, the arm holds for the operator's
+        presses on along the approach (an operator who holds the cup still and does not push it in); in SEEK_CONTACT
+        (the stepped servo's), once the gripper has been in the grasp zone this long without a touch, it creeps on
+        toward the cup (the operator's push ended short of the palm)
+    :param press_speed: Speed of that press and creep (m/s)
+    :param press_distance: How far each presses at most (m); 0 (default): neither, the arm holds for the operator's
         push as in the paper
     :param close_time: Time (s) to wait for the fingers to close when the gripper does not report its state
     :param open_time: Time (s) to wait for the fingers to open when the gripper does not report its state
@@ -587,6 +589,7 @@ class _ContactState:
     """CONTACT's state."""
 
     pressed: float = 0.0  # how far CONTACT has pressed on (m)
+    crept: float = 0.0  # how far SEEK_CONTACT has crept on past the tracking point without contact (m)
 
 
 @dataclass
@@ -660,7 +663,8 @@ class HandoverController:
       cup moves); SEEK_CONTACT is the approach with |e_y| in Area1. A missing estimate holds still. The set-point's
       move is the mode's (:class:`ServoMode`: the servo's step; :class:`VelocityMode`: an agent's displacement).
     - CONTACT: the contact force (reading - baseline) exceeded ``force.touch_force``: the arm holds (after
-      ``grasp.press_after`` without the grip threshold, it presses on by up to ``grasp.press_distance``). Once it
+      ``grasp.press_after`` without the grip threshold, it presses on by up to ``grasp.press_distance``; so does
+      SEEK_CONTACT in the stepped servo's mode, in the grasp zone for ``press_after`` without a touch). Once it
       exceeds ``force.grip_force`` (3 N) and the gripper is within ``grasp.grasp_tolerance`` of the cup, GRIP closes
       the gripper.
     - IMPEDANCE (``let_go``): admittance along the approach axis, v = (Fz - K * offset) / B (Fz inside
@@ -914,7 +918,30 @@ class HandoverController:
             return delta, note, out
         if out.status is ServoStatus.NOT_FOUND:
             return delta, "object not found: holding", out
-        return delta, self._follow_servo(r.t, out), out
+        note = self._follow_servo(r.t, out)
+        if mode.holds_at_touch and in_zone and self.phase is Phase.SEEK_CONTACT:
+            creep = self._creep(r.t)
+            if creep is not None:  # in place of the servo's move along the approach, which holds it at the point
+                a = self.approach_direction
+                why = (
+                    "creeping on toward it"
+                    if np.any(creep)
+                    else f"crept {self.config.grasp.press_distance * 1000:g} mm, holding"
+                )
+                return delta - float(delta @ a) * a + creep, f"at the cup without contact: {why}", out
+        return delta, note, out
+
+    def _creep(self, t: float) -> np.ndarray | None:
+        # seeking first contact (Fig. 9): in the grasp zone for press_after with no contact (the operator's push
+        # ended short of the palm), the gripper creeps on along the approach by up to press_distance per approach,
+        # then holds there
+        gcfg = self.config.grasp
+        if t - self._since < gcfg.press_after - 1e-9 or gcfg.press_distance <= 0.0:
+            return None
+        # once crept by press_distance, it holds there (the servo would take it back to the tracking point)
+        step = min(gcfg.press_speed * self.servo.config.dt, max(gcfg.press_distance - self._contact.crept, 0.0))
+        self._contact.crept += step
+        return step * self.approach_direction
 
     def _on_grip(self, r: _Reading) -> _Move:
         if r.gripper_closed or (r.gripper_closed is None and r.t - self._since >= self.config.grasp.close_time - 1e-9):
@@ -1046,6 +1073,8 @@ class HandoverController:
         else:
             wanted = Phase.TRACK
         if wanted is not self.phase:
+            if wanted is Phase.TRACK:  # a new approach: its creep starts afresh
+                self._contact = _ContactState()
             lateral = " and ".join(AXIS_NAMES[i] for i in scfg.lateral_axes)
             reasons = {
                 Phase.TRACK: (

@@ -109,6 +109,33 @@ class CupDetector(Protocol):
         ...
 
 
+def body_sides(along: FloatArray, across: FloatArray, middle: float = 0.8, narrow: float = 10.0) -> tuple[float, float]:
+    """
+    Where the cup's body's sides are, across its axis: over the one-pixel slices along the axis in the ``middle``
+    fraction of its length, the narrowest ones (width within a pixel of the ``narrow`` percentile), the median of
+    their two extremes. A bump on one side (the handle seen end-on, over up to about 70 % of the length) moves
+    neither; a cylinder's silhouette has straight sides, its ends' arcs lie within them.
+
+    :param along: the region's pixel centres along the axis (pixels, from the region's centre)
+    :param across: the same pixels across the axis
+    :param middle: the fraction of the length whose slices count
+    :param narrow: the percentile of the slices' widths that the body's slices lie within a pixel of
+    :return: (low, high), the sides' pixel-centre coordinates across the axis
+    """
+    mid, half = 0.5 * (along.max() + along.min()), 0.5 * (along.max() - along.min())
+    sel = np.abs(along - mid) <= middle * half
+    slices = np.floor(along[sel]).astype(np.int64)
+    if len(slices) == 0:
+        return float(across.min()), float(across.max())
+    order = np.argsort(slices, kind="stable")
+    slices, values = slices[order], across[sel][order]
+    starts = np.flatnonzero(np.r_[True, slices[1:] != slices[:-1]])
+    low, high = np.minimum.reduceat(values, starts), np.maximum.reduceat(values, starts)
+    width = high - low
+    body = width <= np.percentile(width, narrow) + 1.0
+    return float(np.median(low[body])), float(np.median(high[body]))
+
+
 @dataclass(frozen=True)
 class RegionCupDetector:
     """
@@ -126,6 +153,9 @@ class RegionCupDetector:
     :param max_candidates: regions examined, largest first
     :param min_handle_pixels: pixels beyond the body's sides that show the handle, and so which side of the
         cup faces the camera (fewer: ``handle_side`` 0)
+    :param bump_ratio: a body region wider than this many times its sides' widths (:func:`body_sides`), by a bump
+        on one side only, carries the handle (seen end-on, the handle is as thick as the opening): the box is fitted
+        to the sides
     """
 
     min_area: int = 60
@@ -134,6 +164,7 @@ class RegionCupDetector:
     min_fill: float = 0.8
     max_candidates: int = 20
     min_handle_pixels: int = 8
+    bump_ratio: float = 1.15
 
     #: the pixels' description in the reasons of a NotFound
     what = "cup-coloured"
@@ -145,6 +176,8 @@ class RegionCupDetector:
         check_field_types(self)
         if not (0.0 < self.opening_ratio < 1.0):
             raise ValueError(f"opening_ratio must lie in (0, 1), got {self.opening_ratio}")
+        if not self.bump_ratio > 1.0:
+            raise ValueError(f"bump_ratio must be above 1, got {self.bump_ratio}")
         if not (1.0 <= self.aspect_range[0] < self.aspect_range[1]):
             raise ValueError(f"aspect_range must be (min, max) with 1 <= min < max, got {self.aspect_range}")
 
@@ -214,6 +247,26 @@ class RegionCupDetector:
         direction /= np.linalg.norm(direction)
         return direction, np.array([-direction[1], direction[0]])
 
+    def _without_bump(self, pts: FloatArray, along: FloatArray, across: FloatArray) -> FloatArray | None:
+        """
+        The body's pixels without the handle, where the handle stays on the body as a bump on one side (seen
+        end-on it is about as thick as the opening); None where there is none. The bump tilts the region's axes:
+        the sides are found, the bump cut off, the axes fitted again, twice.
+        """
+        found = None
+        for _ in range(2):
+            low, high = body_sides(along, across)
+            below, above = int(np.sum(across < low - 0.5)), int(np.sum(across > high + 0.5))
+            # on one side: what sticks out on both is another object merged with the cup, not its handle
+            one_sided = min(below, above) <= 0.4 * max(below, above)
+            if not (one_sided and across.max() - across.min() + 1.0 > self.bump_ratio * (high - low + 1.0)):
+                break
+            found = pts = pts[(across >= low - 0.5) & (across <= high + 0.5)]
+            centre = pts.mean(axis=0)
+            _, evecs = np.linalg.eigh(np.cov((pts - centre).T))
+            along, across = (pts - centre) @ evecs[:, 1], (pts - centre) @ evecs[:, 0]
+        return found
+
     def _fit(
         self, labels: NDArray[np.int32], stat: NDArray[np.int32], label: int, shape: tuple[int, ...], offset: tuple[int, int]
     ) -> BoxDetection | NotFound:
@@ -244,11 +297,20 @@ class RegionCupDetector:
         major, minor = self._refine_axis(sub == keep, (x0 + 0.5, y0 + 0.5), centre, major, minor)
         along = (pts - centre) @ major
         across = (pts - centre) @ minor
+        trimmed = self._without_bump(pts, along, across)
+        if trimmed is not None:
+            pts = trimmed
+            area = len(pts)
+            centre = pts.mean(axis=0)
+            _, evecs = np.linalg.eigh(np.cov((pts - centre).T))
+            major, minor = evecs[:, 1], evecs[:, 0]
+            along, across = (pts - centre) @ major, (pts - centre) @ minor
+        low, high = across.min(), across.max()
         # the region's extent: pixel centres lie half a pixel inside its edges
         half_len = 0.5 * (along.max() - along.min() + 1.0)
-        half_wid = 0.5 * (across.max() - across.min() + 1.0)
+        half_wid = 0.5 * (high - low + 1.0)
         # the box's centre is the middle of the extents (the silhouette model of the pipeline predicts that one)
-        centre = centre + 0.5 * (along.max() + along.min()) * major + 0.5 * (across.max() + across.min()) * minor
+        centre = centre + 0.5 * (along.max() + along.min()) * major + 0.5 * (high + low) * minor
         aspect = half_len / half_wid
         if not (self.aspect_range[0] <= aspect <= self.aspect_range[1]):
             return NotFound(f"region's aspect {aspect:.2f} is outside {self.aspect_range} (occluded or not the cup)")
@@ -265,8 +327,9 @@ class RegionCupDetector:
         )
         shifted: FloatArray = corners.astype(np.float64) + np.asarray(offset, dtype=np.float64)
         box = BoxDetection(corners=shifted, area=area)
-        # the handle: what the opening cut off beyond the body's sides (its rounded corners stay within them)
-        hv, hu = np.nonzero(region.astype(bool) & (sub != keep))
+        # the handle: what lies beyond the body's sides (cut off by the opening, or a bump on it; the body's rounded
+        # corners stay within them)
+        hv, hu = np.nonzero(region.astype(bool))
         across_cut = (np.column_stack([hu + (x0 + 0.5), hv + (y0 + 0.5)]) - centre) @ minor
         beyond = across_cut[np.abs(across_cut) > half_wid + 1.0]
         if len(beyond) >= self.min_handle_pixels:

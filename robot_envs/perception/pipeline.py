@@ -98,9 +98,9 @@ class PipelineConfig:
     :param depth_edge: Split the detector's regions where the depth jumps by more than this (m) between
         neighbouring pixels (the farther pixel is left out), so that an object of the cup's colour next to it in
         the image but at another depth (the gripper, seen from above) is not taken for part of it; None: off
-    :param self_filter: Leave out the pixels where the camera's robot knows its own gripper and wrist to be
-        (``SelfFilteringCamera.robot_pixels``: the robot's geometry at its joint state, projected), so that a gripper of
-        the cup's colour next to it in the image is not taken for part of it; off by default
+    :param self_filter: Leave out the pixels where the camera's robot knows itself to be
+        (``SelfFilteringCamera.robot_pixels``: the robot's model drawn at its joint state), so that a gripper or a
+        link of the cup's colour next to it in the image is not taken for part of it; off by default
     :param orientation: ``"image"``: the paper's Eq. (1), the box's angle in the image (the cup's tilt for a level
         camera that sees it side-on); ``"depth"``: the cup's axis in 3-D from the depth image's surface normals
         (:func:`~robot_envs.perception.geometry.cylinder_axis`), for a camera anywhere, with Eq. (1) where the

@@ -110,6 +110,24 @@ def cull_outside(scn: Any, win: Roi, k: CameraIntrinsics) -> int:
     return int(outside.sum())
 
 
+def hide_all_but(scn: Any, keep: frozenset[int]) -> int:
+    """
+    Hide (type ``mjGEOM_NONE``, until the next ``mjv_updateScene``) every geom of ``scn`` but the model geoms whose
+    ids are in ``keep``, decorations included.
+
+    :param scn: the scene, after ``mjv_updateScene``
+    :param keep: model geom ids to keep
+    :return: the number of geoms hidden
+    """
+    hidden = 0
+    for i in range(scn.ngeom):
+        g = scn.geoms[i]
+        if not (g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.objid in keep):
+            g.type = mujoco.mjtGeom.mjGEOM_NONE
+            hidden += 1
+    return hidden
+
+
 class RgbdRenderer:
     """
     Renders one fixed camera of a robosuite ``MjSim`` through its offscreen render context.
@@ -151,9 +169,28 @@ class RgbdRenderer:
 
         :param roi: the window to render; None: the full image
         """
+        win = roi if roi is not None else Roi(0, 0, self.intrinsics.width, self.intrinsics.height)
+        rgb, depth = self._draw(win, None)
+        return Frame(rgb=rgb, depth=depth, roi=win)
+
+    def render_depth_of(self, geoms: frozenset[int], roi: Roi) -> NDArray[np.float32]:
+        """
+        The depth image of the model geoms ``geoms`` alone, every other geom hidden: what a robot's self-filter
+        draws from its own model at its joint state, to compare with the measured depth.
+
+        :param geoms: model geom ids to draw
+        :param roi: the window to render (pixels of the full image)
+        :return: metric depth (m) where one of ``geoms`` is drawn, ``inf`` elsewhere
+        """
+        _, depth = self._draw(roi, geoms)
+        far = float(self.sim.model._model.vis.map.zfar * self.sim.model._model.stat.extent)
+        return np.where(depth < 0.999 * far, depth, np.inf).astype(np.float32)
+
+    def _draw(self, win: Roi, only: frozenset[int] | None) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
+        # one pass through the offscreen context: the RGB and metric depth of window ``win``; with ``only``, the
+        # model geoms of those ids alone
         ctx = self._context()
         k = self.intrinsics
-        win = roi if roi is not None else Roi(0, 0, k.width, k.height)
         m, d = self.sim.model._model, self.sim.data._data
         ctx.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         ctx.cam.fixedcamid = self.camera_id
@@ -174,6 +211,8 @@ class RgbdRenderer:
             cam.frustum_width = 0.5 * (right - left)
             cam.frustum_top = (k.cy - win.v0) * near / k.fy
             cam.frustum_bottom = (k.cy - win.v0 - win.height) * near / k.fy
+        if only is not None:
+            hide_all_but(ctx.scn, only)
         if self.quality.cull and not (self.quality.shadows or self.quality.reflections):
             cull_outside(ctx.scn, win, k)
         viewport = mujoco.MjrRect(0, 0, win.width, win.height)
@@ -185,4 +224,4 @@ class RgbdRenderer:
         mujoco.mjr_readPixels(rgb, buf, viewport, ctx.con)
         # OpenGL's rows start at the bottom
         depth = metric_depth(buf[::-1], m.stat.extent, m.vis.map.znear, m.vis.map.zfar)
-        return Frame(rgb=rgb[::-1].copy(), depth=depth, roi=win)
+        return rgb[::-1].copy(), depth
