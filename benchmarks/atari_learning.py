@@ -61,6 +61,7 @@ from benchmarks.core import (
     carry_checkpoint,
     drop_carried,
     fmt,
+    is_compact,
     prune_checkpoints,
     restore_checkpoint,
     results_dir,
@@ -356,6 +357,9 @@ def write(out: Path, summary: dict[str, Any]) -> None:
     text = "\n".join(lines) + "\n\n" + how_it_was_run(summary["provenance"])
     if summary.get("segments", 1) > 1:
         text += f"\nTrained in {summary['segments']} segments (resumed from checkpoints); the provenance is the last one's.\n"
+    if summary.get("compact_resumes"):
+        at = ", ".join(f"{n:,}" for n in summary["compact_resumes"])
+        text += f"Resumed from compact checkpoints at {at} steps: float16 weights, the optimizer's moments afresh.\n"
     out.with_suffix(".md").write_text(text)
     plot_run(out.with_suffix(".png"), summary, episodes)
 
@@ -435,6 +439,7 @@ def run(argv: Sequence[str] | None = None) -> None:
     latest = latest_checkpoint(folder, "model") if args.resume else None
     model, settings = build_candidate(args.env, args.candidate, args.seed, args.n_envs)
     earlier: dict[str, Any] = {}
+    compact_resumes: list[int] = []
     if latest is not None:  # the games start anew from the seed; the model goes on where it was saved
         take_out(out / "monitor.csv")  # a packed campaign's games: loose again, for the writer to go on after them
         model = type(model).load(latest, env=model.get_env(), device=model.device)
@@ -442,7 +447,10 @@ def run(argv: Sequence[str] | None = None) -> None:
         earlier = json.loads(summary_file.read_text()) if summary_file.exists() else {}
         if earlier.get("steps") != model.num_timesteps:  # written after the checkpoint: its wall-clock is not this one's
             earlier = {}
+        if is_compact(latest):  # float16 weights, the optimizer's moments afresh: the run says where
+            compact_resumes = [*compact_resumes, int(model.num_timesteps)]
         print(f"continuing from {latest} ({model.num_timesteps:,} steps)", flush=True)
+    compact_resumes = [*earlier.get("compact_resumes", []), *compact_resumes]
     first_step = int(model.num_timesteps)
     if first_step >= args.timesteps or earlier.get("reached"):
         print(f"{out} has {first_step:,} of {args.timesteps:,} steps already (or reached its score)", flush=True)
@@ -470,6 +478,7 @@ def run(argv: Sequence[str] | None = None) -> None:
             "wall_s": wall,
             "steps_per_s": timed / wall if wall > 0 else None,
             "segments": segments,
+            "compact_resumes": compact_resumes,
             "settings": settings,
             "stop_at": args.stop_at,
             "reached": stopper.reached,

@@ -142,20 +142,20 @@ def test_a_carried_checkpoint_goes_to_a_fresh_machine_and_is_replaced_as_the_run
 
     run, carried = tmp_path / "run" / "checkpoints", tmp_path / "carried"
     run.mkdir(parents=True)
-    assert carry_checkpoint(run, "atari/pong_x_s0", carried) is None  # nothing to carry yet
+    assert carry_checkpoint(run, "atari/pong_x_s0", carried, compact=None) is None  # nothing to carry yet
     for steps in (100, 200):
         (run / f"model_{steps}_steps.zip").write_bytes(str(steps).encode())
-    copy = carry_checkpoint(run, "atari/pong_x_s0", carried)
+    copy = carry_checkpoint(run, "atari/pong_x_s0", carried, compact=None)
     assert copy == carried / "atari" / "pong_x_s0" / "model_200_steps.zip" and copy.read_bytes() == b"200"
     (run / "model_300_steps.zip").write_bytes(b"300")
-    carry_checkpoint(run, "atari/pong_x_s0", carried)
+    carry_checkpoint(run, "atari/pong_x_s0", carried, compact=None)
     assert [p.name for p in (carried / "atari" / "pong_x_s0").iterdir()] == ["model_300_steps.zip"]  # one per run
     fresh = tmp_path / "fresh" / "checkpoints"
-    assert restore_checkpoint(fresh, "atari/pong_x_s0", carried) == fresh / "model_300_steps.zip"
+    assert restore_checkpoint(fresh, "atari/pong_x_s0", carried, compact=None) == fresh / "model_300_steps.zip"
     assert (fresh / "model_300_steps.zip").read_bytes() == b"300"
-    assert restore_checkpoint(run, "atari/pong_x_s0", carried) is None  # the run's own is as new: kept
-    assert restore_checkpoint(fresh, "atari/other", carried) is None
-    drop_carried("atari/pong_x_s0", carried)
+    assert restore_checkpoint(run, "atari/pong_x_s0", carried, compact=None) is None  # the run's own is as new: kept
+    assert restore_checkpoint(fresh, "atari/other", carried, compact=None) is None
+    drop_carried("atari/pong_x_s0", carried, compact=None)
     assert not (carried / "atari" / "pong_x_s0").exists()
 
 
@@ -168,3 +168,39 @@ def test_the_main_job_timer_runs_the_command_in_a_fresh_folder_and_reports_it(tm
     assert "noisy-a3c --version" in (tmp_path / "main_job.md").read_text()
     with pytest.raises(SystemExit):
         main_job.main(["--out", str(tmp_path), "--", "train", "--env", "NoSuchEnv-v0"])
+
+
+def test_a_compact_checkpoint_loads_with_half_precision_weights_and_a_fresh_optimizer(tmp_path) -> None:
+    import torch
+    from stable_baselines3 import PPO
+
+    from benchmarks.core import carry_checkpoint, is_compact, restore_checkpoint
+
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(64)
+    run = tmp_path / "run" / "checkpoints"
+    run.mkdir(parents=True)
+    model.save(run / "model_64_steps.zip")
+    carried, compact = tmp_path / "carried", tmp_path / "compact"
+    carry_checkpoint(run, "atari/x_s0", carried, compact=compact)
+    small = compact / "atari/x_s0/model_64_steps.zip"
+    assert is_compact(small) and not is_compact(run / "model_64_steps.zip")
+    assert small.stat().st_size < (run / "model_64_steps.zip").stat().st_size
+    loaded = PPO.load(small, device="cpu")
+    for name, value in model.policy.state_dict().items():
+        got = loaded.policy.state_dict()[name]
+        assert got.dtype == value.dtype  # cast back to float32 on load
+        torch.testing.assert_close(got, value.half().to(value.dtype))
+    assert loaded.policy.optimizer.state_dict()["state"] == {}  # the moments start afresh
+    assert loaded.policy.optimizer.param_groups[0]["lr"] == model.policy.optimizer.param_groups[0]["lr"]
+    # on a machine without the full copy, the compact one is restored; the full one is taken where both are
+    fresh = tmp_path / "fresh"
+    import shutil
+
+    shutil.rmtree(carried)
+    assert restore_checkpoint(fresh, "atari/x_s0", carried, compact=compact) == fresh / "model_64_steps.zip"
+    assert is_compact(fresh / "model_64_steps.zip")
+    carry_checkpoint(run, "atari/x_s0", carried, compact=compact)
+    other = tmp_path / "other"
+    restore_checkpoint(other, "atari/x_s0", carried, compact=compact)
+    assert not is_compact(other / "model_64_steps.zip")

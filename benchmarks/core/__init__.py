@@ -3,7 +3,14 @@ campaign runs, one compressed archive per campaign once it is done), the subproc
 the checkpoint helpers of resumable training. Each script under ``benchmarks/`` keeps only its own experiment.
 """
 
-from benchmarks.core.checkpoints import CARRIED_DIR, carry_checkpoint, drop_carried, prune_checkpoints, restore_checkpoint
+from benchmarks.core.checkpoints import (
+    CARRIED_DIR,
+    carry_checkpoint,
+    drop_carried,
+    is_compact,
+    prune_checkpoints,
+    restore_checkpoint,
+)
 from benchmarks.core.child import run_json_child
 from benchmarks.core.fmt import fmt
 from benchmarks.core.paths import RESULTS_DIR, results_dir
@@ -18,6 +25,7 @@ __all__ = [
     "drop_carried",
     "fmt",
     "glob_runs",
+    "is_compact",
     "pack",
     "prune_checkpoints",
     "restore_checkpoint",
