@@ -173,6 +173,13 @@ def run_peer(
     eval_env = evaluation_normalization(env, eval_env)
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True)
     eval_env.close()
+    # and acting as in training: actions sampled (rl-zoo's evaluation of Atari), on other seeds
+    sampled_env = evaluation_normalization(
+        env, make_env(env_id, n_eval_envs, seed + 20_000, evaluation=True, env_kwargs=env_kwargs)
+    )
+    model.set_random_seed(seed + 20_000)
+    sampled_mean, sampled_std = evaluate_policy(model, sampled_env, n_eval_episodes=n_eval_episodes, deterministic=False)
+    sampled_env.close()
     env.close()
     result = RunResult(
         preset=peer,
@@ -186,5 +193,7 @@ def run_peer(
         eval_mean=float(mean),  # type: ignore[arg-type]
         eval_std=float(std),  # type: ignore[arg-type]
         episodes=recorder.episodes,
+        sampled_mean=float(sampled_mean),  # type: ignore[arg-type]
+        sampled_std=float(sampled_std),  # type: ignore[arg-type]
     )
     return result, settings

@@ -36,6 +36,7 @@ import contextlib
 import csv
 import itertools
 import json
+import statistics
 import time
 import traceback
 import warnings
@@ -127,6 +128,7 @@ class Budget:
     :param bootstrap_reps: Bootstrap resamples of rliable's confidence intervals
     :param env_seeds: Seeds of environments that run other seeds than ``seeds``
     :param presets: The presets (and peers) run when ``--presets`` is not given
+    :param score: The run's score the tables and statistics use, a key of :data:`SCORES`
     """
 
     envs: tuple[str, ...]
@@ -136,11 +138,22 @@ class Budget:
     bootstrap_reps: int = 5000
     env_seeds: dict[str, tuple[int, ...]] = field(default_factory=dict)
     presets: tuple[str, ...] = tuple(PRESETS)
+    score: str = "eval_mean"
 
     def seeds_for(self, env_id: str) -> tuple[int, ...]:
         """The seeds of one environment."""
         return self.env_seeds.get(env_id, self.seeds)
 
+
+#: A run's scores, by their key in its record: what each measures. Every run records all three; a budget's
+#: tables and statistics use one (``Budget.score``)
+SCORES: dict[str, str] = {
+    "train_last100": "the mean return of the last 100 training episodes (the policy as it trained: noise on, actions "
+    "sampled; Machado et al. 2018, rl-zoo's training curves)",
+    "eval_mean": "the final greedy policy's mean return over 20 evaluation episodes (100 on LunarLander-v3; mean weights)",
+    "sampled_mean": "the final policy's mean return over as many evaluation episodes acting as in training (a noisy "
+    "policy's noise drawn for each episode, actions sampled; rl-zoo's evaluation of Atari)",
+}
 
 #: Seeds that no choice of the package has seen (its presets, YAML blocks and defaults were chosen on seeds 0-15
 #: and 100-104): the ``long`` budget's claims come from them
@@ -182,6 +195,7 @@ BUDGETS: dict[str, Budget] = {
         "peers, 5 held-out seeds on every task; not yet timed): the budgets where the best peer learns each task",
         bootstrap_reps=2000,
         presets=("a3c", "noisy-gae-async", "improved-indep", *PEERS),
+        score="train_last100",
     ),
     "paper": Budget(
         ("CartPole-v0", "PongNoFrameskip-v4", "BreakoutNoFrameskip-v4"),
@@ -232,7 +246,9 @@ def random_scores(out: Path, envs: tuple[str, ...]) -> dict[str, dict[str, Any]]
     return known
 
 
-def normalisation(env_id: str, rows: list[dict[str, Any]], randoms: dict[str, dict[str, Any]]) -> tuple[float, float, str]:
+def normalisation(
+    env_id: str, rows: list[dict[str, Any]], randoms: dict[str, dict[str, Any]], score: str = "eval_mean"
+) -> tuple[float, float, str]:
     """
     (random, reference) of an environment's score normalisation, and where they come from: :data:`NORMALISATION`'s
     fixed pair; else the random policy measured here and the env's reward threshold; else, for envs without one
@@ -242,6 +258,7 @@ def normalisation(env_id: str, rows: list[dict[str, Any]], randoms: dict[str, di
     :param env_id: Environment id
     :param rows: The runs (``runs.csv``)
     :param randoms: :func:`random_scores`
+    :param score: The runs' score (a key of :data:`SCORES`)
     """
     if env_id in NORMALISATION:
         low, high = NORMALISATION[env_id]
@@ -250,7 +267,7 @@ def normalisation(env_id: str, rows: list[dict[str, Any]], randoms: dict[str, di
     threshold = reward_threshold(env_id)
     if threshold is not None:
         return low, threshold, "random policy (measured) to the reward threshold"
-    best = max((r["eval_mean"] for r in rows if r["env_id"] == env_id and r["status"] == "ok"), default=low + 1.0)
+    best = max((r[score] for r in rows if r["env_id"] == env_id and r["status"] == "ok"), default=low + 1.0)
     # a game where no run beats the random policy yet would divide by ~0: one point is MinAtar's scoring unit
     return low, max(best, low + 1.0), "random policy (measured) to the best final score of the suite's runs (>= random + 1)"
 
@@ -325,7 +342,7 @@ def do_run(out: Path, env_id: str, preset: str, seed: int, timesteps: int, worke
         print(f"  FAILED {env_id} {preset} seed {seed}: {record['error']}", flush=True)
         return record
     summary = {k: v for k, v in asdict(result).items() if k != "episodes"}
-    record.update(status="ok", **summary)
+    record.update(status="ok", train_last100=result.train_last100, **summary)
     store.save(record, env_id, preset, seed, episodes=result.episodes, header=EPISODE_FIELDS)
     return record
 
@@ -335,8 +352,10 @@ RUN_FIELDS = (
     "preset",
     "seed",
     "status",
+    "train_last100",
     "eval_mean",
     "eval_std",
+    "sampled_mean",
     "steps_to_threshold",
     "time_to_threshold",
     "timesteps",
@@ -366,7 +385,7 @@ def read_runs_csv(path: Path) -> list[dict[str, Any]]:
                 {
                     **row,
                     "seed": int(row["seed"]),
-                    "eval_mean": num(row["eval_mean"]),
+                    **{key: num(row[key]) for key in SCORES if key in row},
                     "steps_to_threshold": num(row["steps_to_threshold"]),
                 }
             )
@@ -412,7 +431,7 @@ def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
             for p in (BASELINE, CANDIDATE)
         }
         missing = 2 * len(budget.seeds_for(env_id)) - len(ok[BASELINE]) - len(ok[CANDIDATE])  # crashed or not run
-        scores = {p: [r["eval_mean"] for r in ok[p]] for p in ok}
+        scores = {p: [r[budget.score] for r in ok[p]] for p in ok}
 
         def fmt(values: list[float]) -> str:
             if not values:
@@ -451,14 +470,33 @@ def table3_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
     notes += [
         f"Standard A3C = preset `{BASELINE}` (asynchronous updates, no noise, n-step returns); improved = "
         f"`{CANDIDATE}` (Kaiming independent noise, standardised GAE, averaged gradients).",
-        "Score: mean ± std over seeds of the final greedy policy's mean return over 20 evaluation episodes "
-        "(100 on LunarLander-v3; mean weights). Improvement: relative difference of the mean scores, with a 95 % "
-        "percentile bootstrap interval over seeds.",
+        f"Score (`{budget.score}`): mean ± std over seeds of {SCORES[budget.score]}. Improvement: relative "
+        "difference of the mean scores, with a 95 % percentile bootstrap interval over seeds.",
         "Steps to threshold: median global env steps until the mean of the last 100 training episodes of the "
         f"main learner reached {boundary} (runs that reached it / runs). The paper's -14.4 % is its claim for this "
         "column (abstract).",
         "Missing runs: runs that crashed or have not been run; they are not in the statistics.",
     ]
+    return "\n".join(lines) + "\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
+
+
+def scores_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
+    """
+    Every preset's three scores per environment (:data:`SCORES`): the mean over its seeds, with how many; the
+    statistics use the budget's one. Runs recorded before a score was measured count as missing for it.
+    """
+    keys = list(SCORES)
+    head = " | ".join(f"`{k}`" + (" (the statistics')" if k == budget.score else "") for k in keys)
+    lines = [f"| Environment | Preset | {head} |", "|---|---|" + "---|" * len(keys)]
+    for env_id in budget.envs:
+        for p in _algorithms([r for r in rows if r["env_id"] == env_id]):
+            ok = [r for r in rows if r["env_id"] == env_id and r["preset"] == p and r["status"] == "ok"]
+            cells = []
+            for k in keys:
+                values = [float(r[k]) for r in ok if r.get(k) is not None]
+                cells.append(f"{statistics.fmean(values):.1f} (n={len(values)})" if values else "missing")
+            lines.append(f"| {env_id} | {p} | " + " | ".join(cells) + " |")
+    notes = [f"`{k}`: {text}." for k, text in SCORES.items()]
     return "\n".join(lines) + "\n\n" + "\n".join(f"- {n}" for n in notes) + "\n"
 
 
@@ -473,7 +511,7 @@ def ablation_markdown(rows: list[dict[str, Any]], budget: Budget) -> str:
             ok = [r for r in rows if r["env_id"] == env_id and r["preset"] == preset and r["status"] == "ok"]
             if not ok and not any(r["env_id"] == env_id and r["preset"] == preset for r in rows):
                 continue
-            scores = [r["eval_mean"] for r in ok]
+            scores = [r[budget.score] for r in ok]
             score = "{:.1f} ± {:.1f}".format(*mean_std(scores)) if scores else "missing"
             steps = _steps(ok) if reward_threshold(env_id) is not None else ""
             update = "SB3, 1 process" if preset in PEERS else get_preset(preset).update
@@ -498,7 +536,7 @@ def _algorithms(rows: list[dict[str, Any]]) -> list[str]:
 
 
 def normalised_scores(
-    rows: list[dict[str, Any]], envs: tuple[str, ...], randoms: dict[str, dict[str, Any]]
+    rows: list[dict[str, Any]], envs: tuple[str, ...], randoms: dict[str, dict[str, Any]], score: str = "eval_mean"
 ) -> dict[str, np.ndarray]:
     """
     Every algorithm's normalised final scores, shape (runs, tasks), for those that have runs on every env. rliable
@@ -509,12 +547,12 @@ def normalised_scores(
     for p in _algorithms(rows):
         columns = []
         for env_id in envs:
-            low, high, _ = normalisation(env_id, rows, randoms)
+            low, high, _ = normalisation(env_id, rows, randoms, score)
             ok = sorted(
                 (r for r in rows if r["env_id"] == env_id and r["preset"] == p and r["status"] == "ok"),
                 key=lambda r: r["seed"],
             )
-            columns.append([(r["eval_mean"] - low) / (high - low) for r in ok])
+            columns.append([(r[score] - low) / (high - low) for r in ok])
         n = min(len(c) for c in columns)
         if n:
             scores[p] = np.array([c[:n] for c in columns]).T
@@ -572,7 +610,10 @@ def aggregate(rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dic
 
     randoms = randoms or {}
     out: dict[str, Any] = {
-        "normalisation": {e: normalisation(e, rows, randoms) for e in budget.envs if e in NORMALISATION or e in randoms},
+        "score": budget.score,
+        "normalisation": {
+            e: normalisation(e, rows, randoms, budget.score) for e in budget.envs if e in NORMALISATION or e in randoms
+        },
         "groups": {},
     }
 
@@ -587,7 +628,7 @@ def aggregate(rows: list[dict[str, Any]], budget: Budget, randoms: dict[str, dic
         )
 
     for group, envs in _groups(budget.envs).items():
-        scores = normalised_scores(rows, envs, randoms)
+        scores = normalised_scores(rows, envs, randoms, budget.score)
         entry: dict[str, Any] = {"envs": list(envs), "runs_per_task": {}, "presets": {}, "probability_of_improvement": {}}
         if not scores:
             out["groups"][group] = entry
@@ -886,6 +927,7 @@ def write_report(
             f"these runs use {workers} learner process(es) per preset run.",
             "",
             table,
+            *(["## Three scores", "", scores_markdown(rows, budget)] if any("train_last100" in r for r in rows) else []),
             "## Every preset (Fig. 7 and 8 ablations)",
             "",
             ablation_markdown(rows, budget),

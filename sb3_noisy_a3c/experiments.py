@@ -21,6 +21,8 @@ from sb3_noisy_a3c.a3c import NoisyA3C
 from sb3_noisy_a3c.common.callbacks import EpisodeRecorder
 from sb3_noisy_a3c.common.envs import evaluation_normalization, is_atari, make_env, reward_threshold
 from sb3_noisy_a3c.common.hyperparams import load_hyperparams, normalize_kwargs, split_hyperparams
+from sb3_noisy_a3c.evaluation import evaluate_noise_per_episode
+from sb3_noisy_a3c.policies import NoisyActorCriticPolicy
 from sb3_noisy_a3c.presets import RECOMMENDED_PRESET, Preset, get_preset
 from sb3_noisy_a3c.report import RunResult, format_table, plot_curves, summarise, write_results
 
@@ -85,10 +87,11 @@ def evaluate(
     seed: int,
     env_kwargs: dict[str, Any] | None = None,
     n_envs: int = 1,
+    deterministic: bool = True,
 ) -> tuple[float, float]:
     """
-    Mean and std of the return of the greedy policy on the mean weights (under the training envs'
-    ``VecNormalize`` statistics, frozen, when they had one; the true rewards).
+    Mean and std of the return of the greedy policy on the mean weights, or of the policy acting as in training
+    (under the training envs' ``VecNormalize`` statistics, frozen, when they had one; the true rewards).
 
     :param model: Trained model
     :param env_id: Environment id
@@ -97,12 +100,21 @@ def evaluate(
     :param env_kwargs: Keyword arguments of ``gym.make``, as in training
     :param n_envs: Evaluation envs stepped together (one batched forward pass a step; SB3's ``evaluate_policy``
         shares the episodes among them), for tasks whose episodes are long
+    :param deterministic: ``True``: the greedy action on the mean weights; ``False``: actions sampled from the
+        policy's distribution, a noisy policy's noise drawn afresh for every episode
+        (:func:`~sb3_noisy_a3c.evaluation.evaluate_noise_per_episode`), seeded by ``seed``
     """
     # under the training envs' VecNormalize statistics, if they had one
     eval_env = evaluation_normalization(
         model.get_env(), make_env(env_id, n_envs, seed, evaluation=True, env_kwargs=env_kwargs)
     )
-    mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_episodes, deterministic=True)
+    if deterministic or not isinstance(model.policy, NoisyActorCriticPolicy):
+        if not deterministic:
+            model.set_random_seed(seed)
+        mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_episodes, deterministic=deterministic)
+    else:  # a noisy policy acts as in training: each episode under its own noise draw, actions sampled
+        model.set_random_seed(seed)
+        mean, std = evaluate_noise_per_episode(model, eval_env, n_eval_episodes=n_episodes)
     eval_env.close()
     return float(mean), float(std)  # type: ignore[arg-type]  # floats unless return_episode_rewards
 
@@ -145,6 +157,7 @@ def run_one(
     model.learn(budget, callback=recorder, progress_bar=progress_bar)
     wall = time.perf_counter() - start
     eval_mean, eval_std = evaluate(model, env_id, n_eval_episodes, seed + 10_000, env_kwargs, n_eval_envs)
+    sampled_mean, sampled_std = evaluate(model, env_id, n_eval_episodes, seed + 20_000, env_kwargs, n_eval_envs, False)
     train_env = model.get_env()
     if train_env is not None:
         train_env.close()
@@ -160,6 +173,8 @@ def run_one(
         eval_mean=eval_mean,
         eval_std=eval_std,
         episodes=recorder.episodes,
+        sampled_mean=sampled_mean,
+        sampled_std=sampled_std,
     )
 
 

@@ -71,6 +71,9 @@ class RunResult:
     :param eval_mean: Mean return of the final policy (mean weights, deterministic)
     :param eval_std: Its standard deviation over the evaluation episodes
     :param episodes: (env steps, seconds, return, length) of every training episode
+    :param sampled_mean: Mean return of the final policy acting as in training (noise drawn at each episode's start,
+        actions sampled; rl-zoo's evaluation of Atari), None where not measured
+    :param sampled_std: Its standard deviation over the evaluation episodes
     """
 
     preset: str
@@ -84,6 +87,26 @@ class RunResult:
     eval_mean: float
     eval_std: float
     episodes: list[tuple[int, float, float, int]] = field(default_factory=list)
+    sampled_mean: float | None = None
+    sampled_std: float | None = None
+
+    @property
+    def train_last100(self) -> float | None:
+        """The mean return of the last 100 training episodes (fewer if fewer ended; None without one): the score of
+        Machado et al. (2018) and of rl-zoo's training curves."""
+        return last_100_mean(self.episodes)
+
+
+def last_100_mean(episodes: Sequence[tuple[int, float, float, int]], window: int = 100) -> float | None:
+    """
+    The mean return of the last ``window`` training episodes (fewer if fewer ended), None without one.
+
+    :param episodes: (env steps, seconds, return, length) of the training episodes, in the order they ended
+    :param window: How many of the last episodes count
+    """
+    if not episodes:
+        return None
+    return float(statistics.fmean(float(e[2]) for e in episodes[-window:]))
 
 
 def steps_to_threshold(values: Sequence[float | None]) -> tuple[float | None, int, int]:

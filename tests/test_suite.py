@@ -183,6 +183,56 @@ def test_suite_smoke_writes_the_statistics_and_figures(tmp_path):
     assert "With one learner, standard A3C is A2C" in report
     randoms = json.loads((tmp_path / "random_scores.json").read_text())
     assert 10 < randoms["CartPole-v1"]["score"] < 40  # a uniform random policy balances ~22 steps
+    # every run records the three scores; the medium budget's statistics use the greedy one
+    for preset in ("a3c", "sb3-a2c"):
+        record = json.loads((tmp_path / "runs" / "CartPole-v1" / preset / "seed100.json").read_text())
+        assert all(isinstance(record[k], float) for k in table3.SCORES), record
+    assert "## Three scores" in report and "`eval_mean` (the statistics')" in report
+    assert agg["score"] == "eval_mean"
+
+
+def test_the_long_budget_claims_from_held_out_seeds_on_the_training_score():
+    long = table3.BUDGETS["long"]
+    assert long.score == "train_last100" and set(long.seeds).isdisjoint({*range(16), *range(100, 105)})
+    rows = [
+        {"env_id": "CartPole-v1", "preset": p, "seed": 200 + k, "status": "ok", "steps_to_threshold": None, **scores}
+        for k in range(2)
+        for p, scores in (
+            ("a3c", {"train_last100": 100.0, "eval_mean": 500.0, "sampled_mean": 90.0}),
+            ("improved-indep", {"train_last100": 300.0 + k, "eval_mean": 20.0, "sampled_mean": None}),
+        )
+    ]
+    budget = table3.Budget(("CartPole-v1",), (200, 201), {"CartPole-v1": 1000}, "", score="train_last100")
+    table = table3.table3_markdown(rows, budget)
+    assert "100.0 ± 0.0 (n=2)" in table and "300.5 ± 0.5 (n=2)" in table  # the training score, not the greedy
+    assert "Score (`train_last100`)" in table
+    scores = table3.scores_markdown(rows, budget)
+    assert "| CartPole-v1 | improved-indep | 300.5 (n=2) | 20.0 (n=2) | missing |" in scores
+    normalised = table3.normalised_scores(rows, ("CartPole-v1",), {"CartPole-v1": {"score": 0.0}}, "train_last100")
+    np.testing.assert_allclose(normalised["a3c"][:, 0], [100 / 475, 100 / 475])  # random 0 to the 475 threshold
+
+
+def test_the_training_score_is_the_mean_of_the_last_100_episodes():
+    from sb3_noisy_a3c.report import RunResult, last_100_mean
+
+    episodes = [(i, 0.0, float(i), 1) for i in range(150)]
+    assert last_100_mean(episodes) == pytest.approx(np.mean(range(50, 150)))
+    assert last_100_mean(episodes[:3]) == pytest.approx(1.0) and last_100_mean([]) is None
+    run = RunResult("a3c", "CartPole-v1", 0, 150, 1.0, 475.0, None, None, 0.0, 0.0, episodes)
+    assert run.train_last100 == pytest.approx(99.5)
+
+
+def test_a_sampled_evaluation_draws_the_noise_for_every_episode():
+    from sb3_noisy_a3c.experiments import evaluate
+
+    model = NoisyA3C("NoisyMlpPolicy", "CartPole-v1", seed=0, n_steps=8)
+    before = [layer.weight_epsilon.clone() for _, layer in model.policy.noisy_layers()]
+    greedy = evaluate(model, "CartPole-v1", 4, seed=7)
+    sampled = evaluate(model, "CartPole-v1", 4, seed=7, deterministic=False)
+    assert sampled == evaluate(model, "CartPole-v1", 4, seed=7, deterministic=False)  # seeded
+    assert greedy == evaluate(model, "CartPole-v1", 4, seed=7)
+    after = [layer.weight_epsilon for _, layer in model.policy.noisy_layers()]
+    assert all(th.equal(a, b) for a, b in zip(before, after, strict=True))  # the training noise is left as it was
 
 
 @pytest.mark.parametrize(

@@ -298,12 +298,14 @@ class RegionCupDetector:
         along = (pts - centre) @ major
         across = (pts - centre) @ minor
         trimmed = self._without_bump(pts, along, across)
-        if trimmed is not None:
+        if trimmed is not None:  # the body's axes as an untrimmed region's: principal, refined on the long edges
             pts = trimmed
             area = len(pts)
             centre = pts.mean(axis=0)
             _, evecs = np.linalg.eigh(np.cov((pts - centre).T))
-            major, minor = evecs[:, 1], evecs[:, 0]
+            kept: NDArray[np.bool_] = np.zeros(sub.shape, dtype=np.bool_)
+            kept[(pts[:, 1] - (y0 + 0.5)).astype(int), (pts[:, 0] - (x0 + 0.5)).astype(int)] = True
+            major, minor = self._refine_axis(kept, (x0 + 0.5, y0 + 0.5), centre, evecs[:, 1], evecs[:, 0])
             along, across = (pts - centre) @ major, (pts - centre) @ minor
         low, high = across.min(), across.max()
         # the region's extent: pixel centres lie half a pixel inside its edges
