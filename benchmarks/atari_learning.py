@@ -441,16 +441,7 @@ def run(argv: Sequence[str] | None = None) -> None:
     earlier: dict[str, Any] = {}
     compact_resumes: list[int] = []
     if latest is not None:  # the games start anew from the seed; the model goes on where it was saved
-        take_out(out / "monitor.csv")  # a packed campaign's games: loose again, for the writer to go on after them
-        model = type(model).load(latest, env=model.get_env(), device=model.device)
-        summary_file = out.with_suffix(".json")
-        earlier = json.loads(summary_file.read_text()) if summary_file.exists() else {}
-        if earlier.get("steps") != model.num_timesteps:  # written after the checkpoint: its wall-clock is not this one's
-            earlier = {}
-        if is_compact(latest):  # float16 weights, the optimizer's moments afresh: the run says where
-            compact_resumes = [*compact_resumes, int(model.num_timesteps)]
-        print(f"continuing from {latest} ({model.num_timesteps:,} steps)", flush=True)
-    compact_resumes = [*earlier.get("compact_resumes", []), *compact_resumes]
+        model, earlier, compact_resumes = _resumed(model, latest, out)
     first_step = int(model.num_timesteps)
     if first_step >= args.timesteps or earlier.get("reached"):
         print(f"{out} has {first_step:,} of {args.timesteps:,} steps already (or reached its score)", flush=True)
@@ -500,6 +491,21 @@ def run(argv: Sequence[str] | None = None) -> None:
     evaluation = sampled_evaluation(model, args.env, args.candidate, args.seed, args.eval_episodes)
     save(model.num_timesteps, evaluation)
     print(out.with_suffix(".md").read_text(), flush=True)
+
+
+def _resumed(model: BaseAlgorithm, latest: Path, out: Path) -> tuple[BaseAlgorithm, dict[str, Any], list[int]]:
+    # the model loaded from its newest checkpoint; the run's summary as of that checkpoint (empty when the summary
+    # was written after it: its wall-clock is not this one's); the steps it was resumed at from compact copies
+    take_out(out / "monitor.csv")  # a packed campaign's games: loose again, for the writer to go on after them
+    model = type(model).load(latest, env=model.get_env(), device=model.device)
+    summary_file = out.with_suffix(".json")
+    summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
+    compact = [int(n) for n in summary.get("compact_resumes", []) if n < model.num_timesteps]
+    if is_compact(latest):  # float16 weights, the optimizer's moments afresh: the run says where
+        compact.append(int(model.num_timesteps))
+    earlier = summary if summary.get("steps") == model.num_timesteps else {}
+    print(f"continuing from {latest} ({model.num_timesteps:,} steps)", flush=True)
+    return model, earlier, compact
 
 
 def sampled_evaluation(model: BaseAlgorithm, env_id: str, candidate: str, seed: int, episodes: int) -> dict[str, Any] | None:

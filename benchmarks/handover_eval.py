@@ -49,7 +49,7 @@ from benchmarks.core import fmt, results_dir
 from benchmarks.core.figures import save_figure
 from benchmarks.core.handover import ALGO_NAMES, ENVS, EVAL_SEED, algo_class, load_training
 from benchmarks.core.store import log_text, take_out
-from robot_envs.episode import OPERATOR_BEHAVIOURS, check_behaviour
+from robot_envs.episode import OPERATOR_BEHAVIOURS, HandoverEpisode, check_behaviour
 from robot_envs.gym_env import (
     V2_OBS_LAYOUT,
     VELOCITY_OBS_LAYOUT,
@@ -176,7 +176,14 @@ def check_controller(controller: str, task: str = "v1") -> None:
         )
 
 
-def run_episode(env: HandoverEnvBase, model: Any | None, seed: int, behaviour: str, sampled: bool = False) -> dict[str, Any]:
+def run_episode(
+    env: HandoverEnvBase,
+    model: Any | None,
+    seed: int,
+    behaviour: str,
+    sampled: bool = False,
+    on_tick: Callable[[HandoverEpisode], None] | None = None,
+) -> dict[str, Any]:
     """
     One seeded episode of ``env``: the scripted controller when ``model`` is ``None``, else the agent's actions.
 
@@ -187,6 +194,7 @@ def run_episode(env: HandoverEnvBase, model: Any | None, seed: int, behaviour: s
     :param sampled: The agent acts as in training: noise drawn at the start and every ``n_steps`` steps (as a
         rollout draws it), actions sampled from the policy's distribution, all seeded by ``seed``. ``False``: the
         mean action on the mean weights
+    :param on_tick: Called with the episode after every control tick (a video's frames)
     """
     t0 = time.perf_counter()
     obs, _ = env.reset(seed=seed, options={"operator": behaviour})
@@ -195,6 +203,8 @@ def run_episode(env: HandoverEnvBase, model: Any | None, seed: int, behaviour: s
     if model is None:
         while not episode.done:
             episode.tick(None)
+            if on_tick is not None:
+                on_tick(episode)
     else:
         if sampled:
             model.set_random_seed(seed)
@@ -209,7 +219,35 @@ def run_episode(env: HandoverEnvBase, model: Any | None, seed: int, behaviour: s
             obs, _, terminated, truncated, _ = env.step(action)
             done = terminated or truncated
             steps += 1
+            if on_tick is not None:
+                on_tick(episode)
     return episode_row(episode, seed, behaviour, time.perf_counter() - t0)
+
+
+def controller_model(controller: str, env: HandoverEnvBase, loaded: dict[Path, Any] | None = None) -> tuple[Any, bool]:
+    """
+    What drives ``env`` for ``controller`` (:func:`check_controller`'s names): ``None`` for the scripted
+    controller, a reference policy, or a trained agent loaded from its folder; and whether it samples its actions.
+
+    :param controller: The controller's name or run folder
+    :param env: The task's env (a reference policy reads its scales)
+    :param loaded: Agents loaded before, by folder (filled in here)
+    """
+    if controller == SCRIPTED:
+        return None, False
+    if controller == FEED_FORWARD:
+        assert isinstance(env, CupHandoverV2Env) and isinstance(env.config, CupHandoverV2EnvConfig)
+        return FeedForwardPolicy(env.config), False
+    if controller == PROPORTIONAL:
+        assert isinstance(env, CupHandoverVelocityEnv)
+        return ProportionalPolicy(env.config), False
+    folder, sampled = agent_folder(controller)
+    cache = loaded if loaded is not None else {}
+    if folder not in cache:
+        _, training = load_training(folder)
+        algo = (training or {}).get("algo", "noisy_a3c")
+        cache[folder] = algo_class(algo).load(folder / "model.zip", device="cpu")
+    return cache[folder], sampled
 
 
 class Runner:
@@ -223,22 +261,8 @@ class Runner:
     def __call__(self, controller: str, condition: str, seed: int, behaviour: str) -> dict[str, Any]:
         if condition not in self.envs:
             self.envs[condition] = make_env(self.task, condition)
-        model: Any = None
-        sampled = False
         env = self.envs[condition]
-        if controller == FEED_FORWARD:
-            assert isinstance(env, CupHandoverV2Env) and isinstance(env.config, CupHandoverV2EnvConfig)
-            model = FeedForwardPolicy(env.config)
-        elif controller == PROPORTIONAL:
-            assert isinstance(env, CupHandoverVelocityEnv)
-            model = ProportionalPolicy(env.config)
-        elif controller != SCRIPTED:
-            folder, sampled = agent_folder(controller)
-            if folder not in self.models:
-                _, training = load_training(folder)
-                algo = (training or {}).get("algo", "noisy_a3c")
-                self.models[folder] = algo_class(algo).load(folder / "model.zip", device="cpu")
-            model = self.models[folder]
+        model, sampled = controller_model(controller, env, self.models)
         row = run_episode(env, model, seed, behaviour, sampled)
         return {"controller": controller, "condition": condition, **row}
 

@@ -219,6 +219,15 @@ def test_atari_learning_writes_a_monitor_csv_of_true_scores_and_resumes(tmp_path
     assert more["env_steps"].iloc[: len(df)].tolist() == df["env_steps"].tolist()  # the first segment's games kept
     assert latest_checkpoint(out / "checkpoints", "model") == out / "checkpoints" / "model_1600_steps.zip"
     assert len(list((out / "checkpoints").glob("*.zip"))) == atari_learning.KEEP_CHECKPOINTS
+    # a machine that only has the compact copy (git's): the run goes on from it and says so
+    from benchmarks.core.checkpoints import compact_checkpoint
+
+    full = out / "checkpoints" / "model_1600_steps.zip"
+    compact_checkpoint(full, tmp_path / "compact.zip").replace(full)
+    atari_learning.main([*argv, "--timesteps", "2000", "--resume"])
+    summary = json.loads(out.with_suffix(".json").read_text())
+    assert summary["steps"] == 2000 and summary["compact_resumes"] == [1600] and summary["segments"] == 3
+    assert "Resumed from compact checkpoints at 1,600 steps" in out.with_suffix(".md").read_text()
 
 
 def test_atari_learning_builds_the_ppo_candidates_with_their_atari_blocks():
