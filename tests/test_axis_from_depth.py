@@ -164,3 +164,26 @@ def test_the_self_filter_leaves_out_the_robots_own_gripper_and_arm(handover_scen
     plain = Frame(rgb=frame.rgb, depth=frame.depth, roi=Roi(0, 0, frame.rgb.shape[1], frame.rgb.shape[0]))
     with pytest.raises(ValueError, match="self_filter needs a camera with robot_pixels"):
         _where(plain, scene.intrinsics, scene.camera_to_world(), PipelineConfig(self_filter=True), scene.cup_detector, None)
+
+
+def test_a_cups_centre_is_fitted_to_its_side_wall_below_its_rim() -> None:
+    from robot_envs.perception.geometry import cylinder_centre
+
+    rng = np.random.default_rng(0)
+    radius, half, centre = 0.035, 0.055, np.array([0.05, -0.02, 1.2])
+    tilt = np.radians(25.0)
+    axis = np.array([np.sin(tilt), 0.0, np.cos(tilt)])
+    e1 = np.cross(axis, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    # the half of the side wall a camera sees, up to the rim, plus the inside's bottom seen through the opening
+    phi, h = rng.uniform(0.0, np.pi, 400), rng.uniform(-half, half, 400)
+    wall = centre + np.outer(h, axis) + radius * (np.outer(np.cos(phi), e1) + np.outer(np.sin(phi), e2))
+    wall[np.argmax(h)] = centre + half * axis + radius * e1  # the rim's height is seen
+    bottom = centre - 0.9 * half * axis + 0.5 * radius * rng.uniform(-1, 1, (60, 1)) * e1
+    points = np.vstack([wall + rng.normal(0.0, 0.0005, wall.shape), bottom])
+    start = centre + np.array([0.008, 0.006, -0.005])  # the box's estimate, some millimetres off
+    found = cylinder_centre(points, -axis, start, radius, half)  # the axis's sign does not matter
+    assert found is not None and np.linalg.norm(found - centre) < 0.0015
+    assert cylinder_centre(points[:10], axis, start, radius, half) is None  # too few points to tell
+    assert cylinder_centre(points + np.array([0.2, 0.0, 0.0]), axis, start, radius, half) is None  # elsewhere

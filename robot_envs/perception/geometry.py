@@ -444,6 +444,59 @@ def cylinder_axis(
     return axis
 
 
+def cylinder_centre(
+    points: ArrayLike,
+    axis: ArrayLike,
+    start: ArrayLike,
+    radius: float,
+    half_height: float,
+    iterations: int = 6,
+    inlier: float = 0.004,
+    min_points: int = 30,
+) -> FloatArray | None:
+    """
+    The centre of an upright-ish cup (a cylinder open at its upper end) from points on its surface and its axis's
+    direction: the axis's line is where the points lie ``radius`` from it (Gauss-Newton in the plane perpendicular
+    to the axis, the points more than ``inlier`` off that distance left out at each step: the inside's bottom, the
+    hand, the handle), and the centre lies ``half_height`` below the highest of them along the axis (the rim, which
+    a camera above it sees).
+
+    :param points: (n, 3) points, world frame, metres
+    :param axis: the axis's direction (its sign does not matter: the upper end is the rim)
+    :param start: the first estimate of the centre, world frame
+    :param radius: the cylinder's radius, metres
+    :param half_height: half its height, metres
+    :param iterations: Gauss-Newton steps
+    :param inlier: largest distance from the surface of a point that counts (m)
+    :param min_points: fewest points on the surface to decide on
+    :return: the centre, or None when too few points lie on the surface or the fit moves the axis further than
+        the radius from ``start``
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    d = np.asarray(axis, dtype=np.float64)
+    d = d / np.linalg.norm(d) * (1.0 if d[2] >= 0 else -1.0)
+    c0 = np.asarray(start, dtype=np.float64)
+    c = c0.copy()
+    keep = np.ones(len(p), dtype=bool)
+    for _ in range(iterations):
+        if keep.sum() < min_points:
+            return None
+        q = p[keep] - c
+        radial = q - np.outer(q @ d, d)
+        dist = np.maximum(np.linalg.norm(radial, axis=1), 1e-9)
+        jac = -radial / dist[:, None]  # d(dist)/dc, already perpendicular to the axis
+        step = np.linalg.lstsq(jac, radius - dist, rcond=None)[0]
+        c = c + step - (step @ d) * d
+        q = p - c
+        keep = np.abs(np.linalg.norm(q - np.outer(q @ d, d), axis=1) - radius) <= inlier
+    lateral = c - c0 - ((c - c0) @ d) * d
+    if keep.sum() < min_points or np.linalg.norm(lateral) > radius:
+        return None
+    top = float(np.percentile((p[keep] - c) @ d, 99.5))  # the rim, not a stray point above it
+    centre: FloatArray = c + (top - half_height) * d
+    return centre
+
+
 def object_rotation_from_axis(
     axis_world: ArrayLike, camera_to_world: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)
 ) -> FloatArray | None:

@@ -23,6 +23,7 @@ from robot_envs.perception.geometry import (
     back_project_checked,
     check_extrinsic,
     cylinder_axis,
+    cylinder_centre,
     object_rotation_from_axis,
     object_rotation_in_world,
     point_map,
@@ -283,27 +284,70 @@ def axis_from_depth(
         return None
     _, _, vt = np.linalg.svd(ridge - ridge.mean(axis=0), full_matrices=False)
     axis: FloatArray = vt[0]
-    corners = box.corners - np.array([frame.roi.u0, frame.roi.v0])
-    h, w = frame.depth.shape
-    u0, v0 = (max(0, int(np.floor(c))) for c in corners.min(axis=0))
-    u1, v1 = min(w, int(np.ceil(corners[:, 0].max())) + 1), min(h, int(np.ceil(corners[:, 1].max())) + 1)
-    if u1 - u0 > 5 and v1 - v0 > 5:
-        z = frame.depth[v0:v1, u0:u1]
-        points = point_map(z, frame.roi.u0 + u0, frame.roi.v0 + v0, intrinsics)
-        length, width = box.size
-        along, across = box.axis, np.array([-box.axis[1], box.axis[0]])
-        # pixel centres relative to the box's centre, full-image pixels
-        us = np.arange(u0, u1) + frame.roi.u0 + 0.5 - box.center[0]
-        vs = np.arange(v0, v1) + frame.roi.v0 + 0.5 - box.center[1]
-        rel = np.stack(np.broadcast_arrays(us[None, :], vs[:, None]), axis=-1)
-        inside = (np.abs(rel @ along) <= 0.4 * length) & (np.abs(rel @ across) <= 0.4 * width)
-        near = np.isfinite(z) & (z > 0) & (np.abs(z - depth) <= size)
+    window = box_points(frame, box, depth, intrinsics, size, 0.4)
+    if window is not None:
+        points, valid = window
         for _ in range(2):
-            found = cylinder_axis(points, inside & near, prior=axis, max_cos=math.sin(math.radians(20.0)))
+            found = cylinder_axis(points, valid, prior=axis, max_cos=math.sin(math.radians(20.0)))
             if found is None:
                 break
             axis = found
     return camera_to_world[:3, :3] @ axis
+
+
+def box_points(
+    frame: Frame, box: BoxDetection, depth: float, intrinsics: CameraIntrinsics, size: float, fraction: float = 0.5
+) -> tuple[FloatArray, NDArray[np.bool_]] | None:
+    """
+    The camera-frame points of the window round the box, and which of them lie within ``fraction`` of the box's
+    sides of its centre (0.5: the whole box) at a depth within ``size`` of ``depth``; None for a box of 5 pixels or
+    fewer a side.
+
+    :param frame: the frame (its window's offset is taken off the box's coordinates)
+    :param box: the detected box, full-image pixel coordinates
+    :param depth: Z_c at the box centre, metres
+    :param intrinsics: the camera intrinsics
+    :param size: how far from ``depth`` a point may be (m)
+    :param fraction: the part of the box's length and width, each side of its centre, that counts
+    """
+    corners = box.corners - np.array([frame.roi.u0, frame.roi.v0])
+    h, w = frame.depth.shape
+    u0, v0 = (max(0, int(np.floor(c))) for c in corners.min(axis=0))
+    u1, v1 = min(w, int(np.ceil(corners[:, 0].max())) + 1), min(h, int(np.ceil(corners[:, 1].max())) + 1)
+    if u1 - u0 <= 5 or v1 - v0 <= 5:
+        return None
+    z = frame.depth[v0:v1, u0:u1]
+    points = point_map(z, frame.roi.u0 + u0, frame.roi.v0 + v0, intrinsics)
+    length, width = box.size
+    along, across = box.axis, np.array([-box.axis[1], box.axis[0]])
+    # pixel centres relative to the box's centre, full-image pixels
+    us = np.arange(u0, u1) + frame.roi.u0 + 0.5 - box.center[0]
+    vs = np.arange(v0, v1) + frame.roi.v0 + 0.5 - box.center[1]
+    rel = np.stack(np.broadcast_arrays(us[None, :], vs[:, None]), axis=-1)
+    inside = (np.abs(rel @ along) <= fraction * length) & (np.abs(rel @ across) <= fraction * width)
+    near = np.isfinite(z) & (z > 0) & (np.abs(z - depth) <= size)
+    return points, inside & near
+
+
+def _centre_from_depth(
+    frame: Frame,
+    box: BoxDetection,
+    depth: float,
+    intrinsics: CameraIntrinsics,
+    t: NDArray[np.float64],
+    config: PipelineConfig,
+    axis: FloatArray,
+    start: FloatArray,
+) -> FloatArray:
+    # the cylinder's centre fitted to the box's points (geometry.cylinder_centre); the box's estimate where the
+    # points cannot tell
+    window = box_points(frame, box, depth, intrinsics, config.cup_half_height + config.cup_radius)
+    if window is None:
+        return start
+    points, valid = window
+    world = points[valid] @ t[:3, :3].T + t[:3, 3]
+    centre = cylinder_centre(world, axis, start, config.cup_radius, config.cup_half_height)
+    return start if centre is None else centre
 
 
 def estimate_pose(
@@ -337,7 +381,7 @@ def estimate_pose(
     rejected = size_check(box, z, intrinsics, config)
     if rejected is not None:
         return NotFound(rejected)
-    rotation = None
+    rotation, found = None, None
     if config.orientation == "depth":  # the axis in 3-D, for a camera that does not see the cup side-on
         found = axis_from_depth(frame, box, z, intrinsics, t, config)
         rotation = None if found is None else object_rotation_from_axis(found, t)
@@ -359,6 +403,10 @@ def estimate_pose(
             break
         offset = silhouette_box_offset_checked(position, rotation, config.cup_radius, config.cup_half_height, intrinsics, t)
         center = box_center - offset
+    if config.orientation == "depth" and found is not None:
+        # seen from above, the ray through the box's centre meets the rim or the inside, not the side wall that
+        # the radius correction assumes: the axis's line from the side wall's points, the centre below the rim
+        position = _centre_from_depth(frame, box, z, intrinsics, t, config, axis, position)
     gripper, flange = tracking_point(position, rotation, config.tool)  # Eq. (4), (5)
     return CupPose(
         box=box,
