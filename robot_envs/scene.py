@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import cv2
@@ -44,6 +44,9 @@ from robot_envs.validation import check_field_types, check_int, check_non_negati
 Vec3 = tuple[float, float, float]
 #: The name prefixes of the robot's own geoms in robosuite's model (arm, gripper, mount): the self-filter's parts
 ROBOT_GEOM_PREFIXES = ("robot0_", "gripper0_", "fixed_mount0_")
+#: ``RegionCupDetector.bump_ratio`` of a scene with the self-filter on: a region this much wider than its sides, on
+#: one side, carries the cup's handle seen end-on
+HANDLE_BUMP_RATIO = 1.15
 #: How far beyond the operator's region perception still takes an object for the cup, metres
 WORKSPACE_MARGIN = 0.12
 #: The operator's cup held upright, world frame (columns: the object's X, Y, Z axes). The robot faces world +x
@@ -935,7 +938,9 @@ class CupHandoverScene(ManipulationEnv):
         """
         if self._cup_detector is None:
             shape = self.config.detector == "shape"
-            self._cup_detector = ShapeCupDetector() if shape else detector_for_colour(self.config.cup.rgba)
+            detector = ShapeCupDetector() if shape else detector_for_colour(self.config.cup.rgba)
+            # with the robot's own pixels left out, a bump on one side of the cup's region is its handle
+            self._cup_detector = replace(detector, bump_ratio=HANDLE_BUMP_RATIO) if self.config.self_filter else detector
         return self._cup_detector
 
     def perceive(

@@ -159,6 +159,11 @@ def test_the_self_filter_leaves_out_the_robots_own_gripper_and_arm(handover_scen
     cu, cv, _ = scene.ground_truth_box()
     assert not mine[int(cv), int(cu)]  # the cup's centre is not the robot
     assert 0 < mine.mean() < 0.2
+    from robot_envs.scene import HANDLE_BUMP_RATIO
+
+    # with the robot's pixels gone, a one-sided bump is the cup's handle; without the filter it may be the gripper
+    assert scene.cup_detector.bump_ratio == HANDLE_BUMP_RATIO
+    assert handover_scene(SceneConfig(camera=CAMERAS["oblique"])).cup_detector.bump_ratio is None
     window = Frame(rgb=frame.rgb[100:300, 200:400], depth=frame.depth[100:300, 200:400], roi=Roi(200, 100, 200, 200))
     np.testing.assert_array_equal(scene.robot_pixels(window), mine[100:300, 200:400])  # a window: the same pixels
     plain = Frame(rgb=frame.rgb, depth=frame.depth, roi=Roi(0, 0, frame.rgb.shape[1], frame.rgb.shape[0]))

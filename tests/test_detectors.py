@@ -151,7 +151,7 @@ def test_a_handle_seen_end_on_is_left_out_of_the_body(bump):
     plain = DarkCupDetector().detect(_dark_cup_image(None))
     assert not isinstance(plain, NotFound)
     assert plain.size[1] == pytest.approx(26.0, abs=0.5) and plain.handle_side == 0
-    found = DarkCupDetector().detect(_dark_cup_image(bump))
+    found = DarkCupDetector(bump_ratio=1.15).detect(_dark_cup_image(bump))
     assert not isinstance(found, NotFound)
     length, width = found.size
     # the body's box, within a pixel (the bump tilts the region's principal axes by a few degrees)
@@ -159,7 +159,7 @@ def test_a_handle_seen_end_on_is_left_out_of_the_body(bump):
     np.testing.assert_allclose(found.center, plain.center, atol=1.0)
     assert found.handle_side != 0  # the slab is the handle: its side is known
     # without the bump rule, the slab is the body's: the box 7 px wider (or, over 60 % of it, too little filled)
-    wide = DarkCupDetector(bump_ratio=2.0).detect(_dark_cup_image(bump))
+    wide = DarkCupDetector().detect(_dark_cup_image(bump))  # off by default: a black gripper is such a bump too
     assert isinstance(wide, NotFound) or wide.size[1] == pytest.approx(33.0, abs=0.5)
-    with pytest.raises(ValueError, match="bump_ratio must be above 1"):
+    with pytest.raises(ValueError, match="bump_ratio must be above 1 or None"):
         DarkCupDetector(bump_ratio=1.0)

@@ -155,7 +155,9 @@ class RegionCupDetector:
         cup faces the camera (fewer: ``handle_side`` 0)
     :param bump_ratio: a body region wider than this many times its sides' widths (:func:`body_sides`), by a bump
         on one side only, carries the handle (seen end-on, the handle is as thick as the opening): the box is fitted
-        to the sides
+        to the sides. None (default): off; a black gripper next to a black cup is such a bump too, so the rule is for
+        images whose robot pixels the self-filter has left out (``CupHandoverScene.cup_detector`` turns it on
+        there, at 1.15)
     """
 
     min_area: int = 60
@@ -164,7 +166,7 @@ class RegionCupDetector:
     min_fill: float = 0.8
     max_candidates: int = 20
     min_handle_pixels: int = 8
-    bump_ratio: float = 1.15
+    bump_ratio: float | None = None
 
     #: the pixels' description in the reasons of a NotFound
     what = "cup-coloured"
@@ -176,8 +178,8 @@ class RegionCupDetector:
         check_field_types(self)
         if not (0.0 < self.opening_ratio < 1.0):
             raise ValueError(f"opening_ratio must lie in (0, 1), got {self.opening_ratio}")
-        if not self.bump_ratio > 1.0:
-            raise ValueError(f"bump_ratio must be above 1, got {self.bump_ratio}")
+        if self.bump_ratio is not None and not self.bump_ratio > 1.0:
+            raise ValueError(f"bump_ratio must be above 1 or None, got {self.bump_ratio}")
         if not (1.0 <= self.aspect_range[0] < self.aspect_range[1]):
             raise ValueError(f"aspect_range must be (min, max) with 1 <= min < max, got {self.aspect_range}")
 
@@ -250,16 +252,19 @@ class RegionCupDetector:
     def _without_bump(self, pts: FloatArray, along: FloatArray, across: FloatArray) -> FloatArray | None:
         """
         The body's pixels without the handle, where the handle stays on the body as a bump on one side (seen
-        end-on it is about as thick as the opening); None where there is none. The bump tilts the region's axes:
-        the sides are found, the bump cut off, the axes fitted again, twice.
+        end-on it is about as thick as the opening); None where there is none, or with ``bump_ratio`` None. The
+        bump tilts the region's axes: the sides are found, the bump cut off, the axes fitted again, twice.
         """
+        ratio = self.bump_ratio
+        if ratio is None:
+            return None
         found = None
         for _ in range(2):
             low, high = body_sides(along, across)
             below, above = int(np.sum(across < low - 0.5)), int(np.sum(across > high + 0.5))
             # on one side: what sticks out on both is another object merged with the cup, not its handle
             one_sided = min(below, above) <= 0.4 * max(below, above)
-            if not (one_sided and across.max() - across.min() + 1.0 > self.bump_ratio * (high - low + 1.0)):
+            if not (one_sided and across.max() - across.min() + 1.0 > ratio * (high - low + 1.0)):
                 break
             found = pts = pts[(across >= low - 0.5) & (across <= high + 0.5)]
             centre = pts.mean(axis=0)
