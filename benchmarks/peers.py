@@ -168,18 +168,17 @@ def run_peer(
     start = time.perf_counter()
     model.learn(timesteps, callback=recorder)
     wall = time.perf_counter() - start
-    # the training statistics, frozen, when the envs were normalised; the true rewards
-    eval_env = make_env(env_id, n_eval_envs, seed + 10_000, evaluation=True, env_kwargs=env_kwargs)
-    eval_env = evaluation_normalization(env, eval_env)
-    mean, std = evaluate_policy(model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=True)
-    eval_env.close()
-    # and acting as in training: actions sampled (rl-zoo's evaluation of Atari), on other seeds
-    sampled_env = evaluation_normalization(
-        env, make_env(env_id, n_eval_envs, seed + 20_000, evaluation=True, env_kwargs=env_kwargs)
-    )
-    model.set_random_seed(seed + 20_000)
-    sampled_mean, sampled_std = evaluate_policy(model, sampled_env, n_eval_episodes=n_eval_episodes, deterministic=False)
-    sampled_env.close()
+    # the training statistics, frozen, when the envs were normalised; the true rewards: the greedy policy, then the
+    # policy acting as in training (actions sampled, rl-zoo's evaluation of Atari) on other seeds
+    scores = []
+    for offset, deterministic in ((10_000, True), (20_000, False)):
+        eval_env = make_env(env_id, n_eval_envs, seed + offset, evaluation=True, env_kwargs=env_kwargs)
+        eval_env = evaluation_normalization(env, eval_env)
+        if not deterministic:
+            model.set_random_seed(seed + offset)
+        scores.append(evaluate_policy(model, eval_env, n_eval_episodes=n_eval_episodes, deterministic=deterministic))
+        eval_env.close()
+    (mean, std), (sampled_mean, sampled_std) = scores
     env.close()
     result = RunResult(
         preset=peer,

@@ -109,6 +109,13 @@ class CupDetector(Protocol):
         ...
 
 
+def principal_axes(pts: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The mean of (n, 2) points and their principal axes: (centre, major, minor), unit vectors."""
+    centre = pts.mean(axis=0)
+    _, evecs = np.linalg.eigh(np.cov((pts - centre).T))
+    return centre, evecs[:, 1], evecs[:, 0]
+
+
 def body_sides(along: FloatArray, across: FloatArray, middle: float = 0.8, narrow: float = 10.0) -> tuple[float, float]:
     """
     Where the cup's body's sides are, across its axis: over the one-pixel slices along the axis in the ``middle``
@@ -267,9 +274,8 @@ class RegionCupDetector:
             if not (one_sided and across.max() - across.min() + 1.0 > ratio * (high - low + 1.0)):
                 break
             found = pts = pts[(across >= low - 0.5) & (across <= high + 0.5)]
-            centre = pts.mean(axis=0)
-            _, evecs = np.linalg.eigh(np.cov((pts - centre).T))
-            along, across = (pts - centre) @ evecs[:, 1], (pts - centre) @ evecs[:, 0]
+            centre, major, minor = principal_axes(pts)
+            along, across = (pts - centre) @ major, (pts - centre) @ minor
         return found
 
     def _fit(
@@ -295,10 +301,7 @@ class RegionCupDetector:
             return NotFound(f"body region of {area} px is below min_area={self.min_area}")
         # continuous coordinates: pixel i spans [i, i + 1)
         pts = np.column_stack([us + (x0 + 0.5), vs + (y0 + 0.5)])
-        centre = pts.mean(axis=0)
-        cov = np.cov((pts - centre).T)
-        _, evecs = np.linalg.eigh(cov)
-        major, minor = evecs[:, 1], evecs[:, 0]
+        centre, major, minor = principal_axes(pts)
         major, minor = self._refine_axis(sub == keep, (x0 + 0.5, y0 + 0.5), centre, major, minor)
         along = (pts - centre) @ major
         across = (pts - centre) @ minor
@@ -306,11 +309,10 @@ class RegionCupDetector:
         if trimmed is not None:  # the body's axes as an untrimmed region's: principal, refined on the long edges
             pts = trimmed
             area = len(pts)
-            centre = pts.mean(axis=0)
-            _, evecs = np.linalg.eigh(np.cov((pts - centre).T))
+            centre, major, minor = principal_axes(pts)
             kept: NDArray[np.bool_] = np.zeros(sub.shape, dtype=np.bool_)
             kept[(pts[:, 1] - (y0 + 0.5)).astype(int), (pts[:, 0] - (x0 + 0.5)).astype(int)] = True
-            major, minor = self._refine_axis(kept, (x0 + 0.5, y0 + 0.5), centre, evecs[:, 1], evecs[:, 0])
+            major, minor = self._refine_axis(kept, (x0 + 0.5, y0 + 0.5), centre, major, minor)
             along, across = (pts - centre) @ major, (pts - centre) @ minor
         low, high = across.min(), across.max()
         # the region's extent: pixel centres lie half a pixel inside its edges
